@@ -1,0 +1,23 @@
+//! Resolved-acceleration control of serial manipulators with unit dual quaternions
+//! (Chandra, Corrales-Ramon, Mezouar, IFAC 2020).
+//!
+//! The core (everything but [`urdf`]) is `no_std` and allocation-free: fixed sizes
+//! through the joint count `N` of [`model::Chain`]. Frames and units are stated on
+//! every item; the base frame B and SI units throughout.
+//!
+//! - [`udq`], [`screw`], [`inertia`]: dual quaternions, 6-D motion and force vectors,
+//!   rigid-body inertia;
+//! - [`model`], [`kinematics`], [`dynamics`]: the chain, FK/J/J̇ (eq 18-21, 38), and
+//!   H, C·q̇, G, τ (eq 1);
+//! - [`urdf`] (feature `std`): the chain between two links of a URDF file.
+#![cfg_attr(not(feature = "std"), no_std)]
+#![warn(missing_docs)]
+
+pub mod dynamics;
+pub mod inertia;
+pub mod kinematics;
+pub mod model;
+pub mod screw;
+pub mod udq;
+#[cfg(feature = "std")]
+pub mod urdf;
