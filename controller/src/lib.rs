@@ -9,15 +9,27 @@
 //!   rigid-body inertia;
 //! - [`model`], [`kinematics`], [`dynamics`]: the chain, FK/J/J̇ (eq 18-21, 38), and
 //!   H, C·q̇, G, τ (eq 1);
-//! - [`urdf`] (feature `std`): the chain between two links of a URDF file.
+//! - [`trajectory`], [`law`], [`torque`], [`step`], [`fault`]: the desired motion, the
+//!   coupled (eq 35) and decoupled (eq 39) laws, the torque law (eq 2) and the pure
+//!   control step `Controller::step(state, t) -> Result<Command, Fault>`;
+//! - [`urdf`], [`scenario`] (feature `std`): the chain between two links of a URDF file,
+//!   and the TOML scenario files that configure a run.
 #![cfg_attr(not(feature = "std"), no_std)]
 #![warn(missing_docs)]
 
 pub mod dynamics;
+pub mod fault;
 pub mod inertia;
 pub mod kinematics;
+pub mod law;
 pub mod model;
+#[cfg(feature = "std")]
+pub mod scenario;
 pub mod screw;
+pub mod step;
+pub mod terms;
+pub mod torque;
+pub mod trajectory;
 pub mod udq;
 #[cfg(feature = "std")]
 pub mod urdf;

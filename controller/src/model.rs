@@ -170,6 +170,12 @@ impl<const N: usize> Chain<N> {
         &self.joints
     }
 
+    /// The joints' limits, base → tip.
+    #[must_use]
+    pub fn limits(&self) -> [Limits; N] {
+        core::array::from_fn(|i| self.joints[i].limits)
+    }
+
     /// The bodies, each in its joint's frame.
     #[must_use]
     pub fn bodies(&self) -> &[RigidBody; N] {

@@ -101,6 +101,16 @@ impl Motion {
         self.lin + self.ang.cross(p)
     }
 
+    /// Component-wise product with a diagonal gain [k_ω (3); k_v (3)].
+    #[must_use]
+    #[inline]
+    pub fn scaled(&self, k: &Vector6<f64>) -> Motion {
+        Motion::new(
+            self.ang.component_mul(&k.fixed_rows::<3>(0)),
+            self.lin.component_mul(&k.fixed_rows::<3>(3)),
+        )
+    }
+
     /// True when every component is finite.
     #[must_use]
     pub fn is_finite(&self) -> bool {

@@ -1,6 +1,8 @@
-//! Tools around the controller: robot inspection (`model`), and the pieces the other
-//! commands share.
+//! Tools around the controller: robot inspection (`model`), the in-process closed loop
+//! and the paper's Table 1 (`report`), and the pieces the commands share.
 #![warn(missing_docs)]
 
 pub mod cli;
+pub mod closed_loop;
 pub mod inspect;
+pub mod metrics;

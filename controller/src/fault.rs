@@ -1,0 +1,80 @@
+//! Real-time faults: small `Copy` values naming the reflex that fired (libfranka
+//! style). A fault latches in the controller; only an explicit request clears it.
+
+/// Where in the control step a non-finite value appeared.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Stage {
+    /// The desired motion at the requested time.
+    Reference,
+    /// FK, Jacobians or dynamics at the measured state.
+    Model,
+    /// The task-space acceleration command of the control law.
+    Law,
+    /// The damped least-squares solve for q̈*.
+    Solve,
+    /// The joint torques of eq 2.
+    Torque,
+}
+
+/// A reason to stop driving the arm and command its safe state.
+#[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
+pub enum Fault {
+    /// A measured joint position or velocity is NaN or infinite.
+    #[error("joint {joint}: measured position or velocity is not finite")]
+    NonFiniteState {
+        /// Joint index, base → tip from 0.
+        joint: usize,
+    },
+    /// A value computed in the control step is NaN or infinite.
+    #[error("non-finite value in the control step ({stage:?})")]
+    NonFinite {
+        /// Where it appeared.
+        stage: Stage,
+    },
+    /// A joint moves faster than its limit allows.
+    #[error("joint {joint}: velocity beyond its limit")]
+    JointVelocityLimit {
+        /// Joint index.
+        joint: usize,
+    },
+    /// A joint is outside its position limits.
+    #[error("joint {joint}: position outside its limits")]
+    JointPositionLimit {
+        /// Joint index.
+        joint: usize,
+    },
+    /// The newest joint state is older than allowed.
+    #[error("joint state is {age_us} µs old")]
+    StaleState {
+        /// Its age [µs].
+        age_us: u64,
+    },
+    /// The plant stopped answering.
+    #[error("plant lost: no joint state for {silent_us} µs")]
+    PlantLost {
+        /// How long it has been silent [µs].
+        silent_us: u64,
+    },
+    /// The plant flagged a fault of its own.
+    #[error("plant reports fault flags {flags:#x}")]
+    PlantFault {
+        /// The plant's fault bits.
+        flags: u32,
+    },
+}
+
+impl Fault {
+    /// A stable number per kind of fault for the wire and exit statuses (0 means none).
+    #[must_use]
+    pub fn code(&self) -> u32 {
+        match self {
+            Self::NonFiniteState { .. } => 1,
+            Self::NonFinite { .. } => 2,
+            Self::JointVelocityLimit { .. } => 3,
+            Self::JointPositionLimit { .. } => 4,
+            Self::StaleState { .. } => 5,
+            Self::PlantLost { .. } => 6,
+            Self::PlantFault { .. } => 7,
+        }
+    }
+}

@@ -1,0 +1,193 @@
+//! One control step as a pure function of its inputs: measured joint state and time in,
+//! joint torques out. No clock, no I/O, no logging, no allocation.
+
+use crate::fault::{Fault, Stage};
+use crate::law::{Law, TaskForm, TipMotion, Tracking};
+use crate::model::Chain;
+use crate::torque::{self, DampedInverse, NullSpaceTask};
+use crate::trajectory::{Reference, Trajectory};
+use crate::udq::{self, Pose};
+use nalgebra::SVector;
+
+/// Measured joint state.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct JointState<const N: usize> {
+    /// Positions [rad or m].
+    pub q: SVector<f64, N>,
+    /// Velocities [rad/s or m/s].
+    pub qd: SVector<f64, N>,
+}
+
+/// What one step commands, with what it saw.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Command<const N: usize> {
+    /// Joint torques after saturation [N·m or N].
+    pub tau: SVector<f64, N>,
+    /// Bit i set when joint i's torque was clamped to its effort limit.
+    pub saturated: u32,
+    /// The desired motion at this step's time.
+    pub reference: Reference,
+    /// The measured tip pose.
+    pub pose: Pose,
+    /// Tracking errors (the same measure for both laws).
+    pub tracking: Tracking,
+}
+
+/// Reflexes on the measured state; `None` switches one off.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SafetyLimits {
+    /// Fault when |q̇ᵢ| exceeds this multiple of the joint's velocity limit.
+    pub velocity_scale: Option<f64>,
+    /// Fault when qᵢ is further than this [rad or m] outside its position limits.
+    pub position_margin: Option<f64>,
+}
+
+/// Everything that shapes the step besides the robot.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Settings<const N: usize> {
+    /// The control law and its gains.
+    pub law: Law,
+    /// The desired tip motion.
+    pub trajectory: Trajectory,
+    /// μ of the damped least-squares inverse (the authors used 1e-3).
+    pub damping: f64,
+    /// Posture task in the null space of the tip task (redundant arms), if any.
+    pub null_space: Option<NullSpaceTask<N>>,
+    /// Reflexes on the measured state.
+    pub limits: SafetyLimits,
+}
+
+/// The controller: a chain model and settings, with a latching fault.
+#[derive(Clone, Debug)]
+pub struct Controller<const N: usize> {
+    chain: Chain<N>,
+    settings: Settings<N>,
+    fault: Option<Fault>,
+}
+
+impl<const N: usize> Controller<N> {
+    /// A controller for `chain` with `settings`, not faulted.
+    #[must_use]
+    pub fn new(chain: Chain<N>, settings: Settings<N>) -> Self {
+        Self {
+            chain,
+            settings,
+            fault: None,
+        }
+    }
+
+    /// The model the controller uses.
+    #[must_use]
+    pub fn chain(&self) -> &Chain<N> {
+        &self.chain
+    }
+
+    /// The settings.
+    #[must_use]
+    pub fn settings(&self) -> &Settings<N> {
+        &self.settings
+    }
+
+    /// The latched fault, if any.
+    #[must_use]
+    pub fn fault(&self) -> Option<Fault> {
+        self.fault
+    }
+
+    /// Latches a fault found outside the step (stale state, lost plant).
+    pub fn latch(&mut self, fault: Fault) {
+        self.fault.get_or_insert(fault);
+    }
+
+    /// Clears the latched fault: the explicit request to resume.
+    pub fn clear_fault(&mut self) {
+        self.fault = None;
+    }
+
+    /// One control step at time `t` [s] since the start of the trajectory. Once a fault
+    /// is latched every step returns it until [`Controller::clear_fault`].
+    pub fn step(&mut self, state: &JointState<N>, t: f64) -> Result<Command<N>, Fault> {
+        if let Some(f) = self.fault {
+            return Err(f);
+        }
+        self.compute(state, t)
+            .inspect_err(|f| self.fault = Some(*f))
+    }
+
+    fn compute(&self, state: &JointState<N>, t: f64) -> Result<Command<N>, Fault> {
+        self.check_state(state)?;
+        let nonfinite = |stage| Fault::NonFinite { stage };
+        let s = &self.settings;
+        if !t.is_finite() {
+            return Err(nonfinite(Stage::Reference));
+        }
+        let reference = s.trajectory.sample(t);
+        if !(udq::is_finite(&reference.pose)
+            && reference.twist.is_finite()
+            && reference.accel.is_finite())
+        {
+            return Err(nonfinite(Stage::Reference));
+        }
+
+        let terms = self.chain.terms(&state.q, &state.qd);
+        let tip = TipMotion {
+            pose: terms.kinematics.pose,
+            twist: terms.twist,
+        };
+        if !(udq::is_finite(&tip.pose) && tip.twist.is_finite()) {
+            return Err(nonfinite(Stage::Model));
+        }
+        let task = s.law.command(&reference, &tip);
+        if !task.accel.is_finite() {
+            return Err(nonfinite(Stage::Law));
+        }
+        let (jacobian, bias) = match task.form {
+            TaskForm::Spatial => (terms.jacobian, terms.jdot_qd),
+            TaskForm::Point => (
+                terms.kinematics.point_jacobian(),
+                terms.kinematics.point_jdot_qd(&state.qd),
+            ),
+        };
+        let inverse = DampedInverse::new(&jacobian, s.damping).ok_or(nonfinite(Stage::Solve))?;
+        let mut qdd = inverse.solve(&(task.accel - bias).to_vector());
+        if let Some(posture) = &s.null_space {
+            qdd += inverse.null_space(&posture.accel(&state.q, &state.qd));
+        }
+        if !qdd.iter().all(|x| x.is_finite()) {
+            return Err(nonfinite(Stage::Solve));
+        }
+        let tau = terms.mass_matrix * qdd + terms.coriolis + terms.gravity;
+        if !tau.iter().all(|x| x.is_finite()) {
+            return Err(nonfinite(Stage::Torque));
+        }
+        let (tau, saturated) = torque::saturate(&tau, &self.chain.limits());
+        Ok(Command {
+            tau,
+            saturated,
+            reference,
+            pose: tip.pose,
+            tracking: Tracking::new(&reference, &tip),
+        })
+    }
+
+    fn check_state(&self, state: &JointState<N>) -> Result<(), Fault> {
+        let limits = &self.settings.limits;
+        for (i, j) in self.chain.joints().iter().enumerate() {
+            let (q, qd) = (state.q[i], state.qd[i]);
+            if !(q.is_finite() && qd.is_finite()) {
+                return Err(Fault::NonFiniteState { joint: i });
+            }
+            if let Some(scale) = limits.velocity_scale {
+                if j.limits.velocity > 0.0 && qd.abs() > scale * j.limits.velocity {
+                    return Err(Fault::JointVelocityLimit { joint: i });
+                }
+            }
+            if let Some(margin) = limits.position_margin {
+                if q < j.limits.lower - margin || q > j.limits.upper + margin {
+                    return Err(Fault::JointPositionLimit { joint: i });
+                }
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,112 @@
+//! The torque law (eq 2): τ = H·q̈* + C·q̇ + G with q̈* = J⁺(a_cmd − J̇·q̇), J⁺ a damped
+//! least-squares inverse, an optional null-space posture task for redundant arms, and
+//! saturation at the joints' effort limits.
+
+use crate::model::Limits;
+use nalgebra::{Cholesky, Const, Matrix6, SMatrix, SVector, Vector6};
+
+/// A damped least-squares inverse J⁺ = Jᵀ(J·Jᵀ + μ·I)⁻¹ = (JᵀJ + μ·I)⁻¹Jᵀ of a 6×N Jacobian.
+#[derive(Clone, Copy, Debug)]
+pub struct DampedInverse<const N: usize> {
+    jacobian: SMatrix<f64, 6, N>,
+    factor: Cholesky<f64, Const<6>>,
+}
+
+impl<const N: usize> DampedInverse<N> {
+    /// Factors J·Jᵀ + μ·I; `None` when it is not positive definite (non-finite J, or μ ≤ 0
+    /// at a singularity).
+    #[must_use]
+    pub fn new(jacobian: &SMatrix<f64, 6, N>, damping: f64) -> Option<Self> {
+        let jjt: Matrix6<f64> = jacobian * jacobian.transpose() + Matrix6::identity() * damping;
+        Some(Self {
+            jacobian: *jacobian,
+            factor: jjt.cholesky()?,
+        })
+    }
+
+    /// J⁺·b.
+    #[must_use]
+    pub fn solve(&self, b: &Vector6<f64>) -> SVector<f64, N> {
+        self.jacobian.transpose() * self.factor.solve(b)
+    }
+
+    /// (I − J⁺J)·z: the part of z that moves no task coordinate.
+    #[must_use]
+    pub fn null_space(&self, z: &SVector<f64, N>) -> SVector<f64, N> {
+        z - self.solve(&(self.jacobian * z))
+    }
+}
+
+/// A joint-space posture task for redundant arms, run in the null space of the task:
+/// z = K_p,n·(q_rest − q) − K_d,n·q̇.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NullSpaceTask<const N: usize> {
+    /// Rest posture [rad or m].
+    pub rest: SVector<f64, N>,
+    /// Stiffness [1/s²].
+    pub kp: f64,
+    /// Damping [1/s].
+    pub kd: f64,
+}
+
+impl<const N: usize> NullSpaceTask<N> {
+    /// The posture acceleration z at (q, q̇).
+    #[must_use]
+    pub fn accel(&self, q: &SVector<f64, N>, qd: &SVector<f64, N>) -> SVector<f64, N> {
+        (self.rest - q) * self.kp - qd * self.kd
+    }
+}
+
+/// Clamps τ to the effort limits (joints with a zero limit are not clamped) and returns
+/// the clamped torques with a bit set for every joint that was saturated.
+#[must_use]
+pub fn saturate<const N: usize>(
+    tau: &SVector<f64, N>,
+    limits: &[Limits; N],
+) -> (SVector<f64, N>, u32) {
+    let mut out = *tau;
+    let mut mask = 0u32;
+    for i in 0..N {
+        let e = limits[i].effort;
+        if e > 0.0 && out[i].abs() > e {
+            out[i] = out[i].clamp(-e, e);
+            mask |= 1 << i;
+        }
+    }
+    (out, mask)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_damped_inverse_is_both_textbook_forms() {
+        let j = SMatrix::<f64, 6, 7>::from_fn(|r, c| ((r * 7 + c) as f64 * 0.37).sin());
+        let mu = 1e-3;
+        let inv = DampedInverse::new(&j, mu).unwrap();
+        let b = Vector6::new(0.1, -0.2, 0.3, 1.0, -0.5, 0.25);
+        let jtj = j.transpose() * j + SMatrix::<f64, 7, 7>::identity() * mu;
+        let other = jtj.cholesky().unwrap().solve(&(j.transpose() * b));
+        assert!((inv.solve(&b) - other).norm() < 1e-10);
+        // The null-space projection moves no task coordinate (up to the damping).
+        let z = SVector::<f64, 7>::from_fn(|i, _| i as f64 - 3.0);
+        assert!((j * inv.null_space(&z)).norm() < 1e-2 * z.norm());
+        assert!(DampedInverse::new(&(j * f64::NAN), mu).is_none());
+    }
+
+    #[test]
+    fn saturation_clamps_and_reports_each_joint() {
+        let lim = |e| Limits {
+            lower: -1.0,
+            upper: 1.0,
+            velocity: 1.0,
+            effort: e,
+        };
+        let (t, m) = saturate(
+            &SVector::<f64, 3>::new(60.0, -10.0, -80.0),
+            &[lim(50.0), lim(50.0), lim(0.0)],
+        );
+        assert_eq!((t, m), (SVector::<f64, 3>::new(50.0, -10.0, -80.0), 0b001));
+    }
+}

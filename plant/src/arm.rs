@@ -1,0 +1,85 @@
+//! The simulated arm of a scenario: the plant model with its declared mismatch, the
+//! integrator and the sensor, as the in-process simulation and the plant process use it.
+
+use crate::mismatch::{BodyMismatch, Payload};
+use crate::sensor::{Noise, Sensor};
+use crate::sim::{Integrator, JointLosses, SimError, Simulator};
+use controller::scenario::{ConfigError, IntegratorKind, LoadedScenario};
+use controller::step::JointState;
+use nalgebra::{SVector, Vector3};
+
+/// A simulated arm with sensors.
+#[derive(Clone, Debug)]
+pub struct SimulatedArm<const N: usize> {
+    sim: Simulator<N>,
+    sensor: Sensor<N>,
+}
+
+impl<const N: usize> SimulatedArm<N> {
+    /// The arm a scenario describes, at its initial state.
+    pub fn from_scenario(s: &LoadedScenario) -> Result<Self, ConfigError> {
+        let model = s.chain::<N>()?;
+        let p = &s.scenario.plant;
+        let m = &p.mismatch;
+        let bodies = BodyMismatch {
+            mass_scale: m.mass_scale,
+            inertia_scale: m.inertia_scale,
+            payload: (m.payload_mass > 0.0).then(|| Payload {
+                mass: m.payload_mass,
+                com: Vector3::from(m.payload_com),
+            }),
+        };
+        let plant = bodies.apply(&model).map_err(|e| ConfigError::Invalid {
+            file: s.file.clone(),
+            field: "plant.mismatch".into(),
+            reason: e.to_string(),
+        })?;
+        let losses = if m.joint_losses {
+            JointLosses::from_urdf(&model)
+        } else {
+            JointLosses::none()
+        };
+        let integrator = match p.integrator {
+            IntegratorKind::Rk4 => Integrator::Rk4,
+            IntegratorKind::SemiImplicitEuler => Integrator::SemiImplicitEuler,
+        };
+        let noisy = m.noise_q_std > 0.0 || m.noise_qd_std > 0.0;
+        let noise = noisy.then_some(Noise {
+            q_std: m.noise_q_std,
+            qd_std: m.noise_qd_std,
+            seed: m.noise_seed,
+        });
+        Ok(Self {
+            sim: Simulator::new(
+                &plant,
+                losses,
+                integrator,
+                1.0 / p.physics_rate_hz,
+                s.initial_state(),
+            ),
+            sensor: Sensor::new(noise, m.delay_ticks),
+        })
+    }
+
+    /// One sensor reading of the current state (call once per sensor tick).
+    pub fn measure(&mut self) -> JointState<N> {
+        self.sensor.measure(self.sim.state())
+    }
+
+    /// The true state.
+    #[must_use]
+    pub fn truth(&self) -> &JointState<N> {
+        self.sim.state()
+    }
+
+    /// Simulated time [s].
+    #[must_use]
+    pub fn time(&self) -> f64 {
+        self.sim.time()
+    }
+
+    /// Applies τ for `duration` [s] (zero-order hold).
+    pub fn advance(&mut self, tau: &SVector<f64, N>, duration: f64) -> Result<(), SimError> {
+        self.sim.advance(tau, duration)
+    }
+}
