@@ -1,0 +1,265 @@
+//! Freezes the wire layout: every size, alignment and field offset, written out literally.
+//!
+//! If this test fails you changed the layout of a wire type. That is allowed only together
+//! with bumping `PROTOCOL_VERSION` and the `vN` in every `#[type_name(..)]` (see the crate
+//! docs, "Versioning"); then update the numbers here.
+
+use core::mem::{align_of, offset_of, size_of};
+
+use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
+use protocol::controller_to_monitor::{LatencyStats, Telemetry};
+use protocol::controller_to_plant::{CommandFlags, TorqueCommand};
+use protocol::plant_to_controller::{FaultFlags, JointState, RobotDescription, StatusFlags};
+use protocol::{MAX_JOINTS, PROTOCOL_VERSION};
+
+/// Asserts size and alignment of `$t` and the offset of each field, and that the fields
+/// (given with their sizes) tile the struct without a gap, i.e. no implicit padding.
+macro_rules! assert_layout {
+    ($t:ty, size $size:literal, align $align:literal, { $($field:ident : $offset:literal + $len:literal),+ $(,)? }) => {{
+        assert_eq!(size_of::<$t>(), $size, "size_of::<{}>", stringify!($t));
+        assert_eq!(align_of::<$t>(), $align, "align_of::<{}>", stringify!($t));
+        $(
+            assert_eq!(offset_of!($t, $field), $offset, "offset of {}::{}", stringify!($t), stringify!($field));
+        )+
+        let mut next = 0;
+        $(
+            assert_eq!($offset, next, "gap (padding) before {}::{}", stringify!($t), stringify!($field));
+            next = $offset + $len;
+        )+
+        assert_eq!(next, $size, "padding at the end of {}", stringify!($t));
+    }};
+}
+
+#[test]
+fn constants_are_frozen() {
+    assert_eq!(MAX_JOINTS, 12);
+    assert_eq!(PROTOCOL_VERSION, 1);
+    assert_eq!(protocol::plant_to_controller::JOINT_NAME_CAPACITY, 64);
+}
+
+#[test]
+fn flags_are_one_u32() {
+    for (size, align) in [
+        (size_of::<StatusFlags>(), align_of::<StatusFlags>()),
+        (size_of::<FaultFlags>(), align_of::<FaultFlags>()),
+        (size_of::<CommandFlags>(), align_of::<CommandFlags>()),
+    ] {
+        assert_eq!((size, align), (4, 4));
+    }
+}
+
+#[test]
+fn joint_state_layout() {
+    assert_layout!(JointState, size 344, align 8, {
+        sequence: 0 + 8,
+        timestamp_ns: 8 + 8,
+        plant_time_ns: 16 + 8,
+        plant_instance: 24 + 8,
+        last_command_sequence: 32 + 8,
+        q: 40 + 96,
+        qd: 136 + 96,
+        tau_measured: 232 + 96,
+        joint_count: 328 + 4,
+        status: 332 + 4,
+        faults: 336 + 4,
+        reserved: 340 + 4,
+    });
+}
+
+#[test]
+fn torque_command_layout() {
+    assert_layout!(TorqueCommand, size 144, align 8, {
+        sequence: 0 + 8,
+        state_sequence: 8 + 8,
+        timestamp_ns: 16 + 8,
+        controller_instance: 24 + 8,
+        tau: 32 + 96,
+        joint_count: 128 + 4,
+        mode: 132 + 4,
+        flags: 136 + 4,
+        reserved: 140 + 4,
+    });
+}
+
+#[test]
+fn robot_description_layout() {
+    assert_layout!(RobotDescription, size 1200, align 8, {
+        protocol_version: 0 + 4,
+        joint_count: 4 + 4,
+        plant_kind: 8 + 4,
+        reserved: 12 + 4,
+        instance_id: 16 + 8,
+        joint_names_hash: 24 + 8,
+        physics_rate_hz: 32 + 8,
+        sensor_rate_hz: 40 + 8,
+        position_min: 48 + 96,
+        position_max: 144 + 96,
+        velocity_max: 240 + 96,
+        effort_max: 336 + 96,
+        joint_names: 432 + 768,
+    });
+}
+
+#[test]
+fn latency_stats_layout() {
+    assert_layout!(LatencyStats, size 40, align 8, {
+        count: 0 + 8,
+        p50_ns: 8 + 8,
+        p99_ns: 16 + 8,
+        p999_ns: 24 + 8,
+        max_ns: 32 + 8,
+    });
+}
+
+#[test]
+fn telemetry_layout() {
+    assert_layout!(Telemetry, size 328, align 8, {
+        sequence: 0 + 8,
+        timestamp_ns: 8 + 8,
+        controller_instance: 16 + 8,
+        controller_start_ns: 24 + 8,
+        plant_instance: 32 + 8,
+        ticks: 40 + 8,
+        overruns: 48 + 8,
+        fault_count: 56 + 8,
+        last_state_sequence: 64 + 8,
+        last_command_sequence: 72 + 8,
+        control_rate_hz: 80 + 8,
+        position_error_m: 88 + 8,
+        orientation_error_rad: 96 + 8,
+        tip_position_desired_m: 104 + 24,
+        tip_position_actual_m: 128 + 24,
+        wake_lateness: 152 + 40,
+        compute_time: 192 + 40,
+        state_age: 232 + 40,
+        state_to_torque: 272 + 40,
+        fault_code: 312 + 4,
+        faulted: 316 + 4,
+        timing_mode: 320 + 4,
+        law: 324 + 4,
+    });
+}
+
+/// The iceoryx2 type names, which both processes compare when opening a service, are frozen
+/// too and carry the protocol version.
+#[test]
+fn type_names_are_frozen_and_versioned() {
+    // SAFETY: `type_name` is unsafe only because implementors promise layout equality.
+    let names = unsafe {
+        [
+            <JointState as ZeroCopySend>::type_name(),
+            <TorqueCommand as ZeroCopySend>::type_name(),
+            <RobotDescription as ZeroCopySend>::type_name(),
+            <Telemetry as ZeroCopySend>::type_name(),
+            <LatencyStats as ZeroCopySend>::type_name(),
+            <StatusFlags as ZeroCopySend>::type_name(),
+            <FaultFlags as ZeroCopySend>::type_name(),
+            <CommandFlags as ZeroCopySend>::type_name(),
+        ]
+    };
+    assert_eq!(
+        names,
+        [
+            "rac::protocol::v1::JointState",
+            "rac::protocol::v1::TorqueCommand",
+            "rac::protocol::v1::RobotDescription",
+            "rac::protocol::v1::Telemetry",
+            "rac::protocol::v1::LatencyStats",
+            "rac::protocol::v1::StatusFlags",
+            "rac::protocol::v1::FaultFlags",
+            "rac::protocol::v1::CommandFlags",
+        ]
+    );
+    let versioned = format!("rac::protocol::v{PROTOCOL_VERSION}::");
+    for name in names {
+        assert!(
+            name.starts_with(&versioned),
+            "{name} does not carry v{PROTOCOL_VERSION}"
+        );
+    }
+}
+
+/// Flag bits and enum values are part of the wire format as well.
+#[test]
+fn flag_bits_and_enum_values_are_frozen() {
+    use protocol::controller_to_monitor::{ControlLaw, TimingMode};
+    use protocol::controller_to_plant::Mode;
+    use protocol::plant_to_controller::PlantKind;
+
+    assert_eq!(StatusFlags::SAFE_STATE.bits(), 1 << 0);
+    assert_eq!(StatusFlags::SAFE_HOLD.bits(), 1 << 1);
+    assert_eq!(StatusFlags::SAFE_DAMP.bits(), 1 << 2);
+    assert_eq!(StatusFlags::SAFE_BRAKE.bits(), 1 << 3);
+    assert_eq!(StatusFlags::LOCKSTEP.bits(), 1 << 4);
+    assert_eq!(StatusFlags::SIMULATED.bits(), 1 << 5);
+    assert_eq!(StatusFlags::TORQUE_MEASURED.bits(), 1 << 6);
+    assert_eq!(StatusFlags::HOLDING.bits(), 1 << 7);
+    assert_eq!(StatusFlags::ALL.bits(), 0xff);
+
+    assert_eq!(FaultFlags::COMMAND_TIMEOUT.bits(), 1 << 0);
+    assert_eq!(FaultFlags::NON_FINITE_COMMAND.bits(), 1 << 1);
+    assert_eq!(FaultFlags::JOINT_LIMIT.bits(), 1 << 2);
+    assert_eq!(FaultFlags::VELOCITY_LIMIT.bits(), 1 << 3);
+    assert_eq!(FaultFlags::TORQUE_LIMIT.bits(), 1 << 4);
+    assert_eq!(FaultFlags::UNKNOWN_MODE.bits(), 1 << 5);
+    assert_eq!(FaultFlags::JOINT_COUNT_MISMATCH.bits(), 1 << 6);
+    assert_eq!(FaultFlags::SEQUENCE_ERROR.bits(), 1 << 7);
+    assert_eq!(FaultFlags::NON_FINITE_STATE.bits(), 1 << 8);
+    assert_eq!(FaultFlags::SAFE_STOP_REQUESTED.bits(), 1 << 9);
+    assert_eq!(FaultFlags::DRIVER_ERROR.bits(), 1 << 10);
+    assert_eq!(FaultFlags::ALL.bits(), 0x7ff);
+
+    assert_eq!(CommandFlags::REQUEST_LEAVE_SAFE_STATE.bits(), 1 << 0);
+    assert_eq!(CommandFlags::ALL.bits(), 0x1);
+
+    assert_eq!(
+        [
+            Mode::Torque as u32,
+            Mode::Hold as u32,
+            Mode::SafeStop as u32
+        ],
+        [1, 2, 3]
+    );
+    assert_eq!(
+        [
+            PlantKind::Simulator as u32,
+            PlantKind::HardwareBridge as u32
+        ],
+        [1, 2]
+    );
+    assert_eq!(
+        [
+            TimingMode::ControllerClocked as u32,
+            TimingMode::PlantClocked as u32,
+            TimingMode::Lockstep as u32
+        ],
+        [1, 2, 3]
+    );
+    assert_eq!(
+        [ControlLaw::Coupled as u32, ControlLaw::Decoupled as u32],
+        [1, 2]
+    );
+}
+
+/// `zeroed()` really is all-zero bytes, so `loan_uninit().write_payload(T::zeroed())` and
+/// a zero-filled shared-memory chunk mean the same thing.
+#[test]
+fn zeroed_is_all_zero_bytes() {
+    fn bytes_of<T>(value: &T) -> &[u8] {
+        // SAFETY: the wire types have no padding (checked above), so every byte is
+        // initialised.
+        unsafe { core::slice::from_raw_parts((value as *const T).cast::<u8>(), size_of::<T>()) }
+    }
+    assert!(bytes_of(&JointState::zeroed()).iter().all(|&b| b == 0));
+    assert!(bytes_of(&TorqueCommand::zeroed()).iter().all(|&b| b == 0));
+    assert!(
+        bytes_of(&RobotDescription::zeroed())
+            .iter()
+            .all(|&b| b == 0)
+    );
+    assert!(bytes_of(&Telemetry::zeroed()).iter().all(|&b| b == 0));
+    assert_eq!(JointState::default(), JointState::zeroed());
+    assert_eq!(TorqueCommand::default(), TorqueCommand::zeroed());
+    assert_eq!(RobotDescription::default(), RobotDescription::zeroed());
+    assert_eq!(Telemetry::default(), Telemetry::zeroed());
+}
