@@ -118,10 +118,7 @@ impl<const N: usize> Dynamics<'_, N> {
     #[must_use]
     pub fn gravity_torques(&self) -> SVector<f64, N> {
         let a_g = Motion::new(Vector3::zeros(), -self.gravity);
-        let mut f = [Force::ZERO; N];
-        for i in 0..N {
-            f[i] = self.inertias[i].mul(&a_g);
-        }
+        let f = self.inertias.map(|inertia| inertia.mul(&a_g));
         back_project(&self.kin.screws, &f)
     }
 }

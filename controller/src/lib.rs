@@ -13,16 +13,22 @@
 //!   coupled (eq 35) and decoupled (eq 39) laws, the torque law (eq 2) and the pure
 //!   control step `Controller::step(state, t) -> Result<Command, Fault>`;
 //! - [`urdf`], [`scenario`] (feature `std`): the chain between two links of a URDF file,
-//!   and the TOML scenario files that configure a run.
+//!   and the TOML scenario files that configure a run;
+//! - [`rt`], [`daemon`] (features `rt`, `daemon`): real-time plumbing and the controller
+//!   daemon around the pure step.
 #![cfg_attr(not(feature = "std"), no_std)]
 #![warn(missing_docs)]
 
+#[cfg(feature = "daemon")]
+pub mod daemon;
 pub mod dynamics;
 pub mod fault;
 pub mod inertia;
 pub mod kinematics;
 pub mod law;
 pub mod model;
+#[cfg(feature = "rt")]
+pub mod rt;
 #[cfg(feature = "std")]
 pub mod scenario;
 pub mod screw;

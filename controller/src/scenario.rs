@@ -143,7 +143,7 @@ pub enum LawKind {
 }
 
 /// A gain: one number for all six axes, or six [rotation x y z, translation x y z].
-#[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
+#[derive(Clone, Copy, Debug, Deserialize, serde::Serialize, PartialEq)]
 #[serde(
     untagged,
     expecting = "a number, or a list of 6 numbers [rot x, y, z, trans x, y, z]"
@@ -399,7 +399,8 @@ impl LoadedScenario {
         }
     }
 
-    fn check(&self) -> Result<(), ConfigError> {
+    /// Checks every value's range (after a change to the scenario, too).
+    pub fn check(&self) -> Result<(), ConfigError> {
         let s = &self.scenario;
         if let Some(g) = &s.robot.gravity {
             self.finite("robot.gravity", g)?;

@@ -177,15 +177,16 @@ impl<const N: usize> Controller<N> {
             if !(q.is_finite() && qd.is_finite()) {
                 return Err(Fault::NonFiniteState { joint: i });
             }
-            if let Some(scale) = limits.velocity_scale {
-                if j.limits.velocity > 0.0 && qd.abs() > scale * j.limits.velocity {
-                    return Err(Fault::JointVelocityLimit { joint: i });
-                }
+            if let Some(scale) = limits.velocity_scale
+                && j.limits.velocity > 0.0
+                && qd.abs() > scale * j.limits.velocity
+            {
+                return Err(Fault::JointVelocityLimit { joint: i });
             }
-            if let Some(margin) = limits.position_margin {
-                if q < j.limits.lower - margin || q > j.limits.upper + margin {
-                    return Err(Fault::JointPositionLimit { joint: i });
-                }
+            if let Some(margin) = limits.position_margin
+                && (q < j.limits.lower - margin || q > j.limits.upper + margin)
+            {
+                return Err(Fault::JointPositionLimit { joint: i });
             }
         }
         Ok(())

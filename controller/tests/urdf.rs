@@ -51,7 +51,7 @@ fn two_joint_arm() -> String {
     .concat()
 }
 
-fn err(path: &PathBuf, base: &str, tip: &str) -> String {
+fn err(path: &std::path::Path, base: &str, tip: &str) -> String {
     let e = ChainDescription::from_file(path, base, tip).expect_err("must be refused");
     let msg = e.to_string();
     assert!(

@@ -173,7 +173,8 @@ impl<const N: usize> ArticulatedBodies<N> {
         for i in (0..N).rev() {
             u[i] = ia[i] * s[i];
             d[i] = s[i].dot(&u[i]);
-            if !(d[i] > 0.0) {
+            // Also refuses NaN.
+            if d[i].is_nan() || d[i] <= 0.0 {
                 return Err(Singular { joint: i });
             }
             uu[i] = tau[i] - s[i].dot(&pa[i]);

@@ -4,6 +4,7 @@
 use crate::mismatch::{BodyMismatch, Payload};
 use crate::sensor::{Noise, Sensor};
 use crate::sim::{Integrator, JointLosses, SimError, Simulator};
+use controller::model::Chain;
 use controller::scenario::{ConfigError, IntegratorKind, LoadedScenario};
 use controller::step::JointState;
 use nalgebra::{SVector, Vector3};
@@ -13,6 +14,8 @@ use nalgebra::{SVector, Vector3};
 pub struct SimulatedArm<const N: usize> {
     sim: Simulator<N>,
     sensor: Sensor<N>,
+    plant: Chain<N>,
+    physics_step: f64,
 }
 
 impl<const N: usize> SimulatedArm<N> {
@@ -49,15 +52,12 @@ impl<const N: usize> SimulatedArm<N> {
             qd_std: m.noise_qd_std,
             seed: m.noise_seed,
         });
+        let physics_step = 1.0 / p.physics_rate_hz;
         Ok(Self {
-            sim: Simulator::new(
-                &plant,
-                losses,
-                integrator,
-                1.0 / p.physics_rate_hz,
-                s.initial_state(),
-            ),
+            sim: Simulator::new(&plant, losses, integrator, physics_step, s.initial_state()),
             sensor: Sensor::new(noise, m.delay_ticks),
+            plant,
+            physics_step,
         })
     }
 
@@ -70,6 +70,19 @@ impl<const N: usize> SimulatedArm<N> {
     #[must_use]
     pub fn truth(&self) -> &JointState<N> {
         self.sim.state()
+    }
+
+    /// The plant's own chain: the model's with the declared mismatch (scaled bodies,
+    /// payload) applied, as the simulation integrates it. Joint losses are not part of it.
+    #[must_use]
+    pub fn plant_chain(&self) -> &Chain<N> {
+        &self.plant
+    }
+
+    /// The integrator's largest step [s] (the inverse of `plant.physics_rate_hz`).
+    #[must_use]
+    pub fn physics_step(&self) -> f64 {
+        self.physics_step
     }
 
     /// Simulated time [s].

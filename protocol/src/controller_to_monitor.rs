@@ -1,10 +1,16 @@
-//! Controller → monitor: [`Telemetry`], about 10 Hz. The controller publishes it without
-//! blocking its loop; a monitor attaches and detaches at any time (history 1).
+//! Controller → monitor: [`Telemetry`], about 10 Hz, and with each telemetry sample the
+//! [`HistogramSnapshot`] of the loop timings recorded since the previous one. The controller
+//! publishes both without blocking its loop; a monitor attaches and detaches at any time
+//! (telemetry history 1, histograms history 0: a monitor sees the intervals that end after
+//! it attached).
 //!
-//! Service: [`Topic::Telemetry`](crate::service::Topic::Telemetry).
+//! Services: [`Topic::Telemetry`](crate::service::Topic::Telemetry) and
+//! [`Topic::Histograms`](crate::service::Topic::Histograms).
 
 use iceoryx2_bb_derive_macros::ZeroCopySend;
 use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
+
+use core::fmt;
 
 use crate::UnknownValue;
 
@@ -222,6 +228,353 @@ impl Telemetry {
 }
 
 impl Default for Telemetry {
+    fn default() -> Self {
+        Self::zeroed()
+    }
+}
+
+/// The loop timings a [`HistogramSnapshot`] carries, in the order of
+/// [`HistogramSnapshot::metrics`] (the discriminant is the index). All in ns; each is the
+/// same quantity as the [`LatencyStats`] field of [`Telemetry`] named alongside.
+///
+/// The index is not sent as a value, so unlike the wire enums it starts at 0.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Metric {
+    /// Wake-up lateness ([`Telemetry::wake_lateness`]).
+    WakeLateness = 0,
+    /// Compute time of the control step ([`Telemetry::compute_time`]).
+    ComputeTime = 1,
+    /// State age when the step starts ([`Telemetry::state_age`]).
+    StateAge = 2,
+    /// State to torque ([`Telemetry::state_to_torque`]).
+    StateToTorque = 3,
+}
+
+impl Metric {
+    /// Every metric, in index order.
+    pub const ALL: [Metric; METRIC_COUNT] = [
+        Metric::WakeLateness,
+        Metric::ComputeTime,
+        Metric::StateAge,
+        Metric::StateToTorque,
+    ];
+
+    /// Index into [`HistogramSnapshot::metrics`].
+    #[must_use]
+    pub const fn index(self) -> usize {
+        self as usize
+    }
+
+    /// The name of the matching [`Telemetry`] field, e.g. `"wake_lateness"`.
+    #[must_use]
+    pub const fn as_str(self) -> &'static str {
+        match self {
+            Metric::WakeLateness => "wake_lateness",
+            Metric::ComputeTime => "compute_time",
+            Metric::StateAge => "state_age",
+            Metric::StateToTorque => "state_to_torque",
+        }
+    }
+}
+
+impl fmt::Display for Metric {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// Number of metrics in a [`HistogramSnapshot`].
+pub const METRIC_COUNT: usize = 4;
+
+/// Distinct histogram buckets a [`SparseHistogram`] holds.
+///
+/// An interval holds at most as many distinct buckets as samples: a 200 Hz loop records 20
+/// samples per 100 ms telemetry interval, a 1 kHz loop 100, so at the default telemetry
+/// period nothing is ever truncated, whatever the histogram precision. Only much longer
+/// intervals could exceed it: 512 contiguous buckets at 2 significant figures (each 0.4 to
+/// 0.8 % wide) span four octaves, e.g. 10 µs to 160 µs, a spread loop timings of one
+/// interval seldom fill. Samples that do not fit are counted in
+/// [`SparseHistogram::truncated`], never lost silently. Cost: 8 KiB per metric.
+pub const SPARSE_CAPACITY: usize = 512;
+
+/// The recorded buckets of one HDR histogram over one interval, sparse: entry `i < len` says
+/// `counts[i]` samples fell into the bucket holding `values[i]` (ns). Entries from `len` on
+/// are 0.
+///
+/// Fill it from an `hdrhistogram::Histogram<u64>` with `iter_recorded()`, pushing
+/// `(v.value_iterated_to(), v.count_since_last_iteration())`, without allocation:
+///
+/// ```
+/// use protocol::controller_to_monitor::SparseHistogram;
+/// let mut sparse = SparseHistogram::zeroed();
+/// assert!(sparse.push(52_000, 3));
+/// assert!(sparse.push(61_000, 1));
+/// assert_eq!(sparse.entries().collect::<Vec<_>>(), [(52_000, 3), (61_000, 1)]);
+/// assert_eq!(sparse.recorded(), 4);
+/// sparse.clear();
+/// assert!(sparse.is_empty());
+/// ```
+///
+/// The receiver rebuilds the sender's histogram exactly by creating one with the same
+/// configuration ([`HistogramSnapshot::lowest_discernible_ns`], `highest_trackable_ns`,
+/// `significant_figures`) and calling `record_n(value, count)` for every entry: any value
+/// of a bucket maps back to that bucket.
+#[repr(C)]
+#[derive(Clone, Copy, PartialEq, Eq, Hash, ZeroCopySend)]
+#[type_name("rac::protocol::v1::SparseHistogram")]
+pub struct SparseHistogram {
+    /// Entries used, `0..=SPARSE_CAPACITY`; read it with [`len`](Self::len).
+    pub len: u32,
+    /// Samples that did not fit (their buckets came after the first [`SPARSE_CAPACITY`]),
+    /// saturating; 0 when the histogram is complete.
+    pub truncated: u32,
+    /// A value inside each recorded bucket (ns), ascending when filled from
+    /// `iter_recorded()`.
+    pub values: [u64; SPARSE_CAPACITY],
+    /// Samples in each bucket (nonzero for entries below `len`).
+    pub counts: [u64; SPARSE_CAPACITY],
+}
+
+impl SparseHistogram {
+    /// Empty.
+    #[must_use]
+    pub const fn zeroed() -> Self {
+        Self {
+            len: 0,
+            truncated: 0,
+            values: [0; SPARSE_CAPACITY],
+            counts: [0; SPARSE_CAPACITY],
+        }
+    }
+
+    /// Entries used (at most [`SPARSE_CAPACITY`], even if `len` on the wire says more).
+    #[must_use]
+    pub const fn len(&self) -> usize {
+        let len = self.len as usize;
+        if len > SPARSE_CAPACITY {
+            SPARSE_CAPACITY
+        } else {
+            len
+        }
+    }
+
+    /// True if no entry is used.
+    #[must_use]
+    pub const fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// Appends `count` samples of the bucket holding `value` (ns). Returns false, and adds
+    /// `count` to [`truncated`](Self::truncated) (saturating), if all [`SPARSE_CAPACITY`]
+    /// entries are used. A `count` of 0 stores nothing and returns true. Constant time, no
+    /// allocation.
+    pub fn push(&mut self, value: u64, count: u64) -> bool {
+        if count == 0 {
+            return true;
+        }
+        let len = self.len();
+        if len == SPARSE_CAPACITY {
+            let added = u32::try_from(count).unwrap_or(u32::MAX);
+            self.truncated = self.truncated.saturating_add(added);
+            return false;
+        }
+        self.values[len] = value;
+        self.counts[len] = count;
+        self.len = (len + 1) as u32;
+        true
+    }
+
+    /// Empties it for the next interval (zeroes the used entries only, so entries from
+    /// `len` on stay 0). No allocation.
+    pub fn clear(&mut self) {
+        let len = self.len();
+        self.values[..len].fill(0);
+        self.counts[..len].fill(0);
+        self.len = 0;
+        self.truncated = 0;
+    }
+
+    /// The entries `(value_ns, count)` below `len`.
+    pub fn entries(&self) -> impl ExactSizeIterator<Item = (u64, u64)> + '_ {
+        let len = self.len();
+        self.values[..len]
+            .iter()
+            .copied()
+            .zip(self.counts[..len].iter().copied())
+    }
+
+    /// Samples held in the entries (excluding [`truncated`](Self::truncated)), saturating.
+    #[must_use]
+    pub fn recorded(&self) -> u64 {
+        self.counts[..self.len()]
+            .iter()
+            .fold(0u64, |sum, &c| sum.saturating_add(c))
+    }
+}
+
+impl Default for SparseHistogram {
+    fn default() -> Self {
+        Self::zeroed()
+    }
+}
+
+/// Shows the used entries only.
+impl fmt::Debug for SparseHistogram {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        struct Entries<'a>(&'a SparseHistogram);
+        impl fmt::Debug for Entries<'_> {
+            fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                f.debug_map().entries(self.0.entries()).finish()
+            }
+        }
+        f.debug_struct("SparseHistogram")
+            .field("len", &self.len)
+            .field("truncated", &self.truncated)
+            .field("entries", &Entries(self))
+            .finish()
+    }
+}
+
+/// A [`HistogramSnapshot`] refused by [`HistogramSnapshot::validate`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum SnapshotError {
+    /// The histogram configuration is not one `hdrhistogram` accepts.
+    #[error(
+        "histogram configuration lowest {lowest_ns} ns, highest {highest_ns} ns, {significant_figures} significant figures is invalid (need lowest >= 1, highest >= 2 x lowest, figures <= 5)"
+    )]
+    Config {
+        /// [`HistogramSnapshot::lowest_discernible_ns`].
+        lowest_ns: u64,
+        /// [`HistogramSnapshot::highest_trackable_ns`].
+        highest_ns: u64,
+        /// [`HistogramSnapshot::significant_figures`].
+        significant_figures: u32,
+    },
+    /// The interval ends before it starts.
+    #[error("interval ends at {end_ns} ns, before its start {start_ns} ns")]
+    Interval {
+        /// [`HistogramSnapshot::interval_start_ns`].
+        start_ns: u64,
+        /// [`HistogramSnapshot::interval_end_ns`].
+        end_ns: u64,
+    },
+    /// A metric's `len` exceeds [`SPARSE_CAPACITY`].
+    #[error("{metric}: len {len} exceeds the capacity {SPARSE_CAPACITY}")]
+    Len {
+        /// The metric.
+        metric: Metric,
+        /// Its `len`.
+        len: u32,
+    },
+}
+
+/// The loop timings the controller recorded during one telemetry interval, from
+/// [`interval_start_ns`](Self::interval_start_ns) to
+/// [`interval_end_ns`](Self::interval_end_ns) (its `CLOCK_MONOTONIC`), one [`SparseHistogram`] per [`Metric`], all values in ns. The
+/// controller publishes one with each [`Telemetry`] sample and then clears its interval
+/// histograms; consecutive snapshots cover consecutive intervals, so a monitor that adds
+/// them up gets every sample recorded while it listened (a gap in
+/// [`sequence`](Self::sequence) is a lost interval).
+///
+/// About 32 KiB: loan it (`loan_uninit().write_payload(HistogramSnapshot::zeroed())` or
+/// `loan()`) and fill it in place, never build it on the stack of the loop thread.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, ZeroCopySend)]
+#[type_name("rac::protocol::v1::HistogramSnapshot")]
+pub struct HistogramSnapshot {
+    /// Sequence number of this snapshot: 1, 2, … per controller instance.
+    pub sequence: u64,
+    /// Instance id of the controller process (as [`Telemetry::controller_instance`]).
+    pub controller_instance: u64,
+    /// Start of the interval: the controller's `CLOCK_MONOTONIC`, ns (the end of the previous
+    /// interval, or the first tick).
+    pub interval_start_ns: u64,
+    /// End of the interval: the controller's `CLOCK_MONOTONIC` when it took the snapshot, ns.
+    pub interval_end_ns: u64,
+    /// Histogram configuration the controller records with: lowest discernible value, ns
+    /// (`Histogram::new_with_bounds(low, high, sigfig)`; ≥ 1).
+    pub lowest_discernible_ns: u64,
+    /// Histogram configuration: highest trackable value, ns (≥ 2 × lowest; larger values are
+    /// recorded saturated to it).
+    pub highest_trackable_ns: u64,
+    /// Histogram configuration: significant figures, 0..=5.
+    pub significant_figures: u32,
+    /// Always 0.
+    pub reserved: u32,
+    /// One histogram per metric, indexed by [`Metric::index`]: wake-up lateness, compute
+    /// time, state age, state to torque.
+    pub metrics: [SparseHistogram; METRIC_COUNT],
+}
+
+impl HistogramSnapshot {
+    /// All fields 0, every histogram empty.
+    #[must_use]
+    pub const fn zeroed() -> Self {
+        Self {
+            sequence: 0,
+            controller_instance: 0,
+            interval_start_ns: 0,
+            interval_end_ns: 0,
+            lowest_discernible_ns: 0,
+            highest_trackable_ns: 0,
+            significant_figures: 0,
+            reserved: 0,
+            metrics: [SparseHistogram::zeroed(); METRIC_COUNT],
+        }
+    }
+
+    /// The histogram of `metric`.
+    #[must_use]
+    pub const fn metric(&self, metric: Metric) -> &SparseHistogram {
+        &self.metrics[metric.index()]
+    }
+
+    /// The histogram of `metric`, to fill.
+    pub const fn metric_mut(&mut self, metric: Metric) -> &mut SparseHistogram {
+        &mut self.metrics[metric.index()]
+    }
+
+    /// Empties every histogram (see [`SparseHistogram::clear`]); header fields stay.
+    pub fn clear(&mut self) {
+        for histogram in &mut self.metrics {
+            histogram.clear();
+        }
+    }
+
+    /// Checks the configuration (what `hdrhistogram` accepts), the interval, and every `len`.
+    ///
+    /// # Errors
+    /// The first [`SnapshotError`] found.
+    pub fn validate(&self) -> Result<(), SnapshotError> {
+        let (low, high, figures) = (
+            self.lowest_discernible_ns,
+            self.highest_trackable_ns,
+            self.significant_figures,
+        );
+        if low < 1 || high < low.saturating_mul(2) || figures > 5 {
+            return Err(SnapshotError::Config {
+                lowest_ns: low,
+                highest_ns: high,
+                significant_figures: figures,
+            });
+        }
+        if self.interval_end_ns < self.interval_start_ns {
+            return Err(SnapshotError::Interval {
+                start_ns: self.interval_start_ns,
+                end_ns: self.interval_end_ns,
+            });
+        }
+        for metric in Metric::ALL {
+            let len = self.metric(metric).len;
+            if len as usize > SPARSE_CAPACITY {
+                return Err(SnapshotError::Len { metric, len });
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Default for HistogramSnapshot {
     fn default() -> Self {
         Self::zeroed()
     }

@@ -8,13 +8,14 @@
 //! |---|---|---|---|
 //! | [`plant_to_controller`] | plant → controller | [`JointState`], [`RobotDescription`] | every sensor period; once at start (handshake) |
 //! | [`controller_to_plant`] | controller → plant | [`TorqueCommand`] | every control tick |
-//! | [`controller_to_monitor`] | controller → monitor | [`Telemetry`] | ≈ 10 Hz |
+//! | [`controller_to_monitor`] | controller → monitor | [`Telemetry`], [`HistogramSnapshot`] | ≈ 10 Hz |
 //! | [`service`] | — | [`ServiceNames`], [`Topic`], event ids | set-up |
 //!
 //! [`JointState`]: plant_to_controller::JointState
 //! [`RobotDescription`]: plant_to_controller::RobotDescription
 //! [`TorqueCommand`]: controller_to_plant::TorqueCommand
 //! [`Telemetry`]: controller_to_monitor::Telemetry
+//! [`HistogramSnapshot`]: controller_to_monitor::HistogramSnapshot
 //! [`ServiceNames`]: service::ServiceNames
 //! [`Topic`]: service::Topic
 //!

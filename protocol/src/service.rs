@@ -8,6 +8,7 @@
 //! | `<prefix>/torque_command` | publish-subscribe | [`TorqueCommand`] | controller → plant |
 //! | `<prefix>/robot_description` | publish-subscribe | [`RobotDescription`] | plant → controller |
 //! | `<prefix>/telemetry` | publish-subscribe | [`Telemetry`] | controller → monitor |
+//! | `<prefix>/histograms` | publish-subscribe | [`HistogramSnapshot`] | controller → monitor |
 //! | `<prefix>/<topic>/event` | event | — ([`event_id`]) | the same sender → receiver: wake-up |
 //!
 //! Publish-subscribe does not wake anyone: the sender of a topic also notifies its event
@@ -31,6 +32,7 @@
 //! [`RobotDescription`]: crate::plant_to_controller::RobotDescription
 //! [`TorqueCommand`]: crate::controller_to_plant::TorqueCommand
 //! [`Telemetry`]: crate::controller_to_monitor::Telemetry
+//! [`HistogramSnapshot`]: crate::controller_to_monitor::HistogramSnapshot
 
 use core::fmt;
 
@@ -73,15 +75,19 @@ pub enum Topic {
     RobotDescription,
     /// [`Telemetry`](crate::controller_to_monitor::Telemetry), controller → monitor.
     Telemetry,
+    /// [`HistogramSnapshot`](crate::controller_to_monitor::HistogramSnapshot), controller →
+    /// monitor, with each telemetry sample.
+    Histograms,
 }
 
 impl Topic {
     /// Every topic.
-    pub const ALL: [Topic; 4] = [
+    pub const ALL: [Topic; 5] = [
         Topic::JointState,
         Topic::TorqueCommand,
         Topic::RobotDescription,
         Topic::Telemetry,
+        Topic::Histograms,
     ];
 
     /// The name segment after the prefix.
@@ -92,6 +98,7 @@ impl Topic {
             Topic::TorqueCommand => "torque_command",
             Topic::RobotDescription => "robot_description",
             Topic::Telemetry => "telemetry",
+            Topic::Histograms => "histograms",
         }
     }
 
@@ -121,6 +128,17 @@ impl Topic {
             // controller never blocks (overflow drops the oldest).
             Topic::Telemetry => Qos {
                 history_size: 1,
+                subscriber_max_buffer_size: 16,
+                enable_safe_overflow: true,
+                max_publishers: 1,
+                max_subscribers: 8,
+            },
+            // Intervals, not state: no history (a late monitor starts with the next
+            // interval); 16 buffered cover a monitor polling as slowly as 1.6 s, and the
+            // controller never blocks (overflow drops the oldest, which the monitor sees as
+            // a gap in `sequence`).
+            Topic::Histograms => Qos {
+                history_size: 0,
                 subscriber_max_buffer_size: 16,
                 enable_safe_overflow: true,
                 max_publishers: 1,

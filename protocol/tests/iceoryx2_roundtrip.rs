@@ -15,7 +15,9 @@ use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError;
 use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 use iceoryx2::waitset::WaitSetRunResult;
-use protocol::controller_to_monitor::{ControlLaw, LatencyStats, Telemetry, TimingMode};
+use protocol::controller_to_monitor::{
+    ControlLaw, HistogramSnapshot, LatencyStats, Metric, Telemetry, TimingMode,
+};
 use protocol::controller_to_plant::{CommandFlags, Mode, TorqueCommand};
 use protocol::plant_to_controller::{
     FaultFlags, JointState, PlantKind, RobotDescription, StatusFlags,
@@ -201,6 +203,23 @@ fn every_wire_type_round_trips_between_two_nodes() {
     telemetry.timing_mode = TimingMode::ControllerClocked.into();
     telemetry.law = ControlLaw::Decoupled.into();
     round_trip(&controller, &monitor, &names, Topic::Telemetry, telemetry);
+
+    let mut snapshot = HistogramSnapshot::zeroed();
+    snapshot.sequence = 9;
+    snapshot.controller_instance = 0xc0de;
+    snapshot.interval_start_ns = 1_000_000_000;
+    snapshot.interval_end_ns = 1_100_000_000;
+    snapshot.lowest_discernible_ns = 1;
+    snapshot.highest_trackable_ns = 10_000_000_000;
+    snapshot.significant_figures = 2;
+    for (i, metric) in Metric::ALL.into_iter().enumerate() {
+        let base = 10_000 * (i as u64 + 1);
+        for k in 0..20 {
+            assert!(snapshot.metric_mut(metric).push(base + 100 * k, k + 1));
+        }
+    }
+    snapshot.validate().unwrap();
+    round_trip(&controller, &monitor, &names, Topic::Histograms, snapshot);
 }
 
 /// `Topic::qos` of the joint state: buffer 1 with safe overflow, so a subscriber only ever

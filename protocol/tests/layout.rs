@@ -7,7 +7,10 @@
 use core::mem::{align_of, offset_of, size_of};
 
 use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
-use protocol::controller_to_monitor::{LatencyStats, Telemetry};
+use protocol::controller_to_monitor::{
+    HistogramSnapshot, LatencyStats, METRIC_COUNT, Metric, SPARSE_CAPACITY, SparseHistogram,
+    Telemetry,
+};
 use protocol::controller_to_plant::{CommandFlags, TorqueCommand};
 use protocol::plant_to_controller::{FaultFlags, JointState, RobotDescription, StatusFlags};
 use protocol::{MAX_JOINTS, PROTOCOL_VERSION};
@@ -35,6 +38,8 @@ fn constants_are_frozen() {
     assert_eq!(MAX_JOINTS, 12);
     assert_eq!(PROTOCOL_VERSION, 1);
     assert_eq!(protocol::plant_to_controller::JOINT_NAME_CAPACITY, 64);
+    assert_eq!(SPARSE_CAPACITY, 512);
+    assert_eq!(METRIC_COUNT, 4);
 }
 
 #[test]
@@ -140,6 +145,46 @@ fn telemetry_layout() {
     });
 }
 
+#[test]
+fn sparse_histogram_layout() {
+    assert_layout!(SparseHistogram, size 8200, align 8, {
+        len: 0 + 4,
+        truncated: 4 + 4,
+        values: 8 + 4096,
+        counts: 4104 + 4096,
+    });
+}
+
+#[test]
+fn histogram_snapshot_layout() {
+    assert_layout!(HistogramSnapshot, size 32856, align 8, {
+        sequence: 0 + 8,
+        controller_instance: 8 + 8,
+        interval_start_ns: 16 + 8,
+        interval_end_ns: 24 + 8,
+        lowest_discernible_ns: 32 + 8,
+        highest_trackable_ns: 40 + 8,
+        significant_figures: 48 + 4,
+        reserved: 52 + 4,
+        metrics: 56 + 32800,
+    });
+}
+
+/// The metric order is the index into `HistogramSnapshot::metrics`.
+#[test]
+fn metric_order_is_frozen() {
+    assert_eq!(Metric::ALL.map(Metric::index), [0, 1, 2, 3], "index order");
+    assert_eq!(
+        Metric::ALL,
+        [
+            Metric::WakeLateness,
+            Metric::ComputeTime,
+            Metric::StateAge,
+            Metric::StateToTorque
+        ]
+    );
+}
+
 /// The iceoryx2 type names, which both processes compare when opening a service, are frozen
 /// too and carry the protocol version.
 #[test]
@@ -152,6 +197,8 @@ fn type_names_are_frozen_and_versioned() {
             <RobotDescription as ZeroCopySend>::type_name(),
             <Telemetry as ZeroCopySend>::type_name(),
             <LatencyStats as ZeroCopySend>::type_name(),
+            <HistogramSnapshot as ZeroCopySend>::type_name(),
+            <SparseHistogram as ZeroCopySend>::type_name(),
             <StatusFlags as ZeroCopySend>::type_name(),
             <FaultFlags as ZeroCopySend>::type_name(),
             <CommandFlags as ZeroCopySend>::type_name(),
@@ -165,6 +212,8 @@ fn type_names_are_frozen_and_versioned() {
             "rac::protocol::v1::RobotDescription",
             "rac::protocol::v1::Telemetry",
             "rac::protocol::v1::LatencyStats",
+            "rac::protocol::v1::HistogramSnapshot",
+            "rac::protocol::v1::SparseHistogram",
             "rac::protocol::v1::StatusFlags",
             "rac::protocol::v1::FaultFlags",
             "rac::protocol::v1::CommandFlags",
@@ -258,8 +307,15 @@ fn zeroed_is_all_zero_bytes() {
             .all(|&b| b == 0)
     );
     assert!(bytes_of(&Telemetry::zeroed()).iter().all(|&b| b == 0));
+    assert!(
+        bytes_of(&HistogramSnapshot::zeroed())
+            .iter()
+            .all(|&b| b == 0)
+    );
     assert_eq!(JointState::default(), JointState::zeroed());
     assert_eq!(TorqueCommand::default(), TorqueCommand::zeroed());
     assert_eq!(RobotDescription::default(), RobotDescription::zeroed());
     assert_eq!(Telemetry::default(), Telemetry::zeroed());
+    assert_eq!(HistogramSnapshot::default(), HistogramSnapshot::zeroed());
+    assert_eq!(SparseHistogram::default(), SparseHistogram::zeroed());
 }

@@ -1,7 +1,10 @@
 //! The validation helpers: enum conversions, joint names and their hash, the description
-//! check, finiteness, flags, and service names.
+//! check, finiteness, flags, service names and QoS, and the sparse histogram helpers.
 
-use protocol::controller_to_monitor::{ControlLaw, Telemetry, TimingMode};
+use protocol::controller_to_monitor::{
+    ControlLaw, HistogramSnapshot, Metric, SPARSE_CAPACITY, SnapshotError, SparseHistogram,
+    Telemetry, TimingMode,
+};
 use protocol::controller_to_plant::{CommandFlags, Mode, TorqueCommand};
 use protocol::hash::{fnv1a_64, joint_names_hash};
 use protocol::plant_to_controller::{
@@ -9,7 +12,7 @@ use protocol::plant_to_controller::{
     RobotDescription, StatusFlags,
 };
 use protocol::service::{
-    Channel, MAX_PREFIX_LEN, MAX_SERVICE_NAME_LEN, PrefixError, ServiceNames, Topic,
+    Channel, MAX_PREFIX_LEN, MAX_SERVICE_NAME_LEN, PrefixError, Qos, ServiceNames, Topic,
 };
 use protocol::{JointCountError, MAX_JOINTS, PROTOCOL_VERSION, UnknownValue, checked_joint_count};
 
@@ -320,7 +323,9 @@ fn service_names_follow_the_prefix() {
         (Topic::TorqueCommand, "rac/ur5e/torque_command"),
         (Topic::RobotDescription, "rac/ur5e/robot_description"),
         (Topic::Telemetry, "rac/ur5e/telemetry"),
+        (Topic::Histograms, "rac/ur5e/histograms"),
     ];
+    assert_eq!(expect.map(|(t, _)| t), Topic::ALL, "every topic, in order");
     for (topic, data) in expect {
         assert_eq!(names.data(topic).to_string(), data);
         assert_eq!(names.data(topic).to_fixed().as_str(), data);
@@ -395,4 +400,110 @@ fn prefixes_are_validated() {
         PrefixError::TooLong { len: 300 }.to_string(),
         format!("service prefix is 300 bytes long, at most {MAX_PREFIX_LEN} are allowed")
     );
+}
+
+/// The QoS of every topic is part of the contract: iceoryx2 refuses to open a service with
+/// other settings, so both sides must agree.
+#[test]
+fn qos_is_frozen() {
+    let qos = |history_size, subscriber_max_buffer_size, max_subscribers| Qos {
+        history_size,
+        subscriber_max_buffer_size,
+        enable_safe_overflow: true,
+        max_publishers: 1,
+        max_subscribers,
+    };
+    assert_eq!(Topic::JointState.qos(), qos(0, 1, 4));
+    assert_eq!(Topic::TorqueCommand.qos(), qos(0, 1, 4));
+    assert_eq!(Topic::RobotDescription.qos(), qos(1, 1, 4));
+    assert_eq!(Topic::Telemetry.qos(), qos(1, 16, 8));
+    assert_eq!(Topic::Histograms.qos(), qos(0, 16, 8));
+}
+
+#[test]
+fn sparse_histogram_fills_truncates_and_clears() {
+    let mut sparse = SparseHistogram::zeroed();
+    assert!(sparse.is_empty());
+    assert!(
+        sparse.push(7, 0),
+        "a count of 0 is accepted and stores nothing"
+    );
+    assert!(sparse.is_empty());
+    for i in 0..SPARSE_CAPACITY as u64 {
+        assert!(sparse.push(1000 + i, i + 1));
+    }
+    assert_eq!(sparse.len(), SPARSE_CAPACITY);
+    assert!(!sparse.push(99_999, 3));
+    assert!(!sparse.push(99_999, u64::MAX));
+    assert_eq!(sparse.truncated, u32::MAX, "saturates");
+    let n = SPARSE_CAPACITY as u64;
+    assert_eq!(sparse.recorded(), n * (n + 1) / 2);
+    assert_eq!(sparse.entries().len(), SPARSE_CAPACITY);
+    assert_eq!(sparse.entries().last(), Some((1000 + n - 1, n)));
+
+    sparse.clear();
+    assert_eq!(
+        sparse,
+        SparseHistogram::zeroed(),
+        "clear leaves no stale entries"
+    );
+
+    // A `len` beyond the capacity on the wire is clamped, never read out of bounds.
+    sparse.len = u32::MAX;
+    assert_eq!(sparse.len(), SPARSE_CAPACITY);
+    assert_eq!(sparse.entries().len(), SPARSE_CAPACITY);
+    sparse.clear();
+    assert_eq!(sparse, SparseHistogram::zeroed());
+
+    let mut one = SparseHistogram::zeroed();
+    one.push(52_000, 2);
+    assert_eq!(
+        format!("{one:?}"),
+        "SparseHistogram { len: 1, truncated: 0, entries: {52000: 2} }"
+    );
+}
+
+#[test]
+fn histogram_snapshot_validation() {
+    let mut snapshot = HistogramSnapshot::zeroed();
+    snapshot.lowest_discernible_ns = 1;
+    snapshot.highest_trackable_ns = 10_000_000_000;
+    snapshot.significant_figures = 2;
+    snapshot.interval_start_ns = 100;
+    snapshot.interval_end_ns = 200;
+    snapshot.metric_mut(Metric::StateAge).push(5, 1);
+    assert_eq!(snapshot.validate(), Ok(()));
+    assert_eq!(snapshot.metrics[2].len(), 1, "StateAge is index 2");
+
+    let mut bad = snapshot;
+    bad.significant_figures = 6;
+    assert!(matches!(bad.validate(), Err(SnapshotError::Config { .. })));
+    let mut bad = snapshot;
+    bad.lowest_discernible_ns = 0;
+    assert!(matches!(bad.validate(), Err(SnapshotError::Config { .. })));
+    let mut bad = snapshot;
+    bad.highest_trackable_ns = 1;
+    assert!(matches!(bad.validate(), Err(SnapshotError::Config { .. })));
+    let mut bad = snapshot;
+    bad.interval_end_ns = 99;
+    assert_eq!(
+        bad.validate(),
+        Err(SnapshotError::Interval {
+            start_ns: 100,
+            end_ns: 99
+        })
+    );
+    let mut bad = snapshot;
+    bad.metric_mut(Metric::StateToTorque).len = 513;
+    assert_eq!(
+        bad.validate(),
+        Err(SnapshotError::Len {
+            metric: Metric::StateToTorque,
+            len: 513
+        })
+    );
+
+    snapshot.clear();
+    assert!(snapshot.metrics.iter().all(SparseHistogram::is_empty));
+    assert_eq!(snapshot.interval_end_ns, 200, "clear keeps the header");
 }

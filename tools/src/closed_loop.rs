@@ -4,7 +4,7 @@
 
 use controller::fault::Fault;
 use controller::law::{TipMotion, Tracking};
-use controller::model::MAX_DOF;
+use controller::model::{Limits, MAX_DOF};
 use controller::scenario::{ConfigError, LoadedScenario};
 use controller::step::Controller;
 use controller::udq::{self, Pose};
@@ -38,6 +38,8 @@ pub struct Sample {
 pub struct RunLog {
     /// Joint names, base → tip.
     pub joints: Vec<String>,
+    /// Their limits (from the URDF), base → tip.
+    pub limits: Vec<Limits>,
     /// Control period [s].
     pub period: f64,
     /// One sample per control tick.
@@ -94,6 +96,7 @@ fn run_n<const N: usize>(s: &LoadedScenario) -> Result<RunLog, RunError> {
     let ticks = (s.duration() / period).round() as usize + 1;
     let mut log = RunLog {
         joints: s.chain.joint_names.clone(),
+        limits: chain.limits().to_vec(),
         period,
         samples: Vec::with_capacity(ticks),
         fault: None,

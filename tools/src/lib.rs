@@ -4,5 +4,9 @@
 
 pub mod cli;
 pub mod closed_loop;
+pub mod demo;
 pub mod inspect;
 pub mod metrics;
+pub mod monitor;
+pub mod plots;
+pub mod report;

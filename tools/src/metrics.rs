@@ -23,6 +23,11 @@ pub struct Summary {
     pub max_torque_nm: f64,
     /// Ticks in which at least one joint torque was saturated.
     pub saturated_ticks: usize,
+    /// Ticks in which at least one joint was outside its URDF position limits (the
+    /// simulated plant has no joint stops).
+    pub position_limit_ticks: usize,
+    /// Ticks in which at least one joint moved faster than its URDF velocity limit.
+    pub velocity_limit_ticks: usize,
 }
 
 /// RMSE and (population) standard deviation of a series.
@@ -68,6 +73,26 @@ impl Summary {
                 .flat_map(|s| s.tau[..n].iter().map(|t| t.abs()))
                 .fold(0.0, f64::max),
             saturated_ticks: log.samples.iter().filter(|s| s.saturated != 0).count(),
+            position_limit_ticks: log
+                .samples
+                .iter()
+                .filter(|s| {
+                    log.limits
+                        .iter()
+                        .zip(&s.q)
+                        .any(|(l, q)| *q < l.lower || *q > l.upper)
+                })
+                .count(),
+            velocity_limit_ticks: log
+                .samples
+                .iter()
+                .filter(|s| {
+                    log.limits
+                        .iter()
+                        .zip(&s.qd)
+                        .any(|(l, v)| l.velocity > 0.0 && v.abs() > l.velocity)
+                })
+                .count(),
         }
     }
 }

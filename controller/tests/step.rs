@@ -1,0 +1,158 @@
+//! The control step's contract: a non-finite input or intermediate value is a fault,
+//! never a non-finite torque; faults latch until cleared; reflexes fire; torques saturate.
+
+mod common;
+use common::baxter;
+use controller::fault::{Fault, Stage};
+use controller::law::{Gains, Law};
+use controller::step::{Controller, JointState, SafetyLimits, Settings};
+use controller::trajectory::Trajectory;
+use nalgebra::SVector;
+
+fn q0() -> SVector<f64, 7> {
+    SVector::from_column_slice(&[-0.33, -0.73, -0.54, 1.13, 0.29, 1.07, -1.65])
+}
+
+fn controller(law: Law, limits: SafetyLimits) -> Controller<7> {
+    let chain = baxter();
+    let hold = chain.forward_kinematics(&q0());
+    Controller::new(
+        chain,
+        Settings {
+            law,
+            trajectory: Trajectory::Hold(hold),
+            damping: 1e-3,
+            null_space: None,
+            limits,
+        },
+    )
+}
+
+const NO_LIMITS: SafetyLimits = SafetyLimits {
+    velocity_scale: None,
+    position_margin: None,
+};
+
+fn at_rest() -> JointState<7> {
+    JointState {
+        q: q0(),
+        qd: SVector::zeros(),
+    }
+}
+
+#[test]
+fn holding_still_commands_gravity_compensation() {
+    for law in [
+        Law::Coupled(Gains::uniform(190.0, 6.0)),
+        Law::Decoupled(Gains::uniform(190.0, 6.0)),
+    ] {
+        let mut c = controller(law, NO_LIMITS);
+        let cmd = c.step(&at_rest(), 0.0).unwrap();
+        let g = c
+            .chain()
+            .dynamics(&c.chain().kinematics(&q0()))
+            .gravity_torques();
+        assert!(
+            (cmd.tau - g).norm() < 1e-9,
+            "{}: τ {} vs G {}",
+            law.name(),
+            cmd.tau,
+            g
+        );
+        assert_eq!(cmd.saturated, 0);
+        assert!(cmd.tracking.position_norm() < 1e-12);
+    }
+}
+
+#[test]
+fn non_finite_states_are_faults_that_latch() {
+    let mut c = controller(Law::Coupled(Gains::uniform(190.0, 6.0)), NO_LIMITS);
+    for (joint, bad) in [(2, f64::NAN), (5, f64::INFINITY)] {
+        c.clear_fault();
+        let mut s = at_rest();
+        s.qd[joint] = bad;
+        assert_eq!(c.step(&s, 0.0), Err(Fault::NonFiniteState { joint }));
+        // Latched: a good state does not clear it ...
+        assert_eq!(
+            c.step(&at_rest(), 0.005),
+            Err(Fault::NonFiniteState { joint })
+        );
+        assert_eq!(c.fault(), Some(Fault::NonFiniteState { joint }));
+    }
+    // ... only the explicit request does.
+    c.clear_fault();
+    assert!(c.step(&at_rest(), 0.01).is_ok());
+    assert_eq!(
+        c.step(&at_rest(), f64::NAN),
+        Err(Fault::NonFinite {
+            stage: Stage::Reference
+        })
+    );
+}
+
+#[test]
+fn non_finite_intermediates_are_faults_not_torques() {
+    // NaN gains poison the law; NaN damping poisons the solve.
+    let mut c = controller(Law::Coupled(Gains::uniform(f64::NAN, 6.0)), NO_LIMITS);
+    assert_eq!(
+        c.step(&at_rest(), 0.0),
+        Err(Fault::NonFinite { stage: Stage::Law })
+    );
+    let chain = baxter();
+    let hold = chain.forward_kinematics(&q0());
+    let settings = Settings {
+        law: Law::Decoupled(Gains::uniform(190.0, 6.0)),
+        trajectory: Trajectory::Hold(hold),
+        damping: f64::NAN,
+        null_space: None,
+        limits: NO_LIMITS,
+    };
+    let mut c = Controller::new(chain, settings);
+    assert_eq!(
+        c.step(&at_rest(), 0.0),
+        Err(Fault::NonFinite {
+            stage: Stage::Solve
+        })
+    );
+    // Astronomically large but finite velocities overflow to ∞ in C·q̇.
+    let mut c = controller(Law::Coupled(Gains::uniform(190.0, 6.0)), NO_LIMITS);
+    let s = JointState {
+        q: q0(),
+        qd: SVector::from_element(1e200),
+    };
+    assert!(matches!(c.step(&s, 0.0), Err(Fault::NonFinite { .. })));
+}
+
+#[test]
+fn joint_limit_reflexes_fire() {
+    let limits = SafetyLimits {
+        velocity_scale: Some(1.0),
+        position_margin: Some(0.0),
+    };
+    let mut c = controller(Law::Coupled(Gains::uniform(190.0, 6.0)), limits);
+    let mut s = at_rest();
+    s.qd[4] = 4.5; // right_w0 is limited to 4 rad/s
+    assert_eq!(c.step(&s, 0.0), Err(Fault::JointVelocityLimit { joint: 4 }));
+    c.clear_fault();
+    let mut s = at_rest();
+    s.q[3] = -0.2; // right_e1 ∈ [-0.05, 2.618]
+    assert_eq!(c.step(&s, 0.0), Err(Fault::JointPositionLimit { joint: 3 }));
+}
+
+#[test]
+fn large_errors_saturate_at_the_effort_limits() {
+    let mut c = controller(Law::Coupled(Gains::uniform(190.0, 6.0)), NO_LIMITS);
+    let mut s = at_rest();
+    s.q[1] += 0.4;
+    s.q[5] -= 0.5;
+    let cmd = c.step(&s, 0.0).unwrap();
+    assert_ne!(cmd.saturated, 0);
+    for (i, l) in c.chain().limits().iter().enumerate() {
+        assert!(cmd.tau[i].abs() <= l.effort);
+        assert_eq!(
+            cmd.saturated & (1 << i) != 0,
+            cmd.tau[i].abs() == l.effort,
+            "joint {i}"
+        );
+    }
+}

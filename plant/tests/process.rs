@@ -1,0 +1,538 @@
+//! The real `rac-plant` binary on the paper scenario, driven over iceoryx2 by a fake
+//! controller in the test: the handshake, the sensor rate, the safe-state rules and the
+//! watchdog in real time; lockstep against the in-process closed loop, bit for bit; CLI
+//! refusals; a restart after `kill -9`.
+//!
+//! Every test uses its own prefix `rac/test/<pid>/<name>`, so tests run in parallel. Timing
+//! bounds are generous (the machines stall for tens of ms now and then).
+
+mod common;
+
+use common::{
+    BAXTER, FakeController, N, REAL_TIME, gravity, model_state, prefix, q_of, scenario,
+    scenario_path,
+};
+use controller::step::Controller;
+use core::time::Duration;
+use plant::arm::SimulatedArm;
+use protocol::PROTOCOL_VERSION;
+use protocol::controller_to_plant::Mode;
+use protocol::plant_to_controller::{FaultFlags, JointState, PlantKind, StatusFlags};
+use std::path::PathBuf;
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::time::Instant;
+
+fn temp_file(test: &str, what: &str) -> PathBuf {
+    std::env::temp_dir().join(format!("rac-plant-{}-{test}-{what}", std::process::id()))
+}
+
+/// A running `rac-plant`, stderr to a file; killed if the test ends without stopping it.
+struct Plant {
+    child: Child,
+    log: PathBuf,
+}
+
+impl Plant {
+    fn start(test: &str, args: &[&str]) -> Self {
+        let log = temp_file(test, "stderr.log");
+        let child = Command::new(env!("CARGO_BIN_EXE_rac-plant"))
+            .arg("--scenario")
+            .arg(scenario_path())
+            .args(["--prefix", &prefix(test)])
+            .args(args)
+            .env("RUST_LOG", "info")
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(std::fs::File::create(&log).unwrap())
+            .spawn()
+            .unwrap();
+        Self { child, log }
+    }
+
+    fn log(&self) -> String {
+        std::fs::read_to_string(&self.log).unwrap_or_default()
+    }
+
+    fn signal(&self, signal: i32) {
+        // SAFETY: kill(2) with the pid of our own child.
+        unsafe { libc::kill(self.child.id() as i32, signal) };
+    }
+
+    /// Waits for the process to exit by itself.
+    fn wait(mut self, timeout: Duration) -> (ExitStatus, String) {
+        let start = Instant::now();
+        loop {
+            if let Some(status) = self.child.try_wait().unwrap() {
+                return (status, self.log());
+            }
+            assert!(
+                start.elapsed() < timeout,
+                "the plant did not exit within {timeout:?}; its log:\n{}",
+                self.log()
+            );
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+
+    /// SIGTERM, then waits: a clean stop.
+    fn stop(self) -> (ExitStatus, String) {
+        self.signal(libc::SIGTERM);
+        self.wait(Duration::from_secs(10))
+    }
+}
+
+impl Drop for Plant {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+        let _ = std::fs::remove_file(&self.log);
+    }
+}
+
+fn assert_clean_exit((status, log): (ExitStatus, String)) -> String {
+    assert_eq!(status.code(), Some(0), "plant exit status; its log:\n{log}");
+    log
+}
+
+#[test]
+fn handshake_and_states_at_the_sensor_rate() {
+    let plant = Plant::start("handshake", &[]);
+    let ctl = FakeController::new("handshake");
+    let d = ctl.description(Duration::from_secs(10));
+    d.validate().unwrap();
+    assert_eq!(d.protocol_version, PROTOCOL_VERSION);
+    assert_eq!(d.joint_count, N as u32);
+    let names: Vec<&str> = (0..N).map(|i| d.joint_name(i).unwrap()).collect();
+    assert_eq!(names, BAXTER);
+    assert_eq!(
+        d.joint_names_hash,
+        protocol::hash::joint_names_hash(&BAXTER)
+    );
+    assert_eq!(d.plant_kind(), Ok(PlantKind::Simulator));
+    assert_eq!((d.physics_rate_hz, d.sensor_rate_hz), (1000.0, 200.0));
+    assert_ne!(d.instance_id, 0);
+    assert_eq!(d.effort_max[1], 100.0);
+
+    // One second of states: about 200, each 5 ms of plant time after the last.
+    let first = ctl.state();
+    let start = Instant::now();
+    let mut states = vec![first];
+    while start.elapsed() < Duration::from_secs(1) {
+        if let Some(s) = ctl.next_state(Duration::from_millis(100)) {
+            states.push(s);
+        }
+    }
+    let last = states.last().unwrap();
+    let published = last.sequence - first.sequence;
+    let expected = if REAL_TIME { 100..=300 } else { 5..=300 };
+    assert!(
+        expected.contains(&published),
+        "{published} states published in 1 s at 200 Hz"
+    );
+    let received = states.len() as u64 - 1;
+    assert!(
+        received >= published / 2,
+        "received {received} of {published}"
+    );
+    for pair in states.windows(2) {
+        let (a, b) = (&pair[0], &pair[1]);
+        assert!(b.sequence > a.sequence && b.timestamp_ns > a.timestamp_ns);
+        assert_eq!(
+            b.plant_time_ns - a.plant_time_ns,
+            5_000_000 * (b.sequence - a.sequence)
+        );
+    }
+    for s in &states {
+        assert_eq!(s.plant_instance, d.instance_id);
+        assert_eq!(s.joint_count, N as u32);
+        assert_eq!(
+            s.status,
+            StatusFlags::SAFE_STATE | StatusFlags::SAFE_HOLD | StatusFlags::SIMULATED
+        );
+        assert_eq!(s.faults, FaultFlags::EMPTY);
+        assert!(s.is_finite(N));
+    }
+    // Holding at the scenario's initial state.
+    let q0 = scenario().scenario.initial.q.clone();
+    for (q, q0) in q_of(last).iter().zip(&q0) {
+        assert!((q - q0).abs() < 1e-3, "{q} vs {q0}");
+    }
+    let log = assert_clean_exit(plant.stop());
+    assert!(log.contains("plant stopped"), "{log}");
+}
+
+#[test]
+fn leaves_the_safe_state_on_request_and_holds_when_commands_stop() {
+    let plant = Plant::start("timeout", &[]);
+    let mut ctl = FakeController::new("timeout");
+    ctl.description(Duration::from_secs(10));
+    assert!(ctl.state().status.contains(StatusFlags::SAFE_STATE));
+
+    // Without the request, torque commands leave the plant in its safe state.
+    let seen = ctl.drive(20, |s| (Mode::Torque, gravity(s), false));
+    assert!(
+        seen.iter()
+            .all(|s| s.status.contains(StatusFlags::SAFE_STATE))
+    );
+
+    // With it, the plant leaves, applies the torques and says which command it applied.
+    let seen = ctl.drive(60, |s| (Mode::Torque, gravity(s), true));
+    let running: Vec<_> = seen
+        .iter()
+        .filter(|s| !s.status.contains(StatusFlags::SAFE_STATE))
+        .collect();
+    assert!(
+        running.len() > 10,
+        "{} states outside the safe state",
+        running.len()
+    );
+    let last = running.last().unwrap();
+    assert_eq!(last.status, StatusFlags::SIMULATED);
+    assert_eq!(last.faults, FaultFlags::EMPTY);
+    assert!(last.last_command_sequence > 0 && last.last_command_sequence <= ctl.sequence);
+
+    // Zero torque for 4 periods (20 ms): the arm starts to fall; then silence.
+    let falling = ctl.drive(4, |_| (Mode::Torque, [0.0; N], false));
+    let silent_from = falling.last().unwrap().plant_time_ns;
+    let entered = ctl.wait_for(Duration::from_secs(5), |s| {
+        s.status.contains(StatusFlags::SAFE_STATE)
+    });
+    // Watchdog: 3 control periods of plant loop iterations (+ the last command's period
+    // and the state that shows it).
+    assert!(
+        entered.plant_time_ns - silent_from <= 50_000_000,
+        "safe state {} ms after the last command",
+        (entered.plant_time_ns - silent_from) / 1_000_000
+    );
+    assert_eq!(
+        entered.status,
+        StatusFlags::SAFE_STATE | StatusFlags::SAFE_HOLD | StatusFlags::SIMULATED
+    );
+    assert_eq!(entered.faults, FaultFlags::COMMAND_TIMEOUT);
+
+    // It holds: after settling (the default hold is soft, K_p = effort limit per rad,
+    // critically damped per joint), q barely moves over a second (gravity compensated).
+    let t = entered.plant_time_ns;
+    let a = ctl.wait_for(Duration::from_secs(20), |s| {
+        s.plant_time_ns >= t + 1_500_000_000
+    });
+    let b = ctl.wait_for(Duration::from_secs(20), |s| {
+        s.plant_time_ns >= a.plant_time_ns + 1_000_000_000
+    });
+    for j in 0..N {
+        assert!(
+            (b.q[j] - a.q[j]).abs() < 1e-3,
+            "joint {j} moved {} rad while holding",
+            b.q[j] - a.q[j]
+        );
+        assert!(
+            (b.q[j] - entered.q[j]).abs() < 0.05,
+            "joint {j} far from the hold"
+        );
+    }
+    assert_eq!(b.faults, FaultFlags::COMMAND_TIMEOUT);
+    let log = assert_clean_exit(plant.stop());
+    assert!(log.contains("entered the safe state"), "{log}");
+    assert!(log.contains("left the safe state"), "{log}");
+}
+
+#[test]
+fn safe_stop_and_invalid_commands_enter_the_safe_state() {
+    let plant = Plant::start("safe_stop", &["--safe-mode", "damp"]);
+    let mut ctl = FakeController::new("safe_stop");
+    ctl.description(Duration::from_secs(10));
+    let damp = StatusFlags::SAFE_STATE | StatusFlags::SAFE_DAMP | StatusFlags::SIMULATED;
+    assert_eq!(ctl.state().status, damp);
+
+    let leave = |ctl: &mut FakeController| {
+        let seen = ctl.drive(30, |s| (Mode::Torque, gravity(s), true));
+        assert!(
+            seen.iter()
+                .any(|s| !s.status.contains(StatusFlags::SAFE_STATE)),
+            "the plant did not leave its safe state"
+        );
+    };
+    let faulted = |ctl: &mut FakeController, fault: FaultFlags| {
+        let s = ctl.wait_for(Duration::from_secs(2), |s| !s.faults.is_empty());
+        assert_eq!(s.status, damp);
+        assert_eq!(s.faults, fault);
+    };
+
+    leave(&mut ctl);
+    let s = ctl.state();
+    ctl.send(Mode::SafeStop, &[0.0; N], s.sequence, false);
+    faulted(&mut ctl, FaultFlags::SAFE_STOP_REQUESTED);
+
+    leave(&mut ctl);
+    let s = ctl.state();
+    let mut tau = gravity(&s);
+    tau[3] = f64::NAN;
+    ctl.send(Mode::Torque, &tau, s.sequence, true);
+    faulted(&mut ctl, FaultFlags::NON_FINITE_COMMAND);
+
+    // Hold on request: no safe state, HOLDING.
+    leave(&mut ctl);
+    let seen = ctl.drive(20, |_| (Mode::Hold, [0.0; N], false));
+    assert_eq!(
+        seen.last().unwrap().status,
+        StatusFlags::HOLDING | StatusFlags::SIMULATED
+    );
+    let log = assert_clean_exit(plant.stop());
+    assert!(log.contains("NON_FINITE_COMMAND"), "{log}");
+}
+
+/// One lockstep run of the plant driven by the real controller step: the states it
+/// published, and its record.
+fn lockstep_run(test: &str, duration: f64) -> (Vec<JointState>, String) {
+    let record = temp_file(test, "record.csv");
+    let duration_arg = duration.to_string();
+    let plant = Plant::start(
+        test,
+        &[
+            "--lockstep",
+            "--duration",
+            &duration_arg,
+            "--record",
+            record.to_str().unwrap(),
+        ],
+    );
+    let mut ctl = FakeController::new(test);
+    let d = ctl.description(Duration::from_secs(10));
+    let s = scenario();
+    let chain = s.chain::<N>().unwrap();
+    let mut controller = Controller::new(chain.clone(), s.settings(&chain).unwrap());
+    let period = s.control_period();
+    let ticks = (duration / period).round() as u64 + 1;
+    let mut states = Vec::new();
+    while (states.len() as u64) < ticks {
+        let state = ctl.state();
+        if states
+            .last()
+            .is_some_and(|l: &JointState| l.sequence == state.sequence)
+        {
+            continue; // a re-send of a state already answered
+        }
+        let k = states.len() as u64;
+        assert_eq!(state.sequence, k + 1);
+        assert_eq!(state.plant_instance, d.instance_id);
+        let command = controller
+            .step(&model_state(&state), k as f64 * period)
+            .unwrap();
+        let tau: [f64; N] = core::array::from_fn(|i| command.tau[i]);
+        ctl.send(Mode::Torque, &tau, state.sequence, true);
+        states.push(state);
+    }
+    assert_clean_exit(plant.wait(Duration::from_secs(30)));
+    let csv = std::fs::read_to_string(&record).unwrap();
+    std::fs::remove_file(&record).unwrap();
+    (states, csv)
+}
+
+/// Checks a lockstep run (published states and record) against the in-process loop of
+/// `tools::closed_loop` (measure, step, advance for T), bit for bit.
+fn assert_matches_the_closed_loop(states: &[JointState], csv: &str) {
+    // The in-process loop of tools::closed_loop: measure, step, advance for T.
+    let s = scenario();
+    let chain = s.chain::<N>().unwrap();
+    let mut controller = Controller::new(chain.clone(), s.settings(&chain).unwrap());
+    let mut arm = SimulatedArm::<N>::from_scenario(&s).unwrap();
+    let period = s.control_period();
+    let mut rows = csv.lines();
+    let header: Vec<String> = BAXTER
+        .iter()
+        .map(|j| format!("q_{j}"))
+        .chain(BAXTER.iter().map(|j| format!("qd_{j}")))
+        .chain(BAXTER.iter().map(|j| format!("tau_{j}")))
+        .collect();
+    assert_eq!(rows.next().unwrap(), format!("t,{}", header.join(",")));
+    for (k, state) in states.iter().enumerate() {
+        let t = k as f64 * period;
+        let measured = arm.measure();
+        let command = controller.step(&measured, t).unwrap();
+        let truth = *arm.truth();
+        assert_eq!(model_state(state), measured, "published state {k}");
+        assert_eq!(state.plant_time_ns, k as u64 * 5_000_000);
+        assert!(state.status.contains(StatusFlags::LOCKSTEP));
+        if k > 0 {
+            assert!(!state.status.contains(StatusFlags::SAFE_STATE), "state {k}");
+            assert_eq!(state.last_command_sequence, k as u64);
+        }
+        let row: Vec<f64> = rows
+            .next()
+            .unwrap_or_else(|| panic!("record row {k}"))
+            .split(',')
+            .map(|v| v.parse().unwrap())
+            .collect();
+        assert_eq!(row[0], t, "row {k}: t");
+        assert_eq!(&row[1..1 + N], truth.q.as_slice(), "row {k}: q");
+        assert_eq!(&row[1 + N..1 + 2 * N], truth.qd.as_slice(), "row {k}: qd");
+        assert_eq!(&row[1 + 2 * N..], command.tau.as_slice(), "row {k}: tau");
+        arm.advance(&command.tau, period).unwrap();
+    }
+    assert!(rows.next().is_none(), "more rows than states");
+}
+
+#[test]
+fn lockstep_reproduces_the_in_process_closed_loop_bit_for_bit() {
+    let duration = 1.0;
+    let (first, csv) = lockstep_run("lockstep_a", duration);
+
+    assert_eq!(first.len(), 201);
+    assert_matches_the_closed_loop(&first, &csv);
+
+    // Deterministic: a second run gives identical states (timestamps aside).
+    let (second, _) = lockstep_run("lockstep_b", duration);
+    assert_eq!(second.len(), first.len());
+    for (a, b) in first.iter().zip(&second) {
+        assert_eq!((a.sequence, a.plant_time_ns), (b.sequence, b.plant_time_ns));
+        assert_eq!((a.q, a.qd, a.status), (b.q, b.qd, b.status));
+    }
+}
+
+#[test]
+fn lockstep_steps_once_per_answer_and_times_out_into_the_safe_state() {
+    let plant = Plant::start(
+        "lockstep_wait",
+        &["--lockstep", "--lockstep-timeout", "0.3"],
+    );
+    let mut ctl = FakeController::new("lockstep_wait");
+    ctl.description(Duration::from_secs(10));
+    // State 0 is re-sent until answered: same sequence, same plant time.
+    let s0 = ctl.state();
+    let again = ctl.state();
+    assert_eq!((s0.sequence, s0.plant_time_ns), (1, 0));
+    assert_eq!((again.sequence, again.q), (s0.sequence, s0.q));
+    assert!(again.timestamp_ns > s0.timestamp_ns);
+
+    ctl.send(Mode::Torque, &gravity(&s0), 1, true);
+    let s1 = ctl.wait_for(Duration::from_secs(5), |s| s.sequence == 2);
+    assert_eq!(s1.plant_time_ns, 5_000_000);
+    assert_eq!(s1.status, StatusFlags::LOCKSTEP | StatusFlags::SIMULATED);
+    assert_eq!(s1.last_command_sequence, ctl.sequence);
+
+    // A command that does not answer the current state does not advance it.
+    ctl.send(Mode::Torque, &gravity(&s1), 1, false);
+    ctl.send(Mode::Torque, &gravity(&s1), 2, false);
+    let s2 = ctl.wait_for(Duration::from_secs(5), |s| s.sequence == 3);
+    assert_eq!(s2.plant_time_ns, 10_000_000);
+
+    // No answer within 0.3 s: the safe state, and the plant waits on without advancing.
+    let timed_out = ctl.wait_for(Duration::from_secs(5), |s| {
+        s.status.contains(StatusFlags::SAFE_STATE)
+    });
+    assert_eq!((timed_out.sequence, timed_out.q), (3, s2.q));
+    assert_eq!(timed_out.faults, FaultFlags::COMMAND_TIMEOUT);
+    // Answering while safe advances under the safe behaviour; asking leaves it.
+    ctl.send(Mode::SafeStop, &[0.0; N], 3, false);
+    let s3 = ctl.wait_for(Duration::from_secs(5), |s| s.sequence == 4);
+    assert!(
+        s3.status
+            .contains(StatusFlags::SAFE_STATE | StatusFlags::SAFE_HOLD)
+    );
+    assert_eq!(
+        s3.faults,
+        FaultFlags::COMMAND_TIMEOUT | FaultFlags::SAFE_STOP_REQUESTED
+    );
+    ctl.send(Mode::Torque, &gravity(&s3), 4, true);
+    let s4 = ctl.wait_for(Duration::from_secs(5), |s| s.sequence == 5);
+    assert_eq!(s4.status, StatusFlags::LOCKSTEP | StatusFlags::SIMULATED);
+    assert_eq!(s4.plant_time_ns, 20_000_000);
+    assert_clean_exit(plant.stop());
+}
+
+#[test]
+fn bad_flags_and_files_are_refused_naming_them() {
+    let run = |args: &[&str]| {
+        let out = Command::new(env!("CARGO_BIN_EXE_rac-plant"))
+            .args(args)
+            .output()
+            .unwrap();
+        (
+            out.status.code(),
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        )
+    };
+    let paper = scenario_path();
+    let paper = paper.to_str().unwrap();
+    for (args, named) in [
+        (vec!["--sensor-rate-hz", "0"], "--sensor-rate-hz"),
+        (vec!["--sensor-rate-hz", "5000"], "--sensor-rate-hz"),
+        (
+            vec!["--lockstep", "--sensor-rate-hz", "100"],
+            "--sensor-rate-hz",
+        ),
+        (
+            vec!["--command-timeout-periods", "0"],
+            "--command-timeout-periods",
+        ),
+        (
+            vec!["--command-timeout-periods", "-2"],
+            "--command-timeout-periods",
+        ),
+        (vec!["--duration", "-1"], "--duration"),
+        (vec!["--lockstep-timeout", "0"], "--lockstep-timeout"),
+        (vec!["--prefix", "bad prefix"], "--prefix"),
+        (vec!["--priority", "0"], "--priority"),
+        (vec!["--safe-mode", "brake"], "--safe-mode"),
+    ] {
+        let mut all = vec!["--scenario", paper, "--check-config"];
+        all.extend(args.iter());
+        let (code, stderr) = run(&all);
+        assert_eq!(code, Some(2), "{args:?}: {stderr}");
+        assert!(
+            stderr.contains(named),
+            "{args:?} must name {named}: {stderr}"
+        );
+    }
+    let (code, stderr) = run(&["--scenario", "no/such/scenario.toml"]);
+    assert_eq!(code, Some(2));
+    assert!(stderr.contains("no/such/scenario.toml"), "{stderr}");
+    let (code, stderr) = run(&["--scenario", paper, "--check-config"]);
+    assert_eq!(code, Some(0), "{stderr}");
+}
+
+#[test]
+fn a_plant_killed_with_sigkill_can_be_restarted_on_the_same_prefix() {
+    let first = Plant::start("restart", &[]);
+    let ctl = FakeController::new("restart");
+    let d1 = ctl.description(Duration::from_secs(10));
+    assert_eq!(ctl.state().plant_instance, d1.instance_id);
+    first.signal(libc::SIGKILL);
+    let (status, _) = first.wait(Duration::from_secs(10));
+    assert_eq!(status.code(), None, "killed by a signal");
+
+    let second = Plant::start("restart", &["--sensor-rate-hz", "100"]);
+    let d2 = ctl.description(Duration::from_secs(10));
+    assert_ne!(d2.instance_id, d1.instance_id);
+    assert_eq!(d2.sensor_rate_hz, 100.0);
+    let a = ctl.wait_for(Duration::from_secs(10), |s| {
+        s.plant_instance == d2.instance_id
+    });
+    let b = ctl.wait_for(Duration::from_secs(10), |s| s.sequence > a.sequence);
+    assert_eq!(
+        b.plant_time_ns - a.plant_time_ns,
+        10_000_000 * (b.sequence - a.sequence)
+    );
+    assert_clean_exit(second.stop());
+}
+
+/// A measurement: the lockstep rate over the whole paper scenario (20 s, 4001 steps, plant
+/// start-up included), with the real controller step in this process; checked bit for bit
+/// against the in-process loop as well. `cargo test --release -p plant --test process --
+/// --ignored --nocapture lockstep_rate`.
+#[test]
+#[ignore = "a measurement, not a check"]
+fn lockstep_rate_on_the_whole_paper_scenario() {
+    let start = Instant::now();
+    let duration = scenario().duration();
+    let (states, csv) = lockstep_run("lockstep_rate", duration);
+    let wall = start.elapsed().as_secs_f64();
+    assert_matches_the_closed_loop(&states, &csv);
+    println!(
+        "lockstep: {} steps of {} s of plant time in {wall:.3} s wall: {:.0} steps/s, {:.1}x real time",
+        states.len(),
+        duration,
+        states.len() as f64 / wall,
+        duration / wall
+    );
+}

@@ -1,0 +1,148 @@
+//! The driver boundary from the hardware side: a mock bridge whose robot sets the rate
+//! (100 Hz joint states, like Baxter over ROS, its own 1 kHz joint loop inside), run by the
+//! same protocol side ([`PlantNode`]) as the simulator, in this process, with a fake
+//! controller on another thread. The handshake says "hardware bridge" with the robot's
+//! rates; the plant answers at the robot's rate, leaves its safe state on request, and the
+//! watchdog fires when the controller goes silent.
+
+mod common;
+
+use common::{FakeController, N, gravity, scenario};
+use controller::rt::{monotonic_ns, sleep_until_ns};
+use core::sync::atomic::{AtomicBool, Ordering};
+use core::time::Duration;
+use nalgebra::SVector;
+use plant::driver::{Clocking, Driver, DriverFault, DriverInfo, DriverKind, Reading, SafeMode};
+use plant::node::{NodeConfig, PlantNode, Timing, describe};
+use plant::sim_driver::SimDriver;
+use protocol::controller_to_plant::Mode;
+use protocol::plant_to_controller::{FaultFlags, PlantKind, StatusFlags};
+use protocol::service::ServiceNames;
+
+/// A "robot" with its own clock: every 10 ms it has a new sample, having run its 1 kHz
+/// joint loop (here: the simulator) under the last torque or its own safe mode.
+struct MockBridge {
+    robot: SimDriver<N>,
+    info: DriverInfo<N>,
+    next_sample_ns: Option<u64>,
+}
+
+const SAMPLE_NS: u64 = 10_000_000;
+
+impl Driver<N> for MockBridge {
+    fn info(&self) -> &DriverInfo<N> {
+        &self.info
+    }
+    fn read(&mut self) -> Reading<N> {
+        Reading {
+            time_ns: monotonic_ns(),
+            ..self.robot.read()
+        }
+    }
+    fn write(&mut self, tau: &SVector<f64, N>) -> Result<(), DriverFault> {
+        self.robot.write(tau)
+    }
+    fn enter_safe_mode(&mut self, mode: SafeMode) -> Result<(), DriverFault> {
+        self.robot.enter_safe_mode(mode)
+    }
+    fn leave_safe_mode(&mut self) -> Result<(), DriverFault> {
+        self.robot.leave_safe_mode()
+    }
+    fn applied_torque(&self) -> Option<SVector<f64, N>> {
+        self.robot.applied_torque()
+    }
+    fn wait_sample(&mut self, timeout: Duration) -> Result<bool, DriverFault> {
+        let now = monotonic_ns();
+        let next = *self.next_sample_ns.get_or_insert(now + SAMPLE_NS);
+        if next > now + timeout.as_nanos() as u64 {
+            sleep_until_ns(now + timeout.as_nanos() as u64);
+            return Ok(false);
+        }
+        sleep_until_ns(next);
+        for _ in 0..10 {
+            self.robot.step(0.001)?;
+        }
+        self.next_sample_ns = Some(next + SAMPLE_NS);
+        Ok(true)
+    }
+}
+
+#[test]
+fn a_robot_clocked_bridge_runs_on_the_same_protocol_side() {
+    let s = scenario();
+    let robot = SimDriver::<N>::from_scenario(&s, 1.0, 1.0).unwrap();
+    let info = DriverInfo {
+        kind: DriverKind::HardwareBridge,
+        clocking: Clocking::Robot {
+            sensor_rate_hz: 100.0,
+            driver_rate_hz: 1000.0,
+        },
+        safe_modes: vec![SafeMode::Hold],
+        ..robot.info().clone()
+    };
+    let d = describe(&info, 200.0, 7).unwrap();
+    assert_eq!(d.plant_kind(), Ok(PlantKind::HardwareBridge));
+    assert_eq!((d.sensor_rate_hz, d.physics_rate_hz), (100.0, 1000.0));
+    let mut bridge = MockBridge {
+        robot,
+        info,
+        next_sample_ns: None,
+    };
+
+    let test = "robot_clocked";
+    let done = std::sync::Arc::new(AtomicBool::new(false));
+    let controller = {
+        let done = done.clone();
+        std::thread::spawn(move || {
+            let mut ctl = FakeController::new(test);
+            ctl.description(Duration::from_secs(10));
+            // 100 answered states (1 s), then silence.
+            let seen = ctl.drive(100, |s| (Mode::Torque, gravity(s), true));
+            let silent = ctl.wait_for(Duration::from_secs(5), |s| {
+                s.status.contains(StatusFlags::SAFE_STATE)
+            });
+            done.store(true, Ordering::Relaxed);
+            (seen, silent)
+        })
+    };
+    let config = NodeConfig {
+        names: ServiceNames::new(&common::prefix(test)).unwrap(),
+        timing: Timing::RealTime,
+        safe_mode: SafeMode::Hold,
+        command_timeout_periods: 3,
+        control_period: s.control_period(),
+        sensor_rate_hz: 200.0,
+        duration: Some(30.0),
+        record_rows: 0,
+        instance_id: 7,
+    };
+    let mut node = PlantNode::open(&mut bridge, &config).unwrap();
+    // Runs until the controller thread is done (or 30 s).
+    let report = node.run(&done).unwrap();
+    let (seen, silent) = controller.join().unwrap();
+
+    assert!(report.states_published >= 100, "{report:?}");
+    let running: Vec<_> = seen
+        .iter()
+        .filter(|s| !s.status.contains(StatusFlags::SAFE_STATE))
+        .collect();
+    assert!(
+        running.len() > 50,
+        "{} states outside the safe state",
+        running.len()
+    );
+    // The robot's rate: 10 ms between samples, on its own clock.
+    let (first, last) = (running[0], running[running.len() - 1]);
+    let per_sample = (last.plant_time_ns - first.plant_time_ns) / (last.sequence - first.sequence);
+    assert!(
+        (5_000_000..=40_000_000).contains(&per_sample),
+        "{per_sample} ns per sample"
+    );
+    assert_eq!(last.status, StatusFlags::EMPTY, "a bridge is not SIMULATED");
+    // Silence: 3 control periods = 2 robot samples, then the safe state.
+    assert_eq!(
+        silent.status,
+        StatusFlags::SAFE_STATE | StatusFlags::SAFE_HOLD
+    );
+    assert_eq!(silent.faults, FaultFlags::COMMAND_TIMEOUT);
+}

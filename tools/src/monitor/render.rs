@@ -1,0 +1,226 @@
+//! The live terminal view (without `--json`): plain text, redrawn about twice a second.
+
+use std::fmt::Write;
+
+use hdrhistogram::Histogram;
+use protocol::controller_to_monitor::{ControlLaw, LatencyStats, Metric, Telemetry, TimingMode};
+
+use super::stats::{MonitorState, Percentiles};
+
+/// ANSI: cursor home, clear screen.
+pub const CLEAR: &str = "\x1b[H\x1b[2J";
+
+/// The name of a controller fault code (`Telemetry::fault_code`, the `controller` crate's
+/// `Fault::code`).
+#[must_use]
+pub const fn fault_name(code: u32) -> &'static str {
+    match code {
+        0 => "none",
+        1 => "NonFiniteState",
+        2 => "NonFinite",
+        3 => "JointVelocityLimit",
+        4 => "JointPositionLimit",
+        5 => "StaleState",
+        6 => "PlantLost",
+        7 => "PlantFault",
+        _ => "unknown",
+    }
+}
+
+/// The name of a `Telemetry::timing_mode` value.
+#[must_use]
+pub fn timing_mode_name(value: u32) -> &'static str {
+    match TimingMode::try_from(value) {
+        Ok(TimingMode::ControllerClocked) => "controller-clocked",
+        Ok(TimingMode::PlantClocked) => "plant-clocked",
+        Ok(TimingMode::Lockstep) => "lockstep",
+        Err(_) => "unknown",
+    }
+}
+
+/// The name of a `Telemetry::law` value.
+#[must_use]
+pub fn law_name(value: u32) -> &'static str {
+    match ControlLaw::try_from(value) {
+        Ok(ControlLaw::Coupled) => "coupled",
+        Ok(ControlLaw::Decoupled) => "decoupled",
+        Err(_) => "unknown",
+    }
+}
+
+/// Row label of a metric.
+const fn label(metric: Metric) -> &'static str {
+    match metric {
+        Metric::WakeLateness => "wake-up lateness",
+        Metric::ComputeTime => "compute",
+        Metric::StateAge => "state age",
+        Metric::StateToTorque => "state to torque",
+    }
+}
+
+fn stats_of(t: &Telemetry, metric: Metric) -> &LatencyStats {
+    match metric {
+        Metric::WakeLateness => &t.wake_lateness,
+        Metric::ComputeTime => &t.compute_time,
+        Metric::StateAge => &t.state_age,
+        Metric::StateToTorque => &t.state_to_torque,
+    }
+}
+
+fn cells(out: &mut String, p: Option<Percentiles>) {
+    match p {
+        Some(p) => {
+            for v in [p.p50, p.p99, p.p999, p.max] {
+                let _ = write!(out, " {v:>9.1}");
+            }
+        }
+        None => out.push_str(&format!(" {:>9} {:>9} {:>9} {:>9}", "-", "-", "-", "-")),
+    }
+}
+
+/// The view, as text. `silent_s`: seconds since the last telemetry arrived.
+#[must_use]
+pub fn render(prefix: &str, state: &MonitorState, silent_s: Option<f64>) -> String {
+    let mut out = String::new();
+    let _ = writeln!(out, "rac monitor  prefix {prefix}  (Ctrl-C to quit)");
+    let Some(t) = state.latest.as_ref() else {
+        let _ = writeln!(out, "\nwaiting for a controller (telemetry) ...");
+        return out;
+    };
+    let uptime = t.timestamp_ns.saturating_sub(t.controller_start_ns) as f64 * 1e-9;
+    let _ = writeln!(
+        out,
+        "controller {:#x}  up {uptime:.1} s  plant {:#x}  telemetry #{}",
+        t.controller_instance, t.plant_instance, t.sequence
+    );
+    if let Some(s) = silent_s.filter(|&s| s > 1.0) {
+        let _ = writeln!(
+            out,
+            "!! no telemetry for {s:.1} s: controller stopped or stalled"
+        );
+    }
+    let rate = |r: Option<f64>| r.map_or_else(|| "-".to_owned(), |r| format!("{r:.1}"));
+    let _ = writeln!(
+        out,
+        "\nloop     {} Hz last 1 s, {} Hz since attach (nominal {:.1} Hz)",
+        rate(state.rate.recent_rate()),
+        rate(state.rate.window_rate(t)),
+        t.control_rate_hz
+    );
+    let _ = writeln!(
+        out,
+        "ticks    {}   overruns {}   faults {} (code {} {}){}",
+        t.ticks,
+        t.overruns,
+        t.fault_count,
+        t.fault_code,
+        fault_name(t.fault_code),
+        if t.is_faulted() {
+            "  LATCHED: safe stop"
+        } else {
+            ""
+        }
+    );
+    let _ = writeln!(
+        out,
+        "timing   {}   law {}",
+        timing_mode_name(t.timing_mode),
+        law_name(t.law)
+    );
+    let _ = writeln!(
+        out,
+        "error    position {:.3e} m   orientation {:.3e} rad",
+        t.position_error_m, t.orientation_error_rad
+    );
+
+    let _ = writeln!(
+        out,
+        "\n{:<18} {:^39} | {:^39}",
+        "µs", "last 1 s (histograms)", "since controller start"
+    );
+    let _ = write!(out, "{:<18}", "");
+    for _ in 0..2 {
+        let _ = write!(
+            out,
+            " {:>9} {:>9} {:>9} {:>9}",
+            "p50", "p99", "p99.9", "max"
+        );
+    }
+    out.push('\n');
+    for metric in Metric::ALL {
+        let _ = write!(out, "{:<18}", label(metric));
+        let recent = state.histograms.recent(metric);
+        cells(
+            &mut out,
+            recent
+                .as_ref()
+                .filter(|h: &&Histogram<u64>| !h.is_empty())
+                .map(Percentiles::of_histogram),
+        );
+        out.push_str(" |");
+        let stats = stats_of(t, metric);
+        cells(
+            &mut out,
+            (stats.count > 0).then(|| Percentiles::of_stats(stats)),
+        );
+        out.push('\n');
+    }
+    let h = &state.histograms;
+    if h.received == 0 {
+        let _ = writeln!(out, "\nno histogram snapshots yet");
+    } else {
+        let _ = writeln!(
+            out,
+            "\nsnapshots {} received, {} lost, {} invalid; {} samples truncated by the controller",
+            h.received, h.lost, h.invalid, h.truncated
+        );
+    }
+    if state.rate.restarts > 0 {
+        let _ = writeln!(out, "controller restarted {} times", state.rate.restarts);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names() {
+        assert_eq!(fault_name(0), "none");
+        assert_eq!(fault_name(5), "StaleState");
+        assert_eq!(fault_name(7), "PlantFault");
+        assert_eq!(fault_name(8), "unknown");
+        assert_eq!(timing_mode_name(3), "lockstep");
+        assert_eq!(timing_mode_name(0), "unknown");
+        assert_eq!(law_name(2), "decoupled");
+    }
+
+    #[test]
+    fn view_shows_the_telemetry() {
+        let mut state = MonitorState::default();
+        assert!(render("rac", &state, None).contains("waiting"));
+        let mut t = Telemetry::zeroed();
+        t.ticks = 1234;
+        t.fault_count = 1;
+        t.fault_code = 6;
+        t.faulted = 1;
+        t.timing_mode = 1;
+        t.law = 1;
+        t.compute_time.count = 3;
+        t.compute_time.p99_ns = 12_300;
+        state.on_telemetry(&t);
+        let view = render("rac", &state, Some(2.0));
+        for part in [
+            "ticks    1234",
+            "code 6 PlantLost",
+            "LATCHED",
+            "controller-clocked",
+            "law coupled",
+            "no telemetry for 2.0 s",
+            "12.3",
+        ] {
+            assert!(view.contains(part), "{part:?} missing in\n{view}");
+        }
+    }
+}
