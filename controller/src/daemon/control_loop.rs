@@ -54,6 +54,7 @@ pub struct Loop<'a, const N: usize> {
     plant_timeout_ns: u64,
     instance: u64,
     plant_instance: u64,
+    timing: Timing,
     start_ns: u64,
     /// Deadline index: t = k·T.
     k: u64,
@@ -115,6 +116,7 @@ impl<'a, const N: usize> Loop<'a, N> {
             plant_timeout_ns: (cfg.plant_timeout * 1e9) as u64,
             instance: telemetry.controller_instance,
             plant_instance,
+            timing: cfg.timing,
             start_ns,
             k: 0,
             max_k,
@@ -201,6 +203,10 @@ impl<'a, const N: usize> Loop<'a, N> {
     fn run_on_states(&mut self, stop: &AtomicBool) -> Result<core::convert::Infallible, Stop> {
         let mut silent_since = monotonic_ns();
         let mut answered = 0;
+        if self.timing == Timing::Plant {
+            // States that came in during the handshake are old by now: wait for the next.
+            let _ = self.ports.newest_state()?;
+        }
         loop {
             self.check_stop(stop)?;
             let events = self.ports.wait_state_events(Duration::from_millis(50))?;
@@ -265,7 +271,8 @@ impl<'a, const N: usize> Loop<'a, N> {
                 "a different plant instance is publishing (restarted?)".into(),
             ));
         }
-        if age_ns > self.max_age_ns {
+        // In lockstep the plant waits for each answer: wall-clock age means nothing there.
+        if age_ns > self.max_age_ns && self.timing != Timing::Lockstep {
             // Dead or just late? A dead plant's notifier reports once dead nodes are cleaned.
             self.ports.clean_up_dead_nodes();
             if self.ports.state_events()?.peer_gone {

@@ -160,12 +160,16 @@ fn control_thread<const N: usize>(
         Stop::PlantLost(_) => (Mode::SafeStop, ExitStatus::PlantLost),
         Stop::Ipc(_) => (Mode::SafeStop, ExitStatus::Runtime),
     };
-    if let Err(e) = control.send_final(mode) {
+    // A lockstep plant steps on the answer to its last state; a final command now would
+    // overwrite that answer (the torque topic keeps only the newest sample).
+    let lockstep_done = matches!(reason, Stop::Duration) && cfg.timing == Timing::Lockstep;
+    if !lockstep_done && let Err(e) = control.send_final(mode) {
         warn!("could not send the final {mode:?} command: {e}");
     }
     let (ticks, overruns, faults) = control.counters();
     match &reason {
         Stop::Signal => info!(ticks, overruns, "stopped by signal; safe stop sent"),
+        Stop::Duration if lockstep_done => info!(ticks, "duration reached"),
         Stop::Duration => info!(ticks, overruns, "duration reached; hold sent"),
         Stop::Fault(f) => error!(ticks, "control fault: {f}; safe stop sent"),
         Stop::PlantLost(why) => error!(ticks, "plant lost: {why}"),

@@ -1,0 +1,551 @@
+//! End to end: the real `rac-plant` and `rac-controller` binaries over real iceoryx2
+//! services, a unique service prefix per test. Needs the workspace's binaries built in the
+//! same profile (`cargo test --workspace` builds them). The tests run one at a time: each
+//! starts real-time processes, and on two cores they would only disturb each other.
+//! Timing thresholds belong in benchmarks (`rac-bench`); the bounds here are generous.
+
+use iceoryx2::prelude::*;
+use protocol::plant_to_controller::{FaultFlags, JointState, StatusFlags};
+use protocol::service::{ServiceNames, Topic};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn paper() -> PathBuf {
+    root().join("configs/scenarios/paper.toml")
+}
+
+/// A binary of the workspace, beside `rac`.
+fn bin(name: &str) -> PathBuf {
+    let path = Path::new(env!("CARGO_BIN_EXE_rac")).with_file_name(name);
+    assert!(
+        path.exists(),
+        "{} missing: run the tests with `cargo test --workspace`",
+        path.display()
+    );
+    path
+}
+
+fn prefix(test: &str) -> String {
+    format!("rac/test/e2e/{}/{test}", std::process::id())
+}
+
+fn scratch(test: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("rac-e2e-{}-{test}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// A child whose stderr goes to a file, killed when dropped.
+struct Proc {
+    child: Child,
+    log: PathBuf,
+}
+
+impl Proc {
+    fn start(name: &str, args: &[&str], log: PathBuf) -> Self {
+        let child = Command::new(bin(name))
+            .args(args)
+            .env("RUST_LOG", "info")
+            .stdout(Stdio::piped())
+            .stderr(std::fs::File::create(&log).unwrap())
+            .spawn()
+            .unwrap();
+        Self { child, log }
+    }
+
+    fn wait(&mut self, timeout: Duration) -> ExitStatus {
+        let end = Instant::now() + timeout;
+        loop {
+            if let Some(s) = self.child.try_wait().unwrap() {
+                return s;
+            }
+            assert!(
+                Instant::now() < end,
+                "{} did not exit in {timeout:?}; log:\n{}",
+                self.log.display(),
+                self.stderr()
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    fn stderr(&self) -> String {
+        std::fs::read_to_string(&self.log).unwrap_or_default()
+    }
+
+    fn stdout(&mut self) -> String {
+        let mut s = String::new();
+        if let Some(mut out) = self.child.stdout.take() {
+            std::io::Read::read_to_string(&mut out, &mut s).unwrap();
+        }
+        s
+    }
+
+    fn kill9(&mut self) {
+        self.child.kill().unwrap(); // SIGKILL
+        self.child.wait().unwrap();
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn plant(p: &str, dir: &Path, extra: &[&str]) -> Proc {
+    let scenario = paper();
+    let mut args = vec!["--scenario", scenario.to_str().unwrap(), "--prefix", p];
+    args.extend_from_slice(extra);
+    Proc::start(
+        "rac-plant",
+        &args,
+        dir.join(format!("plant-{}.log", unique())),
+    )
+}
+
+fn controller(p: &str, dir: &Path, extra: &[&str]) -> Proc {
+    let scenario = paper();
+    let mut args = vec!["--scenario", scenario.to_str().unwrap(), "--prefix", p];
+    args.extend_from_slice(extra);
+    Proc::start(
+        "rac-controller",
+        &args,
+        dir.join(format!("controller-{}.log", unique())),
+    )
+}
+
+fn unique() -> u64 {
+    static N: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    N.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
+}
+
+/// Watches the plant's joint states like any other subscriber.
+struct StateWatch {
+    _node: Node<ipc::Service>,
+    sub: iceoryx2::port::subscriber::Subscriber<ipc::Service, JointState, ()>,
+}
+
+impl StateWatch {
+    fn new(p: &str) -> Self {
+        let names = ServiceNames::new(p).unwrap();
+        set_log_level_from_env_or(LogLevel::Error);
+        let node = NodeBuilder::new()
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<ipc::Service>()
+            .unwrap();
+        let q = Topic::JointState.qos();
+        let end = Instant::now() + Duration::from_secs(10);
+        let service = loop {
+            let r = node
+                .service_builder(
+                    &ServiceName::new(&names.data(Topic::JointState).to_string()).unwrap(),
+                )
+                .publish_subscribe::<JointState>()
+                .history_size(q.history_size)
+                .subscriber_max_buffer_size(q.subscriber_max_buffer_size)
+                .enable_safe_overflow(q.enable_safe_overflow)
+                .max_publishers(q.max_publishers)
+                .max_subscribers(q.max_subscribers)
+                .open();
+            match r {
+                Ok(s) => break s,
+                Err(e) => assert!(Instant::now() < end, "plant services never appeared: {e:?}"),
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        };
+        let sub = service
+            .subscriber_builder()
+            .buffer_size(q.subscriber_max_buffer_size)
+            .create()
+            .unwrap();
+        Self { _node: node, sub }
+    }
+
+    /// Waits up to `timeout` for a state satisfying `pred`.
+    fn until(&self, timeout: Duration, pred: impl Fn(&JointState) -> bool) -> Option<JointState> {
+        let end = Instant::now() + timeout;
+        while Instant::now() < end {
+            while let Some(s) = self.sub.receive().unwrap() {
+                if pred(&s) {
+                    return Some(*s);
+                }
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        None
+    }
+}
+
+fn parse_csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .map(str::to_owned)
+        .collect();
+    let rows = lines
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    (header, rows)
+}
+
+#[test]
+fn a_lockstep_run_reproduces_the_in_process_simulation_exactly() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let (p, dir) = (prefix("lockstep"), scratch("lockstep"));
+    let record = dir.join("plant.csv");
+    let mut pl = plant(
+        &p,
+        &dir,
+        &[
+            "--lockstep",
+            "--duration",
+            "20",
+            "--record",
+            record.to_str().unwrap(),
+        ],
+    );
+    let mut c = controller(&p, &dir, &["--timing", "lockstep", "--duration", "20"]);
+    assert!(
+        c.wait(Duration::from_secs(120)).success(),
+        "controller:\n{}",
+        c.stderr()
+    );
+    assert!(
+        pl.wait(Duration::from_secs(30)).success(),
+        "plant:\n{}",
+        pl.stderr()
+    );
+
+    let reference =
+        tools::closed_loop::run(&controller::scenario::Scenario::load(&paper()).unwrap()).unwrap();
+    let (header, rows) = parse_csv(&record);
+    assert_eq!(
+        rows.len(),
+        reference.samples.len(),
+        "one row per control tick"
+    );
+    let n = reference.joints.len();
+    assert_eq!(header[1], format!("q_{}", reference.joints[0]));
+    for (k, (row, s)) in rows.iter().zip(&reference.samples).enumerate() {
+        let (q, qd, tau) = (
+            &row[1..1 + n],
+            &row[1 + n..1 + 2 * n],
+            &row[1 + 2 * n..1 + 3 * n],
+        );
+        assert_eq!(row[0], s.t, "tick {k}: t");
+        assert_eq!(q, &s.q[..n], "tick {k}: q");
+        assert_eq!(qd, &s.qd[..n], "tick {k}: q̇");
+        assert_eq!(tau, &s.tau[..n], "tick {k}: τ");
+    }
+}
+
+#[test]
+fn a_real_time_run_gives_consistent_telemetry_the_monitor_reads() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let (p, dir) = (prefix("realtime"), scratch("realtime"));
+    let hlog = dir.join("latency.hlog");
+    let _pl = plant(&p, &dir, &[]);
+    let mut c = controller(&p, &dir, &["--duration", "3", "--summary-json"]);
+    let monitor = Command::new(bin("rac"))
+        .args([
+            "monitor",
+            "--prefix",
+            &p,
+            "--json",
+            "--duration",
+            "1.5",
+            "--wait",
+            "10",
+            "--hlog",
+        ])
+        .arg(&hlog)
+        .output()
+        .unwrap();
+    assert!(
+        monitor.status.success(),
+        "monitor: {}",
+        String::from_utf8_lossy(&monitor.stderr)
+    );
+    let m: serde_json::Value = serde_json::from_slice(&monitor.stdout).unwrap();
+    assert!(
+        c.wait(Duration::from_secs(30)).success(),
+        "controller:\n{}",
+        c.stderr()
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(c.stdout().lines().last().unwrap()).unwrap();
+
+    // Every deadline of the 3 s is either a tick or a counted overrun.
+    let (ticks, overruns) = (
+        summary["ticks"].as_u64().unwrap(),
+        summary["overruns"].as_u64().unwrap(),
+    );
+    assert!(
+        (ticks + overruns).abs_diff(601) <= 2,
+        "ticks {ticks} + overruns {overruns} for 3 s at 200 Hz"
+    );
+    assert_eq!(summary["faults"], 0);
+    // The monitor saw the controller's loop and its histograms.
+    let rate = m["rate_hz"].as_f64().unwrap();
+    assert!((150.0..250.0).contains(&rate), "rate {rate}");
+    assert!(m["ticks"].as_u64().unwrap() <= ticks);
+    for metric in ["wake_latency_us", "compute_us", "state_to_torque_us"] {
+        let (p50, max) = (
+            m[metric]["p50"].as_f64().unwrap(),
+            m[metric]["max"].as_f64().unwrap(),
+        );
+        assert!(p50 > 0.0 && p50 <= max, "{metric}: {}", m[metric]);
+    }
+    assert!(m["pos_err_m"].as_f64().unwrap() < 0.25);
+    assert!(
+        std::fs::metadata(&hlog).unwrap().len() > 0,
+        "interval log written"
+    );
+}
+
+#[test]
+fn the_daemon_runs_at_1_khz() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let (p, dir) = (prefix("1khz"), scratch("1khz"));
+    let fast = scenario_with(&dir, "fast.toml", "rate_hz = 200.0", "rate_hz = 1000.0");
+    let f = fast.to_str().unwrap();
+    // Generous watchdog and state age: this checks the 1 kHz path, not the machine's
+    // scheduling jitter (3 ms is within it without SCHED_FIFO; see the README).
+    let plant_args = [
+        "--scenario",
+        f,
+        "--prefix",
+        &p,
+        "--command-timeout-periods",
+        "50",
+    ];
+    let _pl = Proc::start("rac-plant", &plant_args, dir.join("plant.log"));
+    let args = [
+        "--scenario",
+        f,
+        "--prefix",
+        &p,
+        "--duration",
+        "2",
+        "--summary-json",
+        "--max-state-age-periods",
+        "50",
+    ];
+    let mut c = Proc::start("rac-controller", &args, dir.join("controller.log"));
+    assert!(c.wait(Duration::from_secs(30)).success(), "{}", c.stderr());
+    let summary: serde_json::Value =
+        serde_json::from_str(c.stdout().lines().last().unwrap()).unwrap();
+    let (ticks, overruns) = (
+        summary["ticks"].as_u64().unwrap(),
+        summary["overruns"].as_u64().unwrap(),
+    );
+    assert!(
+        (ticks + overruns).abs_diff(2001) <= 2,
+        "ticks {ticks} + overruns {overruns} for 2 s at 1 kHz"
+    );
+    assert_eq!(summary["rate_hz"], 1000.0);
+    assert!(summary["tracking"]["final_pos_err_m"].as_f64().unwrap() < 0.25);
+}
+
+#[test]
+fn killing_the_plant_is_detected_and_a_restart_works() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let (p, dir) = (prefix("kill_plant"), scratch("kill_plant"));
+    let mut pl = plant(&p, &dir, &[]);
+    let mut c = controller(&p, &dir, &[]);
+    let watch = StateWatch::new(&p);
+    watch
+        .until(Duration::from_secs(10), |s| {
+            !s.status.contains(StatusFlags::SAFE_STATE)
+        })
+        .expect("the controller takes over");
+    pl.kill9();
+    let killed = Instant::now();
+    let status = c.wait(Duration::from_secs(10));
+    assert_eq!(status.code(), Some(4), "plant lost; log:\n{}", c.stderr());
+    assert!(c.stderr().contains("plant lost"), "{}", c.stderr());
+    eprintln!("plant loss detected in {:?}", killed.elapsed());
+
+    // The next start on the same prefix is not disturbed by the dead plant's resources.
+    let _pl = plant(&p, &dir, &[]);
+    let mut c = controller(&p, &dir, &["--duration", "1"]);
+    assert!(
+        c.wait(Duration::from_secs(30)).success(),
+        "restart:\n{}",
+        c.stderr()
+    );
+}
+
+#[test]
+fn killing_the_controller_sends_the_plant_to_its_safe_state_and_a_restart_resumes() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let (p, dir) = (prefix("kill_controller"), scratch("kill_controller"));
+    let _pl = plant(&p, &dir, &[]);
+    let mut c = controller(&p, &dir, &[]);
+    let watch = StateWatch::new(&p);
+    watch
+        .until(Duration::from_secs(10), |s| {
+            !s.status.contains(StatusFlags::SAFE_STATE)
+        })
+        .expect("the controller takes over");
+    c.kill9();
+    let safe = watch
+        .until(Duration::from_secs(2), |s| {
+            s.status.contains(StatusFlags::SAFE_STATE)
+        })
+        .expect("safe state after the controller died");
+    assert!(safe.status.contains(StatusFlags::SAFE_HOLD));
+    assert!(safe.faults.contains(FaultFlags::COMMAND_TIMEOUT));
+
+    // A new controller asks the plant to leave its safe state and runs.
+    let mut c = controller(&p, &dir, &["--duration", "2"]);
+    watch
+        .until(Duration::from_secs(10), |s| {
+            !s.status.contains(StatusFlags::SAFE_STATE)
+        })
+        .expect("the new controller takes over");
+    assert!(
+        c.wait(Duration::from_secs(30)).success(),
+        "restart:\n{}",
+        c.stderr()
+    );
+}
+
+#[test]
+fn a_mismatched_plant_is_refused() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let (p, dir) = (prefix("mismatch"), scratch("mismatch"));
+    let panda = root().join("configs/scenarios/panda.toml");
+    let _pl = Proc::start(
+        "rac-plant",
+        &["--scenario", panda.to_str().unwrap(), "--prefix", &p],
+        dir.join("plant.log"),
+    );
+    let mut c = controller(&p, &dir, &[]);
+    assert_eq!(
+        c.wait(Duration::from_secs(30)).code(),
+        Some(3),
+        "{}",
+        c.stderr()
+    );
+    let log = c.stderr();
+    assert!(
+        log.contains("plant refused") && log.contains("joint 0 is 'panda_joint1'"),
+        "{log}"
+    );
+}
+
+/// A copy of the paper scenario with one line replaced, the URDF path made absolute.
+fn scenario_with(dir: &Path, name: &str, from: &str, to: &str) -> PathBuf {
+    let text = std::fs::read_to_string(paper()).unwrap();
+    assert!(text.contains(from), "{from}");
+    let urdf = root().join("configs/robots/baxter/baxter.urdf");
+    let text = text.replace(from, to).replace(
+        "\"../robots/baxter/baxter.urdf\"",
+        &format!("{:?}", urdf.to_str().unwrap()),
+    );
+    let path = dir.join(name);
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+#[test]
+fn bad_configuration_is_refused_naming_the_field() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = scratch("config");
+    let p = prefix("config");
+    let run = |name: &str, args: &[&str]| {
+        let out = Command::new(bin(name)).args(args).output().unwrap();
+        (
+            out.status.code(),
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        )
+    };
+    let bad_rate = scenario_with(&dir, "rate.toml", "rate_hz = 200.0", "rate_hz = -5.0");
+    let unknown = scenario_with(
+        &dir,
+        "unknown.toml",
+        "damping = 1e-3",
+        "damping = 1e-3\nkpp = 3",
+    );
+    let short_q = scenario_with(&dir, "q.toml", "q = [-0.3321068405771921,", "q = [");
+    for (file, field) in [
+        (&bad_rate, "control.rate_hz"),
+        (&unknown, "unknown field `kpp`"),
+        (&short_q, "initial.q"),
+    ] {
+        for bin_name in ["rac-controller", "rac-plant"] {
+            let (code, err) = run(
+                bin_name,
+                &[
+                    "--scenario",
+                    file.to_str().unwrap(),
+                    "--prefix",
+                    &p,
+                    "--check-config",
+                ],
+            );
+            assert_eq!(code, Some(2), "{bin_name} {}: {err}", file.display());
+            assert!(
+                err.contains(field) && err.contains(file.file_name().unwrap().to_str().unwrap()),
+                "{bin_name}: {err}"
+            );
+        }
+    }
+    let scenario = paper();
+    let s = scenario.to_str().unwrap();
+    for (flag, value, named) in [
+        ("--telemetry-hz", "0", "telemetry_hz"),
+        ("--priority", "120", "priority"),
+        ("--prefix", "bad prefix!", "prefix"),
+    ] {
+        let (code, err) = run(
+            "rac-controller",
+            &["--scenario", s, flag, value, "--check-config"],
+        );
+        assert_eq!(code, Some(2), "{flag} {value}: {err}");
+        assert!(err.contains(named), "{flag}: {err}");
+    }
+    let (code, err) = run(
+        "rac-plant",
+        &[
+            "--scenario",
+            s,
+            "--command-timeout-periods",
+            "0",
+            "--check-config",
+        ],
+    );
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("command-timeout-periods"), "{err}");
+    let daemon = dir.join("daemon.toml");
+    std::fs::write(&daemon, "prefix = \"rac\"\ntelemetry = 5\n").unwrap();
+    let (code, err) = run(
+        "rac-controller",
+        &[
+            "--scenario",
+            s,
+            "--config",
+            daemon.to_str().unwrap(),
+            "--check-config",
+        ],
+    );
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains("daemon.toml") && err.contains("unknown field `telemetry`"),
+        "{err}"
+    );
+}
