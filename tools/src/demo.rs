@@ -45,15 +45,16 @@ struct ControllerSummary {
     tracking: Tracking,
 }
 
+/// The daemon's tracking figures; `null` (NaN) when the run ended before the window began.
 #[derive(Debug, Deserialize)]
 struct Tracking {
-    rmse_pos_m: f64,
-    std_pos_m: f64,
-    rmse_orient_rad: f64,
-    std_orient_rad: f64,
-    final_pos_err_m: f64,
-    final_orient_err_rad: f64,
-    max_torque_nm: f64,
+    rmse_pos_m: Option<f64>,
+    std_pos_m: Option<f64>,
+    rmse_orient_rad: Option<f64>,
+    std_orient_rad: Option<f64>,
+    final_pos_err_m: Option<f64>,
+    final_orient_err_rad: Option<f64>,
+    max_torque_nm: Option<f64>,
 }
 
 fn sibling(name: &str) -> Result<PathBuf, String> {
@@ -309,7 +310,10 @@ fn tracking_table(
             None,
         ),
     ];
-    let cell = |v: Option<f64>| v.map_or_else(|| "—".to_owned(), |v| format!("{v:.4e}"));
+    let cell = |v: Option<f64>| {
+        v.filter(|v| v.is_finite())
+            .map_or_else(|| "—".to_owned(), |v| format!("{v:.4e}"))
+    };
     let mut out = format!(
         "Tracking over t ∈ (2, {duration}] s ({} law)\n{:<20}{:>16}{:>16}{:>16}\n",
         match scenario.scenario.control.law {
@@ -324,7 +328,7 @@ fn tracking_table(
     for (label, ours, sim, paper) in rows {
         out.push_str(&format!(
             "{label:<20}{:>16}{:>16}{:>16}\n",
-            cell(Some(ours)),
+            cell(ours),
             cell(sim),
             cell(paper)
         ));

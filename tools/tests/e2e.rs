@@ -549,3 +549,103 @@ fn bad_configuration_is_refused_naming_the_field() {
         "{err}"
     );
 }
+
+fn signal(child: &Child, sig: i32) {
+    // SAFETY: kill(2) on our own child's pid.
+    assert_eq!(unsafe { libc::kill(child.id() as i32, sig) }, 0);
+}
+
+#[test]
+fn sigterm_sends_a_safe_stop_and_exits_cleanly() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let (p, dir) = (prefix("sigterm"), scratch("sigterm"));
+    let _pl = plant(&p, &dir, &[]);
+    let mut c = controller(&p, &dir, &[]);
+    let watch = StateWatch::new(&p);
+    watch
+        .until(Duration::from_secs(10), |s| {
+            !s.status.contains(StatusFlags::SAFE_STATE)
+        })
+        .expect("the controller takes over");
+    signal(&c.child, libc::SIGTERM);
+    assert!(c.wait(Duration::from_secs(10)).success(), "{}", c.stderr());
+    let safe = watch
+        .until(Duration::from_secs(2), |s| {
+            s.status.contains(StatusFlags::SAFE_STATE)
+        })
+        .expect("the plant holds after the safe stop");
+    assert!(
+        safe.faults.contains(FaultFlags::SAFE_STOP_REQUESTED),
+        "{:?}",
+        safe.faults
+    );
+    assert!(c.stderr().contains("safe stop sent"));
+}
+
+#[test]
+fn the_plant_clocked_mode_steps_once_per_state() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let (p, dir) = (prefix("plant_clocked"), scratch("plant_clocked"));
+    // A plant that publishes at 100 Hz, like Baxter; the controller follows its rate.
+    let _pl = plant(&p, &dir, &["--sensor-rate-hz", "100"]);
+    let mut c = controller(
+        &p,
+        &dir,
+        &["--timing", "plant", "--duration", "2", "--summary-json"],
+    );
+    assert!(c.wait(Duration::from_secs(30)).success(), "{}", c.stderr());
+    let summary: serde_json::Value =
+        serde_json::from_str(c.stdout().lines().last().unwrap()).unwrap();
+    assert_eq!(summary["rate_hz"], 100.0);
+    let ticks = summary["ticks"].as_u64().unwrap();
+    assert!(
+        (190..=202).contains(&ticks),
+        "{ticks} ticks in 2 s of 100 Hz states"
+    );
+    assert!(summary["tracking"]["final_pos_err_m"].as_f64().unwrap() < 0.25);
+}
+
+#[test]
+fn the_demo_survives_ctrl_c_and_runs_again() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = scratch("demo");
+    let demo = |seconds: &str| {
+        Command::new(bin("rac"))
+            .current_dir(root())
+            .args(["demo", "--no-rt", "--duration", seconds, "--out"])
+            .arg(&dir)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    let mut first = demo("20");
+    std::thread::sleep(Duration::from_secs(2));
+    signal(&first, libc::SIGINT);
+    let end = Instant::now() + Duration::from_secs(20);
+    while first.try_wait().unwrap().is_none() {
+        assert!(Instant::now() < end, "the demo did not stop on SIGINT");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    // Its children are gone too.
+    let orphans = Command::new("pgrep")
+        .args(["-f", &format!("--out {}", dir.display())])
+        .output()
+        .unwrap();
+    assert!(
+        orphans.stdout.is_empty(),
+        "left behind: {}",
+        String::from_utf8_lossy(&orphans.stdout)
+    );
+    let second = demo("1").wait_with_output().unwrap();
+    let out = String::from_utf8_lossy(&second.stdout);
+    assert!(
+        second.status.success(),
+        "{out}\n{}",
+        String::from_utf8_lossy(&second.stderr)
+    );
+    assert!(
+        out.contains("Tracking over") && out.contains("Loop timing"),
+        "{out}"
+    );
+}
