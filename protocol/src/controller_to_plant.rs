@@ -49,10 +49,10 @@ impl From<Mode> for u32 {
 bit_flags! {
     /// Requests that travel with a command ([`TorqueCommand::flags`]).
     pub struct CommandFlags: "rac::protocol::v1::CommandFlags" {
-        /// Ask the plant to leave its safe state. The plant leaves it only when commands
-        /// resume (fresh, valid, [`Mode::Torque`] or [`Mode::Hold`]) **and** one of them
-        /// carries this flag; resuming commands alone never clears a fault. The controller
-        /// sets it on an explicit operator request, not as a retry.
+        /// Ask the plant to leave its safe state. The plant leaves it only on a fresh, valid
+        /// [`Mode::Torque`] command that carries this flag; resuming commands alone never
+        /// clear a fault. The controller sets it only while taking over after its own start
+        /// (starting a controller is the operator's explicit request), never as a retry.
         const REQUEST_LEAVE_SAFE_STATE = 0;
     }
 }

@@ -25,7 +25,7 @@ bit_flags! {
         /// Safe behaviour: hold the position at which the safe state was entered (the plant's
         /// own joint PD with gravity compensation).
         const SAFE_HOLD = 1;
-        /// Safe behaviour: joint damping only, τ = −D·q̇.
+        /// Safe behaviour: gravity compensation and joint damping to rest, τ = G(q) − D·q̇.
         const SAFE_DAMP = 2;
         /// Safe behaviour: brakes engaged, zero motor torque (hardware).
         const SAFE_BRAKE = 3;

@@ -323,7 +323,11 @@ impl<'a, const N: usize> Loop<'a, N> {
             Ok(c) => {
                 wire_cmd.tau[..N].copy_from_slice(c.tau.as_slice());
                 wire_cmd.set_mode(Mode::Torque);
-                wire_cmd.flags = CommandFlags::REQUEST_LEAVE_SAFE_STATE;
+                // Ask the plant to leave its safe state only while taking over: a plant that
+                // falls back into it later stays there (and that is a fault here).
+                if !self.plant_took_over {
+                    wire_cmd.flags = CommandFlags::REQUEST_LEAVE_SAFE_STATE;
+                }
                 None
             }
             Err(f) => {
