@@ -10,13 +10,18 @@
 //!   and the protocol side of a plant process, and the simulated arm behind it;
 //! - [`supervisor`], [`node`], [`record`] (feature `process`): the protocol side: the
 //!   safe-state rules and watchdog, the iceoryx2 node with its real-time and lockstep
-//!   loops, and the recording of a run (`protocol/RUNTIME.md` is the contract).
+//!   loops, and the recording of a run (`protocol/RUNTIME.md` is the contract);
+//! - [`ros`], [`baxter`] (feature `ros`): a small ROS 1 client, and Baxter over ROS as one
+//!   more driver behind the same protocol side (`rac-baxter-bridge`), with a fake Baxter to
+//!   test it against (`rac-fake-baxter`; `BAXTER.md`).
 #![cfg_attr(not(feature = "std"), no_std)]
 #![warn(missing_docs)]
 
 pub mod aba;
 #[cfg(feature = "std")]
 pub mod arm;
+#[cfg(feature = "ros")]
+pub mod baxter;
 #[cfg(feature = "std")]
 pub mod driver;
 pub mod mismatch;
@@ -24,6 +29,8 @@ pub mod mismatch;
 pub mod node;
 #[cfg(feature = "process")]
 pub mod record;
+#[cfg(feature = "ros")]
+pub mod ros;
 pub mod sensor;
 pub mod sim;
 #[cfg(feature = "std")]

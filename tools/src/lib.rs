@@ -2,6 +2,7 @@
 //! and the paper's Table 1 (`report`), and the pieces the commands share.
 #![warn(missing_docs)]
 
+pub mod bench;
 pub mod cli;
 pub mod closed_loop;
 pub mod demo;

@@ -64,7 +64,8 @@ pub struct Loop<'a, const N: usize> {
     faults: u64,
     command_sequence: u64,
     plant_took_over: bool,
-    telemetry_every: u64,
+    telemetry_period_ns: u64,
+    next_telemetry_ns: u64,
     telemetry: Telemetry,
     snapshot: Box<HistogramSnapshot>,
     /// Loop timing histograms.
@@ -125,7 +126,8 @@ impl<'a, const N: usize> Loop<'a, N> {
             faults: 0,
             command_sequence: 0,
             plant_took_over: false,
-            telemetry_every: ((rate / cfg.telemetry_hz).round() as u64).max(1),
+            telemetry_period_ns: (1e9 / cfg.telemetry_hz) as u64,
+            next_telemetry_ns: start_ns,
             telemetry,
             snapshot,
             times: LoopTimes::new(start_ns),
@@ -165,6 +167,12 @@ impl<'a, const N: usize> Loop<'a, N> {
             self.check_stop(stop)?;
             sleep_until_ns(deadline);
             let mut wake = monotonic_ns();
+            let lateness = wake.saturating_sub(deadline);
+            if self.ports.state_events()?.peer_gone {
+                return Err(Stop::PlantLost(
+                    "the plant's joint-state notifier is gone".into(),
+                ));
+            }
             if let Some(s) = self.ports.newest_state()? {
                 state = s;
             }
@@ -179,7 +187,7 @@ impl<'a, const N: usize> Loop<'a, N> {
                 }
                 wake = monotonic_ns();
             }
-            self.tick(&state, wake, wake.saturating_sub(deadline))?;
+            self.tick(&state, wake, lateness)?;
             // Count the deadlines this tick ran past and skip them; t keeps real time.
             let done = monotonic_ns();
             deadline += self.period_ns;
@@ -301,11 +309,6 @@ impl<'a, const N: usize> Loop<'a, N> {
     #[inline]
     pub fn tick(&mut self, state: &wire::JointState, wake: u64, lateness: u64) -> Result<(), Stop> {
         let age = wake.saturating_sub(state.timestamp_ns);
-        if self.ports.state_events()?.peer_gone {
-            return Err(Stop::PlantLost(
-                "the plant's joint-state notifier is gone".into(),
-            ));
-        }
         self.check_state(state, age)?;
         let measured = JointState {
             q: SVector::from_column_slice(&state.q[..N]),
@@ -369,7 +372,9 @@ impl<'a, const N: usize> Loop<'a, N> {
             self.publish_telemetry(sent, Some(f))?;
             return Err(Stop::Fault(f));
         }
-        if self.ticks.is_multiple_of(self.telemetry_every) {
+        // Telemetry by the wall clock, whatever the mode's tick rate (lockstep runs fast).
+        if sent >= self.next_telemetry_ns {
+            self.next_telemetry_ns = sent + self.telemetry_period_ns;
             self.publish_telemetry(sent, None)?;
         }
         self.k += 1;

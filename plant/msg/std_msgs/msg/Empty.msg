@@ -1,0 +1,1 @@
+# std_msgs/Empty (ROS 1): no fields.
