@@ -13,7 +13,7 @@
 //!   loops, and the recording of a run (`protocol/RUNTIME.md` is the contract);
 //! - [`ros`], [`baxter`] (feature `ros`): a small ROS 1 client, and Baxter over ROS as one
 //!   more driver behind the same protocol side (`rac-baxter-bridge`), with a fake Baxter to
-//!   test it against (`rac-fake-baxter`; `BAXTER.md`).
+//!   test it against (`rac-fake-baxter`; the README).
 #![cfg_attr(not(feature = "std"), no_std)]
 #![warn(missing_docs)]
 

@@ -826,7 +826,7 @@ print("mode", m.mode, "names", ",".join(m.names), "command", ",".join(repr(x) fo
 rospy.signal_shutdown("done")
 "#;
 
-/// The measurements of `plant/BAXTER.md`: the paper scenario (20 s) through ROS with
+/// The measurements of the README ("Running on a real Baxter"): the paper scenario (20 s) through ROS with
 /// each gravity setting, and through the simulator process (`rac-plant`) at the same
 /// 100 Hz, plant-clocked; prints the tracking figures and the bridge's latency.
 /// `cargo test --release -p plant --test baxter_ros -- --ignored --nocapture`

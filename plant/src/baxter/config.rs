@@ -5,7 +5,7 @@ use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
 /// Who compensates gravity in torque mode; the controller's G(q) is applied once either
-/// way (`plant/BAXTER.md`, "Gravity").
+/// way (the README ("Running on a real Baxter"), "Gravity").
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Gravity {

@@ -2,7 +2,7 @@
 //! controller daemon over iceoryx2 (`protocol/RUNTIME.md`) exactly as `rac-plant` does.
 //! Thin: parse the CLI, the scenario (the controller's: chain, q₀) and the bridge settings,
 //! connect the [`BaxterDriver`], optionally move to the start pose, apply the real-time
-//! settings, run [`PlantNode`] (the shared protocol side), report. See `plant/BAXTER.md`.
+//! settings, run [`PlantNode`] (the shared protocol side), report. See the README ("Running on a real Baxter").
 //!
 //! Exit statuses: 0 clean stop (signal or `--duration`), 1 IPC, ROS or other runtime
 //! failure, 2 configuration error (file and field, or flag, named), 3 the robot lacks

@@ -9,7 +9,7 @@
 //!   the master.
 //!
 //! What it does not do: services, parameters, latching, UDPROS, `/rosout` logging, `/clock`
-//! (simulated time). Why a client of our own rather than `rosrust`: `plant/BAXTER.md`.
+//! (simulated time). Why a client of our own rather than `rosrust`: the README ("Running on a real Baxter").
 //!
 //! Every socket is served by a thread of its own; a subscriber's callback runs on the
 //! thread of the connection it came in on. Nothing here runs in a real-time loop: the
