@@ -99,6 +99,16 @@ pub enum BridgeError {
     /// `--move-to-start` did not get there.
     #[error("move to start: {0}")]
     Move(String),
+    /// Nobody listens on a topic the bridge must be heard on.
+    #[error(
+        "nobody subscribes to {topic} within {waited_s} s: the robot would not hear the bridge (is it enabled?)"
+    )]
+    NotHeard {
+        /// The topic.
+        topic: String,
+        /// How long we waited [s].
+        waited_s: f64,
+    },
 }
 
 /// One joint-state sample of the configured joints, in chain order.
@@ -292,11 +302,12 @@ impl<const N: usize> BaxterDriver<N> {
             )));
         }
         let node = RosNode::new(ros)?;
-        let command_pub = node.advertise::<JointCommand>(&cfg.command_topic())?;
+        let command_pub = Arc::new(node.advertise::<JointCommand>(&cfg.command_topic())?);
         let suppress_pub = match cfg.gravity {
-            Gravity::Suppress => Some(node.advertise::<Empty>(&cfg.suppress_topic())?),
+            Gravity::Suppress => Some(Arc::new(node.advertise::<Empty>(&cfg.suppress_topic())?)),
             Gravity::Firmware => None,
         };
+        let heard = (Arc::clone(&command_pub), suppress_pub.clone());
         let shared = Arc::new(Shared {
             stop: AtomicBool::new(false),
             waiter: Mutex::new(Some(std::thread::current())),
@@ -321,6 +332,7 @@ impl<const N: usize> BaxterDriver<N> {
         });
         let writer = {
             let shared = Arc::clone(&shared);
+            let (command_pub, suppress_pub) = (Arc::clone(&command_pub), suppress_pub.clone());
             let names = joint_names.to_vec();
             let hold_period_ns = (1e9 / cfg.hold_rate_hz) as u64;
             std::thread::Builder::new()
@@ -329,7 +341,7 @@ impl<const N: usize> BaxterDriver<N> {
                     writer_loop(
                         command_out,
                         &command_pub,
-                        suppress_pub.as_ref(),
+                        suppress_pub.as_deref(),
                         names,
                         hold_period_ns,
                         &shared,
@@ -379,7 +391,15 @@ impl<const N: usize> BaxterDriver<N> {
             tau: SVector::zeros(),
             topic: cfg.joint_states_topic.clone(),
         };
-        driver.wait_for_robot(Duration::from_secs_f64(cfg.robot_timeout_s), joint_names)?;
+        let timeout = Duration::from_secs_f64(cfg.robot_timeout_s);
+        driver.wait_for_robot(timeout, joint_names)?;
+        // ROS 1 drops what is published before a subscriber has connected: torque mode must
+        // not begin before the robot hears the commands and, when suppressing, the
+        // suppression (else its own gravity compensation would add to the controller's).
+        wait_heard(cfg.command_topic(), || heard.0.subscribers(), timeout)?;
+        if let Some(p) = &heard.1 {
+            wait_heard(cfg.suppress_topic(), || p.subscribers(), timeout)?;
+        }
         let _ = driver.read();
         driver.hold(driver.last.q);
         tracing::info!(
@@ -723,6 +743,25 @@ fn joint_state_callback<const N: usize>(
             t.unpark();
         }
     }
+}
+
+/// Waits up to `timeout` for `subscribers()` to count at least one on `topic`.
+fn wait_heard(
+    topic: String,
+    subscribers: impl Fn() -> usize,
+    timeout: Duration,
+) -> Result<(), BridgeError> {
+    let start = std::time::Instant::now();
+    while subscribers() == 0 {
+        if start.elapsed() > timeout {
+            return Err(BridgeError::NotHeard {
+                topic,
+                waited_s: timeout.as_secs_f64(),
+            });
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    Ok(())
 }
 
 /// The writer thread: sends each new torque command once, and the position hold again

@@ -115,7 +115,9 @@ impl From<BridgeError> for Failure {
                 Self::Config(e.to_string())
             }
             BridgeError::MissingJoints { .. } => Self::RobotMismatch(e.to_string()),
-            BridgeError::NoRobot { .. } => Self::NoRobot(e.to_string()),
+            BridgeError::NoRobot { .. } | BridgeError::NotHeard { .. } => {
+                Self::NoRobot(e.to_string())
+            }
             BridgeError::Ros(RosError::Protocol(ref m)) if m.contains("does not answer") => {
                 Self::NoRobot(e.to_string())
             }
