@@ -1,9 +1,36 @@
-//! Real-time plumbing shared by the controller daemon and the plant process (Linux):
-//! the monotonic clock both processes stamp samples with, absolute-deadline sleep, and
-//! the thread set-up (core pinning, SCHED_FIFO, locked memory, CPU latency request).
+//! Process plumbing shared by the controller daemon, the plant and the bridges (Linux):
+//! the monotonic clock every process stamps samples with, absolute-deadline sleep, the
+//! real-time thread set-up (core pinning, SCHED_FIFO, locked memory, CPU latency request)
+//! and the log set-up.
 
 use std::fs::File;
 use std::io::Write;
+
+/// Log output format (`--log-format`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum LogFormat {
+    /// Human-readable lines (coloured on a terminal).
+    #[default]
+    Human,
+    /// One JSON object per line.
+    Json,
+}
+
+/// Logs to stderr in `format`, filtered by `RUST_LOG` (default `info`).
+pub fn init_logging(format: LogFormat) {
+    let filter =
+        tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into());
+    let ansi = std::io::IsTerminal::is_terminal(&std::io::stderr());
+    let builder = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_ansi(ansi)
+        .with_writer(std::io::stderr);
+    match format {
+        LogFormat::Human => builder.init(),
+        LogFormat::Json => builder.json().init(),
+    }
+}
 
 /// CLOCK_MONOTONIC in nanoseconds: the time base of every timestamp on the wire. The
 /// same clock in every process of the machine.

@@ -60,10 +60,9 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
-use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
-use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 use protocol::MAX_JOINTS;
 use protocol::controller_to_plant::TorqueCommand;
+use protocol::ipc::{event, publish_subscribe};
 use protocol::plant_to_controller::{
     DescriptionError, FaultFlags, JointNameError, JointState, PlantKind, RobotDescription,
     StatusFlags,
@@ -266,42 +265,13 @@ struct Ports {
     command_event: Listener<ipc::Service>,
 }
 
-fn pubsub<T: Debug + ZeroCopySend + 'static>(
-    node: &Node<ipc::Service>,
-    names: &ServiceNames,
-    topic: Topic,
-) -> Result<PubSubFactory<ipc::Service, T, ()>, NodeError> {
-    let qos = topic.qos();
-    let name = names.data(topic).to_fixed();
-    node.service_builder(
-        &ServiceName::new(name.as_str()).map_err(ipc(format_args!("service name {name}")))?,
-    )
-    .publish_subscribe::<T>()
-    .history_size(qos.history_size)
-    .subscriber_max_buffer_size(qos.subscriber_max_buffer_size)
-    .enable_safe_overflow(qos.enable_safe_overflow)
-    .max_publishers(qos.max_publishers)
-    .max_subscribers(qos.max_subscribers)
-    .open_or_create()
-    .map_err(ipc(format_args!("open or create {name}")))
-}
-
-fn event(
-    node: &Node<ipc::Service>,
-    names: &ServiceNames,
-    topic: Topic,
-) -> Result<EventFactory<ipc::Service>, NodeError> {
-    let name = names.event(topic).to_fixed();
-    node.service_builder(
-        &ServiceName::new(name.as_str()).map_err(ipc(format_args!("service name {name}")))?,
-    )
-    .event()
-    .event_id_max_value(event_id::MAX_VALUE)
-    .notifier_created_event(EventId::new(event_id::NOTIFIER_CREATED))
-    .notifier_dropped_event(EventId::new(event_id::NOTIFIER_DROPPED))
-    .notifier_dead_event(EventId::new(event_id::NOTIFIER_DEAD))
-    .open_or_create()
-    .map_err(ipc(format_args!("open or create {name}")))
+impl From<protocol::ipc::OpenError> for NodeError {
+    fn from(e: protocol::ipc::OpenError) -> Self {
+        NodeError::Ipc {
+            what: format!("open or create {}", e.service),
+            reason: e.detail,
+        }
+    }
 }
 
 impl Ports {
@@ -334,7 +304,7 @@ impl Ports {
             failed = cleanup.failed_cleanups,
             "dead nodes cleaned up"
         );
-        let state = pubsub::<JointState>(&node, names, Topic::JointState)?
+        let state = publish_subscribe::<JointState>(&node, names, Topic::JointState)?
             .publisher_builder()
             .create()
             .map_err(ipc(
@@ -345,11 +315,12 @@ impl Ports {
             .default_event_id(EventId::new(event_id::NEW_SAMPLE))
             .create()
             .map_err(ipc("joint_state notifier"))?;
-        let description = pubsub::<RobotDescription>(&node, names, Topic::RobotDescription)?
-            .publisher_builder()
-            .create()
-            .map_err(ipc("robot_description publisher"))?;
-        let commands = pubsub::<TorqueCommand>(&node, names, Topic::TorqueCommand)?
+        let description =
+            publish_subscribe::<RobotDescription>(&node, names, Topic::RobotDescription)?
+                .publisher_builder()
+                .create()
+                .map_err(ipc("robot_description publisher"))?;
+        let commands = publish_subscribe::<TorqueCommand>(&node, names, Topic::TorqueCommand)?
             .subscriber_builder()
             .buffer_size(Topic::TorqueCommand.qos().subscriber_max_buffer_size)
             .create()

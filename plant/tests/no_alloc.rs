@@ -115,16 +115,7 @@ fn controller(
             .publisher_builder()
             .create()
             .unwrap();
-        let event = |topic: Topic| {
-            node.service_builder(&ServiceName::new(&names.event(topic).to_string()).unwrap())
-                .event()
-                .event_id_max_value(event_id::MAX_VALUE)
-                .notifier_created_event(EventId::new(event_id::NOTIFIER_CREATED))
-                .notifier_dropped_event(EventId::new(event_id::NOTIFIER_DROPPED))
-                .notifier_dead_event(EventId::new(event_id::NOTIFIER_DEAD))
-                .open_or_create()
-                .unwrap()
-        };
+        let event = |topic: Topic| protocol::ipc::event(&node, &names, topic).unwrap();
         let listener = event(Topic::JointState)
             .listener_builder()
             .create()

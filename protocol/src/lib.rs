@@ -69,6 +69,8 @@ mod flags;
 pub mod controller_to_monitor;
 pub mod controller_to_plant;
 pub mod hash;
+#[cfg(feature = "ipc")]
+pub mod ipc;
 pub mod plant_to_controller;
 pub mod service;
 

@@ -146,17 +146,11 @@ impl StateWatch {
         let q = Topic::JointState.qos();
         let end = Instant::now() + Duration::from_secs(10);
         let service = loop {
-            let r = node
-                .service_builder(
-                    &ServiceName::new(&names.data(Topic::JointState).to_string()).unwrap(),
-                )
-                .publish_subscribe::<JointState>()
-                .history_size(q.history_size)
-                .subscriber_max_buffer_size(q.subscriber_max_buffer_size)
-                .enable_safe_overflow(q.enable_safe_overflow)
-                .max_publishers(q.max_publishers)
-                .max_subscribers(q.max_subscribers)
-                .open();
+            let r = protocol::ipc::open_publish_subscribe::<JointState>(
+                &node,
+                &names,
+                Topic::JointState,
+            );
             match r {
                 Ok(s) => break s,
                 Err(e) => assert!(Instant::now() < end, "plant services never appeared: {e:?}"),

@@ -1,6 +1,7 @@
 //! The daemon's settings: command-line flags over an optional TOML file (`--config`),
 //! checked before anything starts, and the exit statuses a supervisor acts on.
 
+pub use crate::rt::LogFormat;
 use crate::rt::RtOptions;
 use clap::{Args, ValueEnum};
 use serde::Deserialize;
@@ -36,17 +37,6 @@ pub enum Timing {
     Plant,
     /// Step once per state of a lockstep plant (deterministic, as fast as the CPU allows).
     Lockstep,
-}
-
-/// Log output format.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, ValueEnum, Default)]
-#[serde(rename_all = "snake_case")]
-pub enum LogFormat {
-    /// Human-readable lines.
-    #[default]
-    Human,
-    /// One JSON object per line.
-    Json,
 }
 
 /// Command-line flags; each overrides the same key of the `--config` file.

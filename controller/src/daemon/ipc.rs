@@ -9,6 +9,7 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use protocol::controller_to_monitor::{HistogramSnapshot, Telemetry};
 use protocol::controller_to_plant::TorqueCommand;
+use protocol::ipc::{event, publish_subscribe};
 use protocol::plant_to_controller::{JointState, RobotDescription};
 use protocol::service::{ServiceNames, Topic, event_id};
 use std::fmt::Debug;
@@ -52,41 +53,13 @@ pub struct Ports {
     histograms: Publisher<ipc::Service, HistogramSnapshot, ()>,
 }
 
-fn pubsub<T: Debug + ZeroCopySend + 'static>(
-    node: &Node<ipc::Service>,
-    names: &ServiceNames,
-    topic: Topic,
-) -> Result<
-    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>,
-    IpcError,
-> {
-    let qos = topic.qos();
-    let name = names.data(topic).to_string();
-    node.service_builder(&ServiceName::new(&name).map_err(ipc(format!("service name {name}")))?)
-        .publish_subscribe::<T>()
-        .history_size(qos.history_size)
-        .subscriber_max_buffer_size(qos.subscriber_max_buffer_size)
-        .enable_safe_overflow(qos.enable_safe_overflow)
-        .max_publishers(qos.max_publishers)
-        .max_subscribers(qos.max_subscribers)
-        .open_or_create()
-        .map_err(ipc(format!("open {name}")))
-}
-
-fn event(
-    node: &Node<ipc::Service>,
-    names: &ServiceNames,
-    topic: Topic,
-) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, IpcError> {
-    let name = names.event(topic).to_string();
-    node.service_builder(&ServiceName::new(&name).map_err(ipc(format!("service name {name}")))?)
-        .event()
-        .event_id_max_value(event_id::MAX_VALUE)
-        .notifier_created_event(EventId::new(event_id::NOTIFIER_CREATED))
-        .notifier_dropped_event(EventId::new(event_id::NOTIFIER_DROPPED))
-        .notifier_dead_event(EventId::new(event_id::NOTIFIER_DEAD))
-        .open_or_create()
-        .map_err(ipc(format!("open {name}")))
+impl From<protocol::ipc::OpenError> for IpcError {
+    fn from(e: protocol::ipc::OpenError) -> Self {
+        Self {
+            what: format!("open {}", e.service),
+            detail: e.detail,
+        }
+    }
 }
 
 impl Ports {
@@ -102,11 +75,15 @@ impl Ports {
             .map_err(ipc("create node"))?;
         let state_buffer = Topic::JointState.qos().subscriber_max_buffer_size;
         Ok(Self {
-            description: pubsub::<RobotDescription>(&node, &names, Topic::RobotDescription)?
-                .subscriber_builder()
-                .create()
-                .map_err(ipc("robot description subscriber"))?,
-            state: pubsub::<JointState>(&node, &names, Topic::JointState)?
+            description: publish_subscribe::<RobotDescription>(
+                &node,
+                &names,
+                Topic::RobotDescription,
+            )?
+            .subscriber_builder()
+            .create()
+            .map_err(ipc("robot description subscriber"))?,
+            state: publish_subscribe::<JointState>(&node, &names, Topic::JointState)?
                 .subscriber_builder()
                 .buffer_size(state_buffer)
                 .create()
@@ -115,7 +92,7 @@ impl Ports {
                 .listener_builder()
                 .create()
                 .map_err(ipc("joint state listener"))?,
-            command: pubsub::<TorqueCommand>(&node, &names, Topic::TorqueCommand)?
+            command: publish_subscribe::<TorqueCommand>(&node, &names, Topic::TorqueCommand)?
                 .publisher_builder()
                 .create()
                 .map_err(ipc(
@@ -126,11 +103,11 @@ impl Ports {
                 .default_event_id(EventId::new(event_id::NEW_SAMPLE))
                 .create()
                 .map_err(ipc("torque command notifier"))?,
-            telemetry: pubsub::<Telemetry>(&node, &names, Topic::Telemetry)?
+            telemetry: publish_subscribe::<Telemetry>(&node, &names, Topic::Telemetry)?
                 .publisher_builder()
                 .create()
                 .map_err(ipc("telemetry publisher"))?,
-            histograms: pubsub::<HistogramSnapshot>(&node, &names, Topic::Histograms)?
+            histograms: publish_subscribe::<HistogramSnapshot>(&node, &names, Topic::Histograms)?
                 .publisher_builder()
                 .create()
                 .map_err(ipc("histogram publisher"))?,

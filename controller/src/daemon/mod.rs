@@ -15,7 +15,7 @@ pub mod stats;
 
 use crate::scenario::{LoadedScenario, Scenario};
 use crate::step::Controller;
-use config::{DaemonArgs, DaemonConfig, ExitStatus, LogFormat, Timing};
+use config::{DaemonArgs, DaemonConfig, ExitStatus, Timing};
 use control_loop::{Loop, Stop};
 use core::time::Duration;
 use ipc::Ports;
@@ -34,7 +34,7 @@ pub fn main(args: &DaemonArgs) -> ExitStatus {
             return ExitStatus::Config;
         }
     };
-    init_logging(cfg.log_format);
+    crate::rt::init_logging(cfg.log_format);
     let scenario = match Scenario::load(&cfg.scenario) {
         Ok(s) => s,
         Err(e) => {
@@ -58,20 +58,6 @@ pub fn main(args: &DaemonArgs) -> ExitStatus {
         error!("{dof} joints: the daemon handles 1 to {}", crate::model::MAX_DOF);
         ExitStatus::Config
     })
-}
-
-fn init_logging(format: LogFormat) {
-    let filter =
-        tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into());
-    let ansi = std::io::IsTerminal::is_terminal(&std::io::stderr());
-    let builder = tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_ansi(ansi)
-        .with_writer(std::io::stderr);
-    match format {
-        LogFormat::Human => builder.init(),
-        LogFormat::Json => builder.json().init(),
-    }
 }
 
 fn run<const N: usize>(

@@ -10,7 +10,7 @@
 //! `robot_timeout_s`), 5 `--move-to-start` failed, 6 `--require-rt` and a real-time setting
 //! could not be applied.
 
-use clap::{Parser, ValueEnum};
+use clap::Parser;
 use controller::rt::{RtOptions, monotonic_ns};
 use controller::scenario::{LoadedScenario, Scenario};
 use nalgebra::SVector;
@@ -74,14 +74,8 @@ struct Cli {
     #[arg(long)]
     check_config: bool,
     /// Log format on stderr (filter with RUST_LOG, default info).
-    #[arg(long, value_enum, default_value_t = LogFormat::Human)]
-    log_format: LogFormat,
-}
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-enum LogFormat {
-    Human,
-    Json,
+    #[arg(long, value_enum, default_value_t = controller::rt::LogFormat::Human)]
+    log_format: controller::rt::LogFormat,
 }
 
 /// Why the bridge stops early, with its exit status.
@@ -129,7 +123,7 @@ impl From<BridgeError> for Failure {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    init_logging(cli.log_format);
+    controller::rt::init_logging(cli.log_format);
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
     match run(&cli) {
         Ok(()) => ExitCode::SUCCESS,
@@ -144,19 +138,6 @@ fn main() -> ExitCode {
             }
             ExitCode::from(failure.status())
         }
-    }
-}
-
-fn init_logging(format: LogFormat) {
-    use tracing_subscriber::EnvFilter;
-    let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info"));
-    let builder = tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
-        .with_writer(std::io::stderr);
-    match format {
-        LogFormat::Human => builder.init(),
-        LogFormat::Json => builder.json().init(),
     }
 }
 

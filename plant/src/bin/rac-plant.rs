@@ -81,8 +81,8 @@ struct Cli {
     #[arg(long)]
     check_config: bool,
     /// Log format on stderr (filter with RUST_LOG, default info).
-    #[arg(long, value_enum, default_value_t = LogFormat::Human)]
-    log_format: LogFormat,
+    #[arg(long, value_enum, default_value_t = controller::rt::LogFormat::Human)]
+    log_format: controller::rt::LogFormat,
     /// Hold stiffness per unit of effort limit [1/rad]: K_p = this × effort limit.
     #[arg(long, default_value_t = DEFAULT_STIFFNESS)]
     hold_stiffness: f64,
@@ -95,12 +95,6 @@ struct Cli {
 enum SafeModeArg {
     Hold,
     Damp,
-}
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-enum LogFormat {
-    Human,
-    Json,
 }
 
 /// Why the plant stops early, with its exit status.
@@ -126,7 +120,7 @@ impl Failure {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    init_logging(cli.log_format);
+    controller::rt::init_logging(cli.log_format);
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
     match run(&cli) {
         Ok(()) => ExitCode::SUCCESS,
@@ -138,19 +132,6 @@ fn main() -> ExitCode {
             }
             ExitCode::from(failure.status())
         }
-    }
-}
-
-fn init_logging(format: LogFormat) {
-    use tracing_subscriber::EnvFilter;
-    let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info"));
-    let builder = tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
-        .with_writer(std::io::stderr);
-    match format {
-        LogFormat::Human => builder.init(),
-        LogFormat::Json => builder.json().init(),
     }
 }
 

@@ -48,16 +48,7 @@ pub fn pubsub<T: core::fmt::Debug + ZeroCopySend + 'static>(
     names: &ServiceNames,
     topic: Topic,
 ) -> PubSubFactory<ipc::Service, T, ()> {
-    let q = topic.qos();
-    node.service_builder(&ServiceName::new(&names.data(topic).to_string()).unwrap())
-        .publish_subscribe::<T>()
-        .history_size(q.history_size)
-        .subscriber_max_buffer_size(q.subscriber_max_buffer_size)
-        .enable_safe_overflow(q.enable_safe_overflow)
-        .max_publishers(q.max_publishers)
-        .max_subscribers(q.max_subscribers)
-        .open_or_create()
-        .unwrap()
+    protocol::ipc::publish_subscribe::<T>(node, names, topic).unwrap()
 }
 
 /// The controller's end of the services.
@@ -93,16 +84,7 @@ impl FakeController {
             .publisher_builder()
             .create()
             .unwrap();
-        let event = |topic: Topic| {
-            node.service_builder(&ServiceName::new(&names.event(topic).to_string()).unwrap())
-                .event()
-                .event_id_max_value(event_id::MAX_VALUE)
-                .notifier_created_event(EventId::new(event_id::NOTIFIER_CREATED))
-                .notifier_dropped_event(EventId::new(event_id::NOTIFIER_DROPPED))
-                .notifier_dead_event(EventId::new(event_id::NOTIFIER_DEAD))
-                .open_or_create()
-                .unwrap()
-        };
+        let event = |topic: Topic| protocol::ipc::event(&node, &names, topic).unwrap();
         let state_event = event(Topic::JointState)
             .listener_builder()
             .create()

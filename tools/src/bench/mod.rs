@@ -694,21 +694,12 @@ fn pubsub<T: Debug + ZeroCopySend + 'static>(
     iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>,
     BenchError,
 > {
-    let qos = topic.qos();
-    let name = names.data(topic).to_string();
-    let builder = node
-        .service_builder(&ServiceName::new(&name).map_err(ipc("service name"))?)
-        .publish_subscribe::<T>()
-        .history_size(qos.history_size)
-        .subscriber_max_buffer_size(qos.subscriber_max_buffer_size)
-        .enable_safe_overflow(qos.enable_safe_overflow)
-        .max_publishers(qos.max_publishers)
-        .max_subscribers(qos.max_subscribers);
-    if create {
-        builder.open_or_create().map_err(ipc(&name))
+    let opened = if create {
+        protocol::ipc::publish_subscribe(node, names, topic)
     } else {
-        builder.open().map_err(ipc(&name))
-    }
+        protocol::ipc::open_publish_subscribe(node, names, topic)
+    };
+    opened.map_err(|e| BenchError::Ipc(e.to_string()))
 }
 
 fn event(
@@ -716,15 +707,7 @@ fn event(
     names: &ServiceNames,
     topic: Topic,
 ) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, BenchError> {
-    let name = names.event(topic).to_string();
-    node.service_builder(&ServiceName::new(&name).map_err(ipc("service name"))?)
-        .event()
-        .event_id_max_value(event_id::MAX_VALUE)
-        .notifier_created_event(EventId::new(event_id::NOTIFIER_CREATED))
-        .notifier_dropped_event(EventId::new(event_id::NOTIFIER_DROPPED))
-        .notifier_dead_event(EventId::new(event_id::NOTIFIER_DEAD))
-        .open_or_create()
-        .map_err(ipc(&name))
+    protocol::ipc::event(node, names, topic).map_err(|e| BenchError::Ipc(e.to_string()))
 }
 
 /// The plant's side of the protocol, as `plant::node` opens it (roundtrip).
