@@ -144,6 +144,12 @@ impl<'a, const N: usize> Loop<'a, N> {
         (self.ticks, self.overruns, self.faults)
     }
 
+    /// Samples published so far: torque commands, telemetry and histogram snapshots.
+    #[must_use]
+    pub fn samples_sent(&self) -> u64 {
+        self.command_sequence + 2 * self.telemetry.sequence
+    }
+
     /// Runs until a stop: deadlines (controller-clocked) or one tick per new state.
     pub fn run(&mut self, timing: Timing, stop: &AtomicBool) -> Stop {
         let result = match timing {
@@ -224,8 +230,15 @@ impl<'a, const N: usize> Loop<'a, N> {
                 ));
             }
             let Some(state) = self.ports.newest_state()? else {
+                // A wake-up without a new state is common (a late notification of a state
+                // already taken). Only a plant that answered and then fell silent for ten
+                // periods is worth the dead-node clean-up (which allocates, and lets a
+                // killed plant's notifier report dead); before the first state (lockstep
+                // re-sends one published before we connected) the timeout alone counts.
                 let silent = monotonic_ns() - silent_since;
-                self.ports.clean_up_dead_nodes();
+                if silent > 10 * self.period_ns && self.command_sequence > 0 {
+                    self.ports.clean_up_dead_nodes();
+                }
                 if silent > self.plant_timeout_ns {
                     return Err(Stop::PlantLost(format!(
                         "no joint state for {:.3} s",

@@ -6,6 +6,7 @@ use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use protocol::controller_to_monitor::{HistogramSnapshot, Telemetry};
 use protocol::controller_to_plant::TorqueCommand;
@@ -24,10 +25,10 @@ pub struct IpcError {
     pub detail: String,
 }
 
-fn ipc<E: Debug>(what: impl Into<String>) -> impl FnOnce(E) -> IpcError {
-    let what = what.into();
+/// The error of a failed `what`; builds nothing until it fails (it sits in the loop).
+fn ipc<E: Debug>(what: &'static str) -> impl FnOnce(E) -> IpcError {
     move |e| IpcError {
-        what,
+        what: what.into(),
         detail: format!("{e:?}"),
     }
 }
@@ -134,6 +135,28 @@ impl Ports {
             }
             std::thread::sleep(Duration::from_millis(5));
         }
+    }
+
+    /// Connects every port to the peers present now. iceoryx2 sets a connection up (with
+    /// allocations) on a port's first use after a peer appears: done here, after the
+    /// handshake, the loop's first ticks find them made (a monitor attaching later still
+    /// costs the telemetry publisher one set-up).
+    pub fn connect(&self) -> Result<(), IpcError> {
+        self.state
+            .update_connections()
+            .map_err(ipc("joint state connections"))?;
+        self.command
+            .update_connections()
+            .map_err(ipc("torque command connections"))?;
+        self.command_events
+            .update_connections()
+            .map_err(ipc("torque command event connections"))?;
+        self.telemetry
+            .update_connections()
+            .map_err(ipc("telemetry connections"))?;
+        self.histograms
+            .update_connections()
+            .map_err(ipc("histogram connections"))
     }
 
     /// The newest joint state since the last call, if any.

@@ -134,6 +134,10 @@ fn control_thread<const N: usize>(
         Timing::Plant => 1.0 / description.sensor_rate_hz,
         Timing::Controller | Timing::Lockstep => scenario.control_period(),
     };
+    if let Err(e) = ports.connect() {
+        error!("{e}");
+        return ExitStatus::Runtime;
+    }
     let law = controller.settings().law.name();
     let mut control = Loop::new(cfg, &ports, controller, period, description.instance_id);
     info!(law, rate_hz = 1.0 / period, timing = ?cfg.timing, joints = N, "plant accepted, control running");
