@@ -274,7 +274,8 @@ pub struct MismatchConfig {
     pub noise_qd_std: f64,
     /// Seed of the noise.
     pub noise_seed: u64,
-    /// Measurement delay [control ticks].
+    /// Measurement delay [sensor samples] (control ticks in-process and whenever the plant's
+    /// sensor runs at the control rate, its default).
     pub delay_ticks: usize,
 }
 

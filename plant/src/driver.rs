@@ -133,6 +133,9 @@ pub enum DriverFault {
         /// Joint index.
         joint: usize,
     },
+    /// A robot-clocked driver had no sample within ten sensor periods (a silent robot).
+    #[error("no sample from the robot within ten sensor periods")]
+    NoSample,
     /// The hardware reported an error (e-stop, lost connection, mode refused); `code` is
     /// the bridge's own.
     #[error("hardware error {code}")]

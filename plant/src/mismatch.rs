@@ -26,13 +26,6 @@ pub struct BodyMismatch {
 }
 
 impl BodyMismatch {
-    /// The exact model.
-    pub const NONE: Self = Self {
-        mass_scale: 1.0,
-        inertia_scale: 1.0,
-        payload: None,
-    };
-
     /// The plant's chain: the model's with scaled bodies and the payload merged into
     /// the last body.
     pub fn apply<const N: usize>(&self, model: &Chain<N>) -> Result<Chain<N>, ModelError> {

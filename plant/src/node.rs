@@ -9,10 +9,13 @@
 //!   wait → if a sensor sample is due (every sensor period of plant time), read it and
 //!   publish it (+ notify, + `update_connections` of the description) → take the newest
 //!   command, if any → watchdog → step the driver by h under the newest torque (zero-order
-//!   hold) or the safe behaviour. A wake-up later than a whole step (a host stall) skips the
-//!   missed deadlines and counts them as overruns: plant time then lags wall time by the
-//!   stall, as if the machine had paused (and the watchdog, counting iterations, does not
-//!   mistake the stall for a lost controller).
+//!   hold) or the safe behaviour. A wake-up later than a whole step (a host stall) counts the
+//!   deadlines passed as overruns and first runs their iterations at once under the torque
+//!   held over them, publishing the samples due (at most [`MAX_CATCH_UP_STEPS`]; beyond,
+//!   they are skipped and plant time lags wall time): the simulated arm, like a real one,
+//!   does not pause. These catch-up iterations neither read commands nor tick the
+//!   watchdog, so the watchdog, counting iterations, does not mistake a stall of this
+//!   process for a lost controller.
 //! - **Lockstep** ([`Timing::Lockstep`], stepped drivers): publish state k (`sequence` k+1,
 //!   `plant_time_ns` k·T) → wait (woken by the `torque_command` event) for the fresh command
 //!   whose `state_sequence` answers it → apply it (or the safe behaviour) for exactly one
@@ -71,6 +74,10 @@ use protocol::service::{ServiceNames, Topic, event_id};
 
 /// How often lockstep re-sends an unanswered state.
 pub const LOCKSTEP_RESEND: Duration = Duration::from_millis(100);
+
+/// Real time: the most physics steps taken at once after a late wake-up. A longer stall
+/// is skipped, not simulated (0.1 s at 1 kHz, about half a millisecond of work).
+pub const MAX_CATCH_UP_STEPS: u64 = 100;
 
 /// The iceoryx2 node name of a plant.
 pub const NODE_NAME: &str = "rac-plant";
@@ -151,8 +158,11 @@ pub struct RunReport<const N: usize> {
     pub safe_entries: u64,
     /// Driver steps taken (physics steps in real time, control periods in lockstep).
     pub steps: u64,
-    /// Real time: physics deadlines missed (skipped) because a wake-up came too late.
+    /// Real time: physics deadlines a late wake-up passed (their steps are caught up).
     pub overruns: u64,
+    /// Real time: physics steps skipped because a stall outlasted [`MAX_CATCH_UP_STEPS`]
+    /// (plant time then falls behind wall-clock time by that much).
+    pub skipped_steps: u64,
     /// Real time: wake-up lateness of the loop.
     pub lateness: Lateness,
     /// Wall-clock time of the loop [s].
@@ -250,7 +260,9 @@ pub fn fault_flags(fault: &DriverFault) -> FaultFlags {
         DriverFault::Simulation(_) => FaultFlags::NON_FINITE_STATE,
         DriverFault::JointLimit { .. } => FaultFlags::JOINT_LIMIT,
         DriverFault::VelocityLimit { .. } => FaultFlags::VELOCITY_LIMIT,
-        DriverFault::Hardware { .. } | DriverFault::Unsupported => FaultFlags::DRIVER_ERROR,
+        DriverFault::NoSample | DriverFault::Hardware { .. } | DriverFault::Unsupported => {
+            FaultFlags::DRIVER_ERROR
+        }
     }
 }
 
@@ -420,6 +432,7 @@ impl<'a, const N: usize, D: Driver<N>> PlantNode<'a, N, D> {
                 safe_entries: 0,
                 steps: 0,
                 overruns: 0,
+                skipped_steps: 0,
                 lateness: Lateness::default(),
                 wall_time: 0.0,
                 plant_time_ns: 0,
@@ -702,30 +715,34 @@ impl<const N: usize, D: Driver<N>> PlantNode<'_, N, D> {
             sleep_until_ns(deadline);
             let late = monotonic_ns().saturating_sub(deadline);
             self.lateness.saturating_record(late);
-            if late >= h_ns {
-                let missed = late / h_ns;
-                self.report.overruns += missed;
-                deadline += missed * h_ns;
-            }
-            deadline += h_ns;
-
-            if loop_ns >= next_sensor_ns {
-                let reading = self.driver.read();
-                self.publish(&reading, reading.time_ns as f64 * 1e-9)?;
-                while next_sensor_ns <= loop_ns {
+            // The arm does not stop while this process is late: the iterations of the
+            // deadlines passed are run now, stepping under the torque held over them (zero-
+            // order hold) and publishing the samples due (each on its sensor instant), but
+            // neither reading commands nor ticking the watchdog; plant time keeps wall time.
+            let missed = late / h_ns;
+            deadline += (missed + 1) * h_ns;
+            self.report.overruns += missed;
+            let catch_up = missed.min(MAX_CATCH_UP_STEPS);
+            self.report.skipped_steps += missed - catch_up;
+            for i in 0..=catch_up {
+                if loop_ns >= next_sensor_ns {
+                    let reading = self.driver.read();
+                    self.publish(&reading, reading.time_ns as f64 * 1e-9)?;
                     next_sensor_ns += sensor_ns;
                 }
+                if end_ns.is_some_and(|end| loop_ns >= end) {
+                    return Ok(StopReason::Duration);
+                }
+                if i == catch_up {
+                    self.drain_events();
+                    if let Some(command) = self.receive()? {
+                        self.on_command(&command);
+                    }
+                    self.on_iteration();
+                }
+                self.step(h);
+                loop_ns += h_ns;
             }
-            if end_ns.is_some_and(|end| loop_ns >= end) {
-                return Ok(StopReason::Duration);
-            }
-            self.drain_events();
-            if let Some(command) = self.receive()? {
-                self.on_command(&command);
-            }
-            self.on_iteration();
-            self.step(h);
-            loop_ns += h_ns;
         }
     }
 
@@ -804,7 +821,7 @@ impl<const N: usize, D: Driver<N>> PlantNode<'_, N, D> {
             match self.driver.wait_sample(sample_timeout) {
                 Ok(true) => {}
                 Ok(false) => {
-                    self.driver_fault(DriverFault::Hardware { code: 0 });
+                    self.driver_fault(DriverFault::NoSample);
                     continue;
                 }
                 Err(fault) => {

@@ -16,9 +16,11 @@
 //!   [`StatusFlags::HOLDING`], no fault).
 //! - In the safe state commands are ignored (faults they raise are added), except a valid
 //!   `Torque` with `REQUEST_LEAVE_SAFE_STATE`, which clears the faults and is applied.
-//! - Watchdog: outside the safe state, `timeout` loop iterations in a row without a fresh
+//! - Watchdog: while applying torques, `timeout` loop iterations in a row without a fresh
 //!   command enter the safe state with [`FaultFlags::COMMAND_TIMEOUT`]. Counting iterations,
-//!   not wall time, means a stall of the whole machine is not a lost controller.
+//!   not wall time, means a stall of the whole machine is not a lost controller. A
+//!   requested `Hold` is not watched: it is how a controller ends a run (and exits), and
+//!   the hold is already safe.
 //! - Faults latch until the safe state is left.
 
 use crate::driver::SafeMode;
@@ -201,7 +203,7 @@ impl<const N: usize> Supervisor<N> {
     /// One loop iteration has passed (call once per iteration, after its command): the
     /// watchdog.
     pub fn on_iteration(&mut self) -> Outcome {
-        if self.phase == Phase::Safe {
+        if self.phase != Phase::Torque {
             self.idle = 0;
             return Outcome::default();
         }
@@ -307,9 +309,22 @@ mod tests {
         assert_eq!(s.phase(), Phase::Hold);
         assert_eq!(s.status(), StatusFlags::HOLDING);
         assert!(s.faults().is_empty());
-        let o = s.on_command(&command(3, Mode::SafeStop, false));
+        // The controller that asked for the hold may exit: no timeout.
+        for _ in 0..100 {
+            assert_eq!(s.on_iteration(), Outcome::default());
+        }
+        assert_eq!(s.phase(), Phase::Hold);
+        // Torques again: watched again.
+        s.on_command(&command(3, Mode::Torque, false));
+        let timed_out = (0..10).map(|_| s.on_iteration()).any(|o| o.entered_safe);
+        assert!(timed_out);
+        assert_eq!(s.faults(), FaultFlags::COMMAND_TIMEOUT);
+        // Back out of the safe state, hold, then a safe stop latches.
+        s.on_command(&command(4, Mode::Torque, true));
+        s.on_command(&command(5, Mode::Hold, false));
+        let o = s.on_command(&command(6, Mode::SafeStop, false));
         assert!(o.entered_safe);
         assert_eq!(s.faults(), FaultFlags::SAFE_STOP_REQUESTED);
-        assert_eq!(s.applied_sequence(), 3);
+        assert_eq!(s.applied_sequence(), 6);
     }
 }

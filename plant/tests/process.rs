@@ -161,6 +161,33 @@ fn handshake_and_states_at_the_sensor_rate() {
     assert!(log.contains("plant stopped"), "{log}");
 }
 
+/// A stall of the plant process (SIGSTOP for 60 ms, as a stall of the host would do) is
+/// caught up: plant time keeps wall-clock time, the arm having moved under the held torque.
+#[test]
+fn a_stalled_plant_catches_up_with_wall_clock_time() {
+    if !REAL_TIME {
+        return; // a debug build does not keep up with real time even without a stall
+    }
+    let plant = Plant::start("catch_up", &[]);
+    let ctl = FakeController::new("catch_up");
+    ctl.description(Duration::from_secs(10));
+    let first = ctl.state();
+    plant.signal(libc::SIGSTOP);
+    std::thread::sleep(Duration::from_millis(60));
+    plant.signal(libc::SIGCONT);
+    std::thread::sleep(Duration::from_millis(200));
+    while ctl.next_state(Duration::ZERO).is_some() {}
+    let last = ctl.state();
+    let wall_ms = (last.timestamp_ns - first.timestamp_ns) as f64 * 1e-6;
+    let plant_ms = (last.plant_time_ns - first.plant_time_ns) as f64 * 1e-6;
+    assert!(
+        (wall_ms - plant_ms).abs() < 20.0,
+        "plant time {plant_ms:.1} ms over {wall_ms:.1} ms of wall-clock time"
+    );
+    let log = assert_clean_exit(plant.stop());
+    assert!(log.contains("skipped_steps=0"), "{log}");
+}
+
 #[test]
 fn leaves_the_safe_state_on_request_and_holds_when_commands_stop() {
     let plant = Plant::start("timeout", &[]);
@@ -270,13 +297,19 @@ fn safe_stop_and_invalid_commands_enter_the_safe_state() {
     ctl.send(Mode::Torque, &tau, s.sequence, true);
     faulted(&mut ctl, FaultFlags::NON_FINITE_COMMAND);
 
-    // Hold on request: no safe state, HOLDING.
+    // Hold on request: no safe state, HOLDING; and no watchdog once the commands stop (the
+    // controller ends its runs so, and exits).
     leave(&mut ctl);
     let seen = ctl.drive(20, |_| (Mode::Hold, [0.0; N], false));
     assert_eq!(
         seen.last().unwrap().status,
         StatusFlags::HOLDING | StatusFlags::SIMULATED
     );
+    std::thread::sleep(Duration::from_millis(100)); // > 15 iterations of command timeout
+    while ctl.next_state(Duration::ZERO).is_some() {}
+    let held = ctl.state();
+    assert_eq!(held.status, StatusFlags::HOLDING | StatusFlags::SIMULATED);
+    assert_eq!(held.faults, FaultFlags::EMPTY);
     let log = assert_clean_exit(plant.stop());
     assert!(log.contains("NON_FINITE_COMMAND"), "{log}");
 }

@@ -102,9 +102,15 @@ impl Drop for Proc {
     }
 }
 
+/// The guest stalls for up to ~70 ms now and then (README, known limitations), which trips
+/// the default limits of 3 control periods. These tests check behaviour, not the machine's
+/// jitter: the plant's watchdog and the controller's state-age limit are 20 periods here.
+const STALL_TOLERANT: &str = "20";
+
 fn plant(p: &str, dir: &Path, extra: &[&str]) -> Proc {
     let scenario = paper();
     let mut args = vec!["--scenario", scenario.to_str().unwrap(), "--prefix", p];
+    args.extend_from_slice(&["--command-timeout-periods", STALL_TOLERANT]);
     args.extend_from_slice(extra);
     Proc::start(
         "rac-plant",
@@ -116,6 +122,7 @@ fn plant(p: &str, dir: &Path, extra: &[&str]) -> Proc {
 fn controller(p: &str, dir: &Path, extra: &[&str]) -> Proc {
     let scenario = paper();
     let mut args = vec!["--scenario", scenario.to_str().unwrap(), "--prefix", p];
+    args.extend_from_slice(&["--max-state-age-periods", STALL_TOLERANT]);
     args.extend_from_slice(extra);
     Proc::start(
         "rac-controller",
@@ -303,11 +310,19 @@ fn a_real_time_run_gives_consistent_telemetry_the_monitor_reads() {
         );
         assert!(p50 > 0.0 && p50 <= max, "{metric}: {}", m[metric]);
     }
-    assert!(m["pos_err_m"].as_f64().unwrap() < 0.25);
+    assert_converged(m["pos_err_m"].as_f64(), m["orient_err_rad"].as_f64());
     assert!(
         std::fs::metadata(&hlog).unwrap().len() > 0,
         "interval log written"
     );
+}
+
+/// The paper's run starts 0.206 m and 0.33 rad off; by t = 1.5 s the coupled law has
+/// brought that below 1 mm and 2 mrad (in-process: 0.64 mm, 1.6 mrad). The bounds leave a
+/// factor of about ten; a controller that does not track stays near the start.
+fn assert_converged(pos_m: Option<f64>, orient_rad: Option<f64>) {
+    let (pos, orient) = (pos_m.unwrap(), orient_rad.unwrap());
+    assert!(pos < 5e-3 && orient < 2e-2, "error {pos} m, {orient} rad");
 }
 
 #[test]
@@ -351,7 +366,10 @@ fn the_daemon_runs_at_1_khz() {
         "ticks {ticks} + overruns {overruns} for 2 s at 1 kHz"
     );
     assert_eq!(summary["rate_hz"], 1000.0);
-    assert!(summary["tracking"]["final_pos_err_m"].as_f64().unwrap() < 0.25);
+    assert_converged(
+        summary["tracking"]["final_pos_err_m"].as_f64(),
+        summary["tracking"]["final_orient_err_rad"].as_f64(),
+    );
 }
 
 #[test]
@@ -501,31 +519,43 @@ fn bad_configuration_is_refused_naming_the_field() {
     }
     let scenario = paper();
     let s = scenario.to_str().unwrap();
-    for (flag, value, named) in [
-        ("--telemetry-hz", "0", "telemetry_hz"),
-        ("--priority", "120", "priority"),
-        ("--prefix", "bad prefix!", "prefix"),
+    for (bin_name, flag, value) in [
+        ("rac-controller", "--telemetry-hz", "0"),
+        ("rac-controller", "--telemetry-hz", "1e-12"),
+        ("rac-controller", "--priority", "120"),
+        ("rac-controller", "--prefix", "bad prefix!"),
+        ("rac-controller", "--plant-timeout", "1e300"),
+        ("rac-controller", "--max-state-age-periods", "0.5"),
+        ("rac-plant", "--command-timeout-periods", "0"),
+        ("rac-plant", "--lockstep-timeout", "1e300"),
+        ("rac-plant", "--hold-stiffness", "0"),
+        ("rac-plant", "--damping-ratio", "-1"),
     ] {
-        let (code, err) = run(
-            "rac-controller",
-            &["--scenario", s, flag, value, "--check-config"],
+        let (code, err) = run(bin_name, &["--scenario", s, flag, value, "--check-config"]);
+        assert_eq!(code, Some(2), "{bin_name} {flag} {value}: {err}");
+        assert!(
+            err.contains("command line") && err.contains(flag),
+            "{bin_name} {flag}: {err}"
         );
-        assert_eq!(code, Some(2), "{flag} {value}: {err}");
-        assert!(err.contains(named), "{flag}: {err}");
     }
+    // A value from the config file is named as a key of that file.
+    let daemon = dir.join("daemon.toml");
+    std::fs::write(&daemon, "telemetry_hz = 1e-12\n").unwrap();
     let (code, err) = run(
-        "rac-plant",
+        "rac-controller",
         &[
             "--scenario",
             s,
-            "--command-timeout-periods",
-            "0",
+            "--config",
+            daemon.to_str().unwrap(),
             "--check-config",
         ],
     );
     assert_eq!(code, Some(2), "{err}");
-    assert!(err.contains("command-timeout-periods"), "{err}");
-    let daemon = dir.join("daemon.toml");
+    assert!(
+        err.contains("daemon.toml: telemetry_hz: expected a number in [0.1, 1000]"),
+        "{err}"
+    );
     std::fs::write(&daemon, "prefix = \"rac\"\ntelemetry = 5\n").unwrap();
     let (code, err) = run(
         "rac-controller",
@@ -596,7 +626,10 @@ fn the_plant_clocked_mode_steps_once_per_state() {
         (190..=202).contains(&ticks),
         "{ticks} ticks in 2 s of 100 Hz states"
     );
-    assert!(summary["tracking"]["final_pos_err_m"].as_f64().unwrap() < 0.25);
+    assert_converged(
+        summary["tracking"]["final_pos_err_m"].as_f64(),
+        summary["tracking"]["final_orient_err_rad"].as_f64(),
+    );
 }
 
 #[test]

@@ -65,6 +65,7 @@ fn check(name: &str) {
     let gravity = nalgebra::Vector3::from(fx.meta.gravity);
     let out = inspect::evaluate(&desc, &fx.input, gravity, &path).expect("model evaluates");
     assert_eq!(out.joints, fx.expected.joints, "{name}: joint names");
+    assert_eq!(out.states.len(), fx.expected.states.len(), "{name}: states");
     for (i, (g, w)) in out.states.iter().zip(&fx.expected.states).enumerate() {
         let at = |q: &str| format!("{name} state {i} {q}");
         close(&at("p"), &g.pose.p, &w.pose.p);

@@ -159,49 +159,55 @@ pub struct DaemonConfigError {
 impl DaemonConfig {
     /// Merges the flags over the `--config` file and checks every value.
     pub fn resolve(args: &DaemonArgs) -> Result<Self, DaemonConfigError> {
-        let (file, origin) = match &args.config {
-            Some(path) => (read_file(path)?, path.display().to_string()),
-            None => (DaemonFile::default(), "command line".into()),
+        let file = match &args.config {
+            Some(path) => read_file(path)?,
+            None => DaemonFile::default(),
         };
-        let bad = |field: &str, reason: String| DaemonConfigError {
-            origin: if args.config.is_some() {
-                origin.clone()
-            } else {
-                "command line".into()
+        // An error names the value as the user gave it: `--flag` on the command line, or
+        // `key` in the config file.
+        let bad = |key: &str, from_flag: bool, reason: String| DaemonConfigError {
+            origin: match (&args.config, from_flag) {
+                (Some(path), false) => path.display().to_string(),
+                _ => "command line".into(),
             },
-            field: field.into(),
+            field: if from_flag {
+                format!("--{}", key.replace('_', "-"))
+            } else {
+                key.into()
+            },
             reason,
         };
-        let positive = |field: &str, v: f64| {
-            if v.is_finite() && v > 0.0 {
-                Ok(v)
+        let number = |key: &str, flag: Option<f64>, in_file: Option<f64>, range: Range| {
+            let Some(v) = flag.or(in_file) else {
+                return Ok(None);
+            };
+            if v.is_finite() && range.0 <= v && v <= range.1 {
+                Ok(Some(v))
             } else {
-                Err(bad(field, format!("expected a finite number > 0, got {v}")))
+                let expected = format!("expected a number in [{}, {}]", range.0, range.1);
+                Err(bad(key, flag.is_some(), format!("{expected}, got {v}")))
             }
         };
-        let prefix = args
-            .prefix
-            .clone()
-            .or(file.prefix)
-            .unwrap_or_else(|| protocol::service::DEFAULT_PREFIX.into());
-        protocol::service::validate_prefix(&prefix).map_err(|e| bad("prefix", e.to_string()))?;
-        let duration = args
-            .duration
-            .or(file.duration)
-            .map(|d| positive("duration", d))
-            .transpose()?;
+        let prefix = match (&args.prefix, file.prefix) {
+            (Some(p), _) => (p.clone(), true),
+            (None, Some(p)) => (p, false),
+            (None, None) => (protocol::service::DEFAULT_PREFIX.into(), true),
+        };
+        protocol::service::validate_prefix(&prefix.0)
+            .map_err(|e| bad("prefix", prefix.1, e.to_string()))?;
         let priority = args.priority.or(file.priority);
         if let Some(p) = priority.filter(|p| !(1..=99).contains(p)) {
             return Err(bad(
                 "priority",
+                args.priority.is_some(),
                 format!("expected a SCHED_FIFO priority 1-99, got {p}"),
             ));
         }
         Ok(Self {
             scenario: args.scenario.clone(),
-            prefix,
+            prefix: prefix.0,
             timing: args.timing.or(file.timing).unwrap_or_default(),
-            duration,
+            duration: number("duration", args.duration, file.duration, DURATION)?,
             rt: RtOptions {
                 core: args.core.or(file.core),
                 priority,
@@ -209,20 +215,27 @@ impl DaemonConfig {
                 cpu_latency_zero: args.cpu_latency_zero || file.cpu_latency_zero.unwrap_or(false),
             },
             require_rt: args.require_rt || file.require_rt.unwrap_or(false),
-            max_state_age_periods: positive(
+            max_state_age_periods: number(
                 "max_state_age_periods",
-                args.max_state_age_periods
-                    .or(file.max_state_age_periods)
-                    .unwrap_or(3.0),
-            )?,
-            plant_timeout: positive(
+                args.max_state_age_periods,
+                file.max_state_age_periods,
+                STATE_AGE_PERIODS,
+            )?
+            .unwrap_or(3.0),
+            plant_timeout: number(
                 "plant_timeout",
-                args.plant_timeout.or(file.plant_timeout).unwrap_or(5.0),
-            )?,
-            telemetry_hz: positive(
+                args.plant_timeout,
+                file.plant_timeout,
+                PLANT_TIMEOUT,
+            )?
+            .unwrap_or(5.0),
+            telemetry_hz: number(
                 "telemetry_hz",
-                args.telemetry_hz.or(file.telemetry_hz).unwrap_or(10.0),
-            )?,
+                args.telemetry_hz,
+                file.telemetry_hz,
+                TELEMETRY_HZ,
+            )?
+            .unwrap_or(10.0),
             record: args.record.clone(),
             summary_json: args.summary_json,
             check_config: args.check_config,
@@ -230,6 +243,18 @@ impl DaemonConfig {
         })
     }
 }
+
+/// An accepted interval, bounds included.
+type Range = (f64, f64);
+/// `duration` [s]: a millisecond to about eleven days.
+const DURATION: Range = (1e-3, 1e6);
+/// `max_state_age_periods`: a state at least one period old must pass (the controller
+/// ticks just after the sensor instants), and at most 1000.
+const STATE_AGE_PERIODS: Range = (1.0, 1000.0);
+/// `plant_timeout` [s]: 10 ms to an hour.
+const PLANT_TIMEOUT: Range = (0.01, 3600.0);
+/// `telemetry_hz`: once every ten seconds to 1 kHz.
+const TELEMETRY_HZ: Range = (0.1, 1000.0);
 
 fn read_file(path: &Path) -> Result<DaemonFile, DaemonConfigError> {
     let err = |reason: String| DaemonConfigError {

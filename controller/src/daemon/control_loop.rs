@@ -86,6 +86,12 @@ impl<'a, const N: usize> Loop<'a, N> {
         period: f64,
         plant_instance: u64,
     ) -> Self {
+        const {
+            assert!(
+                N <= protocol::MAX_JOINTS,
+                "more joints than the wire carries"
+            )
+        };
         let start_ns = monotonic_ns();
         let period_ns = (period * 1e9).round() as u64;
         let rate = 1.0 / period;
@@ -291,6 +297,12 @@ impl<'a, const N: usize> Loop<'a, N> {
             return Err(Stop::PlantLost(
                 "a different plant instance is publishing (restarted?)".into(),
             ));
+        }
+        if state.joint_count as usize != N {
+            return Err(Stop::PlantLost(format!(
+                "the plant's state has {} joints, its description {N}",
+                state.joint_count
+            )));
         }
         // In lockstep the plant waits for each answer: wall-clock age means nothing there.
         if age_ns > self.max_age_ns && self.timing != Timing::Lockstep {

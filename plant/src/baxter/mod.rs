@@ -53,8 +53,6 @@ use triple_buffer::{Input, Output, triple_buffer};
 
 /// [`DriverFault::Hardware`] codes of the Baxter driver.
 pub mod code {
-    /// No sample within the wait (the protocol side's own code for a silent robot).
-    pub const NO_SAMPLE: u32 = 0;
     /// A joint state lacked some of the configured joints (or their position/velocity).
     pub const MISSING_JOINTS: u32 = 1;
     /// A joint state had a non-finite position or velocity.

@@ -144,7 +144,8 @@ struct Settings {
 }
 
 fn check_flags(cli: &Cli, s: &LoadedScenario) -> Result<Settings, Failure> {
-    let bad = |flag: &str, reason: String| Failure::Config(format!("{flag}: {reason}"));
+    let bad =
+        |flag: &str, reason: String| Failure::Config(format!("command line: {flag}: {reason}"));
     let names = ServiceNames::new(&cli.prefix)
         .map_err(|e| bad("--prefix", format!("{:?}: {e}", cli.prefix)))?;
     let control_rate = s.scenario.control.rate_hz;
@@ -174,10 +175,16 @@ fn check_flags(cli: &Cli, s: &LoadedScenario) -> Result<Settings, Failure> {
             "expected at least 1 control period, got 0".into(),
         ));
     }
-    if !(cli.lockstep_timeout.is_finite() && cli.lockstep_timeout > 0.0) {
+    if !(cli.lockstep_timeout.is_finite()
+        && cli.lockstep_timeout > 0.0
+        && cli.lockstep_timeout <= 3600.0)
+    {
         return Err(bad(
             "--lockstep-timeout",
-            format!("expected seconds > 0, got {}", cli.lockstep_timeout),
+            format!(
+                "expected seconds > 0 and at most 3600, got {}",
+                cli.lockstep_timeout
+            ),
         ));
     }
     if let Some(d) = cli.duration
@@ -188,12 +195,16 @@ fn check_flags(cli: &Cli, s: &LoadedScenario) -> Result<Settings, Failure> {
             format!("expected seconds > 0 and at most 1e7, got {d}"),
         ));
     }
-    for (flag, v) in [
-        ("--hold-stiffness", cli.hold_stiffness),
-        ("--damping-ratio", cli.damping_ratio),
+    // Without stiffness the hold only compensates gravity; without damping it rings.
+    for (flag, v, max) in [
+        ("--hold-stiffness", cli.hold_stiffness, 1e4),
+        ("--damping-ratio", cli.damping_ratio, 10.0),
     ] {
-        if !(v.is_finite() && (0.0..=1e4).contains(&v)) {
-            return Err(bad(flag, format!("expected a number in [0, 1e4], got {v}")));
+        if !(v.is_finite() && v > 0.0 && v <= max) {
+            return Err(bad(
+                flag,
+                format!("expected a number > 0 and at most {max}, got {v}"),
+            ));
         }
     }
     let timing = if cli.lockstep {
@@ -342,6 +353,7 @@ fn log_report<const N: usize>(r: &RunReport<N>, lockstep: bool) {
         steps_per_s = rate,
         safe_entries = r.safe_entries,
         overruns = r.overruns,
+        skipped_steps = r.skipped_steps,
         lateness_p50_us = r.lateness.p50_ns as f64 * 1e-3,
         lateness_p99_us = r.lateness.p99_ns as f64 * 1e-3,
         lateness_p999_us = r.lateness.p999_ns as f64 * 1e-3,
