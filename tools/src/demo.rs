@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitCode, Stdio};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 /// `rac demo` options.
 #[derive(Debug, Clone, clap::Args)]
@@ -80,6 +80,16 @@ fn spawn(program: &Path, args: &[String], log: &Path, stdout: Stdio) -> Result<C
         .map_err(|e| format!("cannot start {}: {e}", program.display()))
 }
 
+/// A child process, stopped when dropped: on every way out of the demo, error or panic.
+struct Reaped(Child);
+
+impl Drop for Reaped {
+    fn drop(&mut self) {
+        terminate(&mut self.0);
+    }
+}
+
+/// SIGTERM, then SIGKILL after a second, unless it has exited.
 fn terminate(child: &mut Child) {
     if let Ok(None) = child.try_wait() {
         // SAFETY: kill(2) on a child's pid with SIGTERM.
@@ -158,7 +168,12 @@ fn run(args: &DemoArgs) -> Result<ExitCode, String> {
         plant_bin.display(),
         plant_log.display()
     );
-    let mut plant = spawn(&plant_bin, &with_priority(70), &plant_log, Stdio::null())?;
+    let plant = Reaped(spawn(
+        &plant_bin,
+        &with_priority(70),
+        &plant_log,
+        Stdio::null(),
+    )?);
     let mut controller_args = with_priority(80);
     controller_args.extend([
         "--duration".into(),
@@ -172,18 +187,12 @@ fn run(args: &DemoArgs) -> Result<ExitCode, String> {
         controller_bin.display(),
         controller_log.display()
     );
-    let mut controller = match spawn(
+    let mut controller = Reaped(spawn(
         &controller_bin,
         &controller_args,
         &controller_log,
         Stdio::piped(),
-    ) {
-        Ok(c) => c,
-        Err(e) => {
-            terminate(&mut plant);
-            return Err(e);
-        }
-    };
+    )?);
 
     // The monitor attaches like any other; it stops when the controller has exited.
     let monitor_stop = Arc::new(AtomicBool::new(false));
@@ -198,13 +207,18 @@ fn run(args: &DemoArgs) -> Result<ExitCode, String> {
         let stop = Arc::clone(&monitor_stop);
         std::thread::spawn(move || monitor::run(&monitor_args, &stop, &mut std::io::stdout()))
     };
+    let mut signalled: Option<Instant> = None;
     let status = loop {
-        if stop.load(Ordering::Relaxed) {
+        if stop.load(Ordering::Relaxed) && signalled.is_none() {
             // Ctrl-C reached the children too (same process group); SIGTERM may not have.
             // SAFETY: kill(2) on our child's pid.
-            unsafe { libc::kill(controller.id() as i32, libc::SIGTERM) };
+            unsafe { libc::kill(controller.0.id() as i32, libc::SIGTERM) };
+            signalled = Some(Instant::now());
         }
-        match controller.try_wait() {
+        if signalled.is_some_and(|t| t.elapsed() > Duration::from_secs(5)) {
+            let _ = controller.0.kill(); // its safe stop takes milliseconds, not seconds
+        }
+        match controller.0.try_wait() {
             Ok(Some(s)) => break s,
             Ok(None) => std::thread::sleep(Duration::from_millis(50)),
             Err(e) => return Err(e.to_string()),
@@ -214,9 +228,9 @@ fn run(args: &DemoArgs) -> Result<ExitCode, String> {
     let latency = monitor
         .join()
         .map_err(|_| "monitor thread failed".to_owned())?;
-    terminate(&mut plant);
+    drop(plant);
     let mut out = String::new();
-    let summary: Option<ControllerSummary> = controller.stdout.take().and_then(|mut s| {
+    let summary: Option<ControllerSummary> = controller.0.stdout.take().and_then(|mut s| {
         std::io::Read::read_to_string(&mut s, &mut out).ok()?;
         out.lines().find_map(|l| serde_json::from_str(l).ok())
     });

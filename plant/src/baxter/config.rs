@@ -100,6 +100,9 @@ pub struct BridgeConfigError {
     pub reason: String,
 }
 
+/// Baxter leaves torque mode after this long without a command [s].
+pub const BAXTER_COMMAND_TIMEOUT_S: f64 = 0.2;
+
 impl BridgeFile {
     /// Reads and checks `file`.
     ///
@@ -139,16 +142,36 @@ impl BridgeFile {
                 ),
             ));
         }
+        if c.sensor_rate_hz > 10_000.0 {
+            return Err(err(
+                "sensor_rate_hz",
+                format!("expected at most 10 kHz, got {}", c.sensor_rate_hz),
+            ));
+        }
         if let Some(p) = c.control_period_s
-            && !(p.is_finite() && p > 0.0)
+            && !(p.is_finite() && p > 0.0 && p <= 1.0)
         {
             return Err(err(
                 "control_period_s",
-                format!("expected seconds > 0, got {p}"),
+                format!("expected seconds > 0 and at most 1, got {p}"),
             ));
         }
         if c.command_timeout_periods == 0 {
             return Err(err("command_timeout_periods", "expected at least 1".into()));
+        }
+        let watchdog = f64::from(c.command_timeout_periods) * c.control_period();
+        if watchdog > BAXTER_COMMAND_TIMEOUT_S {
+            return Err(err(
+                "command_timeout_periods",
+                format!(
+                    "the watchdog ({} × {} s = {watchdog} s) must act before Baxter's own {BAXTER_COMMAND_TIMEOUT_S} s command timeout",
+                    c.command_timeout_periods,
+                    c.control_period()
+                ),
+            ));
+        }
+        if let Some(uri) = &c.master_uri {
+            crate::ros::parse_http_uri(uri).map_err(|e| err("master_uri", e.to_string()))?;
         }
         if !(c.start_tolerance_rad.is_finite() && c.start_tolerance_rad >= 0.0) {
             return Err(err(
@@ -214,6 +237,25 @@ mod tests {
         assert_eq!(BridgeFile::load(&bad).unwrap_err().field, "hold_rate_hz");
         std::fs::write(&bad, "side = \"left\"\ngravity = \"both\"\n").unwrap();
         assert!(BridgeFile::load(&bad).unwrap_err().reason.contains("both"));
+        for (extra, field) in [
+            ("master_uri = \"localhost:11311\"", "master_uri"),
+            ("control_period_s = 1e9", "control_period_s"),
+            ("command_timeout_periods = 21", "command_timeout_periods"),
+            ("sensor_rate_hz = 1e9", "sensor_rate_hz"),
+        ] {
+            let text = format!("side = \"left\"\ngravity = \"firmware\"\n{extra}\n");
+            std::fs::write(&bad, text).unwrap();
+            assert_eq!(BridgeFile::load(&bad).unwrap_err().field, field, "{extra}");
+        }
+        std::fs::write(
+            &bad,
+            "side = \"left\"\ngravity = \"firmware\"\nmaster_uri = \"http://baxter.local:11311/\"\ncommand_timeout_periods = 20\n",
+        )
+        .unwrap();
+        assert!(
+            BridgeFile::load(&bad).is_ok(),
+            "20 × 10 ms is Baxter's own 0.2 s"
+        );
         let _ = std::fs::remove_file(&bad);
     }
 }

@@ -420,6 +420,7 @@ impl<const N: usize> BaxterDriver<N> {
             self.samples.update();
             let s = *self.samples.output_buffer();
             if s.seq > 0 && s.fault == 0 {
+                self.last = s;
                 return Ok(());
             }
             let now = monotonic_ns();
@@ -460,7 +461,13 @@ impl<const N: usize> BaxterDriver<N> {
     }
 
     /// Posts a position-mode hold at `target` (re-published by the writer thread).
+    /// Position mode at `target`; a non-finite target holds at the last good sample's pose.
     fn hold(&mut self, target: [f64; N]) {
+        let target = if target.iter().all(|q| q.is_finite()) {
+            target
+        } else {
+            self.last.q
+        };
         self.behaviour = Behaviour::Hold { target };
         self.post(CommandKind::Position, target);
     }
@@ -548,6 +555,11 @@ impl<const N: usize> BaxterDriver<N> {
 
 impl<const N: usize> Drop for BaxterDriver<N> {
     fn drop(&mut self) {
+        // Never leave the arm on a torque command (a panic unwinding past the protocol
+        // side's own hold ends here too).
+        if self.behaviour == Behaviour::Torque {
+            self.hold(self.last.q);
+        }
         // Let the writer send the last command (the hold), then stop it.
         let deadline = monotonic_ns() + 200_000_000;
         while self.shared.sent_seq.load(Ordering::Acquire) < self.command_seq
@@ -570,9 +582,14 @@ impl<const N: usize> Driver<N> for BaxterDriver<N> {
     }
 
     fn read(&mut self) -> Reading<N> {
+        // Only a good sample becomes the state (and the pose a hold falls back to); a faulty
+        // one is left for `wait_sample` to report.
         self.samples.update();
-        let s = *self.samples.output_buffer();
-        self.last = s;
+        let newest = *self.samples.output_buffer();
+        if newest.seq > self.last.seq && newest.fault == 0 {
+            self.last = newest;
+        }
+        let s = self.last;
         self.read_ns = monotonic_ns();
         let state = JointState {
             q: SVector::from(s.q),

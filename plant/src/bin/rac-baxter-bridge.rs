@@ -145,6 +145,8 @@ fn run(cli: &Cli) -> Result<(), Failure> {
     let scenario = Scenario::load(&cli.scenario).map_err(|e| Failure::Config(e.to_string()))?;
     let mut bridge = BridgeFile::load(&cli.config).map_err(|e| Failure::Config(e.to_string()))?;
     if let Some(m) = &cli.master_uri {
+        plant::ros::parse_http_uri(m)
+            .map_err(|e| Failure::Config(format!("command line: --master-uri: {e}")))?;
         bridge.master_uri = Some(m.clone());
     }
     if let Some(d) = cli.duration

@@ -47,6 +47,7 @@ impl NodeOptions {
     /// [`RosError::Config`] without a master URI, or with a bad `ROS_IP`.
     pub fn from_env(name: &str, master_uri: Option<&str>) -> Result<Self, RosError> {
         let var = |k: &str| std::env::var(k).ok().filter(|v| !v.trim().is_empty());
+        let master_uri_given = master_uri.is_some();
         let master_uri = match master_uri {
             Some(m) => m.to_string(),
             None => var("ROS_MASTER_URI").ok_or_else(|| {
@@ -56,7 +57,15 @@ impl NodeOptions {
                 )
             })?,
         };
-        parse_http_uri(&master_uri)?;
+        let source = if master_uri_given {
+            "master URI"
+        } else {
+            "ROS_MASTER_URI"
+        };
+        parse_http_uri(&master_uri).map_err(|e| match e {
+            RosError::Config(m) => RosError::Config(format!("{source}: {m}")),
+            e => e,
+        })?;
         let ros_ip = var("ROS_IP");
         let bind = match &ros_ip {
             Some(ip) => ip

@@ -268,13 +268,20 @@ fn unescape(s: &str) -> Result<String, RosError> {
 struct Parser {
     tokens: Vec<Token>,
     at: usize,
+    /// Nesting of `<value>`s being parsed.
+    depth: usize,
 }
+
+/// Deepest nesting of values accepted (ROS's own are 3 to 4 deep); deeper is refused,
+/// not recursed into.
+const MAX_DEPTH: usize = 32;
 
 impl Parser {
     fn new(xml: &str) -> Result<Self, RosError> {
         Ok(Self {
             tokens: tokenize(xml)?,
             at: 0,
+            depth: 0,
         })
     }
 
@@ -338,6 +345,18 @@ impl Parser {
     }
 
     fn value(&mut self) -> Result<Value, RosError> {
+        if self.depth >= MAX_DEPTH {
+            return Err(RosError::XmlRpc(format!(
+                "values nested deeper than {MAX_DEPTH}"
+            )));
+        }
+        self.depth += 1;
+        let value = self.value_inner();
+        self.depth -= 1;
+        value
+    }
+
+    fn value_inner(&mut self) -> Result<Value, RosError> {
         match self.peek() {
             Some(Token::Empty(n)) if n == "value" => {
                 self.at += 1;
@@ -489,16 +508,11 @@ pub fn parse_response(xml: &str) -> Result<Value, RosError> {
 /// [`RosError::Io`] on a read failure, [`RosError::XmlRpc`] on a malformed message.
 pub fn read_http(stream: &mut impl Read) -> Result<(String, String), RosError> {
     let mut reader = BufReader::new(stream);
-    let mut start = String::new();
-    reader
-        .read_line(&mut start)
-        .map_err(RosError::io("read HTTP start line"))?;
+    let start = read_line(&mut reader, "HTTP start line")?;
     let mut length = None;
     loop {
-        let mut line = String::new();
-        let n = reader
-            .read_line(&mut line)
-            .map_err(RosError::io("read HTTP header"))?;
+        let line = read_line(&mut reader, "HTTP header")?;
+        let n = line.len();
         let line = line.trim_end();
         if n == 0 || line.is_empty() {
             break;
@@ -516,6 +530,11 @@ pub fn read_http(stream: &mut impl Read) -> Result<(String, String), RosError> {
     }
     let mut body = Vec::new();
     match length {
+        Some(n) if n > MAX_BODY => {
+            return Err(RosError::XmlRpc(format!(
+                "HTTP body of {n} bytes, at most {MAX_BODY} accepted"
+            )));
+        }
         Some(n) => {
             body.resize(n, 0);
             reader
@@ -524,12 +543,37 @@ pub fn read_http(stream: &mut impl Read) -> Result<(String, String), RosError> {
         }
         None => {
             reader
+                .by_ref()
+                .take(MAX_BODY as u64 + 1)
                 .read_to_end(&mut body)
                 .map_err(RosError::io("read HTTP body"))?;
+            if body.len() > MAX_BODY {
+                return Err(RosError::XmlRpc(format!("HTTP body over {MAX_BODY} bytes")));
+            }
         }
     }
     let body = String::from_utf8(body).map_err(|_| RosError::XmlRpc("body not UTF-8".into()))?;
     Ok((start.trim_end().to_string(), body))
+}
+
+/// Largest HTTP body accepted (a master's `getSystemState` of a large system is well
+/// under this).
+const MAX_BODY: usize = 4 << 20;
+/// Longest HTTP start or header line accepted.
+const MAX_LINE: usize = 8 << 10;
+
+/// One line of at most [`MAX_LINE`] bytes, with its line end ("" at the end of the stream).
+fn read_line(reader: &mut impl BufRead, what: &'static str) -> Result<String, RosError> {
+    let mut line = String::new();
+    reader
+        .by_ref()
+        .take(MAX_LINE as u64)
+        .read_line(&mut line)
+        .map_err(RosError::io(what))?;
+    if line.len() == MAX_LINE && !line.ends_with('\n') {
+        return Err(RosError::XmlRpc(format!("{what} over {MAX_LINE} bytes")));
+    }
+    Ok(line)
 }
 
 /// Calls `method` on the XML-RPC server at `http://host:port/` and returns its value.
@@ -655,5 +699,43 @@ mod tests {
                 "{bad}"
             );
         }
+    }
+
+    #[test]
+    fn hostile_sizes_are_refused_not_allocated_or_recursed() {
+        // Nesting: 10 000 arrays deep (a stack overflow if recursed into).
+        let deep = format!(
+            "<methodResponse><params><param>{}{}</param></params></methodResponse>",
+            "<value><array><data>".repeat(10_000),
+            "</data></array></value>".repeat(10_000)
+        );
+        let err = parse_response(&deep).unwrap_err().to_string();
+        assert!(err.contains("nested deeper than 32"), "{err}");
+        // ROS-sized nesting still parses.
+        let nested = "<methodResponse><params><param><value><array><data><value><array><data><value><i4>1</i4></value></data></array></value></data></array></value></param></params></methodResponse>";
+        assert!(parse_response(nested).is_ok());
+
+        // A terabyte Content-Length, a header line without end, a body without length.
+        let huge = b"HTTP/1.1 200 OK\r\nContent-Length: 1000000000000\r\n\r\n".to_vec();
+        let err = read_http(&mut huge.as_slice()).unwrap_err().to_string();
+        assert!(err.contains("at most 4194304"), "{err}");
+        let long_header = [b"POST / HTTP/1.1\r\nX: ".as_slice(), &[b'a'; 10_000]].concat();
+        let err = read_http(&mut long_header.as_slice())
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("HTTP header over 8192 bytes"), "{err}");
+        let endless = [
+            b"HTTP/1.1 200 OK\r\n\r\n".as_slice(),
+            &vec![b'x'; (4 << 20) + 1],
+        ]
+        .concat();
+        let err = read_http(&mut endless.as_slice()).unwrap_err().to_string();
+        assert!(err.contains("HTTP body over 4194304 bytes"), "{err}");
+        // A normal exchange still reads.
+        let ok = b"HTTP/1.1 200 OK\r\nContent-Length: 2\r\n\r\nhi".to_vec();
+        assert_eq!(
+            read_http(&mut ok.as_slice()).unwrap(),
+            ("HTTP/1.1 200 OK".to_string(), "hi".to_string())
+        );
     }
 }
