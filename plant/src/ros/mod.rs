@@ -46,6 +46,9 @@ pub enum RosError {
     /// The environment does not say how to reach ROS (e.g. no `ROS_MASTER_URI`).
     #[error("ROS settings: {0}")]
     Config(String),
+    /// A URI that is not `http://host:port/`.
+    #[error("expected http://host:port/, got {0:?}")]
+    BadUri(String),
 }
 
 impl RosError {
@@ -59,9 +62,9 @@ impl RosError {
 /// Splits `http://host:port/...` into host and port.
 ///
 /// # Errors
-/// [`RosError::Config`] for anything else.
+/// [`RosError::BadUri`] for anything else.
 pub fn parse_http_uri(uri: &str) -> Result<(String, u16), RosError> {
-    let bad = || RosError::Config(format!("expected http://host:port/, got {uri:?}"));
+    let bad = || RosError::BadUri(uri.into());
     let rest = uri.strip_prefix("http://").ok_or_else(bad)?;
     let authority = rest.split('/').next().unwrap_or("");
     let (host, port) = authority.rsplit_once(':').ok_or_else(bad)?;

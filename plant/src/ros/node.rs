@@ -62,10 +62,7 @@ impl NodeOptions {
         } else {
             "ROS_MASTER_URI"
         };
-        parse_http_uri(&master_uri).map_err(|e| match e {
-            RosError::Config(m) => RosError::Config(format!("{source}: {m}")),
-            e => e,
-        })?;
+        parse_http_uri(&master_uri).map_err(|e| RosError::Config(format!("{source}: {e}")))?;
         let ros_ip = var("ROS_IP");
         let bind = match &ros_ip {
             Some(ip) => ip
