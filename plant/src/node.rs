@@ -30,7 +30,9 @@
 //!   initial state, and the run stays deterministic).
 //! - **Robot-clocked** (hardware bridges, [`Clocking::Robot`]): wait for the robot's sample →
 //!   publish it → wait up to half a sensor period for the command that answers it → write
-//!   it → watchdog. Not used by the simulator.
+//!   it → watchdog. A faulty sample, or none for ten sensor periods, puts the driver in its
+//!   safe mode and publishes the last good reading as a new state flagged with the fault,
+//!   so the controller stops at once. Not used by the simulator.
 //!
 //! # Ending
 //! On SIGINT/SIGTERM (the `stop` flag) or after `duration` of plant time: real time stops
@@ -818,16 +820,18 @@ impl<const N: usize, D: Driver<N>> PlantNode<'_, N, D> {
             if stop.load(Ordering::Relaxed) {
                 return Ok(StopReason::Signal);
             }
-            match self.driver.wait_sample(sample_timeout) {
-                Ok(true) => {}
-                Ok(false) => {
-                    self.driver_fault(DriverFault::NoSample);
-                    continue;
-                }
-                Err(fault) => {
-                    self.driver_fault(fault);
-                    continue;
-                }
+            let fault = match self.driver.wait_sample(sample_timeout) {
+                Ok(true) => None,
+                Ok(false) => Some(DriverFault::NoSample),
+                Err(fault) => Some(fault),
+            };
+            if let Some(fault) = fault {
+                // The controller hears of it at once: the last good reading again, as a
+                // new state flagged with the fault (the driver is in its safe mode).
+                self.driver_fault(fault);
+                let reading = self.driver.read();
+                self.publish(&reading, reading.time_ns as f64 * 1e-9)?;
+                continue;
             }
             let reading = self.driver.read();
             self.publish(&reading, reading.time_ns as f64 * 1e-9)?;

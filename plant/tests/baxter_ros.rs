@@ -353,7 +353,11 @@ impl Master {
                 .unwrap(),
                 node.subscribe::<JointState>("/robot/joint_states", move |b| {
                     s.decode_into(b).unwrap();
-                    *states.lock().unwrap() = Some(s.clone());
+                    // Only states with the whole arm: the last of them stays after the
+                    // robot drops a joint.
+                    if RIGHT.iter().all(|r| s.name.iter().any(|n| n == r)) {
+                        *states.lock().unwrap() = Some(s.clone());
+                    }
                 })
                 .unwrap(),
             ]
@@ -617,6 +621,75 @@ fn a_killed_controller_leaves_the_arm_holding_in_position_mode() {
         bridge.stderr()
     );
     assert_eq!(bridge.terminate().code(), Some(0), "{}", bridge.stderr());
+}
+
+/// A robot that drops a joint from its joint states mid-run (as on a lost encoder board):
+/// the bridge refuses the sample and holds the arm in position mode at the last good pose,
+/// never at a pose made up from the incomplete sample.
+#[test]
+fn a_robot_that_loses_a_joint_mid_run_is_held_at_its_last_good_pose() {
+    let _one = serial();
+    if !have_ros() {
+        return;
+    }
+    let test = "lose_joint";
+    let master = Master::start(test);
+    let mut fake = master.fake(&["--omit", "right_w2", "--omit-after", "6"]);
+    let mut bridge = master.bridge(test, &bridge_config("baxter.toml"), &[]);
+    bridge.wait_log("plant started", Duration::from_secs(60));
+    let watch = master.watch();
+    let mut ctl = master.controller(test, &[]);
+    fake.wait_log("mode=3", Duration::from_secs(30));
+    let torque_at = Instant::now();
+    let end = torque_at + Duration::from_secs(20);
+    let hold = loop {
+        let hold = watch
+            .commands
+            .lock()
+            .unwrap()
+            .iter()
+            .find(|(t, c)| *t > torque_at && c.mode == mode::POSITION_MODE)
+            .cloned();
+        if let Some(h) = hold {
+            break h;
+        }
+        assert!(
+            Instant::now() < end,
+            "no position hold after the joint was lost; bridge log:
+{}",
+            bridge.stderr()
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    };
+    let (q, _) = watch.right_arm(); // the last joint state with the whole arm
+    let (_, held) = &hold;
+    assert_eq!(held.names, RIGHT);
+    for (i, (target, seen)) in held.command.iter().zip(q).enumerate() {
+        assert!(
+            target.is_finite() && (target - seen).abs() < 0.05,
+            "joint {i}: hold at {target} while the arm was last seen at {seen}"
+        );
+    }
+    std::thread::sleep(Duration::from_millis(500));
+    assert!(
+        !watch
+            .commands
+            .lock()
+            .unwrap()
+            .iter()
+            .any(|(t, c)| *t > hold.0 && c.mode == mode::TORQUE_MODE),
+        "a torque command after the hold"
+    );
+    let log = bridge.stderr();
+    assert!(log.contains("hardware error 1"), "{log}");
+    // The controller stops on the plant's fault (control fault, exit 5).
+    assert_eq!(
+        ctl.wait(Duration::from_secs(10)).code(),
+        Some(5),
+        "{}",
+        ctl.stderr()
+    );
+    assert_eq!(bridge.terminate().code(), Some(0), "{log}");
 }
 
 /// The driver on its own, in this process, as the protocol side calls it: with either

@@ -33,6 +33,9 @@ pub const BAXTER_JOINTS: [&str; 17] = [
 pub struct FakeSettings {
     /// Joint names left out of the joint states (a robot that lacks them).
     pub omit: Vec<String>,
+    /// Simulated time from which `omit` applies [s] (0: from the start; later: a robot
+    /// that loses joints mid-run).
+    pub omit_after: f64,
     /// No joint command for this long [s]: hold position.
     pub command_timeout: f64,
     /// Each suppress message suppresses the gravity compensation for this long [s].
@@ -50,6 +53,7 @@ impl Default for FakeSettings {
     fn default() -> Self {
         Self {
             omit: Vec::new(),
+            omit_after: 0.0,
             command_timeout: 0.2,
             suppress_timeout: 0.2,
             start_offset: 0.0,
@@ -96,9 +100,10 @@ pub struct FakeBaxter<const N: usize> {
     gains: SafeGains<N>,
     effort: SVector<f64, N>,
     arm_names: Vec<String>,
-    names: Vec<String>,
-    /// For each published name: the arm joint, or its fixed position.
-    slots: Vec<Result<usize, f64>>,
+    /// Every published joint: its name, and the arm joint or its fixed position.
+    full: Vec<(String, Result<usize, f64>)>,
+    /// The same without the omitted joints (published from `omit_after` on).
+    omitted: Vec<(String, Result<usize, f64>)>,
     settings: FakeSettings,
     mode: FakeMode<N>,
     last_command_s: f64,
@@ -137,22 +142,21 @@ impl<const N: usize> FakeBaxter<N> {
                 all.push(n.clone());
             }
         }
-        let names: Vec<String> = all
-            .into_iter()
-            .filter(|n| !settings.omit.contains(n))
-            .collect();
-        let slots = names
+        let slot = |n: &String| match arm_names.iter().position(|a| a == n) {
+            Some(i) => Ok(i),
+            // The other arm mirrors Baxter's usual untucked pose; head and torso at 0.
+            None => Err(match n.as_str() {
+                "left_s1" | "right_s1" => -0.55,
+                "left_e1" | "right_e1" => 0.75,
+                "left_w1" | "right_w1" => 1.26,
+                _ => 0.0,
+            }),
+        };
+        let full = all.iter().map(|n| (n.clone(), slot(n))).collect();
+        let omitted = all
             .iter()
-            .map(|n| match arm_names.iter().position(|a| a == n) {
-                Some(i) => Ok(i),
-                // The other arm mirrors Baxter's usual untucked pose; head and torso at 0.
-                None => Err(match n.as_str() {
-                    "left_s1" | "right_s1" => -0.55,
-                    "left_e1" | "right_e1" => 0.75,
-                    "left_w1" | "right_w1" => 1.26,
-                    _ => 0.0,
-                }),
-            })
+            .filter(|n| !settings.omit.contains(n))
+            .map(|n| (n.clone(), slot(n)))
             .collect();
         let q = arm.truth().q;
         Ok(Self {
@@ -160,8 +164,8 @@ impl<const N: usize> FakeBaxter<N> {
             gains,
             effort,
             arm_names,
-            names,
-            slots,
+            full,
+            omitted,
             settings,
             mode: FakeMode::Position(q.into()),
             last_command_s: 0.0,
@@ -310,11 +314,17 @@ impl<const N: usize> FakeBaxter<N> {
         msg.seq = self.seq;
         msg.stamp = stamp;
         msg.frame_id.clear();
-        msg.name.clone_from(&self.names);
+        let joints = if self.arm.time() >= self.settings.omit_after {
+            &self.omitted
+        } else {
+            &self.full
+        };
+        msg.name.clear();
         msg.position.clear();
         msg.velocity.clear();
         msg.effort.clear();
-        for slot in &self.slots {
+        for (name, slot) in joints {
+            msg.name.push(name.clone());
             match slot {
                 Ok(i) => {
                     msg.position.push(measured.q[*i]);

@@ -35,6 +35,9 @@ struct Cli {
     /// Leave this joint out of the joint states (repeat for more): a robot that lacks it.
     #[arg(long)]
     omit: Vec<String>,
+    /// Apply --omit only from this simulated time on [s]: a robot that loses joints mid-run.
+    #[arg(long, default_value_t = 0.0)]
+    omit_after: f64,
     /// Joint states rate [Hz].
     #[arg(long, default_value_t = 100.0)]
     rate_hz: f64,
@@ -86,6 +89,13 @@ fn main() -> ExitCode {
         );
         return ExitCode::from(2);
     }
+    if !(cli.omit_after.is_finite() && cli.omit_after >= 0.0) {
+        tracing::error!(
+            "configuration error: --omit-after: expected seconds >= 0, got {}",
+            cli.omit_after
+        );
+        return ExitCode::from(2);
+    }
     let dof = scenario.chain.dof();
     let result = if dof == ARM_JOINTS {
         run::<ARM_JOINTS>(&cli, &scenario)
@@ -110,6 +120,7 @@ fn main() -> ExitCode {
 fn run<const N: usize>(cli: &Cli, scenario: &LoadedScenario) -> Result<(), (u8, String)> {
     let settings = FakeSettings {
         omit: cli.omit.clone(),
+        omit_after: cli.omit_after,
         command_timeout: cli.command_timeout,
         suppress_timeout: cli.suppress_timeout,
         start_offset: cli.start_offset,
@@ -169,6 +180,7 @@ fn run<const N: usize>(cli: &Cli, scenario: &LoadedScenario) -> Result<(), (u8, 
         node = node.name(),
         joints = ?scenario.chain.joint_names,
         omitted = ?cli.omit,
+        omit_after_s = cli.omit_after,
         "fake Baxter up: enabled, holding in position mode"
     );
 
