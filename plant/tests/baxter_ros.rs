@@ -399,6 +399,28 @@ impl Watch {
             RIGHT.map(|n| s.velocity[at(n)]),
         )
     }
+
+    /// The first joint command in `mode` seen after `since`, waiting until `since + within`.
+    fn first_command_after(
+        &self,
+        since: Instant,
+        mode: i32,
+        within: Duration,
+    ) -> Option<(Instant, JointCommand)> {
+        loop {
+            let found = self
+                .commands
+                .lock()
+                .unwrap()
+                .iter()
+                .find(|(t, c)| *t > since && c.mode == mode)
+                .cloned();
+            if found.is_some() || Instant::now() > since + within {
+                return found;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
 }
 
 fn json(text: &str, what: &str) -> serde_json::Value {
@@ -548,25 +570,14 @@ fn a_killed_controller_leaves_the_arm_holding_in_position_mode() {
     ctl.child.kill().unwrap(); // SIGKILL
     let killed = Instant::now();
     ctl.child.wait().unwrap();
-    let end = killed + Duration::from_secs(5);
-    let hold_at = loop {
-        let first = watch
-            .commands
-            .lock()
-            .unwrap()
-            .iter()
-            .find(|(t, c)| *t > killed && c.mode == mode::POSITION_MODE)
-            .map(|(t, _)| *t);
-        if let Some(t) = first {
-            break t;
-        }
-        assert!(
-            Instant::now() < end,
-            "no position-mode command within 5 s of the kill; bridge log:\n{}",
-            bridge.stderr()
-        );
-        std::thread::sleep(Duration::from_millis(5));
-    };
+    let (hold_at, _) = watch
+        .first_command_after(killed, mode::POSITION_MODE, Duration::from_secs(5))
+        .unwrap_or_else(|| {
+            panic!(
+                "no position-mode command within 5 s of the kill; bridge log:\n{}",
+                bridge.stderr()
+            )
+        });
     println!(
         "{test}: position hold commanded {:?} after kill -9",
         hold_at - killed
@@ -640,29 +651,15 @@ fn a_robot_that_loses_a_joint_mid_run_is_held_at_its_last_good_pose() {
     let watch = master.watch();
     let mut ctl = master.controller(test, &[]);
     fake.wait_log("mode=3", Duration::from_secs(30));
-    let torque_at = Instant::now();
-    let end = torque_at + Duration::from_secs(20);
-    let hold = loop {
-        let hold = watch
-            .commands
-            .lock()
-            .unwrap()
-            .iter()
-            .find(|(t, c)| *t > torque_at && c.mode == mode::POSITION_MODE)
-            .cloned();
-        if let Some(h) = hold {
-            break h;
-        }
-        assert!(
-            Instant::now() < end,
-            "no position hold after the joint was lost; bridge log:
-{}",
-            bridge.stderr()
-        );
-        std::thread::sleep(Duration::from_millis(5));
-    };
+    let (hold_at, held) = watch
+        .first_command_after(Instant::now(), mode::POSITION_MODE, Duration::from_secs(20))
+        .unwrap_or_else(|| {
+            panic!(
+                "no position hold after the joint was lost; bridge log:\n{}",
+                bridge.stderr()
+            )
+        });
     let (q, _) = watch.right_arm(); // the last joint state with the whole arm
-    let (_, held) = &hold;
     assert_eq!(held.names, RIGHT);
     for (i, (target, seen)) in held.command.iter().zip(q).enumerate() {
         assert!(
@@ -677,7 +674,7 @@ fn a_robot_that_loses_a_joint_mid_run_is_held_at_its_last_good_pose() {
             .lock()
             .unwrap()
             .iter()
-            .any(|(t, c)| *t > hold.0 && c.mode == mode::TORQUE_MODE),
+            .any(|(t, c)| *t > hold_at && c.mode == mode::TORQUE_MODE),
         "a torque command after the hold"
     );
     let log = bridge.stderr();

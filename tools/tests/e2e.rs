@@ -318,8 +318,9 @@ fn a_real_time_run_gives_consistent_telemetry_the_monitor_reads() {
 }
 
 /// The paper's run starts 0.206 m and 0.33 rad off; by t = 1.5 s the coupled law has
-/// brought that below 1 mm and 2 mrad (in-process: 0.64 mm, 1.6 mrad). The bounds leave a
-/// factor of about ten; a controller that does not track stays near the start.
+/// brought that below 1 mm and 2 mrad (a real-time demo run: 0.64 mm, 1.6 mrad). The
+/// bounds leave a factor of about ten; a controller that does not track stays near the
+/// start.
 fn assert_converged(pos_m: Option<f64>, orient_rad: Option<f64>) {
     let (pos, orient) = (pos_m.unwrap(), orient_rad.unwrap());
     assert!(pos < 5e-3 && orient < 2e-2, "error {pos} m, {orient} rad");

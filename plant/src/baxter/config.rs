@@ -101,7 +101,7 @@ pub struct BridgeConfigError {
 }
 
 /// Baxter leaves torque mode after this long without a command [s].
-pub const BAXTER_COMMAND_TIMEOUT_S: f64 = 0.2;
+const BAXTER_COMMAND_TIMEOUT_S: f64 = 0.2;
 
 impl BridgeFile {
     /// Reads and checks `file`.

@@ -460,8 +460,8 @@ impl<const N: usize> BaxterDriver<N> {
         }
     }
 
-    /// Posts a position-mode hold at `target` (re-published by the writer thread).
-    /// Position mode at `target`; a non-finite target holds at the last good sample's pose.
+    /// Posts a position-mode hold at `target` (re-published by the writer thread); a
+    /// non-finite target holds at the last good sample's pose instead.
     fn hold(&mut self, target: [f64; N]) {
         let target = if target.iter().all(|q| q.is_finite()) {
             target
