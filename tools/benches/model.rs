@@ -2,7 +2,7 @@
 //! and the whole per-tick evaluation the torque law (eq 2) needs.
 //!
 //! `cargo bench -p tools --bench model`; compare with pinocchio's C++ on the same
-//! machine in the same hour (`../shared/reference/build_bench.sh`, see README).
+//! machine in the same hour (`docs/performance.md` says how it was built and run).
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::SVector;

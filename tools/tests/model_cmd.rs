@@ -87,3 +87,20 @@ fn thirteen_joints_are_refused_clearly() {
         "{err}"
     );
 }
+
+/// Finite but huge inputs used to print `null`s with exit 0: now every output must be
+/// finite, or the command fails naming the state and the quantity (exit 2).
+#[test]
+fn huge_inputs_are_refused_not_printed_as_null() {
+    let out = model(
+        2,
+        r#"{"states":[{"q":[0.1,0.2]},{"q":[0.1,0.2],"qd":[1e308,0.0]}]}"#,
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("states[1]") && err.contains("is not finite"),
+        "{err}"
+    );
+    assert!(out.stdout.is_empty(), "nothing printed");
+}

@@ -66,6 +66,8 @@ const ARM_JOINTS: usize = 7;
 pub const RATE: Range = Range::above(0.0, 10_000.0, "Hz");
 /// `--omit-after` [s].
 pub const OMIT_AFTER: Range = Range::closed(0.0, 1e7, "s");
+/// `--command-timeout` and `--suppress-timeout` [s].
+pub const TIMEOUT: Range = Range::above(0.0, 3600.0, "s");
 
 /// Why the fake did not end cleanly, each with its exit status.
 #[derive(Debug, thiserror::Error)]
@@ -119,6 +121,8 @@ pub fn run(cli: &FakeArgs) -> Result<(), FakeError> {
     let plant = PlantConfig::load(&scenario)?;
     Origin::flag("--rate-hz").check(cli.rate_hz, RATE)?;
     Origin::flag("--omit-after").check(cli.omit_after, OMIT_AFTER)?;
+    Origin::flag("--command-timeout").check(cli.command_timeout, TIMEOUT)?;
+    Origin::flag("--suppress-timeout").check(cli.suppress_timeout, TIMEOUT)?;
     let joints = scenario.chain.dof();
     if joints != ARM_JOINTS {
         return Err(FakeError::Joints {

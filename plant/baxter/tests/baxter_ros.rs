@@ -481,7 +481,10 @@ fn the_driver_compensates_gravity_once_and_its_loop_side_does_not_allocate() {
         return;
     }
     let master = Rig::start("driver");
-    let _fake = master.fake(&[]);
+    // The fake's 0.2 s timeouts (Baxter's) are not what this test is about, and on a busy
+    // machine this thread can miss them (seen: a 3.4e-2 rad drift when a late suppression
+    // let the fake's own gravity compensation back in): here they are 5 s.
+    let _fake = master.fake(&["--command-timeout", "5", "--suppress-timeout", "5"]);
     let scenario = Scenario::load(Path::new(&paper())).unwrap();
     let chain = scenario.chain::<N>().unwrap();
     let q0 = scenario.initial_state::<N>().q;

@@ -1,7 +1,7 @@
 //! `rac-bench`: what the two-process system costs on this machine. Every benchmark starts
 //! the real binaries (`rac-controller`, `rac-plant`, siblings of the running executable) on a
 //! service prefix of its own (`rac/bench/<pid>/<n>`), measures, prints percentiles, and
-//! asserts nothing (STYLE.md: "Benchmarks measure; tests assert behaviour").
+//! asserts nothing: benchmarks measure, tests assert behaviour.
 //!
 //! - [`roundtrip`]: state → torque → next state in lockstep ping-pong. This process plays the
 //!   plant (description handshake, Baxter's q0 held still) against a real
