@@ -60,7 +60,7 @@ fn the_loop_allocates_only_what_iceoryx2_allocates_per_sample() {
         &ports,
         controller,
         loaded.control_period(),
-        description.instance_id,
+        &description,
         None,
     );
 

@@ -83,7 +83,7 @@ impl From<ControlLaw> for u32 {
 /// rounding on the wire), cumulative since the controller started. All 0 while `count` is 0.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, ZeroCopySend)]
-#[type_name("rac::protocol::v2::LatencyStats")]
+#[type_name("rac::protocol::v3::LatencyStats")]
 pub struct LatencyStats {
     /// Number of values recorded.
     pub count: u64,
@@ -115,7 +115,7 @@ impl LatencyStats {
 /// controller started; latencies are [`LatencyStats`] in ns.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("rac::protocol::v2::Telemetry")]
+#[type_name("rac::protocol::v3::Telemetry")]
 pub struct Telemetry {
     /// Sequence number of this telemetry sample: 1, 2, … per controller instance.
     pub sequence: u64,
@@ -131,8 +131,18 @@ pub struct Telemetry {
     pub plant_instance: u64,
     /// Control ticks executed.
     pub ticks: u64,
-    /// Ticks that missed their deadline (woke or finished after the next deadline).
+    /// Ticks that missed their deadline: controller-clocked, control periods a tick ran
+    /// past (its end after the next period's deadline); otherwise ticks longer than a
+    /// period.
     pub overruns: u64,
+    /// Controller-clocked ticks that stepped at their deadline because their period's
+    /// state had not come (they step on the newest state there is).
+    pub late_states: u64,
+    /// Ticks that stepped on the same state as the tick before.
+    pub reused_states: u64,
+    /// States no tick stepped on (sequence gaps beyond the plant's states per control
+    /// period).
+    pub skipped_states: u64,
     /// Faults raised since start (each latch counts once).
     pub fault_count: u64,
     /// `JointState::sequence` of the newest state the controller used; 0 = none.
@@ -151,8 +161,10 @@ pub struct Telemetry {
     /// Actual tip position (forward kinematics of the measured q) at the last tick, base
     /// frame, m (x, y, z).
     pub tip_position_actual_m: [f64; 3],
-    /// Wake-up lateness: controller-clocked, wake time − deadline; plant-clocked and
-    /// lockstep, wake time − `timestamp_ns` of the state that woke the loop.
+    /// Wake-up lateness: wake time − the time the tick was due. The tick is due at the
+    /// `timestamp_ns` of the state it steps on; a controller-clocked tick whose state did
+    /// not come is due at its period's expected sensor instant (and woke at the deadline,
+    /// half a period later).
     pub wake_lateness: LatencyStats,
     /// Compute time of the control step (state in → torque out, excluding IPC).
     pub compute_time: LatencyStats,
@@ -185,6 +197,9 @@ impl Telemetry {
             plant_instance: 0,
             ticks: 0,
             overruns: 0,
+            late_states: 0,
+            reused_states: 0,
+            skipped_states: 0,
             fault_count: 0,
             last_state_sequence: 0,
             last_command_sequence: 0,
@@ -321,7 +336,7 @@ pub const SPARSE_CAPACITY: usize = 512;
 /// of a bucket maps back to that bucket.
 #[repr(C)]
 #[derive(Clone, Copy, PartialEq, Eq, Hash, ZeroCopySend)]
-#[type_name("rac::protocol::v2::SparseHistogram")]
+#[type_name("rac::protocol::v3::SparseHistogram")]
 pub struct SparseHistogram {
     /// Entries used, `0..=SPARSE_CAPACITY`; read it with [`len`](Self::len).
     pub len: u32,
@@ -480,7 +495,7 @@ pub enum SnapshotError {
 /// `loan()`) and fill it in place, never build it on the stack of the loop thread.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, ZeroCopySend)]
-#[type_name("rac::protocol::v2::HistogramSnapshot")]
+#[type_name("rac::protocol::v3::HistogramSnapshot")]
 pub struct HistogramSnapshot {
     /// Sequence number of this snapshot: 1, 2, … per controller instance.
     pub sequence: u64,

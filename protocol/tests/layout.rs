@@ -36,7 +36,7 @@ macro_rules! assert_layout {
 #[test]
 fn constants_are_frozen() {
     assert_eq!(MAX_JOINTS, 12);
-    assert_eq!(PROTOCOL_VERSION, 2);
+    assert_eq!(PROTOCOL_VERSION, 3);
     assert_eq!(protocol::plant_to_controller::JOINT_NAME_CAPACITY, 64);
     assert_eq!(SPARSE_CAPACITY, 512);
     assert_eq!(METRIC_COUNT, 4);
@@ -122,7 +122,7 @@ fn latency_stats_layout() {
 
 #[test]
 fn telemetry_layout() {
-    assert_layout!(Telemetry, size 328, align 8, {
+    assert_layout!(Telemetry, size 352, align 8, {
         sequence: 0 + 8,
         timestamp_ns: 8 + 8,
         controller_instance: 16 + 8,
@@ -130,22 +130,25 @@ fn telemetry_layout() {
         plant_instance: 32 + 8,
         ticks: 40 + 8,
         overruns: 48 + 8,
-        fault_count: 56 + 8,
-        last_state_sequence: 64 + 8,
-        last_command_sequence: 72 + 8,
-        control_rate_hz: 80 + 8,
-        position_error_m: 88 + 8,
-        orientation_error_rad: 96 + 8,
-        tip_position_desired_m: 104 + 24,
-        tip_position_actual_m: 128 + 24,
-        wake_lateness: 152 + 40,
-        compute_time: 192 + 40,
-        state_age: 232 + 40,
-        state_to_torque: 272 + 40,
-        fault_code: 312 + 4,
-        faulted: 316 + 4,
-        timing_mode: 320 + 4,
-        law: 324 + 4,
+        late_states: 56 + 8,
+        reused_states: 64 + 8,
+        skipped_states: 72 + 8,
+        fault_count: 80 + 8,
+        last_state_sequence: 88 + 8,
+        last_command_sequence: 96 + 8,
+        control_rate_hz: 104 + 8,
+        position_error_m: 112 + 8,
+        orientation_error_rad: 120 + 8,
+        tip_position_desired_m: 128 + 24,
+        tip_position_actual_m: 152 + 24,
+        wake_lateness: 176 + 40,
+        compute_time: 216 + 40,
+        state_age: 256 + 40,
+        state_to_torque: 296 + 40,
+        fault_code: 336 + 4,
+        faulted: 340 + 4,
+        timing_mode: 344 + 4,
+        law: 348 + 4,
     });
 }
 
@@ -211,16 +214,16 @@ fn type_names_are_frozen_and_versioned() {
     assert_eq!(
         names,
         [
-            "rac::protocol::v2::JointState",
-            "rac::protocol::v2::TorqueCommand",
-            "rac::protocol::v2::RobotDescription",
-            "rac::protocol::v2::Telemetry",
-            "rac::protocol::v2::LatencyStats",
-            "rac::protocol::v2::HistogramSnapshot",
-            "rac::protocol::v2::SparseHistogram",
-            "rac::protocol::v2::StatusFlags",
-            "rac::protocol::v2::FaultFlags",
-            "rac::protocol::v2::CommandFlags",
+            "rac::protocol::v3::JointState",
+            "rac::protocol::v3::TorqueCommand",
+            "rac::protocol::v3::RobotDescription",
+            "rac::protocol::v3::Telemetry",
+            "rac::protocol::v3::LatencyStats",
+            "rac::protocol::v3::HistogramSnapshot",
+            "rac::protocol::v3::SparseHistogram",
+            "rac::protocol::v3::StatusFlags",
+            "rac::protocol::v3::FaultFlags",
+            "rac::protocol::v3::CommandFlags",
         ]
     );
     let versioned = format!("rac::protocol::v{PROTOCOL_VERSION}::");

@@ -338,6 +338,9 @@ fn the_time_constants_and_defaults_are_the_code() {
         FUTURE_TOLERANCE_NS / 1_000_000
     ));
     has(format!("{IMPLAUSIBLE_MARGIN} rad (`IMPLAUSIBLE_MARGIN`)"));
+    use controller::daemon::timing::{SLOT_GRACE, SLOT_OPENS};
+    has(format!("T/{SLOT_OPENS} before it (`SLOT_OPENS`)"));
+    has(format!("T/{SLOT_GRACE} after it (`SLOT_GRACE`)"));
     has(format!("above {IMPLAUSIBLE_SPEED} (`IMPLAUSIBLE_SPEED`)"));
     has(format!(
         "re-sent every {} ms",

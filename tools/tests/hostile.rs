@@ -6,15 +6,13 @@
 
 use protocol::controller_to_plant::Mode;
 use protocol::ipc::{MonitorPorts, Namespace};
-use protocol::plant_to_controller::{
-    FaultFlags, JointState, PlantKind, RobotDescription, StatusFlags,
-};
+use protocol::plant_to_controller::{FaultFlags, JointState, StatusFlags};
 use protocol::service::ServiceNames;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
-use test_support::fake::FakePlant;
+use test_support::fake::{FakePlant, paper_description};
 use test_support::{Proc, bin, paper, paper_controller, paper_plant, prefix, repo, scratch};
 
 static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
@@ -241,24 +239,6 @@ fn a_service_made_beforehand_with_other_settings_is_refused() {
     );
 }
 
-/// The honest description of the paper's arm, for a fake plant.
-fn description() -> RobotDescription {
-    let s = model::scenario::Scenario::load(&paper()).unwrap();
-    let mut d = RobotDescription::new();
-    let names: Vec<&str> = s.chain.joint_names.iter().map(String::as_str).collect();
-    d.set_joint_names(&names).unwrap();
-    d.plant_kind = PlantKind::Simulator.into();
-    d.instance_id = 0xfa4e;
-    (d.physics_rate_hz, d.sensor_rate_hz) = (1000.0, 200.0);
-    for (i, j) in s.chain.joints.iter().enumerate() {
-        (d.position_min[i], d.position_max[i]) = (j.limits.lower, j.limits.upper);
-        let none_is_inf = |v: f64| if v > 0.0 { v } else { f64::INFINITY };
-        d.velocity_max[i] = none_is_inf(j.limits.velocity);
-        d.effort_max[i] = none_is_inf(j.limits.effort);
-    }
-    d
-}
-
 /// A fake plant that behaves until tick `from`, then sends what `lie` makes of each state,
 /// at 200 Hz, until the controller exits; the controller's exit status, log and the
 /// commands it sent.
@@ -269,7 +249,7 @@ fn lying_plant(
 ) -> (Option<i32>, String, Vec<Mode>) {
     let dir = scratch(test);
     let s = model::scenario::Scenario::load(&paper()).unwrap();
-    let mut fake = FakePlant::new(test, &description());
+    let mut fake = FakePlant::new(test, &paper_description());
     fake.state.q[..7].copy_from_slice(&s.initial.q);
     fake.state.status = StatusFlags::SAFE_STATE | StatusFlags::SAFE_HOLD | StatusFlags::SIMULATED;
     let mut c = paper_controller(&prefix(test), &dir, &["--duration", "5"]);
@@ -385,7 +365,7 @@ fn a_silent_plant_is_noticed() {
     let test = "silent";
     let dir = scratch(test);
     let s = model::scenario::Scenario::load(&paper()).unwrap();
-    let mut fake = FakePlant::new(test, &description());
+    let mut fake = FakePlant::new(test, &paper_description());
     fake.state.q[..7].copy_from_slice(&s.initial.q);
     let mut c = paper_controller(&prefix(test), &dir, &["--duration", "10"]);
     for _ in 0..200 {

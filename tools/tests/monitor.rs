@@ -171,6 +171,8 @@ fn publish(
         t.plant_instance = 0xfeed;
         t.ticks = ticks;
         t.overruns = sequence / 10;
+        (t.late_states, t.reused_states, t.skipped_states) =
+            (sequence / 5, sequence / 6, sequence / 7);
         t.fault_count = 1;
         t.fault_code = 5;
         t.control_rate_hz = 200.0;
@@ -294,6 +296,9 @@ fn summary(run: &Run) -> Value {
         "ticks",
         "rate_hz",
         "overruns",
+        "late_states",
+        "reused_states",
+        "skipped_states",
         "faults",
         "wake_latency_us",
         "compute_us",
@@ -343,6 +348,9 @@ fn json_summary_and_interval_log_match_the_published_histograms() {
     assert!(ticks > 0 && ticks.is_multiple_of(TICKS_PER_INTERVAL) && ticks <= report.last_ticks);
     let sequence = ticks / TICKS_PER_INTERVAL;
     assert_eq!(json["overruns"].as_u64(), Some(sequence / 10));
+    assert_eq!(json["late_states"].as_u64(), Some(sequence / 5));
+    assert_eq!(json["reused_states"].as_u64(), Some(sequence / 6));
+    assert_eq!(json["skipped_states"].as_u64(), Some(sequence / 7));
     assert_eq!(json["faults"].as_u64(), Some(1));
     let rate = json["rate_hz"].as_f64().unwrap();
     assert!(
@@ -511,6 +519,7 @@ fn live_view_shows_the_controller() {
     for part in [
         "ticks",
         "overruns",
+        "states late",
         "code 5 StaleState",
         "controller-clocked",
         "law decoupled",

@@ -133,6 +133,43 @@ impl Stop {
     }
 }
 
+/// How fresh the states the ticks stepped on were.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Freshness {
+    /// Controller-clocked ticks that stepped at their deadline, their slot's state not in.
+    pub late: u64,
+    /// Ticks that stepped on the same state as the tick before.
+    pub reused: u64,
+    /// States no tick stepped on: gaps in the sequence beyond the plant's states per tick.
+    pub skipped: u64,
+    /// States the plant publishes per control period (at least 1).
+    states_per_tick: u64,
+    /// `sequence` of the state the last tick stepped on (0: none yet).
+    last: u64,
+}
+
+impl Freshness {
+    /// No tick yet, for a plant publishing `states_per_tick` states per control period.
+    #[must_use]
+    pub fn new(states_per_tick: f64) -> Self {
+        Self {
+            states_per_tick: (states_per_tick.round() as u64).max(1),
+            ..Self::default()
+        }
+    }
+
+    /// A tick stepped on state `sequence`.
+    pub fn ticked_on(&mut self, sequence: u64) {
+        if self.last != 0 {
+            match sequence.saturating_sub(self.last) {
+                0 => self.reused += 1,
+                gap => self.skipped += gap.saturating_sub(self.states_per_tick),
+            }
+        }
+        self.last = sequence;
+    }
+}
+
 /// The loop's state between ticks.
 pub struct Loop<'a, const N: usize> {
     pub(super) ports: &'a ControllerPorts,
@@ -152,6 +189,8 @@ pub struct Loop<'a, const N: usize> {
     ticks: u64,
     pub(super) overruns: u64,
     faults: u64,
+    /// Freshness of the states ticked on.
+    pub(super) freshness: Freshness,
     pub(super) command_sequence: u64,
     /// The session token we claim the plant with and command in (0: none offered yet).
     session: u64,
@@ -170,16 +209,17 @@ pub struct Loop<'a, const N: usize> {
 }
 
 impl<'a, const N: usize> Loop<'a, N> {
-    /// A loop for `controller` at `period` [s] talking to the plant `plant_instance`
-    /// through `ports`, recording into `recording` if given.
+    /// A loop for `controller` at `period` [s] talking to the plant of `plant` (its
+    /// handshake description) through `ports`, recording into `recording` if given.
     pub fn new(
         cfg: &DaemonConfig,
         ports: &'a ControllerPorts,
         controller: Controller<N>,
         period: f64,
-        plant_instance: u64,
+        plant: &wire::RobotDescription,
         recording: Option<Recording>,
     ) -> Self {
+        let plant_instance = plant.instance_id;
         const {
             assert!(
                 N <= protocol::MAX_JOINTS,
@@ -223,6 +263,7 @@ impl<'a, const N: usize> Loop<'a, N> {
             ticks: 0,
             overruns: 0,
             faults: 0,
+            freshness: Freshness::new(plant.sensor_rate_hz * period),
             command_sequence: 0,
             session: 0,
             last_state_sequence: 0,
@@ -240,6 +281,12 @@ impl<'a, const N: usize> Loop<'a, N> {
     #[must_use]
     pub fn counters(&self) -> (u64, u64, u64) {
         (self.ticks, self.overruns, self.faults)
+    }
+
+    /// Late, reused and skipped states so far.
+    #[must_use]
+    pub fn freshness(&self) -> Freshness {
+        self.freshness
     }
 
     /// Where the controller stands with its plant.
@@ -426,6 +473,7 @@ impl<'a, const N: usize> Loop<'a, N> {
             wire_cmd.timestamp_ns.saturating_sub(state.timestamp_ns),
         );
         self.ticks += 1;
+        self.freshness.ticked_on(state.sequence);
         self.telemetry.last_state_sequence = state.sequence;
         self.telemetry.last_command_sequence = self.command_sequence;
         match &command {
@@ -511,6 +559,9 @@ impl<'a, const N: usize> Loop<'a, N> {
         t.timestamp_ns = now;
         t.ticks = self.ticks;
         t.overruns = self.overruns;
+        t.late_states = self.freshness.late;
+        t.reused_states = self.freshness.reused;
+        t.skipped_states = self.freshness.skipped;
         t.fault_count = self.faults;
         if let Some(f) = fault.or(self.controller.fault()) {
             t.fault_code = f.code();
@@ -549,5 +600,25 @@ impl<'a, const N: usize> Loop<'a, N> {
     #[must_use]
     pub fn uptime(&self) -> f64 {
         (monotonic_ns() - self.start_ns) as f64 * 1e-9
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Freshness;
+
+    #[test]
+    fn freshness_counts_reused_and_skipped_states() {
+        let mut f = Freshness::new(1.0);
+        for s in [1, 2, 2, 3, 6, 7] {
+            f.ticked_on(s);
+        }
+        assert_eq!((f.reused, f.skipped), (1, 2));
+        // A plant at five states per period skips none by design.
+        let mut f = Freshness::new(5.0);
+        for s in [3, 8, 13, 19] {
+            f.ticked_on(s);
+        }
+        assert_eq!((f.reused, f.skipped), (0, 1));
     }
 }

@@ -17,7 +17,7 @@ pub mod timing;
 use crate::scenario::ControlSections;
 use crate::step::Controller;
 use config::{DaemonArgs, DaemonConfig, Timing};
-use control_loop::{Loop, Stop};
+use control_loop::{Freshness, Loop, Stop};
 use core::time::Duration;
 use handshake::{Mismatch, Wait};
 use model::check::Invalid;
@@ -195,6 +195,7 @@ struct Report {
     ticks: u64,
     overruns: u64,
     faults: u64,
+    freshness: Freshness,
     rate_hz: f64,
     uptime_s: f64,
     tracking: crate::metrics::TrackingSummary,
@@ -216,10 +217,26 @@ impl Report {
     /// Logs how the run ended and, with `--summary-json`, prints the summary.
     fn log(&self, cfg: &DaemonConfig, recorded: Option<&Result<RecordSummary, RecordError>>) {
         let (ticks, overruns) = (self.ticks, self.overruns);
+        let Freshness {
+            late,
+            reused,
+            skipped,
+            ..
+        } = self.freshness;
         match &self.stop {
-            Stop::Signal => info!(ticks, overruns, "stopped by signal; safe stop sent"),
+            Stop::Signal => {
+                info!(
+                    ticks,
+                    overruns, late, reused, skipped, "stopped by signal; safe stop sent"
+                )
+            }
             Stop::Duration if self.timing == Timing::Lockstep => info!(ticks, "duration reached"),
-            Stop::Duration => info!(ticks, overruns, "duration reached; hold sent"),
+            Stop::Duration => {
+                info!(
+                    ticks,
+                    overruns, late, reused, skipped, "duration reached; hold sent"
+                )
+            }
             Stop::Fault(f) => error!(ticks, "control fault: {f}; safe stop sent"),
             other => error!(ticks, "{other}"),
         }
@@ -237,6 +254,8 @@ impl Report {
             let [wake, compute, age, to_torque] = self.latency;
             let summary = serde_json::json!({
                 "ticks": self.ticks, "overruns": self.overruns, "faults": self.faults,
+                "late_states": self.freshness.late, "reused_states": self.freshness.reused,
+                "skipped_states": self.freshness.skipped,
                 "rate_hz": self.rate_hz, "uptime_s": self.uptime_s,
                 "stop": format!("{:?}", self.stop),
                 "tracking": self.tracking,
@@ -281,14 +300,7 @@ fn control_thread<const N: usize>(
     };
     ports.connect()?;
     let law = controller.settings().law.name();
-    let mut control = Loop::new(
-        cfg,
-        &ports,
-        controller,
-        period,
-        description.instance_id,
-        recording,
-    );
+    let mut control = Loop::new(cfg, &ports, controller, period, &description, recording);
     info!(law, rate_hz = 1.0 / period, timing = ?cfg.timing, joints = N, "plant accepted, control running");
 
     let reason = control.run(stop);
@@ -300,6 +312,7 @@ fn control_thread<const N: usize>(
         warn!("could not send the final {mode:?} command: {e}");
     }
     let (ticks, overruns, faults) = control.counters();
+    let freshness = control.freshness();
     let percentiles = |m| {
         let s = control.times.stats(m);
         Percentiles {
@@ -314,6 +327,7 @@ fn control_thread<const N: usize>(
         ticks,
         overruns,
         faults,
+        freshness,
         rate_hz: 1.0 / period,
         uptime_s: control.uptime(),
         tracking: control.tracking.summary(),

@@ -182,14 +182,8 @@ impl ControllerPorts {
     /// # Errors
     /// [`PortError::Wait`].
     pub fn wait_state_events(&self, timeout: Duration) -> Result<PeerEvents, PortError> {
-        let mut ev = PeerEvents::default();
-        self.state_events
-            .timed_wait(|a| ev.note(a.id.as_value()), timeout)
-            .map_err(|cause| PortError::Wait {
-                topic: Topic::JointState,
-                cause,
-            })?;
-        Ok(ev)
+        super::wait::readable(&self.state_events, timeout);
+        self.state_events()
     }
 
     /// Cleans up dead nodes, so that a killed plant's notifier reports dead. It allocates

@@ -21,6 +21,7 @@ mod monitor;
 mod namespace;
 mod plant;
 mod services;
+mod wait;
 
 pub use controller::ControllerPorts;
 pub use error::{OpenError, PortError};

@@ -182,7 +182,8 @@ impl PlantPorts {
     /// # Errors
     /// [`PortError::Wait`].
     pub fn wait_command_event(&self, timeout: Duration) -> Result<(), PortError> {
-        match self.command_event.timed_wait(|_| {}, timeout) {
+        super::wait::readable(&self.command_event, timeout);
+        match self.command_event.try_wait(|_| {}) {
             Ok(_) | Err(ListenerWaitError::InterruptSignal) => Ok(()),
             Err(cause) => Err(PortError::Wait {
                 topic: Topic::TorqueCommand,

@@ -9,7 +9,7 @@ use std::path::PathBuf;
 #[derive(Parser)]
 #[command(
     version,
-    about = "Benchmarks of rac-controller and rac-plant as processes: IPC round trip, wake-up lateness, lockstep throughput",
+    about = "Benchmarks of rac-controller and rac-plant as processes: IPC round trip, wake-up lateness, state freshness, lockstep throughput",
     after_help = "Each run uses its own iceoryx2 prefix rac/bench/<pid>/<n>; child logs go to --out. \
 Run as root for SCHED_FIFO, mlockall and /dev/cpu_dma_latency (a setting that cannot be \
 applied is reported, not fatal)."
@@ -32,6 +32,10 @@ enum Cmd {
     /// 1 kHz, each next to a bare absolute-deadline loop with the same settings, measured one
     /// after the other.
     Wakeup(WakeupArgs),
+    /// Whether each tick steps on the newest state: late, reused and skipped states and
+    /// state → torque latency of `rac-controller` controller-clocked and plant-clocked, with
+    /// `rac-plant` in real time.
+    Freshness(FreshnessArgs),
     /// Lockstep throughput (simulated s per wall s) of `rac-plant --lockstep` and
     /// `rac-controller --timing lockstep`, same core and cross-core, beside the in-process loop.
     Throughput(ThroughputArgs),
@@ -105,6 +109,30 @@ struct WakeupArgs {
     /// the floor with the plant's load beside it.
     #[arg(long)]
     bare_beside_plant: bool,
+    #[command(flatten)]
+    common: Common,
+}
+
+#[derive(Args)]
+struct FreshnessArgs {
+    /// Control ticks per run.
+    #[arg(long, default_value_t = 4000)]
+    ticks: u64,
+    /// Runs per timing mode (alternating; the medians are reported).
+    #[arg(long, default_value_t = 3)]
+    runs: u32,
+    /// CPU of the controller's control thread (default: the last one).
+    #[arg(long)]
+    core: Option<usize>,
+    /// CPU of the plant's loop (default: --core, as `rac demo` runs them).
+    #[arg(long)]
+    plant_core: Option<usize>,
+    /// SCHED_FIFO priority of the controller (the plant gets 10 less); 0 = SCHED_OTHER.
+    #[arg(long, value_name = "PRIO", default_value_t = 80, value_parser = clap::value_parser!(u8).range(0..=99))]
+    fifo: u8,
+    /// Do not mlockall.
+    #[arg(long)]
+    no_lock_memory: bool,
     #[command(flatten)]
     common: Common,
 }
@@ -189,6 +217,21 @@ pub fn run(cli: &BenchCli) -> Result<(), BenchError> {
             )?;
             let report = bench::wakeup(machine, config, &scenario, &stop)?;
             print(cli.json, &report, bench::WakeupReport::human);
+        }
+        Cmd::Freshness(a) => {
+            let (config, scenario) = bench::freshness_config(
+                &machine,
+                &a.common.scenario,
+                a.ticks,
+                a.runs,
+                a.core,
+                a.plant_core,
+                rt(a.fifo, !a.no_lock_memory, &a.common),
+                a.common.stall_tolerance_ms,
+                &a.common.out,
+            )?;
+            let report = bench::freshness(machine, config, &scenario, &stop)?;
+            print(cli.json, &report, bench::FreshnessReport::human);
         }
         Cmd::Throughput(a) => {
             let (config, scenario) = bench::throughput_config(

@@ -10,6 +10,9 @@
 //! - [`wakeup`]: wake-up lateness of the daemon's controller-clocked loop (with `rac-plant` in
 //!   real time), taken from the daemon's own interval histograms, next to a bare
 //!   absolute-deadline loop with the same real-time settings, one after the other.
+//! - [`freshness`]: whether each tick steps on the newest state: the controller's counts of
+//!   late, reused and skipped states and its state → torque latency, controller-clocked
+//!   and plant-clocked, with `rac-plant` in real time.
 //! - [`throughput`]: simulated seconds per wall-clock second of a lockstep run, with the CPU
 //!   time of both processes per tick and the in-process (no IPC) speed beside it.
 //!
@@ -416,6 +419,12 @@ pub struct DaemonSummary {
     pub ticks: u64,
     /// Missed deadlines (controller-clocked) or ticks longer than a period.
     pub overruns: u64,
+    /// Controller-clocked ticks that stepped at their deadline, their state not in.
+    pub late_states: u64,
+    /// Ticks on the same state as the tick before.
+    pub reused_states: u64,
+    /// States no tick stepped on.
+    pub skipped_states: u64,
     /// Faults.
     pub faults: u64,
     /// Why it stopped.
@@ -428,6 +437,8 @@ pub struct DaemonSummary {
     pub compute_us: Percentiles,
     /// State stamped → command stamped [µs].
     pub state_to_torque_us: Percentiles,
+    /// State stamped → tick woke [µs].
+    pub state_age_us: Percentiles,
 }
 
 /// Percentiles as the daemon prints them [µs].
@@ -532,9 +543,11 @@ fn monitor_ports(
 // ---------------------------------------------------------------------------------------
 
 pub mod cli;
+mod freshness;
 mod roundtrip;
 mod throughput;
 mod wakeup;
+pub use freshness::*;
 pub use roundtrip::*;
 pub use throughput::*;
 pub use wakeup::*;

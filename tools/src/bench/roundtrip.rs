@@ -272,6 +272,9 @@ fn ping_pong_n<const N: usize>(
     state.joint_count = N as u32;
     state.q[..N].copy_from_slice(&s.scenario.initial.q[..N]);
     state.status = StatusFlags::SIMULATED | StatusFlags::LOCKSTEP;
+    // The session protocol (RUNTIME.md, section 5) as an honest plant plays it: the first
+    // command claiming the offered token opens the session in the next state.
+    state.session_offer = instance.rotate_left(17) | 1;
     let gone = || ctx.abort.load(Ordering::Relaxed) || ctx.stop.load(Ordering::Relaxed);
 
     // Handshake: state 1 every 10 ms (and the description's connections) until answered.
@@ -312,6 +315,13 @@ fn ping_pong_n<const N: usize>(
         }
         let t1 = monotonic_ns();
         let Some(command) = answer else { continue };
+        if state.session == 0
+            && command.session == state.session_offer
+            && command.requests_leave_safe_state()
+        {
+            (state.session, state.session_offer) = (command.session, 0);
+        }
+        state.last_command_sequence = command.sequence;
         if command.mode() != Ok(Mode::Torque) {
             return Err(BenchError::Child(format!(
                 "the controller answered state {k} with mode {:?} (a control fault)",
@@ -339,7 +349,7 @@ impl RoundtripReport {
         );
         let _ = writeln!(
             s,
-            "settings: {} measured round trips after {} warm-up ones per placement; {}\n          this process plays the plant (Baxter's q0 held still, description handshake) against\n          rac-controller --timing lockstep --scenario {}{}\n          wait: iceoryx2 Listener::timed_wait on torque_command/event; t0 before send+notify of state k,\n          t1 after receiving the command answering k",
+            "settings: {} measured round trips after {} warm-up ones per placement; {}\n          this process plays the plant (Baxter's q0 held still, description handshake) against\n          rac-controller --timing lockstep --scenario {}{}\n          wait: ppoll on the torque_command/event listener, then its try_wait; t0 before send+notify of state k,\n          t1 after receiving the command answering k",
             c.iterations,
             c.warmup,
             c.rt.describe(),

@@ -50,7 +50,8 @@ const RETRY_PERIOD: Duration = Duration::from_millis(100);
 Exit status: 0 --duration reached or Ctrl-C (with --json the summary was printed), \
 1 runtime failure, 2 bad arguments, 4 no controller answered within --wait.
 
---json prints one object: {\"ticks\",\"rate_hz\",\"overruns\",\"faults\",\
+--json prints one object: {\"ticks\",\"rate_hz\",\"overruns\",\"late_states\",\
+\"reused_states\",\"skipped_states\",\"faults\",\
 \"wake_latency_us\":{\"p50\",\"p99\",\"p999\",\"max\"},\"compute_us\":{..},\
 \"state_to_torque_us\":{..},\"pos_err_m\",\"orient_err_rad\"}. Latencies come from the \
 controller's interval histograms received during the run, or, if none arrived, from its \

@@ -4,7 +4,7 @@
 
 use protocol::controller_to_plant::{CommandFlags, Mode, TorqueCommand};
 use protocol::ipc::{ControllerPorts, Namespace, PlantPorts};
-use protocol::plant_to_controller::{JointState, RobotDescription};
+use protocol::plant_to_controller::{JointState, PlantKind, RobotDescription};
 use protocol::service::ServiceNames;
 use std::time::{Duration, Instant};
 
@@ -204,4 +204,27 @@ impl FakePlant {
         }
         commands
     }
+}
+
+/// The honest description of the paper's arm (`configs/scenarios/paper.toml`) for a fake
+/// plant: its joints and limits, a simulator at 1 kHz publishing at 200 Hz.
+///
+/// # Panics
+/// If the paper scenario does not load.
+#[must_use]
+pub fn paper_description() -> RobotDescription {
+    let s = model::scenario::Scenario::load(&crate::paper()).expect("the paper scenario");
+    let mut d = RobotDescription::new();
+    let names: Vec<&str> = s.chain.joint_names.iter().map(String::as_str).collect();
+    d.set_joint_names(&names).expect("the paper's joint names");
+    d.plant_kind = PlantKind::Simulator.into();
+    d.instance_id = 0xfa4e;
+    (d.physics_rate_hz, d.sensor_rate_hz) = (1000.0, 200.0);
+    for (i, j) in s.chain.joints.iter().enumerate() {
+        (d.position_min[i], d.position_max[i]) = (j.limits.lower, j.limits.upper);
+        let none_is_inf = |v: f64| if v > 0.0 { v } else { f64::INFINITY };
+        d.velocity_max[i] = none_is_inf(j.limits.velocity);
+        d.effort_max[i] = none_is_inf(j.limits.effort);
+    }
+    d
 }

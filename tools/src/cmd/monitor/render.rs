@@ -109,9 +109,12 @@ pub fn render(prefix: &str, state: &MonitorState, silent_s: Option<f64>) -> Stri
     );
     let _ = writeln!(
         out,
-        "ticks    {}   overruns {}   faults {} (code {} {}){}",
+        "ticks    {}   overruns {}   states late {} reused {} skipped {}   faults {} (code {} {}){}",
         t.ticks,
         t.overruns,
+        t.late_states,
+        t.reused_states,
+        t.skipped_states,
         t.fault_count,
         t.fault_code,
         fault_name(t.fault_code),

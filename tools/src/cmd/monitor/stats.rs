@@ -124,6 +124,12 @@ pub struct Summary {
     pub rate_hz: Option<f64>,
     /// Overruns (the controller's newest counter).
     pub overruns: u64,
+    /// Late, reused and skipped states (the controller's newest counters).
+    pub late_states: u64,
+    /// See `late_states`.
+    pub reused_states: u64,
+    /// See `late_states`.
+    pub skipped_states: u64,
     /// Faults raised since the controller started (its newest `fault_count`).
     pub faults: u64,
     /// Wake-up lateness, µs.
@@ -331,6 +337,9 @@ impl MonitorState {
             ticks: t.ticks,
             rate_hz: self.rate.window_rate(t),
             overruns: t.overruns,
+            late_states: t.late_states,
+            reused_states: t.reused_states,
+            skipped_states: t.skipped_states,
             faults: t.fault_count,
             wake_latency_us: latency(Metric::WakeLateness, &t.wake_lateness),
             compute_us: latency(Metric::ComputeTime, &t.compute_time),
@@ -446,6 +455,6 @@ mod tests {
         assert_eq!(summary.wake_latency_us.max, 99.5);
         assert_eq!(summary.rate_hz, None);
         let json = serde_json::to_value(&summary).unwrap();
-        assert_eq!(json.as_object().unwrap().len(), 9);
+        assert_eq!(json.as_object().unwrap().len(), 12);
     }
 }

@@ -1,0 +1,279 @@
+//! `freshness`: does every tick answer the newest state? `rac-plant` in real time with
+//! `rac-controller`, controller-clocked and plant-clocked one after the other, each run a
+//! fixed number of ticks: the controller's own counts of late, reused and skipped states
+//! and its state → torque and state-age percentiles (`--summary-json`).
+
+use super::*;
+
+/// `rac-bench freshness` settings.
+#[derive(Clone, Debug, Serialize)]
+pub struct FreshnessConfig {
+    /// Scenario file (absolute).
+    pub scenario: PathBuf,
+    /// Control ticks per run.
+    pub ticks: u64,
+    /// Runs per timing mode (alternating modes; medians are reported).
+    pub runs: u32,
+    /// CPU of the controller's control thread.
+    pub core: usize,
+    /// CPU of the plant's loop.
+    pub plant_core: usize,
+    /// Real-time settings (the plant gets priority − 10).
+    pub rt: RtSettings,
+    /// Stall tolerance [ms] (0: the daemon's and the plant's default thresholds).
+    pub stall_tolerance_ms: f64,
+    /// Logs go here.
+    pub out: PathBuf,
+}
+
+/// One run.
+#[derive(Clone, Debug, Serialize)]
+pub struct FreshnessRow {
+    /// `controller` or `plant`.
+    pub timing: String,
+    /// Ticks, late, reused and skipped states, overruns and how the run ended.
+    pub summary: DaemonSummary,
+}
+
+/// `rac-bench freshness` result.
+#[derive(Clone, Debug, Serialize)]
+pub struct FreshnessReport {
+    /// The machine.
+    pub machine: Machine,
+    /// The settings.
+    pub config: FreshnessConfig,
+    /// Every run, in the order measured.
+    pub rows: Vec<FreshnessRow>,
+}
+
+/// The timing modes compared, in the order each round runs them.
+const MODES: [&str; 2] = ["controller", "plant"];
+
+/// Builds the freshness configuration.
+///
+/// # Errors
+/// [`BenchError::Setup`] for a bad scenario or output directory.
+#[allow(clippy::too_many_arguments)]
+pub fn freshness_config(
+    machine: &Machine,
+    scenario: &Path,
+    ticks: u64,
+    runs: u32,
+    core: Option<usize>,
+    plant_core: Option<usize>,
+    rt: RtSettings,
+    stall_tolerance_ms: f64,
+    out: &Path,
+) -> Result<(FreshnessConfig, InProcess), BenchError> {
+    let (path, s) = load_scenario(scenario)?;
+    let core = core.unwrap_or(machine.cores().0);
+    Ok((
+        FreshnessConfig {
+            scenario: path,
+            ticks,
+            runs,
+            core,
+            plant_core: plant_core.unwrap_or(core),
+            rt,
+            stall_tolerance_ms,
+            out: out_dir(out)?,
+        },
+        s,
+    ))
+}
+
+/// Runs each mode `runs` times, alternating.
+///
+/// # Errors
+/// [`BenchError`] if a process cannot be started, fails, or prints no summary.
+pub fn freshness(
+    machine: Machine,
+    config: FreshnessConfig,
+    scenario: &InProcess,
+    stop: &Arc<AtomicBool>,
+) -> Result<FreshnessReport, BenchError> {
+    let bins = (sibling("rac-plant")?, sibling("rac-controller")?);
+    let period = 1.0 / scenario.scenario.control_rate_hz;
+    let mut rows = Vec::new();
+    for run in 1..=config.runs {
+        for timing in MODES {
+            check(stop)?;
+            eprintln!(
+                "rac-bench freshness: {timing}-clocked, run {run}/{}, {} ticks",
+                config.runs, config.ticks
+            );
+            let summary = one_run(&config, timing, period, run, &bins, stop)?;
+            rows.push(FreshnessRow {
+                timing: timing.into(),
+                summary,
+            });
+        }
+    }
+    Ok(FreshnessReport {
+        machine,
+        config,
+        rows,
+    })
+}
+
+fn one_run(
+    config: &FreshnessConfig,
+    timing: &str,
+    period: f64,
+    run: u32,
+    (plant_bin, controller_bin): &(PathBuf, PathBuf),
+    stop: &AtomicBool,
+) -> Result<DaemonSummary, BenchError> {
+    let prefix = unique_prefix();
+    let scenario = config.scenario.display().to_string();
+    let tolerance = tolerance_periods(config.stall_tolerance_ms, period);
+    let mut plant_args = vec!["--scenario".into(), scenario.clone(), "--prefix".into()];
+    plant_args.push(prefix.clone());
+    plant_args.extend(config.rt.flags(config.plant_core, 10, false));
+    let mut ctl_args = vec!["--scenario".into(), scenario, "--prefix".into(), prefix];
+    ctl_args.extend(["--timing".into(), timing.into(), "--summary-json".into()]);
+    // --duration counts ticks from 0: N ticks end after (N − 1) periods.
+    let seconds = (config.ticks.saturating_sub(1)) as f64 * period;
+    ctl_args.extend(["--duration".into(), format!("{seconds}")]);
+    ctl_args.extend(config.rt.flags(config.core, 0, true));
+    if let Some(p) = tolerance {
+        plant_args.extend(["--command-timeout-periods".into(), p.to_string()]);
+        ctl_args.extend(["--max-state-age-periods".into(), p.to_string()]);
+    }
+    let log = |who: &str| {
+        config
+            .out
+            .join(format!("freshness-{timing}-{run}-{who}.log"))
+    };
+    let mut plant = Proc::spawn(
+        "rac-plant",
+        plant_bin,
+        &plant_args,
+        &log("plant"),
+        Stdio::null(),
+    )?;
+    let mut controller = Proc::spawn(
+        "rac-controller",
+        controller_bin,
+        &ctl_args,
+        &log("controller"),
+        Stdio::piped(),
+    )?;
+    let limit = Instant::now() + Duration::from_secs_f64(seconds + 30.0);
+    let exit = loop {
+        if let Some(e) = controller.poll() {
+            break Some(e);
+        }
+        if stop.load(Ordering::Relaxed) || Instant::now() > limit {
+            break None;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    controller.terminate();
+    plant.terminate();
+    check(stop)?;
+    let stdout = controller.stdout();
+    let failed = |why: String| {
+        BenchError::Child(format!(
+            "{timing}-clocked run {run}: {why}\n{}\n{}",
+            controller.log_tail(4),
+            plant.log_tail(4)
+        ))
+    };
+    match exit {
+        Some(e) if e.success() => {}
+        Some(e) => {
+            return Err(failed(format!(
+                "the controller exited with {}",
+                e.describe()
+            )));
+        }
+        None => return Err(failed("the controller did not finish".into())),
+    }
+    daemon_summary(&stdout).ok_or_else(|| failed("no summary line".into()))
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    match v.len() {
+        0 => f64::NAN,
+        n if n % 2 == 1 => v[n / 2],
+        n => 0.5 * (v[n / 2 - 1] + v[n / 2]),
+    }
+}
+
+impl FreshnessReport {
+    /// The human-readable report: every run, then the medians per mode.
+    #[must_use]
+    pub fn human(&self) -> String {
+        let c = &self.config;
+        let mut s = format!(
+            "rac-bench freshness: does each tick step on the newest state?\n{}\n",
+            self.machine.header()
+        );
+        let _ = writeln!(
+            s,
+            "settings: {} ticks per run, {} runs per mode (alternating); rac-controller on core {}, rac-plant\n          (real time) on core {}, {} (plant priority − 10); figures from the controller's --summary-json\n",
+            c.ticks,
+            c.runs,
+            c.core,
+            c.plant_core,
+            c.rt.describe()
+        );
+        let _ = writeln!(
+            s,
+            "{:<20} {:>6} {:>5} {:>6} {:>7} {:>8}   {:>28}   {:>16}",
+            "timing",
+            "ticks",
+            "late",
+            "reused",
+            "skipped",
+            "overruns",
+            "state→torque p50/p99/p99.9 µs",
+            "state age p50 µs"
+        );
+        let line = |label: &str, d: &DaemonSummary| {
+            format!(
+                "{label:<20} {:>6} {:>5} {:>6} {:>7} {:>8}   {:>9.1} {:>8.1} {:>9.1}   {:>16.1}\n",
+                d.ticks,
+                d.late_states,
+                d.reused_states,
+                d.skipped_states,
+                d.overruns,
+                d.state_to_torque_us.p50,
+                d.state_to_torque_us.p99,
+                d.state_to_torque_us.p999,
+                d.state_age_us.p50
+            )
+        };
+        for (i, r) in self.rows.iter().enumerate() {
+            let run = i / MODES.len() + 1;
+            s.push_str(&line(&format!("{}-clocked #{run}", r.timing), &r.summary));
+        }
+        s.push_str("\nmedians over the runs\n");
+        for timing in MODES {
+            let runs: Vec<&DaemonSummary> = self
+                .rows
+                .iter()
+                .filter(|r| r.timing == timing)
+                .map(|r| &r.summary)
+                .collect();
+            let m = |f: fn(&DaemonSummary) -> f64| median(runs.iter().map(|d| f(d)).collect());
+            let _ = writeln!(
+                s,
+                "{:<20} {:>6.0} {:>5.0} {:>6.0} {:>7.0} {:>8.0}   {:>9.1} {:>8.1} {:>9.1}   {:>16.1}",
+                format!("{timing}-clocked"),
+                m(|d| d.ticks as f64),
+                m(|d| d.late_states as f64),
+                m(|d| d.reused_states as f64),
+                m(|d| d.skipped_states as f64),
+                m(|d| d.overruns as f64),
+                m(|d| d.state_to_torque_us.p50),
+                m(|d| d.state_to_torque_us.p99),
+                m(|d| d.state_to_torque_us.p999),
+                m(|d| d.state_age_us.p50),
+            );
+        }
+        s
+    }
+}
