@@ -52,8 +52,18 @@ impl<const N: usize> JointLosses<N> {
     #[must_use]
     pub fn torque(&self, qd: &SVector<f64, N>) -> SVector<f64, N> {
         SVector::from_fn(|i, _| {
-            -self.damping[i] * qd[i] - self.coulomb[i] * libm::tanh(qd[i] / self.coulomb_velocity)
+            let coulomb = match self.coulomb[i] {
+                0.0 => 0.0,
+                f => f * libm::tanh(qd[i] / self.coulomb_velocity),
+            };
+            -self.damping[i] * qd[i] - coulomb
         })
+    }
+
+    /// Whether every loss is zero.
+    #[must_use]
+    pub fn is_none(&self) -> bool {
+        self.damping.iter().chain(self.coulomb.iter()).all(|&x| x == 0.0)
     }
 }
 
@@ -79,6 +89,8 @@ pub enum SimError {
 pub struct Simulator<const N: usize> {
     bodies: ArticulatedBodies<N>,
     losses: JointLosses<N>,
+    /// No joint losses: none are computed.
+    lossless: bool,
     integrator: Integrator,
     max_step: f64,
     state: ArmState<N>,
@@ -98,6 +110,7 @@ impl<const N: usize> Simulator<N> {
     ) -> Self {
         Self {
             bodies: ArticulatedBodies::new(plant),
+            lossless: losses.is_none(),
             losses,
             integrator,
             max_step,
@@ -125,6 +138,9 @@ impl<const N: usize> Simulator<N> {
         qd: &SVector<f64, N>,
         tau: &SVector<f64, N>,
     ) -> Result<SVector<f64, N>, Singular> {
+        if self.lossless {
+            return self.bodies.forward_dynamics(q, qd, tau);
+        }
         self.bodies
             .forward_dynamics(q, qd, &(tau + self.losses.torque(qd)))
     }
