@@ -51,6 +51,10 @@ pub struct PlantArgs {
     /// safe state (the plant then keeps re-sending the state and waiting).
     #[arg(long, default_value_t = 1.0)]
     pub lockstep_timeout: f64,
+    /// Lockstep: busy-wait up to this long [µs] for each answer before blocking (for a
+    /// controller on another core: no wake-up when it answers in time; 0 = block at once).
+    #[arg(long, default_value_t = 0.0)]
+    pub spin_us: f64,
     /// Real-time settings of the plant loop.
     #[command(flatten)]
     pub rt: RtArgs,
@@ -138,6 +142,8 @@ impl HasExitStatus for PlantError {
 pub const SENSOR_RATE: Range = Range::closed(1.0, 20_000.0, "Hz");
 /// `--lockstep-timeout` [s].
 pub const LOCKSTEP_TIMEOUT: Range = Range::above(0.0, 3600.0, "s");
+/// `--spin-us` [µs]: at most a hundred milliseconds of busy waiting per answer.
+pub const SPIN_US: Range = Range::closed(0.0, 100_000.0, "µs");
 /// `--duration` [s] of plant time.
 pub const DURATION: Range = Range::above(0.0, 1e6, "s");
 /// `--hold-stiffness` [1/rad]: without stiffness the hold only compensates gravity.
@@ -185,9 +191,14 @@ fn check(args: &PlantArgs, s: &Scenario, plant: &PlantConfig) -> Result<Checked,
     }
     flag("--hold-stiffness").check(args.hold_stiffness, HOLD_STIFFNESS)?;
     flag("--damping-ratio").check(args.damping_ratio, DAMPING_RATIO)?;
+    let spin_us = flag("--spin-us").check(args.spin_us, SPIN_US)?;
+    if spin_us > 0.0 && !args.lockstep {
+        return Err(flag("--spin-us").invalid("applies to --lockstep only"));
+    }
     let pacing = if args.lockstep {
         Pacing::Lockstep {
             timeout: Duration::from_secs_f64(lockstep_timeout),
+            spin: Duration::from_secs_f64(spin_us * 1e-6),
         }
     } else {
         Pacing::RealTime

@@ -119,6 +119,7 @@ fn the_lockstep_loop_allocates_nothing_of_its_own() {
         "no_alloc_lockstep",
         Pacing::Lockstep {
             timeout: Duration::from_millis(200),
+            spin: Duration::from_micros(50),
         },
         0.6,
     );

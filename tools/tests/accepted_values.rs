@@ -60,6 +60,7 @@ fn every_documented_range_is_the_one_the_code_checks() {
     range("`--max-state-age-periods`", daemon::STATE_AGE_PERIODS);
     range("`--plant-timeout`", daemon::PLANT_TIMEOUT);
     range("`--telemetry-hz`", daemon::TELEMETRY_HZ);
+    range("`--spin-us` (controller)", daemon::SPIN_US);
     range("`plant.physics_rate_hz`", sim::PHYSICS_RATE);
     range("`plant.mismatch.mass_scale`, `inertia_scale`", sim::SCALE);
     range("`plant.mismatch.payload_mass`", sim::PAYLOAD_MASS);
@@ -71,6 +72,7 @@ fn every_documented_range_is_the_one_the_code_checks() {
     range("`plant.mismatch.noise_qd_std`", sim::NOISE_QD);
     range("`--sensor-rate-hz`", flags::SENSOR_RATE);
     range("`--lockstep-timeout`", flags::LOCKSTEP_TIMEOUT);
+    range("`--spin-us` (plant)", flags::SPIN_US);
     range("`--duration` (plant, bridges)", flags::DURATION);
     range("`--hold-stiffness`", flags::HOLD_STIFFNESS);
     range("`--damping-ratio`", flags::DAMPING_RATIO);

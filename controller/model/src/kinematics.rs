@@ -52,19 +52,20 @@ impl<const N: usize> Chain<N> {
     /// Joint screws, body displacements and tip pose at joint positions q.
     #[must_use]
     pub fn kinematics(&self, q: &SVector<f64, N>) -> Kinematics<N> {
-        let mut screws = [Motion::ZERO; N];
-        let mut displacements = [Pose::identity(); N];
+        // Filled in place: the result is large (N screws and N poses), so no copies.
+        let mut k = Kinematics {
+            screws: [Motion::ZERO; N],
+            displacements: [Pose::identity(); N],
+            pose: Pose::identity(),
+        };
         let mut x = Pose::identity();
         for i in 0..N {
-            screws[i] = udq::adjoint(&x, &self.screws0()[i]);
+            k.screws[i] = udq::adjoint(&x, &self.screws0()[i]);
             x *= displacement(self.joints()[i].kind, &self.screws0()[i], q[i]);
-            displacements[i] = x;
+            k.displacements[i] = x;
         }
-        Kinematics {
-            screws,
-            displacements,
-            pose: x * self.tip0(),
-        }
+        k.pose = x * self.tip0();
+        k
     }
 }
 

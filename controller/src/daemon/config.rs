@@ -7,6 +7,7 @@ use protocol::service::ServiceNames;
 use rt::{LogFormat, RtArgs, RtOptions};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
+use std::time::Duration;
 
 /// How the loop is clocked.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, ValueEnum, Default)]
@@ -55,6 +56,10 @@ pub struct DaemonArgs {
     /// Telemetry rate [Hz].
     #[arg(long)]
     pub telemetry_hz: Option<f64>,
+    /// Plant-clocked and lockstep: busy-wait up to this long [µs] for each state before
+    /// blocking (for a plant on another core: no wake-up when it publishes in time).
+    #[arg(long)]
+    pub spin_us: Option<f64>,
     /// Write the tracking time series (CSV) here at exit.
     #[arg(long)]
     pub record: Option<PathBuf>,
@@ -85,6 +90,7 @@ struct DaemonFile {
     max_state_age_periods: Option<f64>,
     plant_timeout: Option<f64>,
     telemetry_hz: Option<f64>,
+    spin_us: Option<f64>,
     log_format: Option<LogFormat>,
 }
 
@@ -111,6 +117,8 @@ pub struct DaemonConfig {
     pub plant_timeout: f64,
     /// Telemetry rate [Hz].
     pub telemetry_hz: f64,
+    /// Busy wait for a state before blocking (plant-clocked and lockstep).
+    pub spin: Duration,
     /// Time series file.
     pub record: Option<PathBuf>,
     /// Summary on stdout at exit.
@@ -128,6 +136,8 @@ pub const DURATION: Range = Range::closed(1e-3, 1e6, "s");
 pub const STATE_AGE_PERIODS: Range = Range::closed(1.0, 1000.0, "periods");
 /// `plant_timeout` [s]: 10 ms to an hour.
 pub const PLANT_TIMEOUT: Range = Range::closed(0.01, 3600.0, "s");
+/// `spin_us` [µs]: at most a hundred milliseconds of busy waiting per state.
+pub const SPIN_US: Range = Range::closed(0.0, 100_000.0, "µs");
 /// `telemetry_hz`: once every ten seconds to 1 kHz.
 pub const TELEMETRY_HZ: Range = Range::closed(0.1, 1000.0, "Hz");
 
@@ -187,7 +197,7 @@ impl DaemonConfig {
                 .invalid(format!("expected a SCHED_FIFO priority 1-99, got {p}")));
         }
         let number = |key, flag, in_file, range| given.number(key, flag, in_file, range);
-        Ok(Self {
+        let config = Self {
             scenario: args.scenario.clone(),
             names,
             ipc_root: args.ipc_root.clone().or(file.ipc_root),
@@ -222,11 +232,20 @@ impl DaemonConfig {
                 TELEMETRY_HZ,
             )?
             .unwrap_or(10.0),
+            spin: Duration::from_secs_f64(
+                number("spin_us", args.spin_us, file.spin_us, SPIN_US)?.unwrap_or(0.0) * 1e-6,
+            ),
             record: args.record.clone(),
             summary_json: args.summary_json,
             check_config: args.check_config,
             log_format: args.log_format.or(file.log_format).unwrap_or_default(),
-        })
+        };
+        if config.timing == Timing::Controller && !config.spin.is_zero() {
+            return Err(given
+                .origin("spin_us", args.spin_us.is_some())
+                .invalid("applies to timing plant or lockstep (a controller-clocked tick waits for its deadline)"));
+        }
+        Ok(config)
     }
 }
 

@@ -178,6 +178,8 @@ pub struct Loop<'a, const N: usize> {
     pub(super) period_ns: u64,
     pub(super) max_age_ns: u64,
     pub(super) plant_timeout_ns: u64,
+    /// Busy wait for a state before blocking (plant-clocked and lockstep).
+    pub(super) spin: core::time::Duration,
     instance: u64,
     plant_instance: u64,
     pub(super) timing: Timing,
@@ -253,6 +255,7 @@ impl<'a, const N: usize> Loop<'a, N> {
             period_ns,
             max_age_ns: (cfg.max_state_age_periods * period * 1e9) as u64,
             plant_timeout_ns: (cfg.plant_timeout * 1e9) as u64,
+            spin: cfg.spin,
             instance: telemetry.controller_instance,
             plant_instance,
             timing: cfg.timing,

@@ -163,7 +163,9 @@ impl<const N: usize> Loop<'_, N> {
         }
         loop {
             self.check_stop(stop)?;
-            let events = self.ports.wait_state_events(Duration::from_millis(50))?;
+            let events = self
+                .ports
+                .spin_then_wait_state_events(Duration::from_millis(50), self.spin)?;
             if events.peer_gone {
                 return Err(Stop::PlantLost(PlantLoss::NotifierGone));
             }

@@ -67,10 +67,12 @@ impl<const N: usize, D: Driver<N>> Endpoint<'_, N, D> {
         }
     }
 
-    /// The lockstep loop of a stepped driver.
+    /// The lockstep loop of a stepped driver; it spins up to `spin` for each answer before
+    /// blocking.
     pub(super) fn lockstep(
         &mut self,
         timeout: Duration,
+        spin: Duration,
         stop: &AtomicBool,
     ) -> Result<PlantStop, PortError> {
         let period = self.config.control_period;
@@ -121,7 +123,7 @@ impl<const N: usize, D: Driver<N>> Endpoint<'_, N, D> {
                 wake = wake.min(published_at + timeout_ns);
             }
             self.ports
-                .wait_command_event(Duration::from_nanos(wake.saturating_sub(now).max(1)))?;
+                .wait_command_event(Duration::from_nanos(wake.saturating_sub(now).max(1)), spin)?;
         }
     }
 
@@ -177,7 +179,7 @@ impl<const N: usize, D: Driver<N>> Endpoint<'_, N, D> {
                     break;
                 }
                 self.ports
-                    .wait_command_event(Duration::from_nanos(answer_by - now))?;
+                    .wait_command_event(Duration::from_nanos(answer_by - now), Duration::ZERO)?;
             }
             self.on_iteration();
         }

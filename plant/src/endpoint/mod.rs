@@ -85,6 +85,8 @@ pub enum Pacing {
     Lockstep {
         /// Wall-clock wait for the answer to a state before the safe state is entered.
         timeout: Duration,
+        /// Busy wait for the answer before blocking (zero: block at once).
+        spin: Duration,
     },
 }
 
@@ -407,8 +409,8 @@ impl<'a, const N: usize, D: Driver<N>> Endpoint<'a, N, D> {
             (Clocking::Stepped { physics_rate_hz }, Pacing::RealTime) => {
                 self.real_time(physics_rate_hz, stop)
             }
-            (Clocking::Stepped { .. }, Pacing::Lockstep { timeout }) => {
-                self.lockstep(timeout, stop)
+            (Clocking::Stepped { .. }, Pacing::Lockstep { timeout, spin }) => {
+                self.lockstep(timeout, spin, stop)
             }
             (Clocking::Robot { sensor_rate_hz, .. }, _) => self.robot_clocked(sensor_rate_hz, stop),
         };

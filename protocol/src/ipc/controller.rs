@@ -182,7 +182,22 @@ impl ControllerPorts {
     /// # Errors
     /// [`PortError::Wait`].
     pub fn wait_state_events(&self, timeout: Duration) -> Result<PeerEvents, PortError> {
-        super::wait::readable(&self.state_events, timeout);
+        self.spin_then_wait_state_events(timeout, Duration::ZERO)
+    }
+
+    /// Spins up to `spin` for a joint-state sample (no system call), then, if none came,
+    /// waits up to `timeout` for a wake-up; the wake-ups are taken either way.
+    ///
+    /// # Errors
+    /// [`PortError::Wait`].
+    pub fn spin_then_wait_state_events(
+        &self,
+        timeout: Duration,
+        spin: Duration,
+    ) -> Result<PeerEvents, PortError> {
+        if !super::wait::spin_until(spin, || self.state.has_samples().unwrap_or(true)) {
+            super::wait::readable(&self.state_events, timeout);
+        }
         self.state_events()
     }
 

@@ -177,12 +177,15 @@ impl PlantPorts {
         let _ = self.command_event.try_wait(|_| {});
     }
 
-    /// Waits up to `timeout` for a command wake-up (a signal ends the wait early).
+    /// Waits up to `timeout` for a command wake-up (a signal ends the wait early), after
+    /// spinning up to `spin` for a command sample (no system call; zero: no spin).
     ///
     /// # Errors
     /// [`PortError::Wait`].
-    pub fn wait_command_event(&self, timeout: Duration) -> Result<(), PortError> {
-        super::wait::readable(&self.command_event, timeout);
+    pub fn wait_command_event(&self, timeout: Duration, spin: Duration) -> Result<(), PortError> {
+        if !super::wait::spin_until(spin, || self.commands.has_samples().unwrap_or(true)) {
+            super::wait::readable(&self.command_event, timeout);
+        }
         match self.command_event.try_wait(|_| {}) {
             Ok(_) | Err(ListenerWaitError::InterruptSignal) => Ok(()),
             Err(cause) => Err(PortError::Wait {

@@ -9,6 +9,26 @@ use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::FileDescriptorBased;
 use iceoryx2::service::ipc;
 
+/// Spins (without system calls) until `ready` says yes, for at most `spin`; true if it
+/// did. A peer that answers within the spin costs no wake-up; one that does not costs
+/// `spin` of busy CPU, then the caller blocks.
+#[inline]
+pub(super) fn spin_until(spin: Duration, mut ready: impl FnMut() -> bool) -> bool {
+    if spin.is_zero() {
+        return false;
+    }
+    let end = rt::monotonic_ns().saturating_add(spin.as_nanos() as u64);
+    loop {
+        if ready() {
+            return true;
+        }
+        if rt::monotonic_ns() >= end {
+            return false;
+        }
+        core::hint::spin_loop();
+    }
+}
+
 /// Waits until `listener` has a wake-up to take or `timeout` has passed (a signal ends
 /// the wait early). Returns without waiting when one is already there.
 pub(super) fn readable(listener: &Listener<ipc::Service>, timeout: Duration) {

@@ -151,6 +151,10 @@ struct ThroughputArgs {
     /// Pin the plant to CPU A and the controller's control thread to CPU B.
     #[arg(long, value_name = "A,B", value_parser = bench::parse_cores)]
     cores: Option<(usize, usize)>,
+    /// Also run each cross-core placement with both sides spinning this long [µs] for the
+    /// other's answer before blocking (`--spin-us` of both binaries); 0: no such run.
+    #[arg(long, default_value_t = 200)]
+    spin_us: u32,
     /// SCHED_FIFO priority of both processes; 0 = SCHED_OTHER (default: a batch run at 100 %
     /// CPU under SCHED_FIFO would hit RT throttling).
     #[arg(long, value_name = "PRIO", default_value_t = 0, value_parser = clap::value_parser!(u8).range(0..=99))]
@@ -241,6 +245,7 @@ pub fn run(cli: &BenchCli) -> Result<(), BenchError> {
                 a.runs,
                 a.same_core,
                 a.cores,
+                a.spin_us,
                 rt(a.fifo, false, &a.common),
                 a.common.stall_tolerance_ms,
                 &a.common.out,

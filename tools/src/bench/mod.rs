@@ -244,6 +244,9 @@ pub struct Placement {
     pub plant_side_core: usize,
     /// CPU of the controller's control thread.
     pub controller_core: usize,
+    /// Busy wait of both sides for the other's answer before blocking [µs] (lockstep
+    /// throughput only; 0: none).
+    pub spin_us: u32,
 }
 
 impl Placement {
@@ -253,8 +256,12 @@ impl Placement {
         } else {
             "cross-core"
         };
+        let spin = match self.spin_us {
+            0 => String::new(),
+            us => format!(" spin {us} µs"),
+        };
         format!(
-            "{kind} ({}, {})",
+            "{kind} ({}, {}){spin}",
             self.plant_side_core, self.controller_core
         )
     }
@@ -265,17 +272,20 @@ impl Placement {
             return vec![Self {
                 plant_side_core: a,
                 controller_core: b,
+                spin_us: 0,
             }];
         }
         let (last, other) = machine.cores();
         let mut v = vec![Self {
             plant_side_core: last,
             controller_core: last,
+            spin_us: 0,
         }];
         if let (false, Some(o)) = (same_core, other) {
             v.push(Self {
                 plant_side_core: o,
                 controller_core: last,
+                spin_us: 0,
             });
         }
         v
@@ -511,7 +521,10 @@ fn answer_of(
         if now >= deadline_ns {
             return Ok(None);
         }
-        ports.wait_command_event(Duration::from_nanos((deadline_ns - now).min(50_000_000)))?;
+        ports.wait_command_event(
+            Duration::from_nanos((deadline_ns - now).min(50_000_000)),
+            Duration::ZERO,
+        )?;
     }
 }
 

@@ -116,17 +116,26 @@ pub fn throughput_config(
     runs: u32,
     same_core: bool,
     cores: Option<(usize, usize)>,
+    spin_us: u32,
     rt: RtSettings,
     stall_tolerance_ms: f64,
     out: &Path,
 ) -> Result<(ThroughputConfig, InProcess), BenchError> {
     let (path, s) = load_scenario(scenario)?;
+    let mut placements = Placement::choose(machine, same_core, cores);
+    // The spinning placement: each cross-core one again, both sides spinning.
+    let spinning: Vec<Placement> = placements
+        .iter()
+        .filter(|p| spin_us > 0 && p.plant_side_core != p.controller_core)
+        .map(|p| Placement { spin_us, ..*p })
+        .collect();
+    placements.extend(spinning);
     Ok((
         ThroughputConfig {
             scenario: path,
             duration,
             runs: runs.max(1),
-            placements: Placement::choose(machine, same_core, cores),
+            placements,
             rt,
             max_state_age_periods: tolerance_periods(
                 stall_tolerance_ms,
@@ -247,6 +256,9 @@ fn lockstep_run(
     ];
     let mut plant_args = common.clone();
     plant_args.push("--lockstep".into());
+    if placement.spin_us > 0 {
+        plant_args.extend(["--spin-us".into(), placement.spin_us.to_string()]);
+    }
     plant_args.extend(config.rt.flags(placement.plant_side_core, 0, false));
     let mut ctl_args = common;
     ctl_args.extend([
@@ -255,6 +267,9 @@ fn lockstep_run(
         "--summary-json".into(),
     ]);
     ctl_args.extend(config.rt.flags(placement.controller_core, 0, true));
+    if placement.spin_us > 0 {
+        ctl_args.extend(["--spin-us".into(), placement.spin_us.to_string()]);
+    }
     if let Some(p) = config.max_state_age_periods {
         ctl_args.extend(["--max-state-age-periods".into(), p.to_string()]);
     }
@@ -262,6 +277,7 @@ fn lockstep_run(
         "{}-{}-{duration}s",
         placement.plant_side_core, placement.controller_core
     );
+    let tag = format!("{tag}-spin{}", placement.spin_us);
     let spawned = Instant::now();
     let mut plant = Proc::spawn(
         "rac-plant",
