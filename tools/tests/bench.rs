@@ -59,3 +59,48 @@ fn freshness_reports_the_controllers_counts_for_both_modes() {
         assert!(s["late_states"].is_u64() && s["skipped_states"].is_u64());
     }
 }
+
+#[test]
+fn model_reports_every_quantity_with_a_positive_time() {
+    // No child processes: the model is timed in rac-bench itself. Pinocchio's side needs a
+    // virtual environment and a C++ build: tools/reference/pinocchio/run.sh.
+    let run = Command::new(bin("rac-bench"))
+        .args(["--json", "model", "--states", "4", "--batch", "10"])
+        .args(["--samples", "5", "--seed", "7"])
+        .current_dir(test_support::repo(""))
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "rac-bench model: {}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let r: serde_json::Value = serde_json::from_slice(&run.stdout).expect("one JSON object");
+    assert_eq!(r["dof"], 7);
+    let quantities = r["quantities"].as_array().unwrap();
+    let names: Vec<&str> = quantities
+        .iter()
+        .map(|q| q["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        names,
+        [
+            "fk",
+            "jacobian",
+            "jdot_qd",
+            "mass_matrix",
+            "coriolis_gravity",
+            "rnea",
+            "aba",
+            "per_tick"
+        ]
+    );
+    for q in quantities {
+        let (p50, p90) = (
+            q["median_ns"].as_f64().unwrap(),
+            q["p90_ns"].as_f64().unwrap(),
+        );
+        assert!(p50 > 0.0 && p90 >= p50, "{q}");
+    }
+    assert_eq!(r["check"]["rnea_tau0"].as_array().unwrap().len(), 7);
+}

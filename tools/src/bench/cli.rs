@@ -9,7 +9,7 @@ use std::path::PathBuf;
 #[derive(Parser)]
 #[command(
     version,
-    about = "Benchmarks of rac-controller and rac-plant as processes: IPC round trip, wake-up lateness, state freshness, lockstep throughput",
+    about = "Benchmarks of rac-controller and rac-plant as processes: IPC round trip, wake-up lateness, state freshness, lockstep throughput; and of the robot model in this process",
     after_help = "Each run uses its own iceoryx2 prefix rac/bench/<pid>/<n>; child logs go to --out. \
 Run as root for SCHED_FIFO, mlockall and /dev/cpu_dma_latency (a setting that cannot be \
 applied is reported, not fatal)."
@@ -39,6 +39,10 @@ enum Cmd {
     /// Lockstep throughput (simulated s per wall s) of `rac-plant --lockstep` and
     /// `rac-controller --timing lockstep`, same core and cross-core, beside the in-process loop.
     Throughput(ThroughputArgs),
+    /// ns per call of the robot model on the scenario's chain: FK, J, J̇·q̇, H, C·q̇ + G, RNEA,
+    /// ABA and one tick's model terms, at fixed-seed random states (no child processes).
+    /// `tools/reference/pinocchio/run.sh` runs it beside pinocchio's C++.
+    Model(ModelArgs),
 }
 
 /// Options every subcommand has.
@@ -159,6 +163,28 @@ struct ThroughputArgs {
     common: Common,
 }
 
+#[derive(Args)]
+struct ModelArgs {
+    /// Scenario file: its robot's chain is measured.
+    #[arg(long, default_value = "configs/scenarios/paper.toml")]
+    scenario: PathBuf,
+    /// Joint states drawn (within the joint limits) and cycled through by every quantity.
+    #[arg(long, default_value_t = 64, value_parser = clap::value_parser!(u32).range(1..))]
+    states: u32,
+    /// Calls timed together as one sample.
+    #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u32).range(1..))]
+    batch: u32,
+    /// Samples per quantity (their per-call averages give the median and 90th percentile).
+    #[arg(long, default_value_t = 200, value_parser = clap::value_parser!(u32).range(1..))]
+    samples: u32,
+    /// Seed of the states' xorshift64 generator (not 0).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
+    seed: u64,
+    /// Pin the measuring thread to this CPU.
+    #[arg(long)]
+    core: Option<usize>,
+}
+
 fn rt(fifo: u8, lock_memory: bool, c: &Common) -> RtSettings {
     RtSettings {
         fifo: (fifo > 0).then_some(fifo),
@@ -247,6 +273,18 @@ pub fn run(cli: &BenchCli) -> Result<(), BenchError> {
             )?;
             let report = bench::throughput(machine, config, &scenario, &stop)?;
             print(cli.json, &report, bench::ThroughputReport::human);
+        }
+        Cmd::Model(a) => {
+            let config = bench::ModelConfig {
+                scenario: a.scenario.clone(),
+                states: a.states,
+                batch: a.batch,
+                samples: a.samples,
+                seed: a.seed,
+                core: a.core,
+            };
+            let report = bench::model_timing(machine, config)?;
+            print(cli.json, &report, bench::ModelReport::human);
         }
     }
     Ok(())

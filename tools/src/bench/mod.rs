@@ -15,6 +15,9 @@
 //!   and plant-clocked, with `rac-plant` in real time.
 //! - [`throughput`]: simulated seconds per wall-clock second of a lockstep run, with the CPU
 //!   time of both processes per tick and the in-process (no IPC) speed beside it.
+//! - [`model_timing`]: ns per call of the robot model (FK, J, J̇·q̇, H, C·q̇ + G, RNEA, ABA,
+//!   one tick's terms) in this process; `tools/reference/pinocchio/run.sh` sets pinocchio's
+//!   C++ beside it.
 //!
 //! Children are started from the main thread (never from a pinned SCHED_FIFO thread, whose
 //! policy and affinity a child would inherit), their stderr goes to log files under `--out`,
@@ -544,10 +547,14 @@ fn monitor_ports(
 
 pub mod cli;
 mod freshness;
+// Not `mod model`: that would shadow the `model` crate in this module and its children.
+#[path = "model.rs"]
+mod model_timing;
 mod roundtrip;
 mod throughput;
 mod wakeup;
 pub use freshness::*;
+pub use model_timing::*;
 pub use roundtrip::*;
 pub use throughput::*;
 pub use wakeup::*;

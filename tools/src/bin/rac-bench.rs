@@ -2,7 +2,7 @@
 //! this machine. Thin: parse the command line, run `tools::bench`, print the report (a table,
 //! or one JSON object with `--json`). Benchmarks measure; they assert nothing.
 //!
-//! Needs `rac-controller` and `rac-plant` next to this executable
+//! Every benchmark but `model` needs `rac-controller` and `rac-plant` next to this executable
 //! (`cargo build --release --workspace`). Exit status: 0 done, 1 a run failed, 2 bad input,
 //! 130 interrupted.
 
