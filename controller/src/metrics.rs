@@ -68,7 +68,7 @@ pub struct TrackingStats {
 }
 
 /// The figures of a run.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 #[cfg_attr(feature = "std", derive(serde::Serialize, serde::Deserialize))]
 pub struct TrackingSummary {
     /// RMSE of ‖p_d − p_c‖ over the window [m].

@@ -97,24 +97,43 @@ pub fn summarize(
     rows: &[Row],
     joints: usize,
     limits: Option<&[Limits]>,
-    (from, to): (f64, f64),
+    window: (f64, f64),
 ) -> TrackingSummary {
-    let mut stats = TrackingStats::new(from, to);
+    let mut stats = TrackingStats::new(window.0, window.1);
     for r in rows {
-        let beyond = |f: &dyn Fn(&Limits, usize) -> bool| {
-            limits.is_some_and(|l| l.iter().enumerate().any(|(i, l)| f(l, i)))
-        };
-        stats.add(&TickFigures {
-            t: r.t,
-            position_error: r.position_error(),
-            orientation_error: r.orientation_error(),
-            max_abs_torque: r.tau[..joints].iter().fold(0.0, |m, t| t.abs().max(m)),
-            saturated: r.saturated != 0,
-            beyond_position_limit: beyond(&|l, i| r.q[i] < l.lower || r.q[i] > l.upper),
-            beyond_velocity_limit: beyond(&|l, i| l.velocity > 0.0 && r.qd[i].abs() > l.velocity),
-        });
+        stats.add(&tick_figures(r, joints, limits));
     }
     stats.summary()
+}
+
+/// One row's contribution to Table 1's figures (`joints` joints; the limit counts need
+/// the `limits`).
+#[must_use]
+pub fn tick_figures(r: &Row, joints: usize, limits: Option<&[Limits]>) -> TickFigures {
+    let beyond = |f: &dyn Fn(&Limits, usize) -> bool| {
+        limits.is_some_and(|l| l.iter().enumerate().any(|(i, l)| f(l, i)))
+    };
+    TickFigures {
+        t: r.t,
+        position_error: r.position_error(),
+        orientation_error: r.orientation_error(),
+        max_abs_torque: r.tau[..joints].iter().fold(0.0, |m, t| t.abs().max(m)),
+        saturated: r.saturated != 0,
+        beyond_position_limit: beyond(&|l, i| r.q[i] < l.lower || r.q[i] > l.upper),
+        beyond_velocity_limit: beyond(&|l, i| l.velocity > 0.0 && r.qd[i].abs() > l.velocity),
+    }
+}
+
+/// A run's Table 1 figures without its time series (what a sweep keeps of a run).
+#[derive(Clone, Copy, Debug)]
+pub struct RunFigures {
+    /// Table 1's figures over the window.
+    pub summary: TrackingSummary,
+    /// Largest |τᵢ| commanded inside the window [N·m or N] (the summary's peak covers the
+    /// whole run, start-up transient included).
+    pub window_max_torque_nm: f64,
+    /// The fault that ended the run early, with its time [s].
+    pub fault: Option<(f64, Fault)>,
 }
 
 /// A run that could not be set up or simulated.
@@ -161,28 +180,71 @@ pub fn run(s: &InProcess) -> Result<RunLog, RunError> {
     model::with_dof!(dof, run_n(s), otherwise Err(RunError::Dof { dof }))
 }
 
-fn run_n<const N: usize>(s: &InProcess) -> Result<RunLog, RunError> {
+/// Runs a scenario to its end, or to its first fault, keeping only Table 1's figures over
+/// t ∈ (from, to] [s]: nothing is allocated per tick and nothing grows with the duration.
+///
+/// # Errors
+/// [`RunError`]; a failed simulation is an error, a control fault is in the figures.
+pub fn run_figures(s: &InProcess, window: (f64, f64)) -> Result<RunFigures, RunError> {
+    let dof = s.scenario.chain.dof();
+    model::with_dof!(dof, figures_n(s, window), otherwise Err(RunError::Dof { dof }))
+}
+
+/// The controller and the arm of a scenario, at its initial state.
+fn parts<const N: usize>(
+    s: &InProcess,
+) -> Result<(Controller<N>, SimulatedArm<N>, Vec<Limits>), RunError> {
     let chain = s.scenario.chain::<N>()?;
     let settings = s.controller.settings(&s.scenario, &chain)?;
-    let mut arm = SimulatedArm::<N>::from_scenario(&s.scenario, &s.plant)?;
-    let mut controller = Controller::new(chain.clone(), settings);
-    let period = s.scenario.control_period();
-    let ticks = (s.duration() / period).round() as usize + 1;
+    let arm = SimulatedArm::<N>::from_scenario(&s.scenario, &s.plant)?;
+    let limits = chain.limits().to_vec();
+    Ok((Controller::new(chain, settings), arm, limits))
+}
+
+/// Control ticks of a run, within [`MAX_IN_PROCESS_TICKS`].
+fn ticks(s: &InProcess) -> Result<usize, RunError> {
+    let ticks = (s.duration() / s.scenario.control_period()).round() as usize + 1;
     if ticks > MAX_IN_PROCESS_TICKS {
         return Err(RunError::TooLong {
             file: s.scenario.file.clone(),
             ticks,
         });
     }
+    Ok(ticks)
+}
+
+fn run_n<const N: usize>(s: &InProcess) -> Result<RunLog, RunError> {
+    let (mut controller, mut arm, limits) = parts::<N>(s)?;
+    let period = s.scenario.control_period();
+    let ticks = ticks(s)?;
     let mut log = RunLog {
         joints: s.scenario.chain.joint_names.clone(),
-        limits: chain.limits().to_vec(),
+        limits,
         period,
         rows: Vec::with_capacity(ticks),
         fault: None,
     };
     closed_loop(&mut controller, &mut arm, period, ticks, &mut log)?;
     Ok(log)
+}
+
+fn figures_n<const N: usize>(s: &InProcess, window: (f64, f64)) -> Result<RunFigures, RunError> {
+    let (mut controller, mut arm, limits) = parts::<N>(s)?;
+    let period = s.scenario.control_period();
+    let mut stats = TrackingStats::new(window.0, window.1);
+    let mut window_max_torque_nm = 0.0_f64;
+    let fault = drive(&mut controller, &mut arm, period, ticks(s)?, |row| {
+        let f = tick_figures(row, N, Some(&limits));
+        if row.t > window.0 && row.t <= window.1 {
+            window_max_torque_nm = window_max_torque_nm.max(f.max_abs_torque);
+        }
+        stats.add(&f);
+    })?;
+    Ok(RunFigures {
+        summary: stats.summary(),
+        window_max_torque_nm,
+        fault,
+    })
 }
 
 /// The loop itself, allocation-free given a log with capacity for `ticks` rows.
@@ -196,15 +258,29 @@ pub fn closed_loop<const N: usize>(
     ticks: usize,
     log: &mut RunLog,
 ) -> Result<(), RunError> {
+    log.fault = drive(controller, arm, period, ticks, |row| log.rows.push(*row))?;
+    Ok(())
+}
+
+/// `ticks` control ticks of period `period` [s], each tick's row (the true state and tip
+/// against the command's reference) handed to `on_tick`; returns the control fault that
+/// ended the run early, if any. Allocates nothing itself.
+///
+/// # Errors
+/// [`RunError::Sim`] if the simulation fails.
+pub fn drive<const N: usize>(
+    controller: &mut Controller<N>,
+    arm: &mut SimulatedArm<N>,
+    period: f64,
+    ticks: usize,
+    mut on_tick: impl FnMut(&Row),
+) -> Result<Option<(f64, Fault)>, RunError> {
     for k in 0..ticks {
         let t = k as f64 * period;
         let measured = arm.measure();
         let command = match controller.step(&measured, t) {
             Ok(c) => c,
-            Err(f) => {
-                log.fault = Some((t, f));
-                return Ok(());
-            }
+            Err(f) => return Ok(Some((t, f))),
         };
         let truth = *arm.truth();
         let kin = controller.chain().kinematics(&truth.q);
@@ -218,9 +294,9 @@ pub fn closed_loop<const N: usize>(
             tracking: Tracking::new(&command.reference, &tip),
             ..command
         };
-        log.rows.push(seen.to_row(t, 0, &truth));
+        on_tick(&seen.to_row(t, 0, &truth));
         arm.advance(&command.tau, period)
             .map_err(|source| RunError::Sim { t, source })?;
     }
-    Ok(())
+    Ok(None)
 }

@@ -17,9 +17,9 @@ use model::record::Row;
 /// DejaVu Sans, see `assets/DejaVuSans-LICENSE.txt`.
 const FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
 /// The family name the font is registered under.
-const FAMILY: &str = "sans-serif";
+pub(crate) const FAMILY: &str = "sans-serif";
 /// Tableau 10: distinct on white and for most colour-vision deficiencies.
-const COLOURS: [RGBColor; 10] = [
+pub(crate) const COLOURS: [RGBColor; 10] = [
     RGBColor(31, 119, 180),
     RGBColor(255, 127, 14),
     RGBColor(44, 160, 44),
@@ -431,7 +431,7 @@ fn log_range(panel: &Panel) -> (f64, f64) {
 
 /// A tick label: up to 4 significant digits, exponent form for tiny or huge values, and
 /// "0" for anything within `zero` of it (rounding noise of the tick positions).
-fn tick(v: &f64, zero: f64) -> String {
+pub(crate) fn tick(v: &f64, zero: f64) -> String {
     if v.abs() <= zero {
         return "0".into();
     }
@@ -443,7 +443,7 @@ fn tick(v: &f64, zero: f64) -> String {
 }
 
 /// Registers the embedded font with plotters, once per process.
-fn font_registered() -> Result<(), ()> {
+pub(crate) fn font_registered() -> Result<(), ()> {
     static REGISTERED: OnceLock<Result<(), ()>> = OnceLock::new();
     *REGISTERED.get_or_init(|| register_font(FAMILY, FontStyle::Normal, FONT).map_err(|_| ()))
 }

@@ -255,7 +255,9 @@ pub fn slug(s: &str) -> String {
     out.trim_end_matches('-').to_owned()
 }
 
-fn law_name(l: LawKind) -> &'static str {
+/// A law's name as the files write it.
+#[must_use]
+pub fn law_name(l: LawKind) -> &'static str {
     match l {
         LawKind::Coupled => "coupled",
         LawKind::Decoupled => "decoupled",

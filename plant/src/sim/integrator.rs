@@ -63,7 +63,10 @@ impl<const N: usize> JointLosses<N> {
     /// Whether every loss is zero.
     #[must_use]
     pub fn is_none(&self) -> bool {
-        self.damping.iter().chain(self.coulomb.iter()).all(|&x| x == 0.0)
+        self.damping
+            .iter()
+            .chain(self.coulomb.iter())
+            .all(|&x| x == 0.0)
     }
 }
 

@@ -3,7 +3,7 @@
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
-use tools::cmd::{demo, model, monitor, report, sim};
+use tools::cmd::{accuracy, demo, model, monitor, report, sim, sweep};
 
 #[derive(Parser)]
 #[command(
@@ -21,6 +21,12 @@ enum Command {
     Model(model::ModelArgs),
     /// Run one scenario in-process (plant and controller, no IPC) and print its figures as JSON.
     Sim(sim::SimArgs),
+    /// Compare the simulator's integrators and physics rates with the reference (RK4 at
+    /// 1 kHz): speed, Table 1's deviation, tip deviation.
+    Accuracy(accuracy::AccuracyArgs),
+    /// Tune and compare both laws: gain grids under the same seeded mismatch draws, in
+    /// parallel; best gains, Table 1 with its spread, Pareto figure, CSV and JSON.
+    Sweep(sweep::SweepArgs),
     /// Run the system: plant and controller processes in real time, the monitor attached,
     /// then the tracking table and the latency summary.
     Demo(demo::DemoArgs),
@@ -35,6 +41,8 @@ fn main() -> ExitCode {
     match Cli::parse().command {
         Command::Model(args) => rt::exit::exit(model::run(&args)),
         Command::Sim(args) => rt::exit::exit(sim::run(&args)),
+        Command::Accuracy(args) => rt::exit::exit(accuracy::run(&args)),
+        Command::Sweep(args) => rt::exit::exit(sweep::run(&args)),
         Command::Report(args) => rt::exit::exit(report::run(&args)),
         Command::Demo(args) => demo::main(&args),
         Command::Monitor(args) => monitor::main(&args),

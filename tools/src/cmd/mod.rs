@@ -1,8 +1,10 @@
 //! The verbs of `rac`, one module each: its options, and the function that runs it to a
 //! typed outcome (the project's exit-status table, `rt::exit`).
 
+pub mod accuracy;
 pub mod demo;
 pub mod model;
 pub mod monitor;
 pub mod report;
 pub mod sim;
+pub mod sweep;

@@ -3,6 +3,7 @@
 use crate::closed_loop::{self, InProcess, RunError};
 use model::record::{self, RecordError};
 use model::scenario::ConfigError;
+use plant::scenario::IntegratorKind;
 use rt::{ExitStatus, HasExitStatus};
 use std::path::PathBuf;
 
@@ -18,6 +19,12 @@ pub struct SimArgs {
     /// Write the time series here (CSV, `model::record`).
     #[arg(long)]
     pub csv: Option<PathBuf>,
+    /// Override `plant.physics_rate_hz` [Hz].
+    #[arg(long)]
+    pub physics_rate_hz: Option<f64>,
+    /// Override `plant.integrator`: `rk4` or `semi_implicit_euler`.
+    #[arg(long, value_parser = crate::accuracy::parse_integrator)]
+    pub integrator: Option<IntegratorKind>,
 }
 
 /// Why a simulation gave no figures.
@@ -51,7 +58,14 @@ impl HasExitStatus for SimError {
 /// # Errors
 /// [`SimError`].
 pub fn run(args: &SimArgs) -> Result<(), SimError> {
-    let s = InProcess::load(&args.scenario)?;
+    let mut s = InProcess::load(&args.scenario)?;
+    if let Some(rate) = args.physics_rate_hz {
+        s.plant.physics_rate_hz = rate;
+    }
+    if let Some(integrator) = args.integrator {
+        s.plant.integrator = integrator;
+    }
+    s.check()?;
     let log = closed_loop::run(&s)?;
     if let Some(file) = &args.csv {
         record::write_csv(file, &log.header(), &log.rows)?;
