@@ -129,14 +129,7 @@ impl ReportConfig {
     /// # Errors
     /// [`ConfigError`] naming the file and the key.
     pub fn load(file: &Path) -> Result<(Self, InProcess), ConfigError> {
-        let text = model::check::read_text(file).map_err(|e| ConfigError::Read {
-            file: file.to_owned(),
-            reason: e.to_string(),
-        })?;
-        let config: Self = toml::from_str(&text).map_err(|e| ConfigError::Parse {
-            file: file.to_owned(),
-            message: e.to_string(),
-        })?;
+        let config: Self = model::scenario::read_toml(file)?;
         let invalid = |key: &str, reason: &str| Origin::key(file, key).invalid(reason);
         let [from, to] = config.window;
         if !(from.is_finite() && to.is_finite() && from < to) {

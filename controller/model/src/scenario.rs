@@ -157,17 +157,39 @@ pub struct Scenario {
     text: String,
 }
 
+/// Reads `file` (a regular file of bounded size) and parses it as TOML into `T`.
+///
+/// # Errors
+/// [`ConfigError::Read`] or [`ConfigError::Parse`], naming the file.
+pub fn read_toml<T: DeserializeOwned>(file: &Path) -> Result<T, ConfigError> {
+    from_toml(&read_file(file)?, file)
+}
+
+/// Parses `text` as TOML into `T`; `file` names it in errors.
+///
+/// # Errors
+/// [`ConfigError::Parse`] with the parser's line, column and key.
+pub fn from_toml<T: DeserializeOwned>(text: &str, file: &Path) -> Result<T, ConfigError> {
+    toml::from_str(text).map_err(|e| ConfigError::Parse {
+        file: file.to_owned(),
+        message: e.to_string(),
+    })
+}
+
+fn read_file(file: &Path) -> Result<String, ConfigError> {
+    crate::check::read_text(file).map_err(|e| ConfigError::Read {
+        file: file.to_owned(),
+        reason: e.to_string(),
+    })
+}
+
 impl Scenario {
     /// Reads and checks the shared sections of a scenario file and loads its chain.
     ///
     /// # Errors
     /// [`ConfigError`] naming the file and the key.
     pub fn load(file: &Path) -> Result<Self, ConfigError> {
-        let text = crate::check::read_text(file).map_err(|e| ConfigError::Read {
-            file: file.to_owned(),
-            reason: e.to_string(),
-        })?;
-        Self::parse(text, file)
+        Self::parse(read_file(file)?, file)
     }
 
     /// As [`load`](Self::load), from `text`; `file` names it in errors and anchors the URDF.
@@ -175,10 +197,7 @@ impl Scenario {
     /// # Errors
     /// [`ConfigError`] naming the file and the key.
     pub fn parse(text: String, file: &Path) -> Result<Self, ConfigError> {
-        let shared: SharedSections = toml::from_str(&text).map_err(|e| ConfigError::Parse {
-            file: file.to_owned(),
-            message: e.to_string(),
-        })?;
+        let shared: SharedSections = from_toml(&text, file)?;
         let urdf = file
             .parent()
             .unwrap_or(Path::new("."))
@@ -205,10 +224,7 @@ impl Scenario {
     /// # Errors
     /// [`ConfigError::Parse`] with the parser's line, column and key.
     pub fn view<T: DeserializeOwned>(&self) -> Result<T, ConfigError> {
-        toml::from_str(&self.text).map_err(|e| ConfigError::Parse {
-            file: self.file.clone(),
-            message: e.to_string(),
-        })
+        from_toml(&self.text, &self.file)
     }
 
     /// Where `key` of this file is, for errors.

@@ -41,7 +41,7 @@ pub(super) fn readable(listener: &Listener<ipc::Service>, timeout: Duration) {
     };
     let ts = libc::timespec {
         tv_sec: timeout.as_secs() as libc::time_t,
-        tv_nsec: libc::c_long::from(timeout.subsec_nanos() as i32),
+        tv_nsec: timeout.subsec_nanos() as libc::c_long,
     };
     // SAFETY: one valid pollfd, a valid timespec, no signal mask. The result (ready,
     // timed out, interrupted or failed) needs no handling: the caller's `try_wait` looks.
