@@ -7,10 +7,12 @@
 //!   [`paper_plant`], [`paper_controller`]: the real binaries on the paper scenario;
 //! - [`fake`] (feature `ipc`): a fake controller and a fake plant on the role ports;
 //! - [`ros`] (feature `ros`): a ROS master of a test's own;
+//! - [`ext`]: what `tools/setup` installs (the tests' Python environment);
 //! - [`fuzz`]: a small mutation fuzzer over a committed corpus.
 #![warn(missing_docs)]
 
 pub mod alloc;
+pub mod ext;
 #[cfg(feature = "ipc")]
 pub mod fake;
 pub mod fuzz;
