@@ -1,8 +1,11 @@
 //! `rac-plant`: the simulated arm of a scenario as a plant process, from its flags to its
 //! exit status. Parse and check the flags and the scenario, build the [`SimDriver`], open
 //! the protocol side, apply the real-time settings, run, record.
+//!
+//! [`serve`] is the part after the driver is built, for any stepped driver: other
+//! simulators (the MuJoCo plant, `plant/mujoco`) take the same flags and run through it.
 
-use crate::driver::{Driver, SafeMode};
+use crate::driver::{Clocking, Driver, SafeMode};
 use crate::endpoint::{
     self, Endpoint, EndpointConfig, EndpointError, Pacing, PlantStop, RunReport,
 };
@@ -158,18 +161,18 @@ struct Checked {
     pacing: Pacing,
 }
 
-fn check(args: &PlantArgs, s: &Scenario, plant: &PlantConfig) -> Result<Checked, Invalid> {
+fn check(args: &PlantArgs, s: &Scenario, physics_rate: f64) -> Result<Checked, Invalid> {
     let flag = Origin::flag;
     let names = ServiceNames::new(&args.prefix)
         .map_err(|e| flag("--prefix").invalid(format!("{:?}: {e}", args.prefix)))?;
-    let (control_rate, physics_rate) = (s.control_rate_hz, plant.physics_rate_hz);
+    let control_rate = s.control_rate_hz;
     let sensor_rate_hz = match args.sensor_rate_hz {
         Some(r) => flag("--sensor-rate-hz").check(r, SENSOR_RATE)?,
         None => control_rate,
     };
     if sensor_rate_hz > physics_rate {
         return Err(flag("--sensor-rate-hz").invalid(format!(
-            "expected at most plant.physics_rate_hz = {physics_rate} Hz of {}, got {sensor_rate_hz}",
+            "expected at most the physics rate, {physics_rate} Hz, of {}, got {sensor_rate_hz}",
             s.file.display()
         )));
     }
@@ -219,10 +222,8 @@ pub fn run(args: &PlantArgs) -> Result<(), PlantError> {
     rt::init_logging(args.log_format);
     let scenario = Scenario::load(&args.scenario)?;
     let plant = PlantConfig::load(&scenario)?;
-    let checked = check(args, &scenario, &plant)?;
-    let namespace = Namespace::open(args.ipc_root.as_deref())?;
     let joints = scenario.chain.dof();
-    model::with_dof!(joints, run_n(args, &scenario, &plant, checked, namespace), otherwise {
+    model::with_dof!(joints, run_n(args, &scenario, &plant), otherwise {
         Err(PlantError::Joints { file: args.scenario.clone(), joints })
     })
 }
@@ -231,11 +232,37 @@ fn run_n<const N: usize>(
     args: &PlantArgs,
     scenario: &Scenario,
     plant: &PlantConfig,
-    checked: Checked,
-    namespace: Namespace,
 ) -> Result<(), PlantError> {
     let mut driver =
         SimDriver::<N>::from_scenario(scenario, plant, args.hold_stiffness, args.damping_ratio)?;
+    let gains = format!(
+        "K_p {:?}, K_d {:?}",
+        driver.gains().kp.as_slice(),
+        driver.gains().kd.as_slice()
+    );
+    serve(args, scenario, &mut driver, &gains).map(drop)
+}
+
+/// Serves `driver` (a [`Clocking::Stepped`] one, set up for `scenario`) under `args` to
+/// the end of the run: checks the flags against the scenario and the driver's physics
+/// rate, opens the namespace and the protocol side, records, applies the real-time
+/// settings, runs and logs the report. With `--check-config` it prints the summary
+/// (ending with `extra`) and returns `Ok(None)`.
+///
+/// # Errors
+/// [`PlantError`], whose exit status the process exits with.
+pub fn serve<const N: usize, D: Driver<N>>(
+    args: &PlantArgs,
+    scenario: &Scenario,
+    driver: &mut D,
+    extra: &str,
+) -> Result<Option<RunReport>, PlantError> {
+    let physics_rate = match driver.info().clocking {
+        Clocking::Stepped { physics_rate_hz } => physics_rate_hz,
+        Clocking::Robot { driver_rate_hz, .. } => driver_rate_hz,
+    };
+    let checked = check(args, scenario, physics_rate)?;
+    let namespace = Namespace::open(args.ipc_root.as_deref())?;
     let instance_id = (monotonic_ns() ^ (u64::from(std::process::id()) << 40)).max(1);
     let description = endpoint::describe(driver.info(), checked.sensor_rate_hz, instance_id)
         .map_err(EndpointError::from)?;
@@ -256,7 +283,7 @@ fn run_n<const N: usize>(
     };
     if args.check_config {
         println!(
-            "{}: ok: {N} joints ({}), physics {} Hz, sensor {} Hz, control {} Hz, {}, safe mode {safe_mode:?}, K_p {:?}, K_d {:?}",
+            "{}: ok: {N} joints ({}), physics {} Hz, sensor {} Hz, control {} Hz, {}, safe mode {safe_mode:?}, {extra}",
             args.scenario.display(),
             driver.info().joint_names.join(", "),
             description.physics_rate_hz,
@@ -267,10 +294,8 @@ fn run_n<const N: usize>(
             } else {
                 "real time"
             },
-            driver.gains().kp.as_slice(),
-            driver.gains().kd.as_slice(),
         );
-        return Ok(());
+        return Ok(None);
     }
     let stop = rt::signal::stop_flag().map_err(PlantError::Signals)?;
     // The record's writer thread starts before the loop takes on real-time settings.
@@ -286,7 +311,7 @@ fn run_n<const N: usize>(
         None => None,
     };
     let (recording, writer) = recording.unzip();
-    let mut endpoint = Endpoint::open(&mut driver, &config, recording)?;
+    let mut endpoint = Endpoint::open(driver, &config, recording)?;
     // Real-time settings after the set-up, so that mlockall locks everything allocated.
     let _rt = rt::thread::apply_or_warn(&args.rt.options(), args.rt.require_rt)?;
     let report = endpoint.run(&stop)?;
@@ -305,7 +330,7 @@ fn run_n<const N: usize>(
             tracing::info!(file = %file.display(), rows = summary.rows, "record written");
         }
     }
-    Ok(())
+    Ok(Some(report))
 }
 
 fn log_report(r: &RunReport, lockstep: bool) {

@@ -18,6 +18,7 @@
 //! rate_hz = 200.0
 //! [trajectory]                   # the controller's
 //! [plant]                        # the plant's
+//! [mujoco]                       # the MuJoCo plant's, optional
 //! [run]                          # shared, optional
 //! duration = 20.0
 //! ```
@@ -85,6 +86,9 @@ struct SharedSections {
     _trajectory: IgnoredAny,
     #[serde(default, rename = "plant")]
     _plant: Option<IgnoredAny>,
+    // The MuJoCo plant's (`plant/mujoco`), read by it alone.
+    #[serde(default, rename = "mujoco")]
+    _mujoco: Option<IgnoredAny>,
 }
 
 /// The one key of `[control]` that is not the controller's alone.

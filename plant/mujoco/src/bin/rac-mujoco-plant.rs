@@ -1,0 +1,40 @@
+//! `rac-mujoco-plant`: the scenario's robot in MuJoCo as a plant process over iceoryx2
+//! (the flags of `rac-plant`), and `rac-mujoco-plant check`, MuJoCo against the project's
+//! model (`mujoco_plant::process` does the work).
+
+use clap::Parser;
+use mujoco_plant::process::{self, CheckArgs};
+use plant::process::PlantArgs;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(
+    name = "rac-mujoco-plant",
+    version,
+    allow_negative_numbers = true,
+    about = "The scenario's robot in MuJoCo as a plant process (iceoryx2): joint states out, torque commands in. `rac-mujoco-plant check --help`: MuJoCo against the project's model"
+)]
+struct Serve {
+    #[command(flatten)]
+    args: PlantArgs,
+}
+
+#[derive(Parser)]
+#[command(
+    name = "rac-mujoco-plant check",
+    about = "Compare MuJoCo's mass matrix, bias forces and tip pose with the project's model at random states and print the largest differences"
+)]
+struct Check {
+    #[command(flatten)]
+    args: CheckArgs,
+}
+
+fn main() -> ExitCode {
+    let mut argv: Vec<_> = std::env::args_os().collect();
+    if argv.get(1).is_some_and(|a| a == "check") {
+        argv.remove(1);
+        rt::exit::exit(process::check(&Check::parse_from(argv).args).map(drop))
+    } else {
+        rt::exit::exit(process::run(&Serve::parse_from(argv).args))
+    }
+}

@@ -1,0 +1,87 @@
+//! MuJoCo against the project's model, on the shipped robots: the welded MuJoCo model of
+//! the scenario's chain has the chain's joints only, and its mass matrix, bias forces and
+//! tip pose agree with `model`'s CRBA, RNEA and FK at random states to round-off. The
+//! two are independent: MuJoCo's URDF import and its own recursive algorithms in world
+//! coordinates against the project's dual-quaternion screws in the base frame.
+
+#[cfg(not(feature = "mujoco"))]
+#[test]
+fn skipped_without_the_mujoco_feature() {
+    assert!(
+        !test_support::on_ci(),
+        "the MuJoCo tests must run on CI: cargo test --all-features"
+    );
+    eprintln!(
+        "skipped: MuJoCo agreement tests need --features mujoco (tools/setup installs MuJoCo)"
+    );
+}
+
+#[cfg(feature = "mujoco")]
+mod with_mujoco {
+    use model::scenario::Scenario;
+    use mujoco_plant::check::{Agreement, compare};
+    use mujoco_plant::config::MujocoConfig;
+    use mujoco_plant::robot::Robot;
+    use plant::scenario::PlantConfig;
+    use test_support::repo;
+
+    fn agreement(scenario: &str) -> (Robot, Agreement) {
+        let s = Scenario::load(&repo(scenario)).unwrap();
+        let plant = PlantConfig::load(&s).unwrap();
+        let config = MujocoConfig::load(&s, &plant).unwrap();
+        let robot = Robot::build(&s, &config).unwrap();
+        let chain = s.chain::<7>().unwrap();
+        let a = compare(&robot, &chain, 500, 2.0, 7);
+        eprintln!("{scenario}: {a:?}");
+        (robot, a)
+    }
+
+    fn assert_tight(a: &Agreement) {
+        assert_eq!(a.states, 500);
+        assert!(
+            a.mass_matrix <= 1e-12 * a.mass_matrix_scale.max(1.0),
+            "M: {a:?}"
+        );
+        assert!(a.bias <= 1e-11 * a.bias_scale.max(1.0), "bias: {a:?}");
+        assert!(a.tip_position <= 1e-12, "tip position: {a:?}");
+        assert!(a.tip_rotation <= 1e-10, "tip rotation: {a:?}");
+        // Not vacuous: the states moved the arm and the dynamics are not tiny.
+        assert!(a.mass_matrix_scale > 0.1 && a.bias_scale > 1.0, "{a:?}");
+    }
+
+    #[test]
+    fn baxter_right_arm_agrees_with_the_model() {
+        let (robot, a) = agreement("configs/scenarios/paper.toml");
+        assert_tight(&a);
+        // Baxter's head pan and the whole left arm (8 joints) are welded.
+        assert_eq!(robot.joint_names()[0], "right_s0");
+        assert_eq!(robot.welded.len(), 8, "{:?}", robot.welded);
+        assert!(robot.welded.iter().any(|j| j == "head_pan"));
+        assert!(robot.welded.iter().any(|j| j == "left_w2"));
+        assert!(robot.meshes_removed > 0 && robot.arm_geoms > 0);
+    }
+
+    #[test]
+    fn franka_panda_agrees_with_the_model() {
+        let (robot, a) = agreement("configs/scenarios/panda.toml");
+        assert_tight(&a);
+        // The fingers beyond the tip are welded (and their mimic equality dropped); the
+        // hand they are on still counts, as in the model.
+        assert_eq!(robot.welded.len(), 2, "{:?}", robot.welded);
+        assert_eq!(robot.model.ffi().neq, 0);
+    }
+
+    /// The check is sensitive: a 1 % heavier link in MuJoCo shows as a difference far
+    /// above the tolerance.
+    #[test]
+    fn a_changed_mass_is_seen() {
+        let s = Scenario::load(&repo("configs/scenarios/paper.toml")).unwrap();
+        let plant = PlantConfig::load(&s).unwrap();
+        let config = MujocoConfig::load(&s, &plant).unwrap();
+        let mut robot = Robot::build(&s, &config).unwrap();
+        let b = robot.model.body("right_lower_elbow").unwrap().id;
+        robot.model.body_mass_mut()[b] *= 1.01;
+        let a = compare(&robot, &s.chain::<7>().unwrap(), 50, 2.0, 7);
+        assert!(a.mass_matrix > 1e-4 && a.bias > 1e-3, "{a:?}");
+    }
+}
