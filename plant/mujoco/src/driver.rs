@@ -18,10 +18,12 @@
 //! sub-step, and returns [`SimError::Diverged`].
 //!
 //! # Joint stops and contact
-//! With `mujoco.limits` on, every entry of a chain joint into its range stop (q at or
-//! beyond a limit) is counted per joint with the plant time of the first one; with
-//! `mujoco.contact` on, the first contact and the number of sub-steps in contact are kept.
-//! Nothing is logged in the loop: [`MujocoDriver::events`] gives them after the run.
+//! Every entry of a chain joint with a MuJoCo range into its stop (q at or beyond a
+//! limit) is counted per joint with the plant time of the first one, with the stops on
+//! (`mujoco.limits`: MuJoCo holds the joint there, a soft constraint) or off (the joint
+//! passes through, as in the simulator); with `mujoco.contact` on, the first contact and
+//! the number of sub-steps in contact are kept. Nothing is logged in the loop:
+//! [`MujocoDriver::events`] gives them after the run.
 
 use crate::robot::{JointIndex, Robot};
 use model::scenario::Scenario;
@@ -67,6 +69,8 @@ pub struct ContactLog {
 /// What happened at the stops and in contact.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Events<const N: usize> {
+    /// Whether the stops were on (MuJoCo's joint limits enabled).
+    pub stops_on: bool,
     /// Per joint.
     pub stops: [StopHits; N],
     /// Contact with the scene.
@@ -152,6 +156,7 @@ impl<const N: usize> MujocoDriver<N> {
             measures_torque: false,
         };
         let timestep = m.opt().timestep;
+        let stops_on = m.opt().disableflags & MjtDisableBit::mjDSBL_LIMIT as i32 == 0;
         let initial = scenario.initial_state::<N>();
         let gains = SafeGains::scaled(&chain, &initial.q, stiffness, damping_ratio);
         let effort = SVector::from_fn(|i, _| match limits[i].effort {
@@ -173,6 +178,7 @@ impl<const N: usize> MujocoDriver<N> {
             time_ns: 0,
             at_stop: [false; N],
             events: Events {
+                stops_on,
                 stops: [StopHits::default(); N],
                 contact: ContactLog::default(),
             },

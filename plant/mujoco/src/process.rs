@@ -154,6 +154,11 @@ fn serve_n<const N: usize>(args: &PlantArgs, loaded: Loaded) -> Result<(), Mujoc
 fn log_events<const N: usize>(driver: &MujocoDriver<N>, events: &Events<N>) {
     let names = &plant::driver::Driver::info(driver).joint_names;
     let mut any = false;
+    let what = if events.stops_on {
+        "joint stop reached"
+    } else {
+        "joint beyond its range (stops off)"
+    };
     for (i, hits) in events.stops.iter().enumerate() {
         if let Some(first) = hits.first_ns {
             any = true;
@@ -164,12 +169,15 @@ fn log_events<const N: usize>(driver: &MujocoDriver<N>, events: &Events<N>) {
                 limit = if hits.first_upper { "upper" } else { "lower" },
                 entries = hits.entries,
                 max_excursion_rad = hits.max_excursion,
-                "joint stop reached"
+                "{what}"
             );
         }
     }
     if !any {
-        tracing::info!("no joint reached a stop");
+        tracing::info!(
+            stops_on = events.stops_on,
+            "every joint stayed within its range"
+        );
     }
     let c = &events.contact;
     if let Some((t, g1, g2)) = c.first {

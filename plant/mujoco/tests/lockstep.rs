@@ -24,22 +24,28 @@ fn skipped_without_the_mujoco_feature() {
 #[cfg(feature = "mujoco")]
 mod with_mujoco {
     use model::record::Row;
-    use std::path::Path;
+    use model::scenario::Scenario;
+    use std::path::{Path, PathBuf};
     use std::time::{Duration, Instant};
-    use test_support::{Proc, STALL_TOLERANT, bin, paper, prefix, scratch};
+    use test_support::{Proc, STALL_TOLERANT, bin, paper, prefix, repo, scratch};
 
     const N: usize = 7;
 
-    /// One lockstep run of `plant` on the paper scenario for `duration` s: the
-    /// controller's record and the plant's, and the run's wall time [s].
-    fn run(plant: &str, test: &str, duration: &str, dir: &Path) -> (Vec<Row>, Vec<Row>, f64) {
+    /// What a lockstep run left: the controller's record, the plant's, the wall time [s]
+    /// and the plant's log.
+    struct Run {
+        controller: Vec<Row>,
+        plant: Vec<Row>,
+        wall: f64,
+        log: String,
+    }
+
+    /// One lockstep run of `plant` on `scenario` for `duration` s, files in `dir`.
+    fn run(plant: &str, scenario: &Path, test: &str, duration: &str, dir: &Path) -> Run {
         let p = prefix(test);
-        let scenario = paper();
         let scenario = scenario.to_str().unwrap();
-        let (ctl_csv, plant_csv) = (
-            dir.join(format!("{test}-controller.csv")),
-            dir.join(format!("{test}-plant.csv")),
-        );
+        let ctl_csv = dir.join(format!("{test}-controller.csv"));
+        let plant_csv = dir.join(format!("{test}-plant.csv"));
         let start = Instant::now();
         let mut pl = Proc::start(
             &bin(plant),
@@ -89,9 +95,22 @@ mod with_mujoco {
             pl.log()
         );
         let wall = start.elapsed().as_secs_f64();
-        let (_, ctl) = model::record::read_csv(&ctl_csv).unwrap();
-        let (_, rows) = model::record::read_csv(&plant_csv).unwrap();
-        (ctl, rows, wall)
+        Run {
+            controller: model::record::read_csv(&ctl_csv).unwrap().1,
+            plant: model::record::read_csv(&plant_csv).unwrap().1,
+            wall,
+            log: pl.log(),
+        }
+    }
+
+    /// The paper scenario with `extra` appended, as `dir/<name>.toml`.
+    fn paper_with(dir: &Path, name: &str, extra: &str) -> PathBuf {
+        let text = std::fs::read_to_string(paper()).unwrap();
+        let urdf = repo("configs/robots/baxter/baxter.urdf");
+        let text = text.replace("../robots/baxter/baxter.urdf", urdf.to_str().unwrap());
+        let file = dir.join(format!("{name}.toml"));
+        std::fs::write(&file, format!("{text}\n{extra}\n")).unwrap();
+        file
     }
 
     /// Largest |Δq| over rows and joints, and where.
@@ -114,13 +133,14 @@ mod with_mujoco {
     #[test]
     fn the_paper_run_on_mujoco_tracks_the_simulators_trajectory_within_1e_6_rad() {
         let dir = scratch("mujoco_lockstep");
-        let (sim_ctl, sim_plant, sim_wall) = run("rac-plant", "sim", "20", &dir);
-        let (mj_ctl, mj_plant, mj_wall) = run("rac-mujoco-plant", "mujoco", "20", &dir);
-        assert_eq!(sim_ctl.len(), 4001, "20 s at 200 Hz, both ends");
-        let (d_ctl, k, j) = max_dq(&sim_ctl, &mj_ctl);
-        let (d_plant, ..) = max_dq(&sim_plant, &mj_plant);
+        let sim = run("rac-plant", &paper(), "sim", "20", &dir);
+        let mj = run("rac-mujoco-plant", &paper(), "mujoco", "20", &dir);
+        assert_eq!(sim.controller.len(), 4001, "20 s at 200 Hz, both ends");
+        let (d_ctl, k, j) = max_dq(&sim.controller, &mj.controller);
+        let (d_plant, ..) = max_dq(&sim.plant, &mj.plant);
         eprintln!(
-            "max |Δq| over 20 s: controller records {d_ctl:.3e} rad (row {k}, joint {j}), plant records {d_plant:.3e} rad; lockstep wall time rac-plant {sim_wall:.2} s, rac-mujoco-plant {mj_wall:.2} s"
+            "max |Δq| over 20 s: controller records {d_ctl:.3e} rad (row {k}, joint {j}), plant records {d_plant:.3e} rad; lockstep wall time rac-plant {:.2} s, rac-mujoco-plant {:.2} s",
+            sim.wall, mj.wall
         );
         assert!(
             d_ctl <= 1e-6,
@@ -129,8 +149,73 @@ mod with_mujoco {
         assert!(d_plant <= 1e-6, "plant records differ by {d_plant} rad");
         // Not vacuous: the arm moved (a quarter turn of the tool about the line).
         let travel = (0..N)
-            .map(|j| (sim_ctl[4000].q[j] - sim_ctl[0].q[j]).abs())
+            .map(|j| (sim.controller[4000].q[j] - sim.controller[0].q[j]).abs())
             .fold(0.0, f64::max);
         assert!(travel > 0.1, "the arm moved {travel} rad");
+    }
+
+    /// `(joint name, first_at_s)` of every "joint stop reached" line of a plant log.
+    fn stop_lines(log: &str) -> Vec<(String, f64)> {
+        let field = |line: &str, key: &str| {
+            let start = line.find(key)? + key.len();
+            line[start..].split_whitespace().next().map(str::to_owned)
+        };
+        log.lines()
+            .filter(|l| l.contains("joint stop reached"))
+            .filter_map(|l| Some((field(l, "joint=")?, field(l, "first_at_s=")?.parse().ok()?)))
+            .collect()
+    }
+
+    /// With the stops on, the paper's law (no null-space task) drives a joint into its
+    /// stop; the plant names it and the time. The reference is the simulator's run,
+    /// which has no stops: up to the first crossing of a URDF limit the two runs are the
+    /// same, so MuJoCo's first stop is that joint, within the control period of that tick.
+    /// After it MuJoCo holds every joint at its range, where the simulator's run winds
+    /// joints radians past theirs.
+    #[test]
+    fn with_stops_on_the_plant_says_which_joint_reached_its_stop_and_when() {
+        let dir = scratch("mujoco_stops");
+        let stops = paper_with(&dir, "stops", "[mujoco]\nlimits = true");
+        let sim = run("rac-plant", &paper(), "sim", "10", &dir);
+        let mj = run("rac-mujoco-plant", &stops, "stops", "10", &dir);
+        let s = Scenario::load(&paper()).unwrap();
+        let limits: Vec<_> = s.chain.joints.iter().map(|j| j.limits).collect();
+        let beyond = |r: &Row, j: usize| (limits[j].lower - r.q[j]).max(r.q[j] - limits[j].upper);
+        let (k, j) = sim
+            .plant
+            .iter()
+            .enumerate()
+            .find_map(|(k, r)| (0..N).find(|&j| beyond(r, j) > 0.0).map(|j| (k, j)))
+            .expect("the simulator's run crosses a limit");
+        let t_ref = sim.plant[k].t;
+        let lines = stop_lines(&mj.log);
+        eprintln!(
+            "simulator: {} first beyond its limit at {t_ref} s; MuJoCo: {lines:?}",
+            s.chain.joint_names[j]
+        );
+        let first = lines
+            .iter()
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .unwrap_or_else(|| panic!("no stop reported:\n{}", mj.log));
+        assert_eq!(first.0, s.chain.joint_names[j], "{lines:?}");
+        assert!(
+            first.1 > t_ref - 0.005 - 1e-9 && first.1 <= t_ref + 1e-9,
+            "{first:?} against {t_ref}"
+        );
+        let sim_worst = sim
+            .plant
+            .iter()
+            .flat_map(|r| (0..N).map(move |j| beyond(r, j)))
+            .fold(0.0, f64::max);
+        let mj_worst = mj
+            .plant
+            .iter()
+            .flat_map(|r| (0..N).map(move |j| beyond(r, j)))
+            .fold(0.0, f64::max);
+        eprintln!(
+            "largest excursion past a limit: simulator {sim_worst:.3} rad, MuJoCo with stops {mj_worst:.4} rad"
+        );
+        assert!(sim_worst > 1.0, "{sim_worst}");
+        assert!(mj_worst < 0.05, "{mj_worst}");
     }
 }
