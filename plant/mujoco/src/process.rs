@@ -182,7 +182,11 @@ fn log_events<const N: usize>(driver: &MujocoDriver<N>, events: &Events<N>) {
     let c = &events.contact;
     if let Some((t, g1, g2)) = c.first {
         let model = driver.data().model();
-        let name = |g: usize| model.id_to_name(MjtObjBase::mjOBJ_GEOM, g).unwrap_or("?");
+        let name = |g: usize| {
+            model
+                .id_to_name(MjtObjBase::mjOBJ_GEOM, g)
+                .map_or_else(|| format!("geom {g}"), str::to_owned)
+        };
         let body = |g: usize| {
             let b = model.geom_bodyid()[g] as usize;
             model

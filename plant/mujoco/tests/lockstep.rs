@@ -218,4 +218,67 @@ mod with_mujoco {
         assert!(sim_worst > 1.0, "{sim_worst}");
         assert!(mj_worst < 0.05, "{mj_worst}");
     }
+
+    /// `first_at_s` and `first_pair` of the plant log's "contact with the scene" line.
+    fn contact_line(log: &str) -> Option<(f64, String)> {
+        let line = log.lines().find(|l| l.contains("contact with the scene"))?;
+        let start = line.find("first_at_s=")? + "first_at_s=".len();
+        let t = line[start..].split_whitespace().next()?.parse().ok()?;
+        let start = line.find("first_pair=")? + "first_pair=".len();
+        Some((t, line[start..].to_owned()))
+    }
+
+    /// With contact on and a block on the paper's path (centred where the simulator's
+    /// run has the hand at t = 10 s), the arm runs into it: the plant reports the contact
+    /// and its time, up to it the run is the simulator's, and after it the hand cannot
+    /// follow the trajectory through the block: the tracking error grows and the
+    /// controller saturates its torques.
+    #[test]
+    fn a_block_on_the_path_stops_the_hand_and_the_plant_reports_the_contact() {
+        let dir = scratch("mujoco_contact");
+        let sim = run("rac-plant", &paper(), "sim", "14", &dir);
+        let at = &sim.controller[2000];
+        assert_eq!(at.t, 10.0);
+        let (x, y, z) = (at.actual[0], at.actual[1], at.actual[2]);
+        let block = paper_with(
+            &dir,
+            "block",
+            &format!(
+                "[mujoco]\ncontact = true\n[[mujoco.box]]\nname = \"block\"\npos = [{x}, {y}, {z}]\nhalf_size = [0.04, 0.04, 0.04]"
+            ),
+        );
+        let mj = run("rac-mujoco-plant", &block, "block", "14", &dir);
+        let (t_contact, pair) =
+            contact_line(&mj.log).unwrap_or_else(|| panic!("no contact reported:\n{}", mj.log));
+        eprintln!("contact at {t_contact} s: {pair}");
+        assert!(pair.contains("block"), "{pair}");
+        assert!(t_contact > 2.0 && t_contact < 10.0, "{t_contact}");
+        let k_contact = (t_contact / 0.005).floor() as usize;
+        let (before, ..) = max_dq(&sim.controller[..k_contact], &mj.controller[..k_contact]);
+        assert!(
+            before < 1e-9,
+            "the runs differ by {before} rad before the contact"
+        );
+        let pos_err = |r: &Row| {
+            (r.pose_error[0].powi(2) + r.pose_error[1].powi(2) + r.pose_error[2].powi(2)).sqrt()
+        };
+        let sim_worst = sim.controller[k_contact..]
+            .iter()
+            .map(pos_err)
+            .fold(0.0, f64::max);
+        let mj_worst = mj.controller[k_contact..]
+            .iter()
+            .map(pos_err)
+            .fold(0.0, f64::max);
+        let saturated = mj.controller[k_contact..]
+            .iter()
+            .filter(|r| r.saturated != 0)
+            .count();
+        eprintln!(
+            "after the contact: largest position error simulator {sim_worst:.2e} m, MuJoCo {mj_worst:.3} m; {saturated} saturated ticks"
+        );
+        assert!(sim_worst < 1e-3, "{sim_worst}");
+        assert!(mj_worst > 0.02, "{mj_worst}");
+        assert!(saturated > 0, "the controller pushes against the block");
+    }
 }
