@@ -109,7 +109,7 @@ pub struct JointIndex {
 }
 
 /// The scenario's robot in MuJoCo.
-#[derive(Debug)]
+#[derive(Clone, Debug)]
 pub struct Robot {
     /// The compiled model, with `[mujoco]`'s options applied.
     pub model: MjModel,

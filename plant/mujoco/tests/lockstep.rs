@@ -138,9 +138,16 @@ mod with_mujoco {
         assert_eq!(sim.controller.len(), 4001, "20 s at 200 Hz, both ends");
         let (d_ctl, k, j) = max_dq(&sim.controller, &mj.controller);
         let (d_plant, ..) = max_dq(&sim.plant, &mj.plant);
+        let rate = |log: &str| {
+            let start = log.find("steps_per_s=")? + "steps_per_s=".len();
+            log[start..].split_whitespace().next()?.parse::<f64>().ok()
+        };
         eprintln!(
-            "max |Δq| over 20 s: controller records {d_ctl:.3e} rad (row {k}, joint {j}), plant records {d_plant:.3e} rad; lockstep wall time rac-plant {:.2} s, rac-mujoco-plant {:.2} s",
-            sim.wall, mj.wall
+            "max |Δq| over 20 s: controller records {d_ctl:.3e} rad (row {k}, joint {j}), plant records {d_plant:.3e} rad; lockstep throughput (control periods per wall-clock second) rac-plant {:.0?}, rac-mujoco-plant {:.0?}; wall time with start-up {:.2} s and {:.2} s",
+            rate(&sim.log),
+            rate(&mj.log),
+            sim.wall,
+            mj.wall
         );
         assert!(
             d_ctl <= 1e-6,
@@ -150,6 +157,24 @@ mod with_mujoco {
         // Not vacuous: the arm moved (a quarter turn of the tool about the line).
         let travel = (0..N)
             .map(|j| (sim.controller[4000].q[j] - sim.controller[0].q[j]).abs())
+            .fold(0.0, f64::max);
+        assert!(travel > 0.1, "the arm moved {travel} rad");
+    }
+
+    /// The Franka Panda's scenario (a null-space posture task, velocity limits in the law)
+    /// likewise: the MuJoCo plant and the simulator agree over its 10 s.
+    #[test]
+    fn the_panda_run_on_mujoco_tracks_the_simulators_trajectory_within_1e_6_rad() {
+        let dir = scratch("mujoco_panda");
+        let panda = repo("configs/scenarios/panda.toml");
+        let sim = run("rac-plant", &panda, "sim", "10", &dir);
+        let mj = run("rac-mujoco-plant", &panda, "mujoco", "10", &dir);
+        assert_eq!(sim.controller.len(), 2001);
+        let (d, k, j) = max_dq(&sim.controller, &mj.controller);
+        eprintln!("Panda: max |Δq| over 10 s {d:.3e} rad (row {k}, joint {j})");
+        assert!(d <= 1e-6, "differ by {d} rad at row {k}, joint {j}");
+        let travel = (0..N)
+            .map(|j| (sim.controller[2000].q[j] - sim.controller[0].q[j]).abs())
             .fold(0.0, f64::max);
         assert!(travel > 0.1, "the arm moved {travel} rad");
     }
