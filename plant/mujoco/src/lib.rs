@@ -10,7 +10,8 @@
 //!   `plant::driver::Driver`, with the simulator's zero-order hold and safe modes, joint
 //!   stop and contact events;
 //! - [`check`] (feature `mujoco`): MuJoCo's M, bias forces and tip pose against the model;
-//! - [`process`] (feature `mujoco`): `rac-mujoco-plant`, from its flags to its exit status.
+//! - [`process`] (feature `mujoco`): `rac-mujoco-plant`, from its flags to its exit status;
+//! - [`render`] (feature `render`): offscreen pictures of a recorded run.
 //!
 //! `MUJOCO.md` beside this crate says how to run any arm on it and what it adds.
 #![warn(missing_docs)]
@@ -22,5 +23,7 @@ pub mod config;
 pub mod driver;
 #[cfg(feature = "mujoco")]
 pub mod process;
+#[cfg(feature = "render")]
+pub mod render;
 #[cfg(feature = "mujoco")]
 pub mod robot;

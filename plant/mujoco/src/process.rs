@@ -63,15 +63,29 @@ pub enum MujocoError {
     /// The shared plant process (its own statuses).
     #[error(transparent)]
     Plant(#[from] PlantError),
+    /// A record that cannot be read (2).
+    #[error("--from: {0}")]
+    Record(#[from] model::record::RecordError),
+    /// Rendering failed (1).
+    #[error("{what}: {message}")]
+    Render {
+        /// What failed.
+        what: String,
+        /// Why.
+        message: String,
+    },
 }
 
 impl HasExitStatus for MujocoError {
     fn exit_status(&self) -> ExitStatus {
         match self {
-            Self::Setting(_) | Self::Scenario(_) | Self::Robot(_) | Self::Joints { .. } => {
-                ExitStatus::Config
-            }
+            Self::Setting(_)
+            | Self::Scenario(_)
+            | Self::Robot(_)
+            | Self::Joints { .. }
+            | Self::Record(_) => ExitStatus::Config,
             Self::Plant(e) => e.exit_status(),
+            Self::Render { .. } => ExitStatus::Runtime,
         }
     }
 }
@@ -82,13 +96,13 @@ pub const STATES: Range = Range::closed(1.0, 1e6, "");
 pub const SPEED: Range = Range::closed(0.0, 100.0, "rad/s or m/s");
 
 /// The scenario, its plant sections and its MuJoCo robot.
-struct Loaded {
-    scenario: Scenario,
-    config: MujocoConfig,
-    robot: Robot,
+pub(crate) struct Loaded {
+    pub(crate) scenario: Scenario,
+    pub(crate) config: MujocoConfig,
+    pub(crate) robot: Robot,
 }
 
-fn load(file: &std::path::Path) -> Result<Loaded, MujocoError> {
+pub(crate) fn load(file: &std::path::Path) -> Result<Loaded, MujocoError> {
     let scenario = Scenario::load(file)?;
     let plant = PlantConfig::load(&scenario)?;
     let config = MujocoConfig::load(&scenario, &plant)?;

@@ -1,6 +1,6 @@
 //! `rac-mujoco-plant`: the scenario's robot in MuJoCo as a plant process over iceoryx2
 //! (the flags of `rac-plant`), and `rac-mujoco-plant check`, MuJoCo against the project's
-//! model (`mujoco_plant::process` does the work).
+//! model, and (feature `render`) `rac-mujoco-plant render`, pictures of a recorded run (`mujoco_plant::process` does the work).
 
 use clap::Parser;
 use mujoco_plant::process::{self, CheckArgs};
@@ -29,12 +29,34 @@ struct Check {
     args: CheckArgs,
 }
 
+#[cfg(feature = "render")]
+#[derive(Parser)]
+#[command(
+    name = "rac-mujoco-plant render",
+    about = "Draw the robot at chosen times of a recorded run with MuJoCo's offscreen renderer (PNG)"
+)]
+struct Render {
+    #[command(flatten)]
+    args: mujoco_plant::render::RenderArgs,
+}
+
 fn main() -> ExitCode {
     let mut argv: Vec<_> = std::env::args_os().collect();
-    if argv.get(1).is_some_and(|a| a == "check") {
-        argv.remove(1);
-        rt::exit::exit(process::check(&Check::parse_from(argv).args).map(drop))
-    } else {
-        rt::exit::exit(process::run(&Serve::parse_from(argv).args))
+    match argv.get(1).and_then(|a| a.to_str()) {
+        Some("check") => {
+            argv.remove(1);
+            rt::exit::exit(process::check(&Check::parse_from(argv).args).map(drop))
+        }
+        #[cfg(feature = "render")]
+        Some("render") => {
+            argv.remove(1);
+            let args = Render::parse_from(argv).args;
+            rt::exit::exit(mujoco_plant::render::render(&args).map(|files| {
+                for f in files {
+                    println!("{}", f.display());
+                }
+            }))
+        }
+        _ => rt::exit::exit(process::run(&Serve::parse_from(argv).args)),
     }
 }
