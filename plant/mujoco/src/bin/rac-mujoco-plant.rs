@@ -33,6 +33,7 @@ struct Check {
 #[derive(Parser)]
 #[command(
     name = "rac-mujoco-plant render",
+    allow_negative_numbers = true,
     about = "Draw the robot at chosen times of a recorded run with MuJoCo's offscreen renderer (PNG)"
 )]
 struct Render {
