@@ -84,4 +84,49 @@ mod with_mujoco {
         let a = compare(&robot, &s.chain::<7>().unwrap(), 50, 2.0, 7);
         assert!(a.mass_matrix > 1e-4 && a.bias > 1e-3, "{a:?}");
     }
+
+    /// `mujoco.mjcf`: the Baxter URDF converted to MJCF by MuJoCo itself (meshes dropped,
+    /// every joint kept), loaded instead of the URDF: the off-chain joints are welded in
+    /// the MJCF as well, and it agrees with the model to the precision MuJoCo writes
+    /// MJCF numbers with (about 7 significant digits: 1e-7 relative, measured).
+    #[test]
+    fn an_mjcf_is_welded_and_agrees_likewise() {
+        use mujoco_rs::prelude::*;
+        let dir = test_support::scratch("mujoco_mjcf");
+        let mut spec = MjSpec::from_xml(repo("configs/robots/baxter/baxter.urdf")).unwrap();
+        spec.compiler_mut().set_fusestatic(false);
+        while let Some(g) = spec
+            .geom_iter_mut()
+            .find(|g| g.type_() == MjtGeomBase::mjGEOM_MESH)
+        {
+            // SAFETY: live, deleted once, handle dropped.
+            unsafe { g.delete() }.unwrap();
+        }
+        while let Some(m) = spec.mesh_iter_mut().next() {
+            // SAFETY: as above.
+            unsafe { m.delete() }.unwrap();
+        }
+        let full = spec.compile().unwrap();
+        assert_eq!(full.ffi().nv, 15, "the MJCF keeps all of Baxter's joints");
+        let mjcf = dir.join("baxter.xml");
+        spec.save_xml(&mjcf).unwrap();
+        let text = std::fs::read_to_string(repo("configs/scenarios/paper.toml")).unwrap();
+        let urdf = repo("configs/robots/baxter/baxter.urdf");
+        let text = text.replace("../robots/baxter/baxter.urdf", urdf.to_str().unwrap());
+        let file = dir.join("mjcf.toml");
+        std::fs::write(&file, format!("{text}\n[mujoco]\nmjcf = \"baxter.xml\"\n")).unwrap();
+        let s = Scenario::load(&file).unwrap();
+        let plant = PlantConfig::load(&s).unwrap();
+        let config = MujocoConfig::load(&s, &plant).unwrap();
+        assert_eq!(config.mjcf.as_deref(), Some(mjcf.as_path()));
+        let robot = Robot::build(&s, &config).unwrap();
+        assert_eq!(robot.file, mjcf);
+        assert_eq!(robot.welded.len(), 8);
+        let a = compare(&robot, &s.chain::<7>().unwrap(), 500, 2.0, 7);
+        eprintln!("MJCF: {a:?}");
+        assert!(a.mass_matrix <= 1e-6 * a.mass_matrix_scale, "M: {a:?}");
+        assert!(a.bias <= 1e-6 * a.bias_scale, "bias: {a:?}");
+        assert!(a.tip_position <= 1e-6 && a.tip_rotation <= 1e-6, "tip: {a:?}");
+        assert!(a.mass_matrix_scale > 0.1 && a.bias_scale > 1.0, "{a:?}");
+    }
 }
