@@ -126,7 +126,10 @@ mod with_mujoco {
         eprintln!("MJCF: {a:?}");
         assert!(a.mass_matrix <= 1e-6 * a.mass_matrix_scale, "M: {a:?}");
         assert!(a.bias <= 1e-6 * a.bias_scale, "bias: {a:?}");
-        assert!(a.tip_position <= 1e-6 && a.tip_rotation <= 1e-6, "tip: {a:?}");
+        assert!(
+            a.tip_position <= 1e-6 && a.tip_rotation <= 1e-6,
+            "tip: {a:?}"
+        );
         assert!(a.mass_matrix_scale > 0.1 && a.bias_scale > 1.0, "{a:?}");
     }
 }

@@ -42,6 +42,12 @@ struct Render {
 }
 
 fn main() -> ExitCode {
+    // MuJoCo's warnings go to stderr only, not to a MUJOCO_LOG.TXT in the working directory.
+    // SAFETY: no other thread exists yet, and no MuJoCo item is in use.
+    unsafe {
+        use mujoco_rs::wrappers::mj_logging::{log_config, set_log_config};
+        set_log_config(log_config().with_logto_file(false));
+    }
     let mut argv: Vec<_> = std::env::args_os().collect();
     match argv.get(1).and_then(|a| a.to_str()) {
         Some("check") => {
