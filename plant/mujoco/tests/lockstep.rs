@@ -42,7 +42,9 @@ mod with_mujoco {
 
     /// One lockstep run of `plant` on `scenario` for `duration` s, files in `dir`.
     fn run(plant: &str, scenario: &Path, test: &str, duration: &str, dir: &Path) -> Run {
-        let p = prefix(test);
+        // Unique per test and run: the tests run in parallel.
+        let scratch_name = dir.file_name().unwrap().to_string_lossy();
+        let p = prefix(&format!("{scratch_name}-{test}"));
         let scenario = scenario.to_str().unwrap();
         let ctl_csv = dir.join(format!("{test}-controller.csv"));
         let plant_csv = dir.join(format!("{test}-plant.csv"));
