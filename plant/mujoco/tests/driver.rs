@@ -2,7 +2,9 @@
 //! protocol side relies on. A period advances the plant time by exactly that much; the
 //! safe hold keeps the arm at the pose where it was entered; a step MuJoCo cannot take
 //! (it resets its state on a huge acceleration) is an error that leaves the state and
-//! the time as they were; a non-finite torque is refused.
+//! the time as they were; a non-finite torque is refused; the loop's calls make no
+//! allocation (Rust's, counted here; MuJoCo's own `mj_step` works in its preallocated
+//! arena).
 
 #[cfg(not(feature = "mujoco"))]
 #[test]
@@ -13,6 +15,10 @@ fn skipped_without_the_mujoco_feature() {
     );
     eprintln!("skipped: MuJoCo driver tests need --features mujoco (tools/setup installs MuJoCo)");
 }
+
+#[cfg(feature = "mujoco")]
+#[global_allocator]
+static GLOBAL: test_support::alloc::Counting = test_support::alloc::Counting;
 
 #[cfg(feature = "mujoco")]
 mod with_mujoco {
@@ -27,7 +33,11 @@ mod with_mujoco {
     use test_support::paper;
 
     fn driver() -> MujocoDriver<7> {
-        let s = Scenario::load(&paper()).unwrap();
+        driver_of(&paper())
+    }
+
+    fn driver_of(file: &std::path::Path) -> MujocoDriver<7> {
+        let s = Scenario::load(file).unwrap();
         let plant = PlantConfig::load(&s).unwrap();
         let config = MujocoConfig::load(&s, &plant).unwrap();
         let robot = Robot::build(&s, &config).unwrap();
@@ -82,5 +92,35 @@ mod with_mujoco {
         d.write(&SVector::zeros()).unwrap();
         d.step(0.005).unwrap();
         assert_eq!(d.read().time_ns, before.time_ns + 5_000_000);
+    }
+
+    /// Every call of the plant loop, in torque mode and in the safe modes, with stops and
+    /// contact on (the arm running into the block of `paper_mujoco.toml`).
+    #[test]
+    fn the_loop_calls_do_not_allocate() {
+        let mut d = driver_of(&test_support::repo("configs/scenarios/paper_mujoco.toml"));
+        let mut tau = SVector::<f64, 7>::zeros();
+        tau[0] = -20.0;
+        let ((), n) = test_support::alloc::count(|| {
+            d.leave_safe_mode().unwrap();
+            for k in 0..600 {
+                let r = d.read();
+                if k == 400 {
+                    d.enter_safe_mode(SafeMode::Damp).unwrap();
+                }
+                if k < 400 {
+                    d.write(&tau).unwrap();
+                }
+                d.step(0.005).unwrap();
+                std::hint::black_box((r, d.applied_torque()));
+            }
+        });
+        assert_eq!(n, 0, "allocations in 600 ticks");
+        assert!(
+            d.events().contact.steps_in_contact > 0
+                || d.events().stops.iter().any(|h| h.entries > 0),
+            "{:?}",
+            d.events()
+        );
     }
 }
