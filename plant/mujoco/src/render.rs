@@ -121,7 +121,8 @@ fn draw(loaded: &Loaded, args: &RenderArgs, frames: &[&Row]) -> Result<Vec<PathB
         .height(SIZE.1)
         .rgb(true)
         .build(model)
-        .map_err(renderer_error)?;
+        .map_err(renderer_error)?
+        .with_png_compression(png::Compression::Balanced);
     data.forward();
     let (base, tip) = (
         body_pose(&data, robot.base_body).translation.vector,
