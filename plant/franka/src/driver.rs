@@ -1,0 +1,634 @@
+//! A Franka arm over the Franka Control Interface (franka-rs) as a [`Driver`]: the robot
+//! side of `rac-franka-bridge`. The protocol side (iceoryx2, handshake, watchdog, safe-state
+//! rules, the robot-clocked loop) is [`plant::endpoint`], the same as every plant's.
+//!
+//! ```text
+//!  robot ──UDP state, 1 kHz──▶ wait_sample (read_once) ─▶ read ─▶ publish ─┐ endpoint loop,
+//!                                                                         │ ≤ ½ ms for the
+//!  robot ◀──UDP torque, once per state── write (write_once) ◀── answer ◀───┘ answer
+//!                     └── or, if no answer came: the held τ, sent by the next wait_sample
+//! ```
+//!
+//! One thread, no copies: [`Driver::wait_sample`] blocks in franka-rs' `read_once` until the
+//! robot's next state (the robot sets the clock), [`Driver::read`] hands it to the
+//! protocol side, which publishes it and waits up to half an FCI cycle for the controller's
+//! answer; [`Driver::write`] sends that answer at once with `write_once`. **Exactly one
+//! torque goes out per robot state**: the first one written after the state; if none was
+//! written (a controller at 200 Hz, a late answer, a dead controller), the next
+//! `wait_sample` sends the last controller torque again (zero-order hold, gravity term
+//! re-evaluated at the new q) before it waits, so no FCI cycle goes unanswered because of
+//! the controller. The hold lasts until the protocol side's watchdog
+//! ([`BridgeFile::watchdog_s`]) puts the driver in its safe mode.
+//!
+//! - **Gravity once**: the robot adds its own gravity compensation in torque mode; the
+//!   controller's τ includes G(q) of its model, so the bridge sends τ − G_model(q), G_model
+//!   from the scenario's chain at the state's q (the Baxter bridge's `firmware` choice).
+//! - **Franka's rules**: each torque is low-pass filtered and rate limited against the
+//!   robot's last `tau_J_d` as libfranka's torque callback loop does ([`Shaping`]), clamped
+//!   to the chain's effort limits, and checked finite; collision thresholds are set at
+//!   connection ([`Collision`]).
+//! - **Safe state** ([`SafeMode::Hold`]): the torque motion is finished (the last torque
+//!   sent with `torque_command_finished`); the robot then idles, holding its pose with its
+//!   own joint controller, independently of this process. States keep coming (non-motion
+//!   `read_once`), so the controller keeps seeing the arm.
+//! - **The robot's errors** end the motion in the robot (a reflex): `read_once` fails with
+//!   the robot's error flags, which become [`DriverFault::Hardware`] codes ([`fault`]),
+//!   logged by name; no torque is sent after it (the protocol side latches the fault). Error
+//!   recovery (`automatic_error_recovery`) only with [`Options::recover_errors`].
+//! - **Start**: torque mode only within `start_tolerance_rad` of the scenario's q₀;
+//!   [`FrankaDriver::move_to`] gets there with the robot's joint-position motion generator.
+//!
+//! Lost robot: franka-rs' `read_once` waits up to its fixed 1 s UDP timeout (there is no
+//! API to shorten it), so a dead robot is reported `robot_lost` about 1 s after its last
+//! state, not after the protocol side's ten periods.
+//!
+//! The [`Robot`] is leaked (one per process, for the life of the process): franka-rs'
+//! torque handle borrows it, and the driver owns both.
+
+use crate::config::{BridgeFile, Collision, JOINTS, Shaping};
+use crate::fault::{self, code};
+use core::time::Duration;
+use franka::{
+    ActiveTorqueControl, ControllerMode, FrankaError, JointPositions, RealtimeConfig, Robot,
+    RobotMode, RobotState, Torques,
+};
+use hdrhistogram::Histogram;
+use model::{ArmState, Chain};
+use nalgebra::SVector;
+use plant::driver::{Clocking, Driver, DriverFault, DriverInfo, DriverKind, Reading, SafeMode};
+use rt::monotonic_ns;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+type Vec7 = SVector<f64, JOINTS>;
+
+/// How the driver connects and behaves beyond the settings file.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Options {
+    /// franka-rs' real-time policy: `Enforce` (libfranka's default; needs a real-time
+    /// kernel) or `Ignore`.
+    pub realtime: RealtimeConfig,
+    /// Call the robot's `automatic_error_recovery` when it is in `Reflex` at start or when
+    /// torque mode is requested. Off: a robot in `Reflex` is refused.
+    pub recover_errors: bool,
+}
+
+/// Why the bridge cannot start.
+#[derive(Debug, thiserror::Error)]
+pub enum BridgeError {
+    /// No FCI at the address, or it speaks another version.
+    #[error("connect to the robot at {robot}: {error}")]
+    Connect {
+        /// The address.
+        robot: String,
+        /// franka-rs' error.
+        error: FrankaError,
+    },
+    /// A command at start failed.
+    #[error("{what}: {error}")]
+    Command {
+        /// Which.
+        what: &'static str,
+        /// franka-rs' error.
+        error: FrankaError,
+    },
+    /// The robot is in an error state and recovery was not requested.
+    #[error(
+        "the robot is in {mode:?} mode with errors {errors:?}: clear it in Desk, or start the bridge with --recover-errors"
+    )]
+    InError {
+        /// Its mode.
+        mode: RobotMode,
+        /// Its current error flags.
+        errors: Vec<&'static str>,
+    },
+    /// `--move-to-start` did not get there.
+    #[error("move to start: {0}")]
+    Move(String),
+}
+
+/// Percentiles of one latency [µs].
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Percentiles {
+    /// Samples.
+    pub count: u64,
+    /// Median.
+    pub p50_us: f64,
+    /// 99th percentile.
+    pub p99_us: f64,
+    /// 99.9th percentile.
+    pub p999_us: f64,
+    /// Largest.
+    pub max_us: f64,
+}
+
+impl Percentiles {
+    fn of(h: &Histogram<u64>) -> Self {
+        if h.is_empty() {
+            return Self::default();
+        }
+        let us = |v: u64| v as f64 * 1e-3;
+        Self {
+            count: h.len(),
+            p50_us: us(h.value_at_quantile(0.5)),
+            p99_us: us(h.value_at_quantile(0.99)),
+            p999_us: us(h.value_at_quantile(0.999)),
+            max_us: us(h.max()),
+        }
+    }
+}
+
+/// What the FCI side saw over a run.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct FciStats {
+    /// Robot states received (in and out of torque mode).
+    pub states: u64,
+    /// Robot cycles whose state never reached the bridge (gaps in the robot's time while
+    /// in torque mode): the robot got no command for them.
+    pub missed_cycles: u64,
+    /// Torque-mode cycles answered with the controller's fresh torque.
+    pub fresh: u64,
+    /// Torque-mode cycles answered with the held torque.
+    pub held: u64,
+    /// State received (`read_once` returned) → fresh torque sent (`write_once` returned).
+    pub state_to_fresh_torque: Percentiles,
+    /// State received → held torque sent.
+    pub state_to_held_torque: Percentiles,
+}
+
+/// The newest robot state, what the loop needs of it.
+#[derive(Clone, Copy, Debug, Default)]
+struct Sample {
+    q: [f64; JOINTS],
+    dq: [f64; JOINTS],
+    tau_j: [f64; JOINTS],
+    tau_j_d: [f64; JOINTS],
+    /// Robot time [ms].
+    time_ms: u64,
+    /// When `read_once` returned (CLOCK_MONOTONIC) [ns].
+    rx_ns: u64,
+}
+
+impl Sample {
+    fn of(s: &RobotState, rx_ns: u64) -> Self {
+        Self {
+            q: s.q,
+            dq: s.dq,
+            tau_j: s.tau_J,
+            tau_j_d: s.tau_J_d,
+            time_ms: s.time.as_millis(),
+            rx_ns,
+        }
+    }
+}
+
+/// A Franka arm over FCI ([`Clocking::Robot`] at 1 kHz).
+pub struct FrankaDriver {
+    robot: &'static Robot,
+    control: Option<ActiveTorqueControl<'static>>,
+    info: DriverInfo<JOINTS>,
+    chain: Chain<JOINTS>,
+    q0: Vec7,
+    start_tolerance: f64,
+    shaping: Shaping,
+    options: Options,
+    last: Sample,
+    /// A torque went out for `last` (or none is due).
+    answered: bool,
+    /// `last` came within the running torque motion (its time gap to the next counts).
+    in_motion: bool,
+    /// The controller's τ, held.
+    tau: Vec7,
+    /// G_model(q) at `last.q`.
+    g: Vec7,
+    /// The torque sent last [N·m] (after gravity removal and shaping).
+    sent: [f64; JOINTS],
+    effort: Vec7,
+    stats: FciStats,
+    fresh_hist: Histogram<u64>,
+    held_hist: Histogram<u64>,
+    /// The FCI connection is gone (franka-rs cannot reconnect a `Robot`).
+    lost: bool,
+    /// Set when the robot is lost, to end the loop.
+    stop_on_loss: Option<Arc<AtomicBool>>,
+}
+
+impl FrankaDriver {
+    /// Connects to the robot at `cfg.robot`, sets its collision thresholds, reads its
+    /// state and, if it is in `Reflex` and `options.recover_errors`, recovers it. The
+    /// driver starts in its safe mode (the robot idle, holding).
+    ///
+    /// `chain` is the controller's model (joint names, limits, G(q)), `q0` the scenario's
+    /// start configuration.
+    ///
+    /// # Errors
+    /// [`BridgeError`] if the robot cannot be reached or refuses.
+    pub fn connect(
+        cfg: &BridgeFile,
+        options: Options,
+        chain: Chain<JOINTS>,
+        joint_names: &[String],
+        q0: Vec7,
+    ) -> Result<Self, BridgeError> {
+        let robot = Robot::new(&cfg.robot, options.realtime).map_err(|error| {
+            BridgeError::Connect {
+                robot: cfg.robot.clone(),
+                error,
+            }
+        })?;
+        let robot: &'static Robot = Box::leak(Box::new(robot));
+        set_collision(robot, &cfg.collision)?;
+        let state = read(robot, "read the robot's state")?;
+        check_mode(robot, &state, options.recover_errors)?;
+        let limits = chain.limits();
+        let effort = Vec7::from_fn(|i, _| {
+            let e = limits[i].effort;
+            if e > 0.0 { e } else { f64::INFINITY }
+        });
+        let info = DriverInfo {
+            kind: DriverKind::HardwareBridge,
+            clocking: Clocking::Robot {
+                sensor_rate_hz: 1.0 / crate::config::FCI_PERIOD_S,
+                driver_rate_hz: 1.0 / crate::config::FCI_PERIOD_S,
+            },
+            joint_names: joint_names.to_vec(),
+            limits,
+            safe_modes: vec![SafeMode::Hold],
+            measures_torque: true,
+        };
+        let hist = || Histogram::new_with_bounds(1, 60_000_000_000, 3).expect("static bounds");
+        let mut driver = Self {
+            robot,
+            control: None,
+            info,
+            chain,
+            q0,
+            start_tolerance: cfg.start_tolerance_rad,
+            shaping: cfg.shaping,
+            options,
+            last: Sample::of(&state, monotonic_ns()),
+            answered: true,
+            in_motion: false,
+            tau: Vec7::zeros(),
+            g: Vec7::zeros(),
+            sent: [0.0; JOINTS],
+            effort,
+            stats: FciStats::default(),
+            fresh_hist: hist(),
+            held_hist: hist(),
+            lost: false,
+            stop_on_loss: None,
+        };
+        driver.g = driver.gravity(&driver.last.q);
+        tracing::info!(
+            robot = %cfg.robot,
+            fci_version = robot.server_version(),
+            mode = ?state.robot_mode,
+            q = ?state.q,
+            shaping = ?cfg.shaping,
+            "robot connected; idle, holding its pose"
+        );
+        Ok(driver)
+    }
+
+    /// Sets `stop` once the robot is lost (after the protocol side has published the
+    /// fault), so that the loop ends and the process can say so.
+    pub fn stop_when_lost(&mut self, stop: Arc<AtomicBool>) {
+        self.stop_on_loss = Some(stop);
+    }
+
+    /// True once the FCI connection is gone.
+    #[must_use]
+    pub fn lost(&self) -> bool {
+        self.lost
+    }
+
+    /// What the FCI side saw so far.
+    #[must_use]
+    pub fn stats(&self) -> FciStats {
+        FciStats {
+            state_to_fresh_torque: Percentiles::of(&self.fresh_hist),
+            state_to_held_torque: Percentiles::of(&self.held_hist),
+            ..self.stats
+        }
+    }
+
+    /// G_model(q) of the controller's chain [N·m].
+    fn gravity(&self, q: &[f64; JOINTS]) -> Vec7 {
+        let q = Vec7::from(*q);
+        self.chain
+            .dynamics(&self.chain.kinematics(&q))
+            .gravity_torques()
+    }
+
+    /// `--move-to-start`: drives the arm to `target` with the robot's joint-position motion
+    /// generator and its joint impedance controller, on a cosine profile whose peak joint
+    /// speed is `speed` [rad/s] (every joint arriving together), then checks that every
+    /// joint is within `tolerance` [rad]. Before the protocol side starts.
+    ///
+    /// # Errors
+    /// [`BridgeError::Move`] if the robot refuses, aborts or does not get there.
+    pub fn move_to(
+        &mut self,
+        target: &Vec7,
+        speed: f64,
+        tolerance: f64,
+        stop: &AtomicBool,
+    ) -> Result<(), BridgeError> {
+        let start = Vec7::from(self.last.q);
+        let distance = (target - start).amax();
+        // q(t) = q_s + (q_e − q_s)(1 − cos(π t / T)) / 2 peaks at π d / (2T).
+        let duration = (core::f64::consts::PI * distance / (2.0 * speed)).max(0.1);
+        tracing::info!(
+            distance_rad = distance,
+            duration_s = duration,
+            "moving to the start pose with the robot's joint-position motion generator"
+        );
+        let mut t = 0.0;
+        let mut stopped = false;
+        self.robot
+            .control_joint_positions(
+                |_state, dt| {
+                    t += dt.as_secs_f64();
+                    if stop.load(Ordering::Relaxed) {
+                        stopped = true;
+                    }
+                    let s = (t / duration).min(1.0);
+                    let q = start + (target - start) * (0.5 * (1.0 - (core::f64::consts::PI * s).cos()));
+                    let mut out = JointPositions::new(q.into());
+                    out.motion_finished = s >= 1.0 || stopped;
+                    out
+                },
+                ControllerMode::JointImpedance,
+                true,
+                franka::DEFAULT_CUTOFF_FREQUENCY,
+            )
+            .map_err(|e| BridgeError::Move(e.to_string()))?;
+        if stopped {
+            return Err(BridgeError::Move("stopped by signal".into()));
+        }
+        // Let the internal controller settle, then check.
+        let settle_end = monotonic_ns() + 2_000_000_000;
+        loop {
+            let state = read(self.robot, "read the robot's state")?;
+            self.last = Sample::of(&state, monotonic_ns());
+            let error = (Vec7::from(state.q) - target).amax();
+            if error <= tolerance {
+                tracing::info!(error_rad = error, "at the start pose");
+                return Ok(());
+            }
+            if monotonic_ns() > settle_end {
+                return Err(BridgeError::Move(format!(
+                    "{error} rad from the start pose after the motion (tolerance {tolerance} rad)"
+                )));
+            }
+        }
+    }
+
+    /// Shapes `tau` [N·m] as libfranka's torque loop does (low-pass, then rate limit,
+    /// both against the robot's last `tau_J_d`), then clamps it to the effort limits.
+    /// `tau` is finite.
+    fn shape(&self, tau: &Vec7) -> [f64; JOINTS] {
+        let last = &self.last.tau_j_d;
+        let mut out: [f64; JOINTS] = (*tau).into();
+        if self.shaping.cutoff_frequency_hz < franka::MAX_CUTOFF_FREQUENCY {
+            for (o, l) in out.iter_mut().zip(last) {
+                *o = franka::low_pass_filter(
+                    franka::DELTA_T,
+                    *o,
+                    *l,
+                    self.shaping.cutoff_frequency_hz,
+                )
+                .unwrap_or(*l);
+            }
+        }
+        if self.shaping.limit_rate {
+            out = franka::limit_rate_torques(&franka::MAX_TORQUE_RATE, &out, last)
+                .unwrap_or(*last);
+        }
+        for (o, max) in out.iter_mut().zip(self.effort.iter()) {
+            *o = o.clamp(-max, *max);
+        }
+        out
+    }
+
+    /// Sends the held (or just written) controller torque for the current state.
+    fn send(&mut self, fresh: bool) -> Result<(), DriverFault> {
+        // Non-finite values cannot come through: τ is checked by the protocol side, G(q)
+        // of a finite q is finite, and `shape` falls back to the last `tau_J_d`.
+        let tau = self.shape(&(self.tau - self.g));
+        let Some(control) = self.control.as_mut() else {
+            return Err(DriverFault::Unsupported);
+        };
+        let result = control.write_once(&Torques::new(tau));
+        self.answered = true;
+        if let Err(e) = result {
+            return Err(self.lost_control(&e));
+        }
+        self.sent = tau;
+        let latency = monotonic_ns().saturating_sub(self.last.rx_ns);
+        if fresh {
+            self.stats.fresh += 1;
+            self.fresh_hist.saturating_record(latency);
+        } else {
+            self.stats.held += 1;
+            self.held_hist.saturating_record(latency);
+        }
+        Ok(())
+    }
+
+    /// The torque motion ended by an error: drop it (an unfinished one is cancelled), log
+    /// the robot's error names once, and return the fault.
+    fn lost_control(&mut self, e: &FrankaError) -> DriverFault {
+        self.control = None;
+        self.answered = true;
+        self.in_motion = false;
+        let code = fault::of(e);
+        self.lost |= code == code::ROBOT_LOST;
+        let flags = match e {
+            FrankaError::Control(c) => c.last_motion_errors.names(),
+            _ => Vec::new(),
+        };
+        tracing::error!(
+            code,
+            name = fault::name(code),
+            robot_errors = ?flags,
+            error = %e,
+            "the robot ended torque control; no torque is sent until a controller claims the plant again"
+        );
+        DriverFault::Hardware { code }
+    }
+
+    /// Takes a new state from the robot: checks it, counts the cycles it skipped.
+    fn take(&mut self, s: &RobotState, rx_ns: u64) -> Result<(), DriverFault> {
+        if !s.q.iter().chain(&s.dq).all(|v| v.is_finite()) {
+            return Err(DriverFault::Hardware {
+                code: code::NON_FINITE_STATE,
+            });
+        }
+        let time_ms = s.time.as_millis();
+        if self.in_motion && time_ms > self.last.time_ms + 1 {
+            self.stats.missed_cycles += time_ms - self.last.time_ms - 1;
+        }
+        self.in_motion = self.control.is_some();
+        self.stats.states += 1;
+        self.last = Sample::of(s, rx_ns);
+        self.answered = self.control.is_none();
+        Ok(())
+    }
+}
+
+impl Driver<JOINTS> for FrankaDriver {
+    fn info(&self) -> &DriverInfo<JOINTS> {
+        &self.info
+    }
+
+    fn read(&mut self) -> Reading<JOINTS> {
+        self.g = self.gravity(&self.last.q);
+        let state = ArmState {
+            q: Vec7::from(self.last.q),
+            qd: Vec7::from(self.last.dq),
+        };
+        Reading {
+            measured: state,
+            actual: state,
+            tau_measured: Some(Vec7::from(self.last.tau_j)),
+            time_ns: self.last.time_ms * 1_000_000,
+        }
+    }
+
+    fn write(&mut self, tau: &Vec7) -> Result<(), DriverFault> {
+        if self.control.is_none() {
+            return Err(DriverFault::Unsupported);
+        }
+        self.tau = *tau;
+        if self.answered {
+            // This cycle has its torque; τ goes out (held) with the next one.
+            return Ok(());
+        }
+        self.send(true)
+    }
+
+    fn enter_safe_mode(&mut self, mode: SafeMode) -> Result<(), DriverFault> {
+        if mode != SafeMode::Hold {
+            return Err(DriverFault::Unsupported);
+        }
+        let Some(mut control) = self.control.take() else {
+            return Ok(());
+        };
+        self.answered = true;
+        self.in_motion = false;
+        let result = control.write_once(&franka::motion_finished(Torques::new(self.sent)));
+        drop(control);
+        match result {
+            Ok(()) => {
+                tracing::info!("torque control finished; the robot holds its pose");
+                Ok(())
+            }
+            Err(e) => Err(self.lost_control(&e)),
+        }
+    }
+
+    fn leave_safe_mode(&mut self) -> Result<(), DriverFault> {
+        if self.start_tolerance > 0.0 {
+            let error = (Vec7::from(self.last.q) - self.q0).amax();
+            if error > self.start_tolerance {
+                tracing::error!(
+                    error_rad = error,
+                    tolerance_rad = self.start_tolerance,
+                    "torque mode refused: the arm is not at the scenario's start pose (restart the bridge with --move-to-start)"
+                );
+                return Err(DriverFault::Hardware {
+                    code: code::START_POSE,
+                });
+            }
+        }
+        let state = self.robot.read_once().map_err(|e| self.lost_control(&e))?;
+        if let Err(e) = check_mode(self.robot, &state, self.options.recover_errors) {
+            tracing::error!(error = %e, "torque mode refused");
+            return Err(DriverFault::Hardware {
+                code: fault::first_flag(&state.current_errors).unwrap_or(code::REFUSED),
+            });
+        }
+        let control = self
+            .robot
+            .start_torque_control()
+            .map_err(|e| self.lost_control(&e))?;
+        self.control = Some(control);
+        // The first torque answers the first state of the motion.
+        self.answered = true;
+        self.in_motion = false;
+        self.tau = Vec7::zeros();
+        tracing::info!("torque control started");
+        Ok(())
+    }
+
+    fn applied_torque(&self) -> Option<Vec7> {
+        self.control.is_some().then_some(self.tau)
+    }
+
+    fn wait_sample(&mut self, _timeout: Duration) -> Result<bool, DriverFault> {
+        if self.lost {
+            if let Some(stop) = &self.stop_on_loss {
+                stop.store(true, Ordering::Relaxed);
+            }
+            return Err(DriverFault::Hardware {
+                code: code::ROBOT_LOST,
+            });
+        }
+        if !self.answered {
+            self.send(false)?;
+        }
+        let result = match self.control.as_mut() {
+            Some(control) => control.read_once().map(|(s, _)| s),
+            None => self.robot.read_once(),
+        };
+        let rx_ns = monotonic_ns();
+        match result {
+            Ok(s) => self.take(&s, rx_ns).map(|()| true),
+            Err(e) => Err(self.lost_control(&e)),
+        }
+    }
+}
+
+fn read(robot: &Robot, what: &'static str) -> Result<RobotState, BridgeError> {
+    robot
+        .read_once()
+        .map_err(|error| BridgeError::Command { what, error })
+}
+
+fn set_collision(robot: &Robot, c: &Collision) -> Result<(), BridgeError> {
+    robot
+        .set_collision_behavior_simple(
+            c.lower_torque_nm,
+            c.upper_torque_nm,
+            c.lower_force,
+            c.upper_force,
+        )
+        .map_err(|error| BridgeError::Command {
+            what: "set the collision thresholds",
+            error,
+        })
+}
+
+/// Refuses a robot in `Reflex` or `UserStopped` mode, or recovers a `Reflex` if asked.
+fn check_mode(robot: &Robot, state: &RobotState, recover: bool) -> Result<(), BridgeError> {
+    let in_error = matches!(state.robot_mode, RobotMode::Reflex | RobotMode::UserStopped);
+    if !in_error {
+        return Ok(());
+    }
+    let errors = state.current_errors.names();
+    if recover && state.robot_mode == RobotMode::Reflex {
+        tracing::warn!(?errors, "the robot is in Reflex mode: automatic error recovery (--recover-errors)");
+        return robot
+            .automatic_error_recovery()
+            .map_err(|error| BridgeError::Command {
+                what: "automatic error recovery",
+                error,
+            });
+    }
+    Err(BridgeError::InError {
+        mode: state.robot_mode,
+        errors,
+    })
+}

@@ -1,0 +1,539 @@
+//! The Franka bridge against franky-sim (PyPI, Apache-2.0: an FR3 simulator nobody here
+//! wrote, speaking libfranka's network protocol, MuJoCo physics, gravity added by the robot
+//! itself) and the real `rac-controller`: handshake and start, the FR3 scenarios, gravity
+//! compensated exactly once, a killed controller, a killed robot, a robot error.
+//!
+//! The simulator is started by `tests/franky_sim_harness.py` with the Python of
+//! `target/ext/venv` (`tools/setup`): franky-sim patched so that franka-rs can connect (its
+//! `Connect` reply is 8 bytes where libfranka's is 3; `FRANKA.md`, "The simulator"), with a
+//! JSON control port on the simulator's address (UDP 13370) through which the tests read
+//! the simulated robot's state and inject the robot's error flags, since franky-sim raises
+//! none. Each test uses its own loopback address (the FCI port 1337 is fixed), so the
+//! tests could run side by side; they run one at a time all the same, because a 1 kHz
+//! simulator, bridge and controller per test on two cores would only disturb each other.
+//! Without the venv the tests say so and pass, except under `CI=true`.
+//!
+//! franky-sim paces by robot time and runs slower than real time here (0.6–0.9×), so
+//! durations are in robot time where it matters; the watchdog and the controller's
+//! state-age limit are stall tolerant (100 ms) as in the other system tests. Figures are
+//! printed (`--nocapture`), not asserted; `measure_a_minute_of_the_screw_scenario` (ignored)
+//! measures the latency over 60 s.
+
+use model::scenario::Scenario;
+use nalgebra::SVector;
+use protocol::controller_to_plant::Mode;
+use protocol::plant_to_controller::{FaultFlags, StatusFlags};
+use std::net::UdpSocket;
+use std::path::{Path, PathBuf};
+use std::sync::{Mutex, MutexGuard, PoisonError};
+use std::time::{Duration, Instant};
+use test_support::fake::FakeController;
+use test_support::{Proc, bin, prefix, repo, scratch};
+
+static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
+
+fn serial() -> MutexGuard<'static, ()> {
+    ONE_AT_A_TIME.lock().unwrap_or_else(PoisonError::into_inner)
+}
+
+fn scenario(name: &str) -> String {
+    repo("configs/scenarios").join(name).display().to_string()
+}
+
+/// franky-sim on `addr`, patched, with its control port.
+struct Sim {
+    proc: Proc,
+    addr: &'static str,
+    socket: UdpSocket,
+}
+
+impl Sim {
+    /// Starts the simulator, or `None` (skipping `test`) without the venv.
+    fn start(test: &str, addr: &'static str) -> Option<Self> {
+        let python = test_support::ext::python("franky_sim", test)?;
+        let harness = repo("plant/franka/tests/franky_sim_harness.py");
+        let harness = harness.to_str().expect("a UTF-8 path");
+        let mut proc = Proc::start(
+            &python,
+            &["-u", harness, "-s", "mujoco", "--hostname", addr],
+            &scratch(test),
+            &[],
+        );
+        proc.wait_log("Connect to the server using", Duration::from_secs(120));
+        let socket = UdpSocket::bind((addr, 0)).expect("a control socket");
+        socket
+            .set_read_timeout(Some(Duration::from_secs(2)))
+            .unwrap();
+        Some(Self { proc, addr, socket })
+    }
+
+    /// Sends a control message and returns its reply.
+    fn control(&self, message: &serde_json::Value) -> serde_json::Value {
+        self.socket
+            .send_to(message.to_string().as_bytes(), (self.addr, 13370))
+            .unwrap();
+        let mut buf = [0u8; 65536];
+        let (n, _) = self
+            .socket
+            .recv_from(&mut buf)
+            .unwrap_or_else(|e| panic!("no reply to {message}: {e}; log:\n{}", self.proc.log()));
+        serde_json::from_slice(&buf[..n]).unwrap()
+    }
+
+    /// The simulated robot's joint positions and its mode (libfranka's `RobotMode`).
+    fn status(&self) -> ([f64; 7], i64) {
+        let s = self.control(&serde_json::json!({"cmd": "status"}));
+        let q: Vec<f64> = serde_json::from_value(s["q"].clone()).unwrap();
+        (q.try_into().unwrap(), s["robot_mode"].as_i64().unwrap())
+    }
+}
+
+const IDLE: i64 = 1;
+const MOVE: i64 = 2;
+const REFLEX: i64 = 4;
+
+/// A bridge settings file for the simulator at `addr`: stall-tolerant watchdog (100 ms),
+/// a quick move to the start pose.
+fn settings(test: &str, addr: &str) -> PathBuf {
+    let file = scratch(test).join("franka.toml");
+    let text = std::fs::read_to_string(repo("configs/bridges/franka.toml"))
+        .unwrap()
+        .replace("robot = \"172.16.0.2\"", &format!("robot = \"{addr}\""))
+        .replace("command_timeout_periods = 20", "command_timeout_periods = 100");
+    std::fs::write(&file, text).unwrap();
+    file
+}
+
+fn bridge(test: &str, scenario: &str, settings: &Path, extra: &[&str]) -> Proc {
+    let (prefix, settings) = (prefix(test), settings.display().to_string());
+    let mut args = vec![
+        "--scenario",
+        scenario,
+        "--config",
+        &settings,
+        "--prefix",
+        &prefix,
+        "--realtime-ignore",
+        "--summary-json",
+    ];
+    args.extend_from_slice(extra);
+    Proc::start(&bin("rac-franka-bridge"), &args, &scratch(test), &[])
+}
+
+fn controller(test: &str, scenario: &str, extra: &[&str]) -> Proc {
+    let prefix = prefix(test);
+    let mut args = vec![
+        "--scenario",
+        scenario,
+        "--prefix",
+        &prefix,
+        "--timing",
+        "plant",
+        "--plant-timeout",
+        "20",
+        "--max-state-age-periods",
+        "100",
+    ];
+    args.extend_from_slice(extra);
+    Proc::start(&bin("rac-controller"), &args, &scratch(test), &[])
+}
+
+fn json(text: &str, what: &str) -> serde_json::Value {
+    let line = text
+        .lines()
+        .rev()
+        .find(|l| l.starts_with('{'))
+        .unwrap_or_else(|| panic!("no JSON summary from {what} in {text:?}"));
+    serde_json::from_str(line).unwrap()
+}
+
+fn f(v: &serde_json::Value, path: &[&str]) -> f64 {
+    let mut v = v;
+    for k in path {
+        v = &v[*k];
+    }
+    v.as_f64()
+        .unwrap_or_else(|| panic!("{path:?} is not a number in {v}"))
+}
+
+/// Sim, bridge (moved to the start pose), controller on `scenario` for `duration` s of
+/// control; returns the controller's and the bridge's summaries.
+fn run(
+    test: &str,
+    addr: &'static str,
+    scenario_file: &str,
+    duration: &str,
+) -> Option<(serde_json::Value, serde_json::Value)> {
+    let _one = serial();
+    let sim = Sim::start(test, addr)?;
+    let scenario = scenario(scenario_file);
+    let mut bridge = bridge(test, &scenario, &settings(test, addr), &["--move-to-start"]);
+    bridge.wait_log("plant started", Duration::from_secs(60));
+    let started = Instant::now();
+    let mut ctl = controller(test, &scenario, &["--duration", duration, "--summary-json"]);
+    let status = ctl.wait(Duration::from_secs(180));
+    let wall = started.elapsed();
+    assert_eq!(status.code(), Some(0), "controller log:\n{}", ctl.log());
+    let c = json(&ctl.stdout(), "the controller");
+    // The controller's safe stop, then the bridge's safe state: the robot idles.
+    bridge.wait_log("torque control finished", Duration::from_secs(10));
+    let (_, mode) = sim.status();
+    assert_eq!(mode, IDLE, "the robot is not idle after the run");
+    let status = bridge.terminate();
+    assert_eq!(status.code(), Some(0), "bridge log:\n{}", bridge.log());
+    let b = json(&bridge.stdout(), "the bridge");
+    println!("{test}: {duration} s of control in {wall:?} (load {})", load());
+    println!("{test}: controller {c}");
+    println!("{test}: bridge {b}");
+    Some((c, b))
+}
+
+fn load() -> String {
+    std::fs::read_to_string("/proc/loadavg")
+        .map(|s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
+        .unwrap_or_default()
+}
+
+/// Final error under 1 mm / 0.01 rad, at 1 kHz, no fault; the bridge answered with fresh
+/// torques.
+fn assert_converges(c: &serde_json::Value, b: &serde_json::Value, ticks_at_least: f64) {
+    assert_eq!(c["stop"], "Duration", "{c}");
+    assert_eq!(c["faults"], 0, "{c}");
+    assert_eq!(f(c, &["rate_hz"]), 1000.0, "the FCI's rate: {c}");
+    assert!(f(c, &["ticks"]) >= ticks_at_least, "{c}");
+    assert!(f(c, &["tracking", "final_pos_err_m"]) < 1e-3, "{c}");
+    assert!(f(c, &["tracking", "final_orient_err_rad"]) < 0.01, "{c}");
+    assert!(
+        f(b, &["fci", "fresh_cycles"]) >= 0.5 * ticks_at_least,
+        "{b}"
+    );
+    assert_eq!(f(b, &["last_faults"]), 0.0, "{b}");
+}
+
+/// The handshake (robot description at 1 kHz, a hardware bridge), the move to q₀ with the
+/// robot's motion generator, torque mode, and the hold scenario holding the flange.
+#[test]
+fn the_hold_scenario_starts_after_a_move_to_start_and_holds() {
+    let test = "fr3_hold";
+    let Some((c, b)) = run(test, "127.0.0.11", "fr3_hold.toml", "3") else {
+        return;
+    };
+    assert_converges(&c, &b, 2500.0);
+}
+
+/// The paper's screw motion on the FR3 with the coupled law (eq 35).
+#[test]
+fn the_screw_scenario_converges_with_the_coupled_law() {
+    let test = "fr3_screw_coupled";
+    let Some((c, b)) = run(test, "127.0.0.12", "fr3_screw.toml", "12") else {
+        return;
+    };
+    assert_converges(&c, &b, 11_000.0);
+}
+
+/// The same with the decoupled law (eq 39).
+#[test]
+fn the_screw_scenario_converges_with_the_decoupled_law() {
+    let test = "fr3_screw_decoupled";
+    let Some((c, b)) = run(test, "127.0.0.13", "fr3_screw_decoupled.toml", "12") else {
+        return;
+    };
+    assert_converges(&c, &b, 11_000.0);
+}
+
+/// Away from q₀ (franky-sim starts 0.785 rad from it) torque mode is refused with a
+/// named fault, and the robot never leaves its idle hold.
+#[test]
+fn torque_mode_is_refused_away_from_the_start_pose() {
+    let test = "fr3_refused";
+    let _one = serial();
+    let Some(sim) = Sim::start(test, "127.0.0.14") else {
+        return;
+    };
+    let scenario = scenario("fr3_hold.toml");
+    let mut bridge = bridge(test, &scenario, &settings(test, sim.addr), &[]);
+    bridge.wait_log("plant started", Duration::from_secs(60));
+    let mut ctl = controller(test, &scenario, &["--duration", "2"]);
+    let status = ctl.wait(Duration::from_secs(60));
+    assert_eq!(status.code(), Some(5), "a fault: {}", ctl.log());
+    assert!(
+        bridge.log().contains("torque mode refused"),
+        "{}",
+        bridge.log()
+    );
+    assert!(!bridge.log().contains("torque control started"));
+    let (_, mode) = sim.status();
+    assert_eq!(mode, IDLE);
+    assert_eq!(bridge.terminate().code(), Some(0), "{}", bridge.log());
+}
+
+/// Robot time [s] of a state.
+fn t(s: &protocol::plant_to_controller::JointState) -> f64 {
+    s.plant_time_ns as f64 * 1e-9
+}
+
+fn q_of(s: &protocol::plant_to_controller::JointState) -> SVector<f64, 7> {
+    SVector::from_fn(|i, _| s.q[i])
+}
+
+/// The sim's sag floor: how fast the arm drifts at q₀ under zero torque (the simulator's
+/// own gravity compensation only) [rad/s, max over joints], measured with franka-rs
+/// directly, without the bridge: move to q₀, then `secs` of zero torque.
+fn sag_floor(addr: &str, q0: [f64; 7], secs: f64) -> f64 {
+    let robot = franka::Robot::new(addr, franka::RealtimeConfig::Ignore).unwrap();
+    let start = robot.read_once().unwrap().q;
+    let mut t = 0.0;
+    robot
+        .control_joint_positions(
+            |_, dt| {
+                t += dt.as_secs_f64();
+                let s = (t / 1.5).min(1.0);
+                let w = 0.5 * (1.0 - (core::f64::consts::PI * s).cos());
+                let q = core::array::from_fn(|i| start[i] + (q0[i] - start[i]) * w);
+                let mut out = franka::JointPositions::new(q);
+                out.motion_finished = s >= 1.0;
+                out
+            },
+            franka::ControllerMode::JointImpedance,
+            true,
+            franka::DEFAULT_CUTOFF_FREQUENCY,
+        )
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(500));
+    let mut control = robot.start_torque_control().unwrap();
+    let (first, _) = control.read_once().unwrap();
+    let mut last = first;
+    while (last.time.as_millis() - first.time.as_millis()) as f64 * 1e-3 < secs {
+        control
+            .write_once(&franka::Torques::new([0.0; 7]))
+            .unwrap();
+        last = control.read_once().unwrap().0;
+    }
+    control
+        .write_once(&franka::motion_finished(franka::Torques::new([0.0; 7])))
+        .unwrap();
+    let dt = (last.time.as_millis() - first.time.as_millis()) as f64 * 1e-3;
+    let drift = (SVector::<f64, 7>::from(last.q) - SVector::<f64, 7>::from(first.q)).amax();
+    drift / dt
+}
+
+/// Gravity exactly once: a controller that commands τ = G_model(q) (the scenario's chain)
+/// leaves the arm floating — drifting no faster than the simulator's own sag floor under
+/// zero torque (measured first, with franka-rs directly) — while τ = 0 lets it fall, i.e.
+/// the bridge takes the controller's G(q) out and the robot puts its own in.
+#[test]
+fn commanding_the_models_gravity_leaves_the_arm_floating() {
+    let test = "fr3_gravity";
+    let _one = serial();
+    let Some(sim) = Sim::start(test, "127.0.0.15") else {
+        return;
+    };
+    let file = scenario("fr3_hold.toml");
+    let sc = Scenario::load(Path::new(&file)).unwrap();
+    let chain = sc.chain::<7>().unwrap();
+    let q0 = sc.initial_state::<7>().q;
+    let floor = sag_floor(sim.addr, q0.into(), 3.0);
+    let mut bridge = bridge(test, &file, &settings(test, sim.addr), &[]);
+    bridge.wait_log("plant started", Duration::from_secs(60));
+    let mut ctl = FakeController::new(test);
+    let g = |q: &SVector<f64, 7>| chain.dynamics(&chain.kinematics(q)).gravity_torques();
+    let s = ctl.state();
+    ctl.send(Mode::Torque, g(&q_of(&s)).as_slice(), s.sequence, true);
+    // Float for 3 s of robot time, answering every state.
+    let mut start = None;
+    let end = loop {
+        let s = ctl.state();
+        ctl.send(Mode::Torque, g(&q_of(&s)).as_slice(), s.sequence, false);
+        assert!(s.faults.is_empty(), "{:?}\n{}", s.faults, bridge.log());
+        if s.status.contains(StatusFlags::SAFE_STATE) {
+            continue;
+        }
+        let first = *start.get_or_insert(s);
+        if t(&s) - t(&first) >= 3.0 {
+            break s;
+        }
+    };
+    let first = start.unwrap();
+    let dt = t(&end) - t(&first);
+    let drift = (q_of(&end) - q_of(&first)).amax();
+    // Now τ = 0 for 0.1 s: the arm must fall (sent −G(q)).
+    let mut fall_start = None;
+    let fallen = loop {
+        let s = ctl.state();
+        ctl.send(Mode::Torque, &[0.0; 7], s.sequence, false);
+        let first = *fall_start.get_or_insert(s);
+        if t(&s) - t(&first) >= 0.1 {
+            break s;
+        }
+    };
+    let fall = (q_of(&fallen) - q_of(&fall_start.unwrap())).amax();
+    ctl.send(Mode::SafeStop, &[0.0; 7], fallen.sequence, false);
+    println!(
+        "{test}: sag floor {:.3} mrad/s (franka-rs, zero torque); τ = G_model(q) through the bridge: {:.3} mrad over {dt:.2} s = {:.3} mrad/s; τ = 0: {:.1} mrad in 0.1 s (load {})",
+        floor * 1e3,
+        drift * 1e3,
+        drift / dt * 1e3,
+        fall * 1e3,
+        load()
+    );
+    assert!(
+        drift / dt <= 2.0 * floor + 2e-4,
+        "drift {} rad/s against a floor of {floor} rad/s",
+        drift / dt
+    );
+    assert!(fall > 0.01, "the arm did not fall under τ = 0: {fall} rad");
+    drop(sim);
+    let _ = bridge.terminate();
+}
+
+/// `kill -9` of the controller: the bridge holds the last torque for its watchdog's
+/// 100 ms, then finishes torque control; the robot idles, holding its pose.
+#[test]
+fn a_killed_controller_leaves_the_robot_idle_and_holding() {
+    let test = "fr3_kill_controller";
+    let _one = serial();
+    let Some(sim) = Sim::start(test, "127.0.0.16") else {
+        return;
+    };
+    let scenario = scenario("fr3_hold.toml");
+    let mut bridge = bridge(test, &scenario, &settings(test, sim.addr), &["--move-to-start"]);
+    bridge.wait_log("plant started", Duration::from_secs(60));
+    let mut ctl = controller(test, &scenario, &[]);
+    bridge.wait_log("torque control started", Duration::from_secs(30));
+    std::thread::sleep(Duration::from_secs(1));
+    assert_eq!(sim.status().1, MOVE, "torque control runs");
+    ctl.kill9();
+    let killed = Instant::now();
+    let idle_after = loop {
+        let (_, mode) = sim.status();
+        if mode == IDLE {
+            break killed.elapsed();
+        }
+        assert!(
+            killed.elapsed() < Duration::from_secs(5),
+            "still in torque mode 5 s after the kill; bridge log:\n{}",
+            bridge.log()
+        );
+        std::thread::sleep(Duration::from_millis(2));
+    };
+    let (q_hold, _) = sim.status();
+    std::thread::sleep(Duration::from_secs(1));
+    let (q_later, mode) = sim.status();
+    let moved = (SVector::<f64, 7>::from(q_later) - SVector::<f64, 7>::from(q_hold)).amax();
+    println!(
+        "{test}: robot idle {idle_after:?} after kill -9 (watchdog 100 ms of robot time); moved {:.3} mrad in the next second (load {})",
+        moved * 1e3,
+        load()
+    );
+    assert_eq!(mode, IDLE);
+    assert!(moved < 0.005, "the hold moved {moved} rad");
+    let log = bridge.log();
+    assert!(log.contains("COMMAND_TIMEOUT"), "{log}");
+    assert!(log.contains("torque control finished"), "{log}");
+    assert_eq!(bridge.terminate().code(), Some(0), "{}", bridge.log());
+}
+
+/// `kill -9` of franky-sim mid-run: the bridge reports the robot lost (after franka-rs'
+/// 1 s UDP timeout) and exits 4; the controller stops on the fault.
+#[test]
+fn a_killed_robot_is_reported_lost_and_the_controller_stops() {
+    let test = "fr3_kill_robot";
+    let _one = serial();
+    let Some(mut sim) = Sim::start(test, "127.0.0.17") else {
+        return;
+    };
+    let scenario = scenario("fr3_hold.toml");
+    let mut bridge = bridge(test, &scenario, &settings(test, sim.addr), &["--move-to-start"]);
+    bridge.wait_log("plant started", Duration::from_secs(60));
+    let mut ctl = controller(test, &scenario, &[]);
+    bridge.wait_log("torque control started", Duration::from_secs(30));
+    std::thread::sleep(Duration::from_secs(1));
+    sim.proc.kill9();
+    let killed = Instant::now();
+    let status = bridge.wait(Duration::from_secs(10));
+    let bridge_exit = killed.elapsed();
+    assert_eq!(status.code(), Some(4), "{}", bridge.log());
+    assert!(bridge.log().contains("robot_lost"), "{}", bridge.log());
+    let status = ctl.wait(Duration::from_secs(30));
+    println!(
+        "{test}: bridge exited {bridge_exit:?} after the kill, controller {status} after {:?}",
+        killed.elapsed()
+    );
+    assert_ne!(status.code(), Some(0), "{}", ctl.log());
+}
+
+/// A robot error (a reflex with `joint_reflex` and `tau_J_range_violation`, injected into
+/// franky-sim's state and its `Move` reply by the harness): a named fault, the controller
+/// stops, no torque after it, and a new controller is refused while the robot is in
+/// Reflex (no recovery unless asked).
+#[test]
+fn a_robot_reflex_is_a_named_fault_and_no_torque_follows() {
+    let test = "fr3_reflex";
+    let _one = serial();
+    let Some(sim) = Sim::start(test, "127.0.0.18") else {
+        return;
+    };
+    let scenario = scenario("fr3_hold.toml");
+    let mut bridge = bridge(test, &scenario, &settings(test, sim.addr), &["--move-to-start"]);
+    bridge.wait_log("plant started", Duration::from_secs(60));
+    let mut ctl = controller(test, &scenario, &[]);
+    bridge.wait_log("torque control started", Duration::from_secs(30));
+    std::thread::sleep(Duration::from_secs(1));
+    let reply = sim.control(&serde_json::json!({
+        "cmd": "reflex", "errors": ["joint_reflex", "tau_J_range_violation"]
+    }));
+    assert_eq!(reply["ok"], true, "{reply}");
+    let status = ctl.wait(Duration::from_secs(10));
+    assert_eq!(status.code(), Some(5), "a fault: {}", ctl.log());
+    let log = bridge.log();
+    assert!(
+        log.contains("joint_reflex") && log.contains("tau_J_range_violation"),
+        "{log}"
+    );
+    assert_eq!(sim.status().1, REFLEX);
+    // The fault is on the wire and the safe state holds; a new controller is refused.
+    let mut fake = FakeController::new(test);
+    let s = fake.wait_for(Duration::from_secs(5), |s| {
+        s.faults.contains(FaultFlags::DRIVER_ERROR)
+    });
+    assert!(s.status.contains(StatusFlags::SAFE_STATE));
+    drop(fake);
+    let mut again = controller(test, &scenario, &["--duration", "1"]);
+    assert_ne!(again.wait(Duration::from_secs(30)).code(), Some(0));
+    let log = bridge.log();
+    assert_eq!(
+        log.matches("torque control started").count(),
+        1,
+        "torque control restarted after the reflex:\n{log}"
+    );
+    assert_eq!(sim.status().1, REFLEX);
+    let _ = bridge.terminate();
+}
+
+/// Latency and missed FCI cycles over 60 s of the screw scenario (twice, back to back):
+/// printed, not asserted. `cargo test --release -p franka-bridge --test franky_sim --
+/// --ignored --nocapture measure`.
+#[test]
+#[ignore = "a minute long; run by hand for the figures in FRANKA.md"]
+fn measure_a_minute_of_the_screw_scenario() {
+    let test = "fr3_measure";
+    let Some((c, b)) = run(test, "127.0.0.19", "fr3_screw.toml", "60") else {
+        return;
+    };
+    println!(
+        "| run | controller ticks | fresh / held / missed FCI cycles | state→fresh torque p50 / p99 / p99.9 / max (µs) | state→held torque p50 / p99 (µs) | final pos (mm) / orient (mrad) | load |\n| 60 s screw (coupled) | {} | {} / {} / {} | {:.0} / {:.0} / {:.0} / {:.0} | {:.0} / {:.0} | {:.3} / {:.3} | {} |",
+        c["ticks"],
+        b["fci"]["fresh_cycles"],
+        b["fci"]["held_cycles"],
+        b["fci"]["missed_cycles"],
+        f(&b, &["latency", "state_to_fresh_torque", "p50_us"]),
+        f(&b, &["latency", "state_to_fresh_torque", "p99_us"]),
+        f(&b, &["latency", "state_to_fresh_torque", "p999_us"]),
+        f(&b, &["latency", "state_to_fresh_torque", "max_us"]),
+        f(&b, &["latency", "state_to_held_torque", "p50_us"]),
+        f(&b, &["latency", "state_to_held_torque", "p99_us"]),
+        f(&c, &["tracking", "final_pos_err_m"]) * 1e3,
+        f(&c, &["tracking", "final_orient_err_rad"]) * 1e3,
+        load()
+    );
+}
