@@ -326,6 +326,13 @@ impl FrankaDriver {
     /// speed is `speed` [rad/s] (every joint arriving together), then checks that every
     /// joint is within `tolerance` [rad]. Before the protocol side starts.
     ///
+    /// The profile bounds velocity, acceleration and jerk by itself (at 0.3 rad/s over
+    /// 1 rad: 0.3 rad/s, 0.14 rad/s², a 0.14 rad/s² step at the start and end, far inside
+    /// the FR3's 10 rad/s² and 5000 rad/s³), so franka-rs' client-side rate limiter is off
+    /// here (libfranka 0.21's default too): against franky-sim, whose reported `dq_d` and
+    /// `ddq_d` are finite differences of its own, the limiter held the motion back (at
+    /// 0.6 rad/s it ended 0.23 rad short); the 100 Hz low-pass stays on.
+    ///
     /// # Errors
     /// [`BridgeError::Move`] if the robot refuses, aborts or does not get there.
     pub fn move_to(
@@ -360,7 +367,7 @@ impl FrankaDriver {
                     out
                 },
                 ControllerMode::JointImpedance,
-                true,
+                false,
                 franka::DEFAULT_CUTOFF_FREQUENCY,
             )
             .map_err(|e| BridgeError::Move(e.to_string()))?;

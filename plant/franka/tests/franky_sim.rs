@@ -295,7 +295,7 @@ fn sag_floor(addr: &str, q0: [f64; 7], secs: f64) -> f64 {
                 out
             },
             franka::ControllerMode::JointImpedance,
-            true,
+            false,
             franka::DEFAULT_CUTOFF_FREQUENCY,
         )
         .unwrap();
@@ -337,15 +337,22 @@ fn commanding_the_models_gravity_leaves_the_arm_floating() {
     bridge.wait_log("plant started", Duration::from_secs(60));
     let mut ctl = FakeController::new(test);
     let g = |q: &SVector<f64, 7>| chain.dynamics(&chain.kinematics(q)).gravity_torques();
-    let s = ctl.state();
-    ctl.send(Mode::Torque, g(&q_of(&s)).as_slice(), s.sequence, true);
-    // Float for 3 s of robot time, answering every state.
+    ctl.description(Duration::from_secs(10));
+    // Float for 3 s of robot time, answering every state (claiming the plant until it
+    // leaves its safe state).
     let mut start = None;
+    let began = Instant::now();
     let end = loop {
         let s = ctl.state();
-        ctl.send(Mode::Torque, g(&q_of(&s)).as_slice(), s.sequence, false);
+        let safe = s.status.contains(StatusFlags::SAFE_STATE);
+        ctl.send(Mode::Torque, g(&q_of(&s)).as_slice(), s.sequence, safe);
         assert!(s.faults.is_empty(), "{:?}\n{}", s.faults, bridge.log());
-        if s.status.contains(StatusFlags::SAFE_STATE) {
+        assert!(
+            began.elapsed() < Duration::from_secs(60),
+            "no 3 s of torque mode within 60 s; bridge log:\n{}",
+            bridge.log()
+        );
+        if safe {
             continue;
         }
         let first = *start.get_or_insert(s);
