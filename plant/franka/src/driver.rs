@@ -49,8 +49,8 @@ use crate::config::{BridgeFile, Collision, JOINTS, Shaping};
 use crate::fault::{self, code};
 use core::time::Duration;
 use franka::{
-    ActiveTorqueControl, ControllerMode, FrankaError, JointPositions, RealtimeConfig, Robot,
-    RobotMode, RobotState, Torques,
+    ActiveTorqueControl, ControllerMode, Errors, FrankaError, JointPositions, RealtimeConfig,
+    Robot, RobotMode, RobotState, Torques,
 };
 use hdrhistogram::Histogram;
 use model::{ArmState, Chain};
@@ -157,7 +157,7 @@ pub struct FciStats {
 }
 
 /// The newest robot state, what the loop needs of it.
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug)]
 struct Sample {
     q: [f64; JOINTS],
     dq: [f64; JOINTS],
@@ -167,6 +167,9 @@ struct Sample {
     time_ms: u64,
     /// When `read_once` returned (CLOCK_MONOTONIC) [ns].
     rx_ns: u64,
+    /// The robot's mode and current error flags.
+    mode: RobotMode,
+    errors: Errors,
 }
 
 impl Sample {
@@ -178,6 +181,8 @@ impl Sample {
             tau_j_d: s.tau_J_d,
             time_ms: s.time.as_millis(),
             rx_ns,
+            mode: s.robot_mode,
+            errors: s.current_errors,
         }
     }
 }
@@ -211,6 +216,9 @@ pub struct FrankaDriver {
     lost: bool,
     /// Set when the robot is lost, to end the loop.
     stop_on_loss: Option<Arc<AtomicBool>>,
+    /// Requests for torque mode refused (logged the first time and every 1000th: a
+    /// controller may ask again every cycle).
+    refusals: u64,
 }
 
 impl FrankaDriver {
@@ -239,7 +247,12 @@ impl FrankaDriver {
         let robot: &'static Robot = Box::leak(Box::new(robot));
         set_collision(robot, &cfg.collision)?;
         let state = read(robot, "read the robot's state")?;
-        check_mode(robot, &state, options.recover_errors)?;
+        check_mode(
+            robot,
+            state.robot_mode,
+            &state.current_errors,
+            options.recover_errors,
+        )?;
         let limits = chain.limits();
         let effort = Vec7::from_fn(|i, _| {
             let e = limits[i].effort;
@@ -278,6 +291,7 @@ impl FrankaDriver {
             held_hist: hist(),
             lost: false,
             stop_on_loss: None,
+            refusals: 0,
         };
         driver.g = driver.gravity(&driver.last.q);
         tracing::info!(
@@ -301,6 +315,12 @@ impl FrankaDriver {
     #[must_use]
     pub fn lost(&self) -> bool {
         self.lost
+    }
+
+    /// Counts a refusal of torque mode; true if it is to be logged.
+    fn refused(&mut self) -> bool {
+        self.refusals += 1;
+        self.refusals % 1000 == 1
     }
 
     /// What the FCI side saw so far.
@@ -540,21 +560,27 @@ impl Driver<JOINTS> for FrankaDriver {
         if self.start_tolerance > 0.0 {
             let error = (Vec7::from(self.last.q) - self.q0).amax();
             if error > self.start_tolerance {
-                tracing::error!(
-                    error_rad = error,
-                    tolerance_rad = self.start_tolerance,
-                    "torque mode refused: the arm is not at the scenario's start pose (restart the bridge with --move-to-start)"
-                );
+                if self.refused() {
+                    tracing::error!(
+                        error_rad = error,
+                        tolerance_rad = self.start_tolerance,
+                        refusals = self.refusals,
+                        "torque mode refused: the arm is not at the scenario's start pose (restart the bridge with --move-to-start)"
+                    );
+                }
                 return Err(DriverFault::Hardware {
                     code: code::START_POSE,
                 });
             }
         }
-        let state = self.robot.read_once().map_err(|e| self.lost_control(&e))?;
-        if let Err(e) = check_mode(self.robot, &state, self.options.recover_errors) {
-            tracing::error!(error = %e, "torque mode refused");
+        // The newest state (the robot's mode), without waiting for one: the loop just read it.
+        let (mode, errors) = (self.last.mode, self.last.errors);
+        if let Err(e) = check_mode(self.robot, mode, &errors, self.options.recover_errors) {
+            if self.refused() {
+                tracing::error!(error = %e, refusals = self.refusals, "torque mode refused");
+            }
             return Err(DriverFault::Hardware {
-                code: fault::first_flag(&state.current_errors).unwrap_or(code::REFUSED),
+                code: fault::first_flag(&errors).unwrap_or(code::REFUSED),
             });
         }
         let control = self
@@ -619,14 +645,21 @@ fn set_collision(robot: &Robot, c: &Collision) -> Result<(), BridgeError> {
 }
 
 /// Refuses a robot in `Reflex` or `UserStopped` mode, or recovers a `Reflex` if asked.
-fn check_mode(robot: &Robot, state: &RobotState, recover: bool) -> Result<(), BridgeError> {
-    let in_error = matches!(state.robot_mode, RobotMode::Reflex | RobotMode::UserStopped);
-    if !in_error {
+fn check_mode(
+    robot: &Robot,
+    mode: RobotMode,
+    errors: &Errors,
+    recover: bool,
+) -> Result<(), BridgeError> {
+    if !matches!(mode, RobotMode::Reflex | RobotMode::UserStopped) {
         return Ok(());
     }
-    let errors = state.current_errors.names();
-    if recover && state.robot_mode == RobotMode::Reflex {
-        tracing::warn!(?errors, "the robot is in Reflex mode: automatic error recovery (--recover-errors)");
+    let errors = errors.names();
+    if recover && mode == RobotMode::Reflex {
+        tracing::warn!(
+            ?errors,
+            "the robot is in Reflex mode: automatic error recovery (--recover-errors)"
+        );
         return robot
             .automatic_error_recovery()
             .map_err(|error| BridgeError::Command {
@@ -634,8 +667,5 @@ fn check_mode(robot: &Robot, state: &RobotState, recover: bool) -> Result<(), Br
                 error,
             });
     }
-    Err(BridgeError::InError {
-        mode: state.robot_mode,
-        errors,
-    })
+    Err(BridgeError::InError { mode, errors })
 }

@@ -471,8 +471,8 @@ fn a_killed_robot_is_reported_lost_and_the_controller_stops() {
 
 /// A robot error (a reflex with `joint_reflex` and `tau_J_range_violation`, injected into
 /// franky-sim's state and its `Move` reply by the harness): a named fault, the controller
-/// stops, no torque after it, and a new controller is refused while the robot is in
-/// Reflex (no recovery unless asked).
+/// stops, no torque after it, and torque mode is refused to a new controller while the
+/// robot is in Reflex (no recovery unless asked).
 #[test]
 fn a_robot_reflex_is_a_named_fault_and_no_torque_follows() {
     let test = "fr3_reflex";
@@ -505,9 +505,17 @@ fn a_robot_reflex_is_a_named_fault_and_no_torque_follows() {
     });
     assert!(s.status.contains(StatusFlags::SAFE_STATE));
     drop(fake);
+    // (This controller is not told: it claims again every tick and each claim is refused;
+    // it ends after its duration. The robot side is what is checked here.)
     let mut again = controller(test, &scenario, &["--duration", "1"]);
-    assert_ne!(again.wait(Duration::from_secs(30)).code(), Some(0));
+    let status = again.wait(Duration::from_secs(30));
+    println!("{test}: a controller after the reflex ended with {status}");
     let log = bridge.log();
+    assert!(log.contains("torque mode refused"), "{log}");
+    assert!(
+        log.matches("torque mode refused").count() <= 3,
+        "refusals are logged once per 1000: {log}"
+    );
     assert_eq!(
         log.matches("torque control started").count(),
         1,
