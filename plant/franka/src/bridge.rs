@@ -103,7 +103,9 @@ pub enum RunError {
     #[error(transparent)]
     RealTime(#[from] RtRequired),
     /// The FCI connection was lost during the run (4).
-    #[error("the robot was lost (no state within franka-rs' 1 s UDP timeout, or the connection closed)")]
+    #[error(
+        "the robot was lost (no state within franka-rs' 1 s UDP timeout, or the connection closed)"
+    )]
     RobotLost,
 }
 
@@ -175,7 +177,11 @@ pub fn run(args: &BridgeArgs) -> Result<(), RunError> {
             bridge.control_period(),
             bridge.shaping,
             bridge.start_tolerance_rad,
-            if args.realtime_ignore { "ignore" } else { "enforce" },
+            if args.realtime_ignore {
+                "ignore"
+            } else {
+                "enforce"
+            },
         );
         return Ok(());
     }

@@ -217,8 +217,14 @@ mod tests {
         for (extra, field) in [
             ("robot = \"\"", "robot"),
             ("robot = \"a\"\ncontrol_period_s = 1e-4", "control_period_s"),
-            ("robot = \"a\"\ncommand_timeout_periods = 0", "command_timeout_periods"),
-            ("robot = \"a\"\ncommand_timeout_periods = 101", "command_timeout_periods"),
+            (
+                "robot = \"a\"\ncommand_timeout_periods = 0",
+                "command_timeout_periods",
+            ),
+            (
+                "robot = \"a\"\ncommand_timeout_periods = 101",
+                "command_timeout_periods",
+            ),
             ("robot = \"a\"\nmove_speed_rad_s = 5.0", "move_speed_rad_s"),
             (
                 "robot = \"a\"\n[shaping]\ncutoff_frequency_hz = 2000.0\nlimit_rate = true",
@@ -230,16 +236,19 @@ mod tests {
             ),
         ] {
             std::fs::write(&bad, extra).unwrap();
-            assert_eq!(key_of(&BridgeFile::load(&bad).unwrap_err()), field, "{extra}");
+            assert_eq!(
+                key_of(&BridgeFile::load(&bad).unwrap_err()),
+                field,
+                "{extra}"
+            );
         }
         std::fs::write(&bad, "robot = \"a\"\nspeed = 1\n").unwrap();
-        assert!(
-            BridgeFile::load(&bad)
-                .unwrap_err()
-                .reason
-                .contains("speed")
-        );
-        std::fs::write(&bad, "robot = \"127.0.0.2\"\ncontrol_period_s = 0.005\ncommand_timeout_periods = 4\n").unwrap();
+        assert!(BridgeFile::load(&bad).unwrap_err().reason.contains("speed"));
+        std::fs::write(
+            &bad,
+            "robot = \"127.0.0.2\"\ncontrol_period_s = 0.005\ncommand_timeout_periods = 4\n",
+        )
+        .unwrap();
         let ok = BridgeFile::load(&bad).unwrap();
         assert!((ok.watchdog_s() - 0.02).abs() < 1e-12);
         let _ = std::fs::remove_file(&bad);

@@ -238,12 +238,11 @@ impl FrankaDriver {
         joint_names: &[String],
         q0: Vec7,
     ) -> Result<Self, BridgeError> {
-        let robot = Robot::new(&cfg.robot, options.realtime).map_err(|error| {
-            BridgeError::Connect {
+        let robot =
+            Robot::new(&cfg.robot, options.realtime).map_err(|error| BridgeError::Connect {
                 robot: cfg.robot.clone(),
                 error,
-            }
-        })?;
+            })?;
         let robot: &'static Robot = Box::leak(Box::new(robot));
         set_collision(robot, &cfg.collision)?;
         let state = read(robot, "read the robot's state")?;
@@ -381,7 +380,8 @@ impl FrankaDriver {
                         stopped = true;
                     }
                     let s = (t / duration).min(1.0);
-                    let q = start + (target - start) * (0.5 * (1.0 - (core::f64::consts::PI * s).cos()));
+                    let q = start
+                        + (target - start) * (0.5 * (1.0 - (core::f64::consts::PI * s).cos()));
                     let mut out = JointPositions::new(q.into());
                     out.motion_finished = s >= 1.0 || stopped;
                     out
@@ -430,8 +430,7 @@ impl FrankaDriver {
             }
         }
         if self.shaping.limit_rate {
-            out = franka::limit_rate_torques(&franka::MAX_TORQUE_RATE, &out, last)
-                .unwrap_or(*last);
+            out = franka::limit_rate_torques(&franka::MAX_TORQUE_RATE, &out, last).unwrap_or(*last);
         }
         for (o, max) in out.iter_mut().zip(self.effort.iter()) {
             *o = o.clamp(-max, *max);

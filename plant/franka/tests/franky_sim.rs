@@ -99,7 +99,10 @@ fn settings(test: &str, addr: &str) -> PathBuf {
     let text = std::fs::read_to_string(repo("configs/bridges/franka.toml"))
         .unwrap()
         .replace("robot = \"172.16.0.2\"", &format!("robot = \"{addr}\""))
-        .replace("command_timeout_periods = 20", "command_timeout_periods = 100");
+        .replace(
+            "command_timeout_periods = 20",
+            "command_timeout_periods = 100",
+        );
     std::fs::write(&file, text).unwrap();
     file
 }
@@ -182,7 +185,10 @@ fn run(
     let status = bridge.terminate();
     assert_eq!(status.code(), Some(0), "bridge log:\n{}", bridge.log());
     let b = json(&bridge.stdout(), "the bridge");
-    println!("{test}: {duration} s of control in {wall:?} (load {})", load());
+    println!(
+        "{test}: {duration} s of control in {wall:?} (load {})",
+        load()
+    );
     println!("{test}: controller {c}");
     println!("{test}: bridge {b}");
     Some((c, b))
@@ -304,9 +310,7 @@ fn sag_floor(addr: &str, q0: [f64; 7], secs: f64) -> f64 {
     let (first, _) = control.read_once().unwrap();
     let mut last = first;
     while (last.time.as_millis() - first.time.as_millis()) as f64 * 1e-3 < secs {
-        control
-            .write_once(&franka::Torques::new([0.0; 7]))
-            .unwrap();
+        control.write_once(&franka::Torques::new([0.0; 7])).unwrap();
         last = control.read_once().unwrap().0;
     }
     control
@@ -403,7 +407,12 @@ fn a_killed_controller_leaves_the_robot_idle_and_holding() {
         return;
     };
     let scenario = scenario("fr3_hold.toml");
-    let mut bridge = bridge(test, &scenario, &settings(test, sim.addr), &["--move-to-start"]);
+    let mut bridge = bridge(
+        test,
+        &scenario,
+        &settings(test, sim.addr),
+        &["--move-to-start"],
+    );
     bridge.wait_log("plant started", Duration::from_secs(60));
     let mut ctl = controller(test, &scenario, &[]);
     bridge.wait_log("torque control started", Duration::from_secs(30));
@@ -450,7 +459,12 @@ fn a_killed_robot_is_reported_lost_and_the_controller_stops() {
         return;
     };
     let scenario = scenario("fr3_hold.toml");
-    let mut bridge = bridge(test, &scenario, &settings(test, sim.addr), &["--move-to-start"]);
+    let mut bridge = bridge(
+        test,
+        &scenario,
+        &settings(test, sim.addr),
+        &["--move-to-start"],
+    );
     bridge.wait_log("plant started", Duration::from_secs(60));
     let mut ctl = controller(test, &scenario, &[]);
     bridge.wait_log("torque control started", Duration::from_secs(30));
@@ -481,7 +495,12 @@ fn a_robot_reflex_is_a_named_fault_and_no_torque_follows() {
         return;
     };
     let scenario = scenario("fr3_hold.toml");
-    let mut bridge = bridge(test, &scenario, &settings(test, sim.addr), &["--move-to-start"]);
+    let mut bridge = bridge(
+        test,
+        &scenario,
+        &settings(test, sim.addr),
+        &["--move-to-start"],
+    );
     bridge.wait_log("plant started", Duration::from_secs(60));
     let mut ctl = controller(test, &scenario, &[]);
     bridge.wait_log("torque control started", Duration::from_secs(30));
