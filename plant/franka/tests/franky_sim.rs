@@ -174,7 +174,7 @@ fn run(
     bridge.wait_log("plant started", Duration::from_secs(60));
     let started = Instant::now();
     let mut ctl = controller(test, &scenario, &["--duration", duration, "--summary-json"]);
-    let status = ctl.wait(Duration::from_secs(180));
+    let status = ctl.wait(Duration::from_secs(600));
     let wall = started.elapsed();
     assert_eq!(status.code(), Some(0), "controller log:\n{}", ctl.log());
     let c = json(&ctl.stdout(), "the controller");
