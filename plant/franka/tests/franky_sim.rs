@@ -247,6 +247,68 @@ fn the_screw_scenario_converges_with_the_decoupled_law() {
     assert_converges(&c, &b, 11_000.0);
 }
 
+/// The controller on its own clock at 200 Hz, a fifth of the FCI's rate: the bridge holds
+/// each command for the four cycles between (`control_period_s = 0.005`), and the hold
+/// scenario still holds.
+#[test]
+fn the_hold_scenario_holds_with_the_controller_at_200_hz() {
+    let test = "fr3_hold_200hz";
+    let _one = serial();
+    let addr = "127.0.0.20";
+    let Some(sim) = Sim::start(test, addr) else {
+        return;
+    };
+    let dir = scratch(test);
+    let urdf = repo("configs/robots/fr3/fr3.urdf").display().to_string();
+    let scenario = dir.join("fr3_hold_200hz.toml");
+    let text = std::fs::read_to_string(repo("configs/scenarios/fr3_hold.toml"))
+        .unwrap()
+        .replace("\"../robots/fr3/fr3.urdf\"", &format!("{urdf:?}"))
+        .replace("rate_hz = 1000.0", "rate_hz = 200.0");
+    std::fs::write(&scenario, text).unwrap();
+    let scenario = scenario.display().to_string();
+    let settings = settings(test, sim.addr);
+    let text = std::fs::read_to_string(&settings)
+        .unwrap()
+        .replace("control_period_s = 0.001", "control_period_s = 0.005")
+        .replace("command_timeout_periods = 100", "command_timeout_periods = 20");
+    std::fs::write(&settings, text).unwrap();
+    let mut bridge = bridge(test, &scenario, &settings, &["--move-to-start"]);
+    bridge.wait_log("plant started", Duration::from_secs(60));
+    let prefix = prefix(test);
+    let args = [
+        "--scenario",
+        &scenario,
+        "--prefix",
+        &prefix,
+        "--timing",
+        "controller",
+        "--plant-timeout",
+        "20",
+        "--max-state-age-periods",
+        "20",
+        "--duration",
+        "3",
+        "--summary-json",
+    ];
+    let mut ctl = Proc::start(&bin("rac-controller"), &args, &dir, &[]);
+    let status = ctl.wait(Duration::from_secs(120));
+    assert_eq!(status.code(), Some(0), "controller log:\n{}", ctl.log());
+    let c = json(&ctl.stdout(), "the controller");
+    bridge.wait_log("torque control finished", Duration::from_secs(10));
+    assert_eq!(bridge.terminate().code(), Some(0), "{}", bridge.log());
+    let b = json(&bridge.stdout(), "the bridge");
+    println!("{test}: controller {c}");
+    println!("{test}: bridge {b} (load {})", load());
+    assert_eq!(c["faults"], 0, "{c}");
+    assert_eq!(f(&c, &["rate_hz"]), 200.0, "{c}");
+    assert!(f(&c, &["tracking", "final_pos_err_m"]) < 1e-3, "{c}");
+    assert!(f(&c, &["tracking", "final_orient_err_rad"]) < 0.01, "{c}");
+    // Most cycles are held: about four in five.
+    let (fresh, held) = (f(&b, &["fci", "fresh_cycles"]), f(&b, &["fci", "held_cycles"]));
+    assert!(held > 2.0 * fresh, "fresh {fresh}, held {held}: {b}");
+}
+
 /// Away from q₀ (franky-sim starts 0.785 rad from it) torque mode is refused with a
 /// named fault, and the robot never leaves its idle hold.
 #[test]
