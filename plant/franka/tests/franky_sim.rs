@@ -468,7 +468,8 @@ fn commanding_the_models_gravity_leaves_the_arm_floating() {
 }
 
 /// `kill -9` of the controller: the bridge holds the last torque for its watchdog's
-/// 100 ms, then finishes torque control; the robot idles, holding its pose.
+/// 100 ms (of robot time: the safe state is asserted within 150 ms of it), then finishes
+/// torque control; the robot idles, holding its pose.
 #[test]
 fn a_killed_controller_leaves_the_robot_idle_and_holding() {
     let test = "fr3_kill_controller";
@@ -490,6 +491,22 @@ fn a_killed_controller_leaves_the_robot_idle_and_holding() {
     assert_eq!(sim.status().1, MOVE, "torque control runs");
     ctl.kill9();
     let killed = Instant::now();
+    // A subscriber to the bridge's states that never commands (its node creation cleans up
+    // the dead controller's, whose ports it takes).
+    let mut watch = FakeController::new(test);
+    let at_kill = watch.state();
+    let safe = watch.wait_for(Duration::from_secs(10), |s| {
+        s.faults.contains(FaultFlags::COMMAND_TIMEOUT)
+    });
+    // In robot time (franky-sim runs slower than wall time): the last command came before
+    // the state seen after the kill; the safe state follows within the watchdog (100 ms)
+    // and a few cycles.
+    let bound = t(&safe) - t(&at_kill);
+    assert!(
+        bound <= 0.1 + 0.05,
+        "safe state {bound} s of robot time after the first state seen after the kill"
+    );
+    assert!(safe.status.contains(StatusFlags::SAFE_STATE));
     let idle_after = loop {
         let (_, mode) = sim.status();
         if mode == IDLE {
@@ -507,7 +524,8 @@ fn a_killed_controller_leaves_the_robot_idle_and_holding() {
     let (q_later, mode) = sim.status();
     let moved = (SVector::<f64, 7>::from(q_later) - SVector::<f64, 7>::from(q_hold)).amax();
     println!(
-        "{test}: robot idle {idle_after:?} after kill -9 (watchdog 100 ms of robot time); moved {:.3} mrad in the next second (load {})",
+        "{test}: safe state {:.1} ms of robot time after the first state seen after kill -9 (watchdog 100 ms); robot idle {idle_after:?} of wall time after the kill; moved {:.3} mrad in the next second (load {})",
+        bound * 1e3,
         moved * 1e3,
         load()
     );
