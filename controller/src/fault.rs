@@ -55,8 +55,9 @@ pub enum Fault {
         /// How long it has been silent [µs].
         silent_us: u64,
     },
-    /// The plant flagged a fault of its own, or fell back into its safe state.
-    #[error("plant reports fault flags {flags:#x}")]
+    /// The plant flagged a fault of its own, fell back into its safe state, or never left
+    /// it for us (the take-over time or the run ended first).
+    #[error("the plant refuses our commands (its fault flags {flags:#x})")]
     PlantFault {
         /// The plant's fault bits.
         flags: u32,

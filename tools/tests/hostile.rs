@@ -294,6 +294,38 @@ fn assert_stop(test: &str, from: u64, lie: impl Fn(&mut JointState), message: &s
     );
 }
 
+/// RUNTIME.md, section 5, take-over rule: a plant that never opens the controller's
+/// session (it keeps offering, stays in its safe state, ignores every claim) fails the run,
+/// even one whose `--duration` ends before the take-over time: exit status 5, never 0.
+#[test]
+fn a_plant_that_never_obeys_fails_even_a_short_run() {
+    let _one = one_at_a_time();
+    let test = "never_obeys";
+    let dir = scratch(test);
+    let s = model::scenario::Scenario::load(&paper()).unwrap();
+    let mut fake = FakePlant::new(test, &paper_description());
+    fake.state.q[..7].copy_from_slice(&s.initial.q);
+    fake.state.status = StatusFlags::SAFE_STATE | StatusFlags::SAFE_HOLD | StatusFlags::SIMULATED;
+    let mut c = paper_controller(&prefix(test), &dir, &["--duration", "0.5"]);
+    let mut claims = 0;
+    let end = Instant::now() + Duration::from_secs(20);
+    while c.try_wait().is_none() && Instant::now() < end {
+        // Read the claims and grant none of them.
+        claims += fake
+            .commands()
+            .iter()
+            .filter(|c| c.requests_leave_safe_state())
+            .count();
+        fake.send(|_| {});
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let status = c.wait(Duration::from_secs(10));
+    let log = c.log();
+    assert!(claims > 0, "the controller claimed the plant: {log}");
+    assert_eq!(status.code(), Some(5), "{log}");
+    assert!(log.contains("the plant refuses our commands"), "{log}");
+}
+
 /// RUNTIME.md, section 7: states of another plant instance mean the plant restarted
 /// (exit status 4); states with another joint count break the handshake (3).
 #[test]

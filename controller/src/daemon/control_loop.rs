@@ -198,6 +198,8 @@ pub struct Loop<'a, const N: usize> {
     session: u64,
     /// `sequence` of the newest state accepted.
     last_state_sequence: u64,
+    /// The fault bits of the newest state ([`wire::JointState::faults`]).
+    plant_faults: u32,
     telemetry_period_ns: u64,
     next_telemetry_ns: u64,
     telemetry: Telemetry,
@@ -270,6 +272,7 @@ impl<'a, const N: usize> Loop<'a, N> {
             command_sequence: 0,
             session: 0,
             last_state_sequence: 0,
+            plant_faults: 0,
             telemetry_period_ns: (1e9 / cfg.telemetry_hz) as u64,
             next_telemetry_ns: start_ns,
             telemetry,
@@ -304,12 +307,22 @@ impl<'a, const N: usize> Loop<'a, N> {
         self.command_sequence + 2 * self.telemetry.sequence
     }
 
-    /// A stop for the signal or the end of the run, if either has come.
-    pub(super) fn check_stop(&self, stop: &core::sync::atomic::AtomicBool) -> Result<(), Stop> {
+    /// A stop for the signal or the end of the run, if either has come. A run whose
+    /// duration ends before the plant ever obeyed it did not run: that end is the plant's
+    /// refusal ([`Fault::PlantFault`]), not a success, however short the run.
+    pub(super) fn check_stop(&mut self, stop: &core::sync::atomic::AtomicBool) -> Result<(), Stop> {
         if stop.load(core::sync::atomic::Ordering::Relaxed) {
             return Err(Stop::Signal);
         }
         if self.max_k.is_some_and(|m| self.k > m) {
+            if matches!(
+                self.lifecycle,
+                Lifecycle::WaitingForPlant | Lifecycle::TakingOver
+            ) {
+                return Err(self.fault(Fault::PlantFault {
+                    flags: self.plant_faults,
+                }));
+            }
             return Err(Stop::Duration);
         }
         Ok(())
@@ -413,6 +426,7 @@ impl<'a, const N: usize> Loop<'a, N> {
     /// it; the fault if the plant refuses us or obeys someone else.
     fn follow_session(&mut self, state: &wire::JointState) -> Option<Fault> {
         let safe = state.status.contains(StatusFlags::SAFE_STATE);
+        self.plant_faults = state.faults.bits();
         let refused = Fault::PlantFault {
             flags: state.faults.bits(),
         };

@@ -612,11 +612,11 @@ fn a_robot_reflex_is_a_named_fault_and_no_torque_follows() {
     });
     assert!(s.status.contains(StatusFlags::SAFE_STATE));
     drop(fake);
-    // (This controller is not told: it claims again every tick and each claim is refused;
-    // it ends after its duration. The robot side is what is checked here.)
+    // A new controller's claims are refused every tick; its run fails (RUNTIME.md, take-over
+    // rule), even though its duration ends before the take-over time.
     let mut again = controller(test, &scenario, &["--duration", "1"]);
     let status = again.wait(Duration::from_secs(30));
-    println!("{test}: a controller after the reflex ended with {status}");
+    assert_eq!(status.code(), Some(5), "refused, a fault: {}", again.log());
     let log = bridge.log();
     assert!(log.contains("torque mode refused"), "{log}");
     assert!(
