@@ -16,7 +16,8 @@ pub fn pose_row(x: &Pose) -> [f64; 7] {
 
 impl<const N: usize> Command<N> {
     /// This command as the row of the tick at `t` [s] that answered state
-    /// `state_sequence`, with the joint state `state` it is recorded with.
+    /// `state_sequence`, with the joint state `state` it is recorded with (the loop
+    /// timings left 0: the loop adds them).
     #[must_use]
     pub fn to_row(&self, t: f64, state_sequence: u64, state: &ArmState<N>) -> Row {
         let mut row = Row::ZERO;
@@ -35,6 +36,17 @@ impl<const N: usize> Command<N> {
         ];
         let v = &e.velocity;
         row.velocity_error = [v.ang.x, v.ang.y, v.ang.z, v.lin.x, v.lin.y, v.lin.z];
+        // The tip point's twists: the desired one, and the measured one as desired − error.
+        let d = self.reference.point();
+        let (w, p) = (d.angular_velocity, d.velocity);
+        row.desired_twist = [w.x, w.y, w.z, p.x, p.y, p.z];
+        for (a, (d, e)) in row
+            .actual_twist
+            .iter_mut()
+            .zip(row.desired_twist.iter().zip(&row.velocity_error))
+        {
+            *a = d - e;
+        }
         row.q[..N].copy_from_slice(state.q.as_slice());
         row.qd[..N].copy_from_slice(state.qd.as_slice());
         row.tau[..N].copy_from_slice(self.tau.as_slice());

@@ -4,12 +4,15 @@
 //! small reference count per sample it sends (`ChunkMutSharedState`, upstream issue
 //! eclipse-iceoryx/iceoryx2#101), so the count must equal the samples sent, no more.
 //! (Connection set-up allocates too; the daemon does it before the loop, `Ports::connect`.)
+//! With an MCAP recording on, the loop's count is the same: it only pushes fixed-size
+//! entries into the preallocated queue; the writer thread (not counted) encodes them.
 
 use controller::daemon::config::{DaemonArgs, DaemonConfig, Timing};
 use controller::daemon::control_loop::{Loop, Stop};
 use controller::daemon::handshake;
 use controller::scenario::ControlSections;
 use controller::step::Controller;
+use model::record::{Columns, Header};
 use model::scenario::Scenario;
 use protocol::ipc::{ControllerPorts, Namespace};
 use std::sync::atomic::AtomicBool;
@@ -21,8 +24,19 @@ static GLOBAL: test_support::alloc::Counting = test_support::alloc::Counting;
 
 #[test]
 fn the_loop_allocates_only_what_iceoryx2_allocates_per_sample() {
+    allocations_of_a_run("daemon_alloc", false);
+}
+
+#[test]
+fn recording_mcap_adds_no_allocation_to_the_loop() {
+    allocations_of_a_run("daemon_alloc_mcap", true);
+}
+
+/// A 5 s lockstep run of the loop under the counting allocator, recording MCAP if
+/// `record`; checks the count and, recording, that every tick reached the file.
+fn allocations_of_a_run(test: &str, record: bool) {
     let scenario = repo("configs/scenarios/paper.toml");
-    let prefix = prefix("daemon_alloc");
+    let prefix = prefix(test);
     let mut plant = Proc::start(
         &bin("rac-plant"),
         &[
@@ -34,7 +48,7 @@ fn the_loop_allocates_only_what_iceoryx2_allocates_per_sample() {
             "--duration",
             "5",
         ],
-        &scratch("daemon_alloc"),
+        &scratch(test),
         &[],
     );
     let args = DaemonArgs {
@@ -55,13 +69,22 @@ fn the_loop_allocates_only_what_iceoryx2_allocates_per_sample() {
         .expect("the plant's description");
     // As the daemon does: connect to the plant's ports before the loop starts.
     ports.connect().unwrap();
+    let file = scratch(test).join("run.mcap");
+    let header = Header::new(loaded.chain.joint_names.clone(), Columns::Tracking);
+    let (recording, writer) = match record {
+        true => {
+            let (r, w) = model::record::start(&file, header, 4096).unwrap();
+            (Some(r), Some(w))
+        }
+        false => (None, None),
+    };
     let mut control = Loop::new(
         &cfg,
         &ports,
         controller,
         loaded.control_period(),
         &description,
-        None,
+        recording,
     );
 
     let (stop, allocations) = test_support::alloc::count(|| control.run(&stop));
@@ -76,4 +99,12 @@ fn the_loop_allocates_only_what_iceoryx2_allocates_per_sample() {
         "allocations in {ticks} ticks beyond one per sample sent (a plant silent for 50 ms \
          makes the loop clean up dead nodes, which allocates: did the machine stall?)"
     );
+    if let Some(writer) = writer {
+        drop(control.recording.take());
+        let summary = writer.finish().unwrap();
+        assert_eq!((summary.rows, summary.dropped), (ticks, 0));
+        let recorded = model::record::mcap::read(&file).unwrap();
+        assert_eq!(recorded.rows.len() as u64, ticks);
+        assert!(recorded.telemetry > 0, "telemetry recorded too");
+    }
 }

@@ -61,8 +61,8 @@ pub struct PlantArgs {
     /// Stop after this much plant time [s]; default: run until SIGINT/SIGTERM.
     #[arg(long)]
     pub duration: Option<f64>,
-    /// Write every published state's true joint state and the torque applied after it as
-    /// CSV (`model::record`) to this file.
+    /// Write every published state's true joint state and the torque applied after it to
+    /// this file: MCAP if its name ends in `.mcap`, else CSV (`model::record`).
     #[arg(long)]
     pub record: Option<PathBuf>,
     /// Check the scenario and the flags, print a summary and exit.
@@ -277,10 +277,7 @@ fn run_n<const N: usize>(
     let recording = match &args.record {
         Some(file) => Some(record::start(
             file,
-            Header {
-                joints: driver.info().joint_names.clone(),
-                columns: Columns::Joints,
-            },
+            plant_header(driver.info().joint_names.clone()),
             (2.0 * checked.sensor_rate_hz).max(4096.0) as usize,
         )?),
         None => None,
@@ -306,6 +303,15 @@ fn run_n<const N: usize>(
         }
     }
     Ok(())
+}
+
+/// A plant's recording header: its joints, each row a published state and the torque
+/// applied after it (MCAP: `source` = this binary).
+fn plant_header(joints: Vec<String>) -> Header {
+    let mut header = Header::new(joints, Columns::Joints);
+    let source = std::env::args().next().unwrap_or_default();
+    header.metadata.insert("source".into(), source);
+    header
 }
 
 fn log_report(r: &RunReport, lockstep: bool) {

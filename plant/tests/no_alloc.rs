@@ -91,10 +91,7 @@ fn counted_run(test: &'static str, pacing: Pacing, duration: f64) -> (u64, RunRe
         instance_id: 42,
     };
     let file = test_support::scratch(test).join("record.csv");
-    let header = Header {
-        joints: s.chain.joint_names.clone(),
-        columns: Columns::Joints,
-    };
+    let header = Header::new(s.chain.joint_names.clone(), Columns::Joints);
     let (recording, writer) = record::start(&file, header, 4096).unwrap();
     // The controller's ports first, so that the plant connects to them in its set-up.
     let ctl = controller(test, done, script);

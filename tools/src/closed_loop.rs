@@ -77,10 +77,7 @@ impl RunLog {
     /// The time series' header (every column).
     #[must_use]
     pub fn header(&self) -> Header {
-        Header {
-            joints: self.joints.clone(),
-            columns: Columns::Tracking,
-        }
+        Header::new(self.joints.clone(), Columns::Tracking)
     }
 
     /// Table 1's figures over t ∈ (from, to] [s].

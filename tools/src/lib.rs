@@ -1,7 +1,8 @@
 //! The tools around the system: the `rac` command (`cmd`, one module per verb: `model`,
-//! `sim`, `accuracy`, `report`, `sweep`, `monitor`, `demo`), `rac-bench` (`bench`), and
-//! what they share: the in-process closed loop (`closed_loop`), the simulator's step
-//! against its reference (`accuracy`), Table 1 (`table1`), the gain sweep (`sweep`), the
+//! `sim`, `accuracy`, `report`, `replay`, `sweep`, `monitor`, `demo`), `rac-bench`
+//! (`bench`), and what they share: the in-process closed loop (`closed_loop`), the
+//! simulator's step against its reference (`accuracy`), Table 1 (`table1`), the replay
+//! of a recording (`replay`), the gain sweep (`sweep`), the
 //! figures (`plots`), argument parsers (`cli`).
 #![warn(missing_docs)]
 
@@ -11,5 +12,6 @@ pub mod cli;
 pub mod closed_loop;
 pub mod cmd;
 pub mod plots;
+pub mod replay;
 pub mod sweep;
 pub mod table1;

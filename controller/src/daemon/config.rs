@@ -60,7 +60,8 @@ pub struct DaemonArgs {
     /// blocking (for a plant on another core: no wake-up when it publishes in time).
     #[arg(long)]
     pub spin_us: Option<f64>,
-    /// Write the tracking time series (CSV) here at exit.
+    /// Record the run here: MCAP if the name ends in `.mcap` (every channel, the URDF and
+    /// the scenario; `model::record::mcap`), else CSV (the tracking time series).
     #[arg(long)]
     pub record: Option<PathBuf>,
     /// Print the run's summary (tracking and latency) as one JSON line at exit.

@@ -12,7 +12,7 @@ use crate::law::Law;
 use crate::metrics::{TickFigures, TrackingStats};
 use crate::step::{Command, Controller};
 use model::ArmState;
-use model::record::Recording;
+use model::record::{Event, EventKind, Recording};
 use nalgebra::SVector;
 use protocol::controller_to_monitor::{
     ControlLaw, HistogramSnapshot, Metric, Telemetry, TimingMode,
@@ -362,7 +362,16 @@ impl<'a, const N: usize> Loop<'a, N> {
         self.controller.latch(fault);
         self.lifecycle = Lifecycle::Faulted;
         self.faults += 1;
+        self.note(EventKind::Fault, format_args!("{fault}"));
         Stop::Fault(fault)
+    }
+
+    /// Records an event at this tick's time, if recording (wait-free, no allocation).
+    pub fn note(&mut self, kind: EventKind, text: core::fmt::Arguments<'_>) {
+        let t = self.k as f64 * self.period;
+        if let Some(r) = &mut self.recording {
+            r.push_event(&Event::new(t, kind, text));
+        }
     }
 
     /// Checks the state's freshness, plausibility and the plant's flags and session;
@@ -452,6 +461,7 @@ impl<'a, const N: usize> Loop<'a, N> {
     /// One control tick on `state`, woken at `wake` [ns] `lateness` [ns] after its due time.
     #[inline]
     pub fn tick(&mut self, state: &wire::JointState, wake: u64, lateness: u64) -> Result<(), Stop> {
+        let before = self.lifecycle;
         let age = wake.saturating_sub(state.timestamp_ns);
         self.check_state(state, age)?;
         let measured = ArmState {
@@ -463,27 +473,34 @@ impl<'a, const N: usize> Loop<'a, N> {
         if self.lifecycle == Lifecycle::WaitingForPlant {
             self.lifecycle = Lifecycle::TakingOver;
         }
+        if self.lifecycle != before {
+            let now = self.lifecycle;
+            self.note(EventKind::Lifecycle, format_args!("{before:?} -> {now:?}"));
+        }
         let wire_cmd = self.command(state.sequence, &command);
         self.ports.send_command(&wire_cmd)?;
         let sent = monotonic_ns();
 
-        self.times.record(Metric::WakeLateness, lateness);
-        self.times
-            .record(Metric::ComputeTime, wire_cmd.timestamp_ns - wake);
-        self.times.record(Metric::StateAge, age);
-        self.times.record(
-            Metric::StateToTorque,
+        // In Metric::ALL's order.
+        let times = [
+            lateness,
+            wire_cmd.timestamp_ns - wake,
+            age,
             wire_cmd.timestamp_ns.saturating_sub(state.timestamp_ns),
-        );
+        ];
+        for (m, ns) in Metric::ALL.into_iter().zip(times) {
+            self.times.record(m, ns);
+        }
         self.ticks += 1;
         self.freshness.ticked_on(state.sequence);
         self.telemetry.last_state_sequence = state.sequence;
         self.telemetry.last_command_sequence = self.command_sequence;
         match &command {
-            Ok(c) => self.account(t, state.sequence, &measured, c),
+            Ok(c) => self.account(t, state.sequence, &measured, c, times),
             Err(f) => {
                 self.lifecycle = Lifecycle::Faulted;
                 self.faults += 1;
+                self.note(EventKind::Fault, format_args!("{f}"));
                 self.publish_telemetry(sent, Some(*f))?;
                 return Err(Stop::Fault(*f));
             }
@@ -522,8 +539,16 @@ impl<'a, const N: usize> Loop<'a, N> {
         cmd
     }
 
-    /// Tracking statistics, telemetry and the record of a successful step.
-    fn account(&mut self, t: f64, state_sequence: u64, measured: &ArmState<N>, c: &Command<N>) {
+    /// Tracking statistics, telemetry and the record (with the tick's `times` [ns], in
+    /// [`Metric::ALL`]'s order) of a successful step.
+    fn account(
+        &mut self,
+        t: f64,
+        state_sequence: u64,
+        measured: &ArmState<N>,
+        c: &Command<N>,
+        times: [u64; 4],
+    ) {
         let (pos, orient) = (c.tracking.position_norm(), c.tracking.orientation_angle());
         let joints = self.controller.chain().joints();
         self.tracking.add(&TickFigures {
@@ -548,7 +573,9 @@ impl<'a, const N: usize> Loop<'a, N> {
         self.telemetry.tip_position_desired_m = [pd.x, pd.y, pd.z];
         self.telemetry.tip_position_actual_m = [pc.x, pc.y, pc.z];
         if let Some(r) = &mut self.recording {
-            r.push(&c.to_row(t, state_sequence, measured));
+            let mut row = c.to_row(t, state_sequence, measured);
+            row.times_ns = times;
+            r.push(&row);
         }
     }
 
@@ -576,6 +603,9 @@ impl<'a, const N: usize> Loop<'a, N> {
         t.state_to_torque = self.times.stats(Metric::StateToTorque);
         self.snapshot.sequence = t.sequence;
         self.times.take_interval(&mut self.snapshot, now);
+        if let Some(r) = &mut self.recording {
+            r.push_telemetry(&self.telemetry);
+        }
         self.ports.send_telemetry(&self.telemetry)?;
         self.ports.send_histograms(&self.snapshot)
     }

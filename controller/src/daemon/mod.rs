@@ -21,7 +21,9 @@ use control_loop::{Freshness, Loop, Stop};
 use core::time::Duration;
 use handshake::{Mismatch, Wait};
 use model::check::Invalid;
-use model::record::{self, Columns, Header, RecordError, RecordSummary, Recording};
+use model::record::{
+    self, Attachment, Columns, EventKind, Header, RecordError, RecordSummary, Recording,
+};
 use model::scenario::{ConfigError, Scenario};
 use protocol::controller_to_monitor::Metric;
 use protocol::controller_to_plant::Mode;
@@ -139,10 +141,7 @@ fn run_n<const N: usize>(
     let recording = match &cfg.record {
         Some(file) => Some(record::start(
             file,
-            Header {
-                joints: scenario.chain.joint_names.clone(),
-                columns: Columns::Tracking,
-            },
+            record_header(cfg, scenario, controller.settings().law.name())?,
             record_capacity(scenario.control_rate_hz),
         )?),
         None => None,
@@ -181,6 +180,32 @@ fn run_n<const N: usize>(
         ExitStatus::Clean => Ok(()),
         _ => Err(DaemonError::Stopped(report.stop)),
     }
+}
+
+/// The recording's header: the joints, what the run is (`scenario`: the scenario file's
+/// absolute path, `law`, `timing`, `control_rate_hz`, `source`), the URDF and the scenario
+/// as attachments (MCAP).
+fn record_header(
+    cfg: &DaemonConfig,
+    scenario: &Scenario,
+    law: &str,
+) -> Result<Header, RecordError> {
+    let mut header = Header::new(scenario.chain.joint_names.clone(), Columns::Tracking);
+    let path = std::fs::canonicalize(&scenario.file).unwrap_or_else(|_| scenario.file.clone());
+    let urdf = path.parent().unwrap_or(std::path::Path::new(".")).join(&scenario.robot.urdf);
+    let m = &mut header.metadata;
+    m.insert("source".into(), "rac-controller".into());
+    m.insert("scenario".into(), path.display().to_string());
+    m.insert("law".into(), law.into());
+    m.insert("timing".into(), format!("{:?}", cfg.timing).to_lowercase());
+    m.insert("control_rate_hz".into(), format!("{:e}", scenario.control_rate_hz));
+    if record::is_mcap(cfg.record.as_deref().unwrap_or(std::path::Path::new(""))) {
+        header.attachments = vec![
+            Attachment::read(&urdf, "robot.urdf", record::mcap::URDF_MEDIA_TYPE)?,
+            Attachment::read(&path, "scenario.toml", "application/toml")?,
+        ];
+    }
+    Ok(header)
 }
 
 /// Rows the record queue holds: two seconds of ticks, at least 4096.
@@ -261,6 +286,11 @@ impl Report {
                 "tracking": self.tracking,
                 "wake_latency_us": wake, "compute_us": compute,
                 "state_age_us": age, "state_to_torque_us": to_torque,
+                "record": match recorded {
+                    Some(Ok(s)) => serde_json::json!({ "rows": s.rows, "dropped": s.dropped }),
+                    Some(Err(e)) => serde_json::json!({ "error": e.to_string() }),
+                    None => serde_json::Value::Null,
+                },
             });
             println!("{summary}");
         }
@@ -304,6 +334,7 @@ fn control_thread<const N: usize>(
     info!(law, rate_hz = 1.0 / period, timing = ?cfg.timing, joints = N, "plant accepted, control running");
 
     let reason = control.run(stop);
+    control.note(EventKind::Stop, format_args!("{reason}"));
     // A lockstep plant steps on the answer to its last state; a final command now would
     // overwrite that answer (the torque topic keeps only the newest sample).
     let lockstep_done = reason == Stop::Duration && cfg.timing == Timing::Lockstep;

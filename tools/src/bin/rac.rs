@@ -3,7 +3,7 @@
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
-use tools::cmd::{accuracy, demo, model, monitor, report, sim, sweep};
+use tools::cmd::{accuracy, demo, model, monitor, replay, report, sim, sweep};
 
 #[derive(Parser)]
 #[command(
@@ -33,6 +33,9 @@ enum Command {
     /// Reproduce the paper's Table 1 in simulation, with time series (CSV) and figures
     /// (PNG); or report on a recorded run (`--from`).
     Report(report::ReportArgs),
+    /// Replay a controller's MCAP recording through a fresh control step, open loop, and
+    /// compare its torques with the recorded ones bit for bit.
+    Replay(replay::ReplayArgs),
     /// Watch a running controller: loop rate, faults, timing percentiles, tracking errors.
     Monitor(monitor::MonitorArgs),
 }
@@ -44,6 +47,7 @@ fn main() -> ExitCode {
         Command::Accuracy(args) => rt::exit::exit(accuracy::run(&args)),
         Command::Sweep(args) => rt::exit::exit(sweep::run(&args)),
         Command::Report(args) => rt::exit::exit(report::run(&args)),
+        Command::Replay(args) => rt::exit::exit(replay::run(&args)),
         Command::Demo(args) => demo::main(&args),
         Command::Monitor(args) => monitor::main(&args),
     }

@@ -39,7 +39,8 @@ pub struct DemoArgs {
     /// Run without SCHED_FIFO, pinning and locked memory.
     #[arg(long)]
     pub no_rt: bool,
-    /// Directory for the logs, the controller's time series and the interval log.
+    /// Directory for the logs, the controller's recording (`controller.mcap`) and the
+    /// interval log.
     #[arg(long, default_value = "out/demo")]
     pub out: PathBuf,
 }
@@ -117,7 +118,7 @@ fn run(args: &DemoArgs) -> Result<ExitCode, String> {
         .unwrap_or_else(|| format!("rac/demo/{}", std::process::id()));
     let stop = rt::signal::stop_flag().map_err(|e| e.to_string())?;
     let (plant_log, controller_log) = (args.out.join("plant.log"), args.out.join("controller.log"));
-    let record = args.out.join("controller.csv");
+    let record = args.out.join("controller.mcap");
     println!(
         "rac demo: {} on prefix {prefix}, {duration} s in real time",
         args.scenario.display()
@@ -168,7 +169,7 @@ fn run(args: &DemoArgs) -> Result<ExitCode, String> {
         Err(e) => println!("monitor: {e}"),
     }
     println!(
-        "time series: {}; latency interval log: {}",
+        "recording (MCAP: Foxglove, PlotJuggler, `rac report --from`, `rac replay`): {}; latency interval log: {}",
         record.display(),
         hlog.display()
     );

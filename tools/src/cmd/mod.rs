@@ -5,6 +5,7 @@ pub mod accuracy;
 pub mod demo;
 pub mod model;
 pub mod monitor;
+pub mod replay;
 pub mod report;
 pub mod sim;
 pub mod sweep;

@@ -1,6 +1,8 @@
 //! `rac report`: the paper's Table 1 reproduced in simulation (`crate::table1`), with the
-//! time series (CSV) and the figures (PNG); or, `--from FILE`, Table 1's measures and the
-//! figures of a recorded run (what the daemon's `--record` wrote, against any plant).
+//! time series (CSV) and the figures (PNG); or, `--from FILE`, Table 1's measures, the
+//! time series (CSV) and the figures of a recorded run (what the daemon's `--record`
+//! wrote, MCAP or CSV, against any plant), with the statistics code of the live run
+//! (`closed_loop::summarize`, the daemon's `TrackingStats`).
 
 use crate::closed_loop::{self, RunLog};
 use crate::plots;
@@ -15,7 +17,7 @@ pub struct ReportArgs {
     /// Report file: scenario, runs (law, gains, the paper's figures), mismatch sets.
     #[arg(long, default_value = "configs/report/table1.toml")]
     pub config: PathBuf,
-    /// A recorded time series (`rac-controller --record`) to report on instead.
+    /// A recording (`rac-controller --record`, MCAP or CSV) to report on instead.
     #[arg(long)]
     pub from: Option<PathBuf>,
     /// The measures' window start [s] for `--from` (it ends with the recording).
@@ -39,7 +41,9 @@ impl HasExitStatus for ReportError {
     fn exit_status(&self) -> ExitStatus {
         match self {
             Self::Config(_) => ExitStatus::Config,
-            Self::Record(model::record::RecordError::Format { .. }) => ExitStatus::Config,
+            Self::Record(
+                model::record::RecordError::Format { .. } | model::record::RecordError::Mcap { .. },
+            ) => ExitStatus::Config,
             _ => ExitStatus::Runtime,
         }
     }
@@ -73,7 +77,7 @@ pub fn run(args: &ReportArgs) -> Result<(), ReportError> {
 
 /// Table 1's measures and the figures of one recorded run.
 fn from_recording(args: &ReportArgs, file: &std::path::Path) -> Result<(), ReportError> {
-    let (header, rows) = record::read_csv(file)?;
+    let (header, rows) = record::read(file)?;
     let end = rows.last().map_or(0.0, |r| r.t);
     let summary = closed_loop::summarize(&rows, header.joints.len(), None, (args.window_from, end));
     let log = RunLog {
@@ -102,6 +106,15 @@ fn from_recording(args: &ReportArgs, file: &std::path::Path) -> Result<(), Repor
         );
     }
     if !args.no_files {
+        std::fs::create_dir_all(&args.out).map_err(|e| ReportError::Write {
+            file: args.out.clone(),
+            reason: e.to_string(),
+        })?;
+        if record::is_mcap(file) {
+            let stem = file.file_stem().unwrap_or_default().to_string_lossy();
+            let csv = args.out.join(format!("{stem}.csv"));
+            record::write_csv(&csv, &record::Header::new(log.joints.clone(), header.columns), &log.rows)?;
+        }
         let label = file.display().to_string();
         let curves = [plots::Curve {
             label: &label,

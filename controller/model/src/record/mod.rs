@@ -1,17 +1,20 @@
 //! The time series of a run (std): one [`Row`] per control tick (or per published state,
-//! for a plant), one writer and one reader, so that what the daemon, a plant or the
-//! in-process simulation records, `rac report` reads.
+//! for a plant), with the run's events and telemetry; one writer and one reader per
+//! format, so that what the daemon, a plant or the in-process simulation records,
+//! `rac report` and `rac replay` read.
 //!
-//! Live, nothing of it is in the hot path: the loop hands each fixed-size [`Row`] to a
-//! [`Recording`], a preallocated wait-free single-producer queue, and never waits; a
-//! writer thread ([`RecordWriter`]) encodes and writes the rows. A full queue drops the
-//! row and counts it (never silently); a write failure (a full disk) is kept and reported
-//! by [`RecordWriter::finish`], so a run cannot end as a success with a truncated file.
-//! The file is created at start, so a path that cannot be written is refused before the
-//! run begins.
+//! Live, nothing of it is in the hot path: the loop hands each fixed-size entry (a
+//! [`Row`], an [`Event`], a telemetry sample) to a [`Recording`], a preallocated
+//! wait-free single-producer queue, and never waits; a writer thread ([`RecordWriter`])
+//! encodes and writes them. A full queue drops the entry and counts it (never silently);
+//! a write failure (a full disk) is kept and reported by [`RecordWriter::finish`], so a
+//! run cannot end as a success with a truncated file. The file is created at start, so a
+//! path that cannot be written is refused before the run begins.
 //!
-//! CSV: a header naming every column, then one line per row; numbers as Rust's `{:e}`
-//! (the shortest text that parses back to the same `f64`). Columns, in order:
+//! Two formats, chosen by the file's extension: `.mcap` ([`mcap`], every channel: what
+//! Foxglove and PlotJuggler open), anything else CSV (the rows only). CSV: a header
+//! naming every column, then one line per row; numbers as Rust's `{:e}` (the shortest
+//! text that parses back to the same `f64`). Columns, in order:
 //!
 //! | group | columns |
 //! |---|---|
@@ -19,14 +22,16 @@
 //! | [`Columns::Tracking`] | `desired_px…pz` [m], `desired_qw…qz`, `actual_…` likewise, `pos_err_x…z` [m], `orient_err_x…z` [rad, rotation vector], `vel_err_wx…wz` [rad/s], `vel_err_vx…vz` [m/s] |
 //! | always | `q_<joint>`…, `qd_<joint>`…, `tau_<joint>`… (rad or m, rad/s or m/s, N·m or N), `saturated` (bit i: joint i's torque clamped) |
 
+mod live;
+pub mod mcap;
+
+pub use live::{Event, EventKind, RecordSummary, RecordWriter, Recording, start};
+
 use protocol::MAX_JOINTS;
+use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::thread::JoinHandle;
-use std::time::Duration;
 
 /// One tick of a run. Joint arrays hold `joint_count` valid entries (then 0).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -51,6 +56,14 @@ pub struct Row {
     pub tau: [f64; MAX_JOINTS],
     /// Bit i set when joint i's torque was saturated.
     pub saturated: u32,
+    /// Desired tip-point twist: ω_d [rad/s], then ṗ_d [m/s], base frame (MCAP only).
+    pub desired_twist: [f64; 6],
+    /// Measured tip-point twist, likewise: ω_c, ṗ_c (MCAP only).
+    pub actual_twist: [f64; 6],
+    /// The tick's loop timings [ns] in `protocol::controller_to_monitor::Metric::ALL`'s
+    /// order: wake-up lateness, compute, state age, state → torque (MCAP only; 0 where
+    /// not measured).
+    pub times_ns: [u64; 4],
 }
 
 impl Row {
@@ -66,6 +79,9 @@ impl Row {
         qd: [0.0; MAX_JOINTS],
         tau: [0.0; MAX_JOINTS],
         saturated: 0,
+        desired_twist: [0.0; 6],
+        actual_twist: [0.0; 6],
+        times_ns: [0; 4],
     };
 
     /// ‖p_d − p_c‖ [m].
@@ -99,6 +115,40 @@ pub struct Header {
     pub joints: Vec<String>,
     /// The column groups.
     pub columns: Columns,
+    /// About the run (MCAP: the `rac` metadata record), e.g. `scenario` (its path),
+    /// `law`, `timing`, `period_s`, `source`.
+    pub metadata: BTreeMap<String, String>,
+    /// Files kept with the run (MCAP attachments): the robot's URDF, the scenario.
+    pub attachments: Vec<Attachment>,
+}
+
+/// A file kept with a recording.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Attachment {
+    /// Its name (the file's name, or a role such as `scenario.toml`).
+    pub name: String,
+    /// Its media type (`application/xml`, `application/toml`).
+    pub media_type: String,
+    /// Its bytes.
+    pub data: Vec<u8>,
+}
+
+impl Attachment {
+    /// Reads `file` as the attachment `name`.
+    ///
+    /// # Errors
+    /// [`RecordError::Io`] naming the file.
+    pub fn read(file: &Path, name: &str, media_type: &str) -> Result<Self, RecordError> {
+        let data = std::fs::read(file).map_err(|e| RecordError::Io {
+            file: file.to_owned(),
+            reason: e.to_string(),
+        })?;
+        Ok(Self {
+            name: name.to_owned(),
+            media_type: media_type.to_owned(),
+            data,
+        })
+    }
 }
 
 /// A time series that cannot be written or read.
@@ -121,6 +171,15 @@ pub enum RecordError {
         /// 1-based line.
         line: usize,
         /// What was expected.
+        reason: String,
+    },
+    /// The file is not an MCAP recording of this project, or a message is not what its
+    /// topic holds.
+    #[error("{file}: {reason}")]
+    Mcap {
+        /// The file.
+        file: PathBuf,
+        /// What is wrong, naming the topic, the message and the field.
         reason: String,
     },
     /// More joint names than a row holds.
@@ -146,6 +205,17 @@ const POSE_ERROR: [&str; 6] = [
 const VELOCITY_ERROR: [&str; 6] = ["wx", "wy", "wz", "vx", "vy", "vz"];
 
 impl Header {
+    /// A header without metadata or attachments.
+    #[must_use]
+    pub fn new(joints: Vec<String>, columns: Columns) -> Self {
+        Self {
+            joints,
+            columns,
+            metadata: BTreeMap::new(),
+            attachments: Vec::new(),
+        }
+    }
+
     /// The CSV header line (without the newline).
     #[must_use]
     pub fn line(&self) -> String {
@@ -185,7 +255,7 @@ impl Header {
         let _ = writeln!(out, ",{}", row.saturated);
     }
 
-    fn check(&self) -> Result<(), RecordError> {
+    pub(crate) fn check(&self) -> Result<(), RecordError> {
         if self.joints.len() > MAX_JOINTS {
             return Err(RecordError::TooManyJoints {
                 count: self.joints.len(),
@@ -217,7 +287,26 @@ pub fn write_csv(file: &Path, header: &Header, rows: &[Row]) -> Result<(), Recor
     out.flush().map_err(io)
 }
 
-/// Reads a time series this module wrote.
+/// True if `file` names an MCAP recording (its extension is `mcap`), else CSV.
+#[must_use]
+pub fn is_mcap(file: &Path) -> bool {
+    file.extension().is_some_and(|e| e.eq_ignore_ascii_case("mcap"))
+}
+
+/// Reads a recording of either format (by [`is_mcap`]): its header and rows.
+///
+/// # Errors
+/// [`RecordError`] naming the file.
+pub fn read(file: &Path) -> Result<(Header, Vec<Row>), RecordError> {
+    if is_mcap(file) {
+        let r = mcap::read(file)?;
+        Ok((r.header, r.rows))
+    } else {
+        read_csv(file)
+    }
+}
+
+/// Reads a CSV time series this module wrote.
 ///
 /// # Errors
 /// [`RecordError`] naming the file and the line.
@@ -246,7 +335,7 @@ pub fn read_csv(file: &Path) -> Result<(Header, Vec<Row>), RecordError> {
         .filter_map(|n| n.strip_prefix("q_"))
         .map(str::to_owned)
         .collect();
-    let header = Header { joints, columns };
+    let header = Header::new(joints, columns);
     if header.line() != first {
         return Err(bad(1, format!("expected the header {:?}", header.line())));
     }
@@ -300,154 +389,13 @@ pub fn read_csv(file: &Path) -> Result<(Header, Vec<Row>), RecordError> {
     Ok((header, rows))
 }
 
-/// How long the writer thread sleeps when the queue is empty.
-const WRITER_PERIOD: Duration = Duration::from_millis(10);
-
-struct Shared {
-    done: AtomicBool,
-    failed: AtomicBool,
-    dropped: AtomicU64,
-}
-
-/// The loop's side of a live recording: a wait-free push of fixed-size rows.
-pub struct Recording {
-    producer: rtrb::Producer<Row>,
-    shared: Arc<Shared>,
-}
-
-impl Recording {
-    /// Hands `row` to the writer; never waits, never allocates. A full queue drops the
-    /// row and counts it.
-    #[inline]
-    pub fn push(&mut self, row: &Row) {
-        if self.producer.push(*row).is_err() {
-            self.shared.dropped.fetch_add(1, Ordering::Relaxed);
-        }
-    }
-
-    /// True once the writer failed (the rows after it are lost): the run must not end
-    /// as a success.
-    #[must_use]
-    pub fn failed(&self) -> bool {
-        self.shared.failed.load(Ordering::Relaxed)
-    }
-}
-
-/// The writer thread of a live recording.
-pub struct RecordWriter {
-    thread: JoinHandle<Result<u64, RecordError>>,
-    shared: Arc<Shared>,
-}
-
-/// What a finished recording kept.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct RecordSummary {
-    /// Rows written.
-    pub rows: u64,
-    /// Rows dropped because the queue was full.
-    pub dropped: u64,
-}
-
-/// Creates `file` (now: a path that cannot be written is refused before the run), writes
-/// the header and starts the writer thread with a queue of `capacity` rows. Start it
-/// from a thread without real-time settings: the writer inherits them.
-///
-/// # Errors
-/// [`RecordError`] if the file cannot be created or the thread started.
-pub fn start(
-    file: &Path,
-    header: Header,
-    capacity: usize,
-) -> Result<(Recording, RecordWriter), RecordError> {
-    header.check()?;
-    let io = |file: &Path, e: std::io::Error| RecordError::Io {
-        file: file.to_owned(),
-        reason: e.to_string(),
-    };
-    let mut out = BufWriter::new(std::fs::File::create(file).map_err(|e| io(file, e))?);
-    writeln!(out, "{}", header.line()).map_err(|e| io(file, e))?;
-    let (producer, mut consumer) = rtrb::RingBuffer::new(capacity.max(1));
-    let shared = Arc::new(Shared {
-        done: AtomicBool::new(false),
-        failed: AtomicBool::new(false),
-        dropped: AtomicU64::new(0),
-    });
-    let writer_shared = Arc::clone(&shared);
-    let path = file.to_owned();
-    let thread = std::thread::Builder::new()
-        .name("rac-record".into())
-        .spawn(move || {
-            let mut line = String::with_capacity(4096);
-            let mut rows = 0;
-            let result = 'writer: loop {
-                let done = writer_shared.done.load(Ordering::Acquire);
-                let mut wrote = false;
-                while let Ok(row) = consumer.pop() {
-                    line.clear();
-                    header.encode(&row, &mut line);
-                    if let Err(e) = out.write_all(line.as_bytes()) {
-                        break 'writer Err(e);
-                    }
-                    rows += 1;
-                    wrote = true;
-                }
-                // Each batch reaches the file at once, so a full disk shows within one
-                // writer period, not at the end of the run.
-                if wrote && let Err(e) = out.flush() {
-                    break 'writer Err(e);
-                }
-                if done && consumer.is_empty() {
-                    break out.flush().and_then(|()| out.get_ref().sync_data());
-                }
-                if !wrote {
-                    std::thread::sleep(WRITER_PERIOD);
-                }
-            };
-            result.map(|()| rows).map_err(|e| {
-                writer_shared.failed.store(true, Ordering::Relaxed);
-                let e = io(&path, e);
-                tracing::error!(
-                    rows_written = rows,
-                    "recording failed: {e}; the rows from now on are lost and the run will end with a non-zero exit status"
-                );
-                e
-            })
-        })
-        .map_err(|_| RecordError::Thread)?;
-    Ok((
-        Recording {
-            producer,
-            shared: Arc::clone(&shared),
-        },
-        RecordWriter { thread, shared },
-    ))
-}
-
-impl RecordWriter {
-    /// Ends the recording, once the loop has stopped pushing: writes what is queued,
-    /// flushes and syncs the file.
-    ///
-    /// # Errors
-    /// [`RecordError::Io`] if any write failed (the file is then incomplete).
-    pub fn finish(self) -> Result<RecordSummary, RecordError> {
-        self.shared.done.store(true, Ordering::Release);
-        let rows = self.thread.join().map_err(|_| RecordError::Thread)??;
-        Ok(RecordSummary {
-            rows,
-            dropped: self.shared.dropped.load(Ordering::Relaxed),
-        })
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::time::Duration;
 
     fn header(columns: Columns) -> Header {
-        Header {
-            joints: vec!["a".into(), "b".into()],
-            columns,
-        }
+        Header::new(vec!["a".into(), "b".into()], columns)
     }
 
     fn row(k: u64) -> Row {

@@ -1,0 +1,84 @@
+//! `rac replay FILE.mcap`: a controller's recording replayed open loop through a fresh
+//! `Controller::step` (`crate::replay`); exit 0 when every torque is reproduced bit for
+//! bit, else the first difference (tick, joint, values) and a non-zero status.
+
+use crate::replay::{self, ReplayError};
+use rt::{ExitStatus, HasExitStatus};
+use std::path::PathBuf;
+
+/// `rac replay` options.
+#[derive(Debug, Clone, clap::Args)]
+pub struct ReplayArgs {
+    /// The recording (`rac-controller --record FILE.mcap`).
+    pub file: PathBuf,
+    /// The scenario to replay against, as it is (default: the path the recording names,
+    /// which must still hold the scenario and URDF it attached).
+    #[arg(long)]
+    pub scenario: Option<PathBuf>,
+    /// Print one JSON object instead of a sentence.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Why `rac replay` did not succeed.
+#[derive(Debug, thiserror::Error)]
+pub enum ReplayOutcome {
+    /// The recording could not be replayed.
+    #[error(transparent)]
+    Failed(#[from] ReplayError),
+    /// The replay differs from the recording (printed already).
+    #[error("the replay differs from the recording")]
+    Differs,
+}
+
+impl HasExitStatus for ReplayOutcome {
+    fn exit_status(&self) -> ExitStatus {
+        match self {
+            Self::Failed(ReplayError::Scenario(_) | ReplayError::Refused { .. }) => {
+                ExitStatus::Config
+            }
+            Self::Failed(ReplayError::Record(_)) => ExitStatus::Runtime,
+            Self::Differs => ExitStatus::Fault,
+        }
+    }
+}
+
+/// Replays and prints the outcome.
+///
+/// # Errors
+/// [`ReplayOutcome`].
+pub fn run(args: &ReplayArgs) -> Result<(), ReplayOutcome> {
+    let report = replay::replay(&args.file, args.scenario.as_deref())?;
+    if args.json {
+        println!("{}", serde_json::to_string(&report).unwrap_or_default());
+    } else {
+        match &report.first_difference {
+            None => println!(
+                "{}: {} ticks of the {} law replayed, every torque equal bit for bit",
+                report.file.display(),
+                report.ticks,
+                report.law
+            ),
+            Some(d) => println!(
+                "{}: first difference at tick {} (t = {} s): {} recorded {:e}, replayed {:e}{}",
+                report.file.display(),
+                d.tick,
+                d.t,
+                d.what,
+                d.recorded,
+                d.replayed,
+                d.fault.as_ref().map(|f| format!(" ({f})")).unwrap_or_default()
+            ),
+        }
+        if let Some(why) = &report.truncated {
+            println!("the file is cut off ({why}): replayed what it holds");
+        }
+        if report.missing_rows > 0 {
+            println!("{} rows missing (dropped while recording)", report.missing_rows);
+        }
+    }
+    match report.first_difference {
+        None => Ok(()),
+        Some(_) => Err(ReplayOutcome::Differs),
+    }
+}

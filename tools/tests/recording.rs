@@ -1,0 +1,294 @@
+//! MCAP recordings of the real daemon against the real `rac-plant` (needs the workspace's
+//! binaries: `cargo test --workspace`), read back by an independent reader (PyPI's `mcap`,
+//! `fixtures/read_mcap.py`, in `target/ext/venv`: without it these tests skip, except on
+//! CI), turned into Table 1 by `rac report --from`, and replayed bit for bit by
+//! `rac replay`, for each law, in lockstep and in real time; a recording cut off by
+//! SIGKILL stays readable up to its last whole chunk.
+
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+use test_support::{Proc, bin, paper, paper_controller, paper_plant, prefix, repo, scratch};
+
+/// One real-time run at a time: they measure nothing, but a loaded machine makes their
+/// plants' watchdogs trip.
+static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
+
+/// A copy of the paper scenario with one line replaced, the URDF path made absolute.
+fn scenario_with(dir: &Path, from: &str, to: &str) -> PathBuf {
+    let text = std::fs::read_to_string(paper()).unwrap();
+    assert!(text.contains(from), "{from}");
+    let urdf = repo("configs/robots/baxter/baxter.urdf");
+    let text = text.replace(from, to).replace(
+        "\"../robots/baxter/baxter.urdf\"",
+        &format!("{:?}", urdf.to_str().unwrap()),
+    );
+    let path = dir.join("scenario.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// What a run left: the recording, the plant's CSV, the controller's summary.
+struct Run {
+    dir: PathBuf,
+    mcap: PathBuf,
+    plant_csv: PathBuf,
+    summary: Value,
+}
+
+/// The plant and the controller on `scenario` for `seconds`, lockstep or real time, the
+/// controller recording MCAP and the plant CSV.
+fn run(test: &str, scenario: &Path, lockstep: bool, seconds: &str) -> Run {
+    let (p, dir) = (prefix(test), scratch(test));
+    let (mcap, plant_csv) = (dir.join("run.mcap"), dir.join("plant.csv"));
+    let scenario = scenario.to_str().unwrap();
+    let mut plant_args = vec!["--scenario", scenario, "--duration", seconds];
+    plant_args.extend(["--record", plant_csv.to_str().unwrap()]);
+    let mut ctl_args = vec!["--scenario", scenario, "--duration", seconds, "--summary-json"];
+    ctl_args.extend(["--record", mcap.to_str().unwrap()]);
+    if lockstep {
+        plant_args.push("--lockstep");
+        ctl_args.extend(["--timing", "lockstep"]);
+    }
+    let mut pl = paper_plant(&p, &dir, &plant_args);
+    let mut c = paper_controller(&p, &dir, &ctl_args);
+    assert!(c.wait(Duration::from_secs(120)).success(), "controller:\n{}", c.log());
+    let summary: Value = serde_json::from_str(c.stdout().lines().last().unwrap()).unwrap();
+    if lockstep {
+        assert!(pl.wait(Duration::from_secs(30)).success(), "plant:\n{}", pl.log());
+    } else {
+        pl.terminate();
+    }
+    Run {
+        dir,
+        mcap,
+        plant_csv,
+        summary,
+    }
+}
+
+/// `read_mcap.py` on `file` in `mode`; `None` (skipped) without the venv's `mcap`.
+fn python_read(file: &Path, mode: &str, test: &str) -> Option<Value> {
+    let python = test_support::ext::python("mcap", test)?;
+    let out = Command::new(python)
+        .arg(repo("tools/tests/fixtures/read_mcap.py"))
+        .arg(file)
+        .arg(mode)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "read_mcap.py: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    Some(serde_json::from_slice(&out.stdout).unwrap())
+}
+
+fn rac(args: &[&str], dir: &Path) -> (bool, Value) {
+    let out = Command::new(bin("rac")).args(args).current_dir(dir).output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    let json = text
+        .lines()
+        .last()
+        .and_then(|l| serde_json::from_str(l).ok())
+        .unwrap_or_else(|| panic!("rac {args:?}: {text}\n{}", String::from_utf8_lossy(&out.stderr)));
+    (out.status.success(), json)
+}
+
+/// The independent reader's view of a complete recording of `ticks` ticks: every schema
+/// valid, every message valid against it, every per-row topic with every row in order,
+/// the attachments and the metadata; the torques equal to what the plant applied (its
+/// own CSV, the same state sequence), Table 1's figures recomputed from the messages
+/// equal to the run's own summary.
+fn check_with_python(r: &Run, test: &str) {
+    let Some(py) = python_read(&r.mcap, "complete", test) else {
+        return;
+    };
+    let ticks = r.summary["tracking"]["ticks"].as_u64().unwrap();
+    assert_eq!(py["error_count"], 0, "{}", py["errors"]);
+    let schemas: Vec<String> = py["schemas"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| format!("{}/{}", s[0].as_str().unwrap(), s[1].as_str().unwrap()))
+        .collect();
+    for s in [
+        "sensor_msgs/msg/JointState/jsonschema",
+        "foxglove.FrameTransforms/jsonschema",
+        "foxglove.PoseInFrame/jsonschema",
+        "foxglove.Log/jsonschema",
+        "rac.TickTiming/jsonschema",
+    ] {
+        assert!(schemas.iter().any(|x| x == s), "{s} in {schemas:?}");
+    }
+    for topic in ["/joint_states", "/command", "/tf", "/tip/desired", "/tip/actual", "/tip/twist", "/tracking", "/timing"] {
+        assert_eq!(py["counts"][topic].as_u64(), Some(ticks), "{topic}: every tick");
+        assert_eq!(py["in_order"][topic], true, "{topic}: sequences 0, 1, 2, …");
+    }
+    assert!(py["counts"]["/telemetry"].as_u64().unwrap() >= 1);
+    assert!(py["counts"]["/events"].as_u64().unwrap() >= 2, "taking over, stop");
+    assert_eq!(py["times_increasing"], true);
+    let names: Vec<&str> = py["attachments"].as_array().unwrap().iter().map(|a| a["name"].as_str().unwrap()).collect();
+    assert_eq!(names, ["robot.urdf", "scenario.toml"]);
+    let joints: Vec<String> = serde_json::from_str(py["metadata"]["rac"]["joints"].as_str().unwrap()).unwrap();
+    assert_eq!(joints.len(), 7);
+
+    // Torques: what the controller recorded is what the plant applied, bit for bit.
+    let (_, plant_rows) = model::record::read_csv(&r.plant_csv).unwrap();
+    let py_ticks = py["ticks"].as_array().unwrap();
+    let mut compared = 0;
+    for (k, tick) in py_ticks.iter().enumerate() {
+        let Some(applied) = plant_rows.get(k) else { break };
+        let tau: Vec<f64> = tick["tau"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+        assert_eq!(tau, applied.tau[..7], "tick {k}: recorded τ vs applied τ");
+        compared += 1;
+    }
+    assert!(compared as u64 + 1 >= ticks, "{compared} of {ticks} ticks compared");
+
+    // Table 1 from the independent reader's numbers vs the daemon's own.
+    let tracking = &r.summary["tracking"];
+    let window: Vec<f64> = py_ticks
+        .iter()
+        .filter(|t| t["t"].as_f64().unwrap() > 2.0 + 1e-9)
+        .map(|t| t["position_norm"].as_f64().unwrap())
+        .collect();
+    let rmse = (window.iter().map(|e| e * e).sum::<f64>() / window.len() as f64).sqrt();
+    let live = tracking["rmse_pos_m"].as_f64().unwrap();
+    assert!((rmse - live).abs() <= 1e-12 * live, "RMSE pos: python {rmse}, live {live}");
+    let max_tau = py_ticks
+        .iter()
+        .flat_map(|t| t["tau"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap().abs()))
+        .fold(0.0, f64::max);
+    assert_eq!(max_tau, tracking["max_torque_nm"].as_f64().unwrap());
+    let last = py_ticks.last().unwrap()["position_norm"].as_f64().unwrap();
+    assert_eq!(last, tracking["final_pos_err_m"].as_f64().unwrap());
+}
+
+/// `rac report --from` gives the live run's Table 1 figures; `rac replay` reproduces
+/// every torque.
+fn check_report_and_replay(r: &Run) {
+    let file = r.mcap.to_str().unwrap();
+    let out = r.dir.join("report");
+    let (ok, report) = rac(&["report", "--from", file, "--json", "--out", out.to_str().unwrap()], &r.dir);
+    assert!(ok, "{report}");
+    for key in ["rmse_pos_m", "std_pos_m", "rmse_orient_rad", "std_orient_rad", "final_pos_err_m", "max_torque_nm", "ticks", "saturated_ticks"] {
+        assert_eq!(report["summary"][key], r.summary["tracking"][key], "{key}");
+    }
+    assert!(out.join("run.csv").is_file(), "the time series as CSV");
+    let (ok, replay) = rac(&["replay", file, "--json"], &r.dir);
+    assert!(ok, "{replay}");
+    assert_eq!(replay["first_difference"], Value::Null, "{replay}");
+    assert_eq!(replay["ticks"], r.summary["tracking"]["ticks"]);
+    assert_eq!(replay["missing_rows"], 0);
+    assert_eq!(r.summary["record"]["dropped"], 0, "{}", r.summary);
+}
+
+#[test]
+fn a_lockstep_recording_of_the_coupled_law_reads_reports_and_replays_exactly() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let test = "mcap_lockstep_coupled";
+    let r = run(test, &paper(), true, "5");
+    assert_eq!(r.summary["tracking"]["ticks"], 1001, "5 s at 200 Hz");
+    check_with_python(&r, test);
+    check_report_and_replay(&r);
+
+    // Other gains: the replay says where and what differs, and fails.
+    let other = scenario_with(&r.dir, "kp = 190", "kp = 191");
+    let (ok, replay) = rac(&["replay", r.mcap.to_str().unwrap(), "--scenario", other.to_str().unwrap(), "--json"], &r.dir);
+    assert!(!ok);
+    let d = &replay["first_difference"];
+    assert!(d["what"].as_str().unwrap().starts_with("tau["), "{d}");
+    assert_ne!(d["recorded"], d["replayed"]);
+}
+
+#[test]
+fn a_lockstep_recording_of_the_decoupled_law_replays_exactly() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let test = "mcap_lockstep_decoupled";
+    let dir = scratch(test);
+    let scenario = scenario_with(&dir, "law = \"coupled\"", "law = \"decoupled\"");
+    let r = run(test, &scenario, true, "3");
+    check_with_python(&r, test);
+    check_report_and_replay(&r);
+    let (_, replay) = rac(&["replay", r.mcap.to_str().unwrap(), "--json"], &r.dir);
+    assert_eq!(replay["law"], "decoupled");
+}
+
+#[test]
+fn a_real_time_recording_replays_exactly() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let test = "mcap_real_time";
+    let r = run(test, &paper(), false, "3");
+    check_report_and_replay(&r);
+    let rec = model::record::mcap::read(&r.mcap).unwrap();
+    assert!(rec.rows.iter().all(|row| row.times_ns[1] > 0), "every tick's compute time");
+    assert_eq!(rec.truncated, None);
+}
+
+#[test]
+fn a_recording_cut_off_by_sigkill_reads_up_to_its_last_whole_chunk() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let test = "mcap_sigkill";
+    let (p, dir) = (prefix(test), scratch(test));
+    let mcap = dir.join("killed.mcap");
+    let mut pl = paper_plant(&p, &dir, &[]);
+    let mut c = paper_controller(&p, &dir, &["--record", mcap.to_str().unwrap()]);
+    c.wait_log("control running", Duration::from_secs(20));
+    let started = Instant::now();
+    std::thread::sleep(Duration::from_secs(3));
+    c.kill9();
+    let ran = started.elapsed().as_secs_f64();
+    pl.terminate();
+    let rec = model::record::mcap::read(&mcap).unwrap();
+    assert!(rec.truncated.is_some(), "no summary: the file was cut off");
+    let kept = rec.rows.len();
+    let expected = ran * 200.0;
+    // At most a chunk period (0.5 s) and a writer period behind, on a loaded machine a
+    // little more.
+    assert!(kept as f64 > expected - 200.0, "kept {kept} ticks of ~{expected:.0}");
+    assert!(rec.rows.windows(2).all(|w| w[1].t > w[0].t));
+    eprintln!(
+        "{test}: SIGKILL after {ran:.2} s (~{expected:.0} ticks): {kept} ticks readable, ~{:.0} lost",
+        (expected - kept as f64).max(0.0)
+    );
+    let Some(py) = python_read(&mcap, "truncated", test) else {
+        return;
+    };
+    assert_eq!(py["error_count"], 0, "{}", py["errors"]);
+    assert_eq!(py["counts"]["/command"].as_u64(), Some(kept as u64), "both readers see the same ticks");
+    eprintln!(
+        "{test}: the Python reader stops at the cut ({}), {} bytes after the last whole record lost",
+        py["metadata"]["_stopped"]["reason"], py["lost_bytes"]
+    );
+}
+
+#[test]
+fn a_missing_folder_and_a_plant_recording_are_refused_clearly() {
+    let test = "mcap_refusals";
+    let dir = scratch(test);
+    let out = Command::new(bin("rac-controller"))
+        .args(["--scenario", paper().to_str().unwrap(), "--prefix", &prefix(test), "--record"])
+        .arg(dir.join("no/such/run.mcap"))
+        .output()
+        .unwrap();
+    let log = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{log}");
+    assert!(log.contains("no/such/run.mcap"), "{log}");
+    let plant = dir.join("plant.mcap");
+    let mut pl = Proc::start(
+        &bin("rac-plant"),
+        &["--scenario", paper().to_str().unwrap(), "--prefix", &prefix(test), "--duration", "0.2", "--record", plant.to_str().unwrap()],
+        &dir,
+        &[],
+    );
+    assert!(pl.wait(Duration::from_secs(20)).success(), "{}", pl.log());
+    let rec = model::record::mcap::read(&plant).unwrap();
+    assert_eq!(rec.header.columns, model::record::Columns::Joints);
+    assert!(rec.rows.len() >= 100, "0.2 s of states at the sensor rate: {}", rec.rows.len());
+    let out = Command::new(bin("rac")).args(["replay"]).arg(&plant).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("plant.mcap") && err.contains("a plant's recording"), "{err}");
+}
