@@ -87,12 +87,13 @@ pub fn replay(file: &Path, scenario: Option<&Path>) -> Result<ReplayReport, Repl
         ));
     }
     let meta = &recorded.header.metadata;
-    let path = match scenario {
-        Some(p) => p.to_owned(),
-        None => PathBuf::from(meta.get("scenario").ok_or_else(|| {
-            refuse("no `scenario` in the rac metadata: pass --scenario".into())
-        })?),
-    };
+    let path =
+        match scenario {
+            Some(p) => p.to_owned(),
+            None => PathBuf::from(meta.get("scenario").ok_or_else(|| {
+                refuse("no `scenario` in the rac metadata: pass --scenario".into())
+            })?),
+        };
     let loaded = Scenario::load(&path)?;
     if scenario.is_none() {
         check_attachment(&recorded, "scenario.toml", &path).map_err(&refuse)?;
@@ -184,7 +185,14 @@ fn compare<const N: usize>(
             })
         };
         match controller.step(&state, r.t) {
-            Err(f) => return Ok(diff("fault".into(), f64::NAN, f64::NAN, Some(f.to_string()))),
+            Err(f) => {
+                return Ok(diff(
+                    "fault".into(),
+                    f64::NAN,
+                    f64::NAN,
+                    Some(f.to_string()),
+                ));
+            }
             Ok(c) => {
                 for (i, name) in names.iter().enumerate() {
                     if c.tau[i].to_bits() != r.tau[i].to_bits() {

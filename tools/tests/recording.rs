@@ -44,20 +44,39 @@ fn run(test: &str, scenario: &Path, lockstep: bool, seconds: &str) -> Run {
     let (p, dir) = (prefix(test), scratch(test));
     let (mcap, plant_csv) = (dir.join("run.mcap"), dir.join("plant.csv"));
     let scenario = scenario.to_str().unwrap();
-    let mut plant_args = vec!["--scenario", scenario, "--duration", seconds];
+    let tolerant = test_support::STALL_TOLERANT;
+    // In real time the plant runs until stopped: its own clock would end it first.
+    let mut plant_args = vec!["--scenario", scenario, "--prefix", &p];
+    plant_args.extend(["--command-timeout-periods", tolerant]);
     plant_args.extend(["--record", plant_csv.to_str().unwrap()]);
-    let mut ctl_args = vec!["--scenario", scenario, "--duration", seconds, "--summary-json"];
+    let mut ctl_args = vec![
+        "--scenario",
+        scenario,
+        "--prefix",
+        &p,
+        "--duration",
+        seconds,
+    ];
+    ctl_args.extend(["--max-state-age-periods", tolerant, "--summary-json"]);
     ctl_args.extend(["--record", mcap.to_str().unwrap()]);
     if lockstep {
-        plant_args.push("--lockstep");
+        plant_args.extend(["--lockstep", "--duration", seconds]);
         ctl_args.extend(["--timing", "lockstep"]);
     }
-    let mut pl = paper_plant(&p, &dir, &plant_args);
-    let mut c = paper_controller(&p, &dir, &ctl_args);
-    assert!(c.wait(Duration::from_secs(120)).success(), "controller:\n{}", c.log());
+    let mut pl = Proc::start(&bin("rac-plant"), &plant_args, &dir, &[]);
+    let mut c = Proc::start(&bin("rac-controller"), &ctl_args, &dir, &[]);
+    assert!(
+        c.wait(Duration::from_secs(120)).success(),
+        "controller:\n{}",
+        c.log()
+    );
     let summary: Value = serde_json::from_str(c.stdout().lines().last().unwrap()).unwrap();
     if lockstep {
-        assert!(pl.wait(Duration::from_secs(30)).success(), "plant:\n{}", pl.log());
+        assert!(
+            pl.wait(Duration::from_secs(30)).success(),
+            "plant:\n{}",
+            pl.log()
+        );
     } else {
         pl.terminate();
     }
@@ -87,13 +106,22 @@ fn python_read(file: &Path, mode: &str, test: &str) -> Option<Value> {
 }
 
 fn rac(args: &[&str], dir: &Path) -> (bool, Value) {
-    let out = Command::new(bin("rac")).args(args).current_dir(dir).output().unwrap();
+    let out = Command::new(bin("rac"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .unwrap();
     let text = String::from_utf8_lossy(&out.stdout);
     let json = text
         .lines()
         .last()
         .and_then(|l| serde_json::from_str(l).ok())
-        .unwrap_or_else(|| panic!("rac {args:?}: {text}\n{}", String::from_utf8_lossy(&out.stderr)));
+        .unwrap_or_else(|| {
+            panic!(
+                "rac {args:?}: {text}\n{}",
+                String::from_utf8_lossy(&out.stderr)
+            )
+        });
     (out.status.success(), json)
 }
 
@@ -123,16 +151,38 @@ fn check_with_python(r: &Run, test: &str) {
     ] {
         assert!(schemas.iter().any(|x| x == s), "{s} in {schemas:?}");
     }
-    for topic in ["/joint_states", "/command", "/tf", "/tip/desired", "/tip/actual", "/tip/twist", "/tracking", "/timing"] {
-        assert_eq!(py["counts"][topic].as_u64(), Some(ticks), "{topic}: every tick");
+    for topic in [
+        "/joint_states",
+        "/command",
+        "/tf",
+        "/tip/desired",
+        "/tip/actual",
+        "/tip/twist",
+        "/tracking",
+        "/timing",
+    ] {
+        assert_eq!(
+            py["counts"][topic].as_u64(),
+            Some(ticks),
+            "{topic}: every tick"
+        );
         assert_eq!(py["in_order"][topic], true, "{topic}: sequences 0, 1, 2, …");
     }
     assert!(py["counts"]["/telemetry"].as_u64().unwrap() >= 1);
-    assert!(py["counts"]["/events"].as_u64().unwrap() >= 2, "taking over, stop");
+    assert!(
+        py["counts"]["/events"].as_u64().unwrap() >= 2,
+        "taking over, stop"
+    );
     assert_eq!(py["times_increasing"], true);
-    let names: Vec<&str> = py["attachments"].as_array().unwrap().iter().map(|a| a["name"].as_str().unwrap()).collect();
+    let names: Vec<&str> = py["attachments"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|a| a["name"].as_str().unwrap())
+        .collect();
     assert_eq!(names, ["robot.urdf", "scenario.toml"]);
-    let joints: Vec<String> = serde_json::from_str(py["metadata"]["rac"]["joints"].as_str().unwrap()).unwrap();
+    let joints: Vec<String> =
+        serde_json::from_str(py["metadata"]["rac"]["joints"].as_str().unwrap()).unwrap();
     assert_eq!(joints.len(), 7);
 
     // Torques: what the controller recorded is what the plant applied, bit for bit.
@@ -140,12 +190,22 @@ fn check_with_python(r: &Run, test: &str) {
     let py_ticks = py["ticks"].as_array().unwrap();
     let mut compared = 0;
     for (k, tick) in py_ticks.iter().enumerate() {
-        let Some(applied) = plant_rows.get(k) else { break };
-        let tau: Vec<f64> = tick["tau"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+        let Some(applied) = plant_rows.get(k) else {
+            break;
+        };
+        let tau: Vec<f64> = tick["tau"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect();
         assert_eq!(tau, applied.tau[..7], "tick {k}: recorded τ vs applied τ");
         compared += 1;
     }
-    assert!(compared as u64 + 1 >= ticks, "{compared} of {ticks} ticks compared");
+    assert!(
+        compared as u64 + 1 >= ticks,
+        "{compared} of {ticks} ticks compared"
+    );
 
     // Table 1 from the independent reader's numbers vs the daemon's own.
     let tracking = &r.summary["tracking"];
@@ -156,10 +216,19 @@ fn check_with_python(r: &Run, test: &str) {
         .collect();
     let rmse = (window.iter().map(|e| e * e).sum::<f64>() / window.len() as f64).sqrt();
     let live = tracking["rmse_pos_m"].as_f64().unwrap();
-    assert!((rmse - live).abs() <= 1e-12 * live, "RMSE pos: python {rmse}, live {live}");
+    assert!(
+        (rmse - live).abs() <= 1e-12 * live,
+        "RMSE pos: python {rmse}, live {live}"
+    );
     let max_tau = py_ticks
         .iter()
-        .flat_map(|t| t["tau"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap().abs()))
+        .flat_map(|t| {
+            t["tau"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|v| v.as_f64().unwrap().abs())
+        })
         .fold(0.0, f64::max);
     assert_eq!(max_tau, tracking["max_torque_nm"].as_f64().unwrap());
     let last = py_ticks.last().unwrap()["position_norm"].as_f64().unwrap();
@@ -171,9 +240,28 @@ fn check_with_python(r: &Run, test: &str) {
 fn check_report_and_replay(r: &Run) {
     let file = r.mcap.to_str().unwrap();
     let out = r.dir.join("report");
-    let (ok, report) = rac(&["report", "--from", file, "--json", "--out", out.to_str().unwrap()], &r.dir);
+    let (ok, report) = rac(
+        &[
+            "report",
+            "--from",
+            file,
+            "--json",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &r.dir,
+    );
     assert!(ok, "{report}");
-    for key in ["rmse_pos_m", "std_pos_m", "rmse_orient_rad", "std_orient_rad", "final_pos_err_m", "max_torque_nm", "ticks", "saturated_ticks"] {
+    for key in [
+        "rmse_pos_m",
+        "std_pos_m",
+        "rmse_orient_rad",
+        "std_orient_rad",
+        "final_pos_err_m",
+        "max_torque_nm",
+        "ticks",
+        "saturated_ticks",
+    ] {
         assert_eq!(report["summary"][key], r.summary["tracking"][key], "{key}");
     }
     assert!(out.join("run.csv").is_file(), "the time series as CSV");
@@ -196,7 +284,16 @@ fn a_lockstep_recording_of_the_coupled_law_reads_reports_and_replays_exactly() {
 
     // Other gains: the replay says where and what differs, and fails.
     let other = scenario_with(&r.dir, "kp = 190", "kp = 191");
-    let (ok, replay) = rac(&["replay", r.mcap.to_str().unwrap(), "--scenario", other.to_str().unwrap(), "--json"], &r.dir);
+    let (ok, replay) = rac(
+        &[
+            "replay",
+            r.mcap.to_str().unwrap(),
+            "--scenario",
+            other.to_str().unwrap(),
+            "--json",
+        ],
+        &r.dir,
+    );
     assert!(!ok);
     let d = &replay["first_difference"];
     assert!(d["what"].as_str().unwrap().starts_with("tau["), "{d}");
@@ -223,7 +320,10 @@ fn a_real_time_recording_replays_exactly() {
     let r = run(test, &paper(), false, "3");
     check_report_and_replay(&r);
     let rec = model::record::mcap::read(&r.mcap).unwrap();
-    assert!(rec.rows.iter().all(|row| row.times_ns[1] > 0), "every tick's compute time");
+    assert!(
+        rec.rows.iter().all(|row| row.times_ns[1] > 0),
+        "every tick's compute time"
+    );
     assert_eq!(rec.truncated, None);
 }
 
@@ -247,7 +347,10 @@ fn a_recording_cut_off_by_sigkill_reads_up_to_its_last_whole_chunk() {
     let expected = ran * 200.0;
     // At most a chunk period (0.5 s) and a writer period behind, on a loaded machine a
     // little more.
-    assert!(kept as f64 > expected - 200.0, "kept {kept} ticks of ~{expected:.0}");
+    assert!(
+        kept as f64 > expected - 200.0,
+        "kept {kept} ticks of ~{expected:.0}"
+    );
     assert!(rec.rows.windows(2).all(|w| w[1].t > w[0].t));
     eprintln!(
         "{test}: SIGKILL after {ran:.2} s (~{expected:.0} ticks): {kept} ticks readable, ~{:.0} lost",
@@ -257,7 +360,11 @@ fn a_recording_cut_off_by_sigkill_reads_up_to_its_last_whole_chunk() {
         return;
     };
     assert_eq!(py["error_count"], 0, "{}", py["errors"]);
-    assert_eq!(py["counts"]["/command"].as_u64(), Some(kept as u64), "both readers see the same ticks");
+    assert_eq!(
+        py["counts"]["/command"].as_u64(),
+        Some(kept as u64),
+        "both readers see the same ticks"
+    );
     eprintln!(
         "{test}: the Python reader stops at the cut ({}), {} bytes after the last whole record lost",
         py["metadata"]["_stopped"]["reason"], py["lost_bytes"]
@@ -269,7 +376,13 @@ fn a_missing_folder_and_a_plant_recording_are_refused_clearly() {
     let test = "mcap_refusals";
     let dir = scratch(test);
     let out = Command::new(bin("rac-controller"))
-        .args(["--scenario", paper().to_str().unwrap(), "--prefix", &prefix(test), "--record"])
+        .args([
+            "--scenario",
+            paper().to_str().unwrap(),
+            "--prefix",
+            &prefix(test),
+            "--record",
+        ])
         .arg(dir.join("no/such/run.mcap"))
         .output()
         .unwrap();
@@ -279,16 +392,36 @@ fn a_missing_folder_and_a_plant_recording_are_refused_clearly() {
     let plant = dir.join("plant.mcap");
     let mut pl = Proc::start(
         &bin("rac-plant"),
-        &["--scenario", paper().to_str().unwrap(), "--prefix", &prefix(test), "--duration", "0.2", "--record", plant.to_str().unwrap()],
+        &[
+            "--scenario",
+            paper().to_str().unwrap(),
+            "--prefix",
+            &prefix(test),
+            "--duration",
+            "0.2",
+            "--record",
+            plant.to_str().unwrap(),
+        ],
         &dir,
         &[],
     );
     assert!(pl.wait(Duration::from_secs(20)).success(), "{}", pl.log());
     let rec = model::record::mcap::read(&plant).unwrap();
     assert_eq!(rec.header.columns, model::record::Columns::Joints);
-    assert!(rec.rows.len() >= 100, "0.2 s of states at the sensor rate: {}", rec.rows.len());
-    let out = Command::new(bin("rac")).args(["replay"]).arg(&plant).output().unwrap();
+    assert!(
+        rec.rows.len() >= 30,
+        "0.2 s of states at the sensor rate (200 Hz): {}",
+        rec.rows.len()
+    );
+    let out = Command::new(bin("rac"))
+        .args(["replay"])
+        .arg(&plant)
+        .output()
+        .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(err.contains("plant.mcap") && err.contains("a plant's recording"), "{err}");
+    assert!(
+        err.contains("plant.mcap") && err.contains("a plant's recording"),
+        "{err}"
+    );
 }

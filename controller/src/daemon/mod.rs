@@ -192,13 +192,19 @@ fn record_header(
 ) -> Result<Header, RecordError> {
     let mut header = Header::new(scenario.chain.joint_names.clone(), Columns::Tracking);
     let path = std::fs::canonicalize(&scenario.file).unwrap_or_else(|_| scenario.file.clone());
-    let urdf = path.parent().unwrap_or(std::path::Path::new(".")).join(&scenario.robot.urdf);
+    let urdf = path
+        .parent()
+        .unwrap_or(std::path::Path::new("."))
+        .join(&scenario.robot.urdf);
     let m = &mut header.metadata;
     m.insert("source".into(), "rac-controller".into());
     m.insert("scenario".into(), path.display().to_string());
     m.insert("law".into(), law.into());
     m.insert("timing".into(), format!("{:?}", cfg.timing).to_lowercase());
-    m.insert("control_rate_hz".into(), format!("{:e}", scenario.control_rate_hz));
+    m.insert(
+        "control_rate_hz".into(),
+        format!("{:e}", scenario.control_rate_hz),
+    );
     if record::is_mcap(cfg.record.as_deref().unwrap_or(std::path::Path::new(""))) {
         header.attachments = vec![
             Attachment::read(&urdf, "robot.urdf", record::mcap::URDF_MEDIA_TYPE)?,

@@ -3,6 +3,7 @@
 //! bit, else the first difference (tick, joint, values) and a non-zero status.
 
 use crate::replay::{self, ReplayError};
+use model::record::RecordError;
 use rt::{ExitStatus, HasExitStatus};
 use std::path::PathBuf;
 
@@ -34,9 +35,11 @@ pub enum ReplayOutcome {
 impl HasExitStatus for ReplayOutcome {
     fn exit_status(&self) -> ExitStatus {
         match self {
-            Self::Failed(ReplayError::Scenario(_) | ReplayError::Refused { .. }) => {
-                ExitStatus::Config
-            }
+            Self::Failed(
+                ReplayError::Scenario(_)
+                | ReplayError::Refused { .. }
+                | ReplayError::Record(RecordError::Mcap { .. }),
+            ) => ExitStatus::Config,
             Self::Failed(ReplayError::Record(_)) => ExitStatus::Runtime,
             Self::Differs => ExitStatus::Fault,
         }
@@ -67,14 +70,20 @@ pub fn run(args: &ReplayArgs) -> Result<(), ReplayOutcome> {
                 d.what,
                 d.recorded,
                 d.replayed,
-                d.fault.as_ref().map(|f| format!(" ({f})")).unwrap_or_default()
+                d.fault
+                    .as_ref()
+                    .map(|f| format!(" ({f})"))
+                    .unwrap_or_default()
             ),
         }
         if let Some(why) = &report.truncated {
             println!("the file is cut off ({why}): replayed what it holds");
         }
         if report.missing_rows > 0 {
-            println!("{} rows missing (dropped while recording)", report.missing_rows);
+            println!(
+                "{} rows missing (dropped while recording)",
+                report.missing_rows
+            );
         }
     }
     match report.first_difference {

@@ -113,7 +113,11 @@ fn from_recording(args: &ReportArgs, file: &std::path::Path) -> Result<(), Repor
         if record::is_mcap(file) {
             let stem = file.file_stem().unwrap_or_default().to_string_lossy();
             let csv = args.out.join(format!("{stem}.csv"));
-            record::write_csv(&csv, &record::Header::new(log.joints.clone(), header.columns), &log.rows)?;
+            record::write_csv(
+                &csv,
+                &record::Header::new(log.joints.clone(), header.columns),
+                &log.rows,
+            )?;
         }
         let label = file.display().to_string();
         let curves = [plots::Curve {

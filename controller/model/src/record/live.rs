@@ -317,9 +317,16 @@ mod tests {
 
     #[test]
     fn an_event_text_is_cut_at_a_character_boundary_not_lost() {
-        let e = Event::new(1.5, EventKind::Fault, format_args!("joint {} {}", 3, "é".repeat(200)));
+        let e = Event::new(
+            1.5,
+            EventKind::Fault,
+            format_args!("joint {} {}", 3, "é".repeat(200)),
+        );
         assert!(e.text().starts_with("joint 3 é"));
         assert!(e.text().len() <= EVENT_TEXT && e.text().len() >= EVENT_TEXT - 1);
-        assert_eq!(e.text().chars().filter(|c| *c == 'é').count(), (e.text().len() - 8) / 2);
+        assert_eq!(
+            e.text().chars().filter(|c| *c == 'é').count(),
+            (e.text().len() - 8) / 2
+        );
     }
 }

@@ -216,7 +216,10 @@ impl McapSink {
             channels.push((topic, ch));
         }
         let mut metadata = header.metadata.clone();
-        metadata.insert("joints".into(), Value::from(header.joints.clone()).to_string());
+        metadata.insert(
+            "joints".into(),
+            Value::from(header.joints.clone()).to_string(),
+        );
         let columns = match header.columns {
             Columns::Joints => "joints",
             Columns::Tracking => "tracking",
@@ -613,9 +616,10 @@ pub fn read(file: &Path) -> Result<Recorded, RecordError> {
             }
         }
     }
-    let header = reader
-        .header
-        .ok_or_else(|| bad("no `rac` metadata record: not a recording of this project".into()))?;
+    let header = reader.header.ok_or_else(|| match &truncated {
+        Some(why) if reader.channels.is_empty() => bad(format!("not an MCAP file: {why}")),
+        _ => bad("no `rac` metadata record: not a recording of this project".into()),
+    })?;
     Ok(Recorded {
         rows: reader.rows,
         header,
@@ -652,10 +656,14 @@ impl Reader {
             }
             Record::Message { header, data } => {
                 let topic = self.channels.get(&header.channel_id).cloned();
-                let topic = topic.ok_or(format!("a message on unknown channel {}", header.channel_id))?;
+                let topic = topic.ok_or(format!(
+                    "a message on unknown channel {}",
+                    header.channel_id
+                ))?;
                 let at = |e: String| format!("{topic} message {}: {e}", header.sequence);
                 let v: Value = serde_json::from_slice(&data).map_err(|e| at(e.to_string()))?;
-                self.message(&topic, header.sequence as usize, &v).map_err(at)?;
+                self.message(&topic, header.sequence as usize, &v)
+                    .map_err(at)?;
             }
             _ => {}
         }
@@ -663,7 +671,12 @@ impl Reader {
     }
 
     fn message(&mut self, topic: &str, seq: usize, v: &Value) -> Result<(), String> {
-        let n = self.header.as_ref().ok_or("a message before the `rac` metadata")?.joints.len();
+        let n = self
+            .header
+            .as_ref()
+            .ok_or("a message before the `rac` metadata")?
+            .joints
+            .len();
         if topic == JOINT_STATES {
             if seq != self.rows.len() {
                 return Err(format!("expected row {}", self.rows.len()));
@@ -680,7 +693,8 @@ impl Reader {
         if topic == EVENTS {
             let t = time(field(v, "timestamp")?)?;
             let text = |k| field(v, k).and_then(|s| s.as_str().ok_or(format!("{k}: not a string")));
-            self.events.push((t, text("name")?.into(), text("message")?.into()));
+            self.events
+                .push((t, text("name")?.into(), text("message")?.into()));
             return Ok(());
         }
         if topic == TELEMETRY {
@@ -715,7 +729,12 @@ impl Reader {
                 vec3(field(v, "linear_velocity")?, &mut r.velocity_error[3..])?;
             }
             TIMING => {
-                let keys = ["wake_lateness_ns", "compute_ns", "state_age_ns", "state_to_torque_ns"];
+                let keys = [
+                    "wake_lateness_ns",
+                    "compute_ns",
+                    "state_age_ns",
+                    "state_to_torque_ns",
+                ];
                 for (dst, k) in r.times_ns.iter_mut().zip(keys) {
                     *dst = uint(field(v, k)?)?;
                 }
@@ -728,13 +747,19 @@ impl Reader {
 
 /// The header from the `rac` metadata record.
 fn header(mut metadata: BTreeMap<String, String>) -> Result<Header, String> {
-    let joints = metadata.remove("joints").ok_or("rac metadata: no `joints`")?;
+    let joints = metadata
+        .remove("joints")
+        .ok_or("rac metadata: no `joints`")?;
     let joints: Vec<String> = serde_json::from_str(&joints)
         .map_err(|e| format!("rac metadata: joints: expected a JSON array of names: {e}"))?;
     let columns = match metadata.remove("columns").as_deref() {
         Some("joints") => Columns::Joints,
         Some("tracking") => Columns::Tracking,
-        other => return Err(format!("rac metadata: columns: expected joints or tracking, got {other:?}")),
+        other => {
+            return Err(format!(
+                "rac metadata: columns: expected joints or tracking, got {other:?}"
+            ));
+        }
     };
     let h = Header {
         joints,
@@ -752,7 +777,8 @@ fn field<'v>(v: &'v Value, key: &str) -> Result<&'v Value, String> {
 }
 
 fn uint(v: &Value) -> Result<u64, String> {
-    v.as_u64().ok_or(format!("expected an unsigned integer, got {v}"))
+    v.as_u64()
+        .ok_or(format!("expected an unsigned integer, got {v}"))
 }
 
 fn float(v: &Value) -> Result<f64, String> {
@@ -841,12 +867,20 @@ mod tests {
         let file = temp("round.mcap");
         let (mut rec, writer) = start(&file, header(), 4096).unwrap();
         let rows: Vec<Row> = (0..300).map(row).collect();
-        rec.push_event(&Event::new(0.0, EventKind::Lifecycle, format_args!("taking over")));
+        rec.push_event(&Event::new(
+            0.0,
+            EventKind::Lifecycle,
+            format_args!("taking over"),
+        ));
         for r in &rows {
             rec.push(r);
         }
         rec.push_telemetry(&Telemetry::zeroed());
-        rec.push_event(&Event::new(1.5, EventKind::Fault, format_args!("joint {} \"x\"", 3)));
+        rec.push_event(&Event::new(
+            1.5,
+            EventKind::Fault,
+            format_args!("joint {} \"x\"", 3),
+        ));
         drop(rec);
         let summary = writer.finish().unwrap();
         assert_eq!((summary.rows, summary.dropped), (300, 0));
@@ -855,7 +889,10 @@ mod tests {
         assert_eq!(back.header, header());
         assert_eq!(back.telemetry, 1);
         assert_eq!(back.events.len(), 2);
-        assert_eq!(back.events[1], (1.5, "fault".into(), "joint 3 \"x\"".into()));
+        assert_eq!(
+            back.events[1],
+            (1.5, "fault".into(), "joint 3 \"x\"".into())
+        );
         assert_eq!(back.rows.len(), rows.len());
         for (b, r) in back.rows.iter().zip(&rows) {
             assert_eq!(b, r);
@@ -882,8 +919,17 @@ mod tests {
         std::fs::write(&file, &bytes[..bytes.len() / 2]).unwrap();
         let cut = read(&file).unwrap();
         assert!(cut.truncated.is_some());
-        assert!(!cut.rows.is_empty() && cut.rows.len() < whole, "{}", cut.rows.len());
-        assert!(cut.rows.iter().enumerate().all(|(k, r)| r.state_sequence == k as u64 + 1));
+        assert!(
+            !cut.rows.is_empty() && cut.rows.len() < whole,
+            "{}",
+            cut.rows.len()
+        );
+        assert!(
+            cut.rows
+                .iter()
+                .enumerate()
+                .all(|(k, r)| r.state_sequence == k as u64 + 1)
+        );
         std::fs::write(&file, b"not mcap").unwrap();
         assert!(matches!(read(&file), Err(RecordError::Mcap { .. })));
         std::fs::remove_file(&file).unwrap();

@@ -290,7 +290,8 @@ pub fn write_csv(file: &Path, header: &Header, rows: &[Row]) -> Result<(), Recor
 /// True if `file` names an MCAP recording (its extension is `mcap`), else CSV.
 #[must_use]
 pub fn is_mcap(file: &Path) -> bool {
-    file.extension().is_some_and(|e| e.eq_ignore_ascii_case("mcap"))
+    file.extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("mcap"))
 }
 
 /// Reads a recording of either format (by [`is_mcap`]): its header and rows.
