@@ -28,7 +28,8 @@ impl Endpoint {
     /// # Errors
     /// What is wrong, naming the text.
     pub fn parse(s: &str) -> Result<Self, String> {
-        let expected = || format!("expected tcp/<address>:<port>, e.g. tcp/10.0.0.1:7447, got {s:?}");
+        let expected =
+            || format!("expected tcp/<address>:<port>, e.g. tcp/10.0.0.1:7447, got {s:?}");
         let rest = s.strip_prefix("tcp/").ok_or_else(expected)?;
         let addr: std::net::SocketAddr = rest.parse().map_err(|_| expected())?;
         if addr.port() == 0 {
@@ -148,7 +149,13 @@ mod tests {
     fn only_explicit_tcp_endpoints_are_accepted() {
         assert!(Endpoint::parse("tcp/10.0.0.1:7447").is_ok());
         assert!(Endpoint::parse("tcp/[::1]:7447").is_ok());
-        for bad in ["udp/10.0.0.1:7447", "tcp/10.0.0.1", "tcp/host.example:7447", "tcp/10.0.0.1:0", "10.0.0.1:7447"] {
+        for bad in [
+            "udp/10.0.0.1:7447",
+            "tcp/10.0.0.1",
+            "tcp/host.example:7447",
+            "tcp/10.0.0.1:0",
+            "10.0.0.1:7447",
+        ] {
             let e = Endpoint::parse(bad).unwrap_err();
             assert!(e.contains(bad), "{e}");
         }

@@ -35,7 +35,10 @@ fn z(e: impl std::fmt::Display) -> LinkError {
 ///
 /// # Errors
 /// [`LinkError::Zenoh`].
-pub fn session(listen: Option<&Endpoint>, connect: Option<&Endpoint>) -> Result<zenoh::Session, LinkError> {
+pub fn session(
+    listen: Option<&Endpoint>,
+    connect: Option<&Endpoint>,
+) -> Result<zenoh::Session, LinkError> {
     let mut c = zenoh::Config::default();
     let list = |e: Option<&Endpoint>| {
         serde_json::to_string(&e.map(|e| vec![e.as_str()]).unwrap_or_default()).unwrap_or_default()
@@ -47,7 +50,8 @@ pub fn session(listen: Option<&Endpoint>, connect: Option<&Endpoint>) -> Result<
         ("scouting/multicast/enabled", "false".to_owned()),
         ("scouting/gossip/enabled", "false".to_owned()),
     ] {
-        c.insert_json5(key, &value).map_err(|e| LinkError::Zenoh(format!("{key}: {e}")))?;
+        c.insert_json5(key, &value)
+            .map_err(|e| LinkError::Zenoh(format!("{key}: {e}")))?;
     }
     zenoh::open(c).wait().map_err(z)
 }
@@ -65,17 +69,27 @@ pub fn serve(
     stop: &AtomicBool,
 ) -> Result<u64, LinkError> {
     let names = ServiceNames::new(prefix).map_err(|e| LinkError::Ipc(e.to_string()))?;
-    let mut ports = MonitorPorts::new(&names, namespace).map_err(|e| LinkError::Ipc(e.to_string()))?;
+    let mut ports =
+        MonitorPorts::new(&names, namespace).map_err(|e| LinkError::Ipc(e.to_string()))?;
     let session = session(Some(listen), None)?;
-    let publisher = session.declare_publisher(telemetry_key(prefix)).wait().map_err(z)?;
+    let publisher = session
+        .declare_publisher(telemetry_key(prefix))
+        .wait()
+        .map_err(z)?;
     let (start, mut next_open, mut sent) = (Instant::now(), Instant::now(), 0);
     while !stop.load(Ordering::Relaxed) && duration.is_none_or(|d| start.elapsed() < d) {
         if !ports.has_telemetry() && Instant::now() >= next_open {
             let _ = ports.open_missing();
             next_open = Instant::now() + Duration::from_millis(200);
         }
-        while let Some(t) = ports.telemetry().map_err(|e| LinkError::Ipc(e.to_string()))? {
-            publisher.put(telemetry_json(&t, rt::monotonic_ns())).wait().map_err(z)?;
+        while let Some(t) = ports
+            .telemetry()
+            .map_err(|e| LinkError::Ipc(e.to_string()))?
+        {
+            publisher
+                .put(telemetry_json(&t, rt::monotonic_ns()))
+                .wait()
+                .map_err(z)?;
             sent += 1;
         }
         std::thread::sleep(POLL);
@@ -97,7 +111,10 @@ pub fn monitor(
     mut each: impl FnMut(&Remote),
 ) -> Result<(u64, u64), LinkError> {
     let session = session(None, Some(connect))?;
-    let subscriber = session.declare_subscriber(telemetry_key(prefix)).wait().map_err(z)?;
+    let subscriber = session
+        .declare_subscriber(telemetry_key(prefix))
+        .wait()
+        .map_err(z)?;
     let (mut received, mut refused, mut last) = (0, 0, Instant::now());
     while !stop.load(Ordering::Relaxed) && samples.is_none_or(|n| received < n) {
         match subscriber.recv_timeout(Duration::from_millis(100)) {

@@ -20,7 +20,10 @@ struct Namespaces {
 }
 
 fn ip(args: &[&str]) -> bool {
-    Command::new("ip").args(args).status().is_ok_and(|s| s.success())
+    Command::new("ip")
+        .args(args)
+        .status()
+        .is_ok_and(|s| s.success())
 }
 
 impl Namespaces {
@@ -82,7 +85,9 @@ fn median(mut v: Vec<f64>) -> f64 {
 #[test]
 fn a_remote_monitor_in_another_namespace_sees_the_controller_through_the_gateway() {
     let test = "gateway_remote";
-    let Some(ns) = Namespaces::new(test) else { return };
+    let Some(ns) = Namespaces::new(test) else {
+        return;
+    };
     let (p, dir) = (prefix(test), scratch(test));
     let scenario = paper();
     let scenario = scenario.to_str().unwrap();
@@ -92,9 +97,32 @@ fn a_remote_monitor_in_another_namespace_sees_the_controller_through_the_gateway
     plant_args.extend(["--command-timeout-periods", "40"]);
     let _plant = Namespaces::start(&ns.robot, &bin("rac-plant"), &plant_args, &dir);
     let mut ctl_args = common.to_vec();
-    ctl_args.extend(["--duration", "8", "--max-state-age-periods", "40", "--summary-json"]);
+    ctl_args.extend([
+        "--duration",
+        "8",
+        "--max-state-age-periods",
+        "40",
+        "--summary-json",
+    ]);
     let mut controller = Namespaces::start(&ns.robot, &bin("rac-controller"), &ctl_args, &dir);
-    let gateway_args = ["serve", "--prefix", &p, "--listen", &endpoint, "--duration", "10"];
+    // The same pair again, no gateway on it, at the same time: what the gateway adds to
+    // the loop's timing, under the same load.
+    let p2 = format!("{p}/bare");
+    let mut bare_plant_args = plant_args.clone();
+    bare_plant_args[3] = p2.as_str();
+    let _bare_plant = Namespaces::start(&ns.robot, &bin("rac-plant"), &bare_plant_args, &dir);
+    let mut bare_ctl_args = ctl_args.clone();
+    bare_ctl_args[3] = p2.as_str();
+    let mut bare = Namespaces::start(&ns.robot, &bin("rac-controller"), &bare_ctl_args, &dir);
+    let gateway_args = [
+        "serve",
+        "--prefix",
+        &p,
+        "--listen",
+        &endpoint,
+        "--duration",
+        "10",
+    ];
     let mut gateway = Namespaces::start(&ns.robot, &bin("rac-gateway"), &gateway_args, &dir);
 
     // Not reachable from the host's own namespace: the address exists only in the pair.
@@ -105,19 +133,62 @@ fn a_remote_monitor_in_another_namespace_sees_the_controller_through_the_gateway
     let key = rac_gateway::telemetry_key(&p);
     let mut py = python.as_ref().map(|py| {
         let script = repo("tools/gateway/tests/zenoh_sub.py");
-        Namespaces::start(&ns.workstation, py, &[script.to_str().unwrap(), &endpoint, &key, "20"], &dir)
+        Namespaces::start(
+            &ns.workstation,
+            py,
+            &[script.to_str().unwrap(), &endpoint, &key, "20"],
+            &dir,
+        )
     });
-    let monitor_args = ["monitor", "--remote", &endpoint, "--prefix", &p, "--samples", "30", "--json"];
+    let monitor_args = [
+        "monitor",
+        "--remote",
+        &endpoint,
+        "--prefix",
+        &p,
+        "--samples",
+        "30",
+        "--json",
+    ];
     let mut monitor = Namespaces::start(&ns.workstation, &bin("rac-gateway"), &monitor_args, &dir);
-    assert!(monitor.wait(Duration::from_secs(30)).success(), "monitor:\n{}", monitor.log());
-    let samples: Vec<Value> = monitor.stdout().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert!(
+        monitor.wait(Duration::from_secs(30)).success(),
+        "monitor:\n{}",
+        monitor.log()
+    );
+    let samples: Vec<Value> = monitor
+        .stdout()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
     assert_eq!(samples.len(), 30);
-    assert!(samples.windows(2).all(|w| w[1]["sequence"].as_u64() > w[0]["sequence"].as_u64()));
-    assert!(samples.windows(2).all(|w| w[1]["ticks"].as_u64() >= w[0]["ticks"].as_u64()));
-    assert!(samples.last().unwrap()["ticks"].as_u64().unwrap() > 100, "the loop runs");
-    assert!(samples.iter().all(|s| s["position_error_m"].as_f64().is_some_and(|e| e < 0.1)));
-    let delays: Vec<f64> = samples.iter().map(|s| s["delay_us"].as_f64().unwrap()).collect();
-    let gateway_delays: Vec<f64> = samples.iter().map(|s| s["gateway_delay_us"].as_f64().unwrap()).collect();
+    assert!(
+        samples
+            .windows(2)
+            .all(|w| w[1]["sequence"].as_u64() > w[0]["sequence"].as_u64())
+    );
+    assert!(
+        samples
+            .windows(2)
+            .all(|w| w[1]["ticks"].as_u64() >= w[0]["ticks"].as_u64())
+    );
+    assert!(
+        samples.last().unwrap()["ticks"].as_u64().unwrap() > 100,
+        "the loop runs"
+    );
+    assert!(
+        samples
+            .iter()
+            .all(|s| s["position_error_m"].as_f64().is_some_and(|e| e < 0.1))
+    );
+    let delays: Vec<f64> = samples
+        .iter()
+        .map(|s| s["delay_us"].as_f64().unwrap())
+        .collect();
+    let gateway_delays: Vec<f64> = samples
+        .iter()
+        .map(|s| s["gateway_delay_us"].as_f64().unwrap())
+        .collect();
     assert!(delays.iter().all(|d| *d > 0.0 && *d < 1e6), "{delays:?}");
     eprintln!(
         "{test}: telemetry controller → remote monitor: median {:.0} µs, max {:.0} µs (controller → gateway median {:.0} µs), {} samples",
@@ -128,22 +199,57 @@ fn a_remote_monitor_in_another_namespace_sees_the_controller_through_the_gateway
     );
 
     if let Some(py) = py.as_mut() {
-        assert!(py.wait(Duration::from_secs(40)).success(), "python:\n{}", py.log());
+        assert!(
+            py.wait(Duration::from_secs(40)).success(),
+            "python:\n{}",
+            py.log()
+        );
         let got: Vec<Value> = serde_json::from_str(py.stdout().trim()).unwrap();
         assert_eq!(got.len(), 20, "the Python subscriber's samples");
         assert!(got.iter().all(|s| s["key"] == key.as_str()));
-        assert!(got.windows(2).all(|w| w[1]["sequence"].as_u64() > w[0]["sequence"].as_u64()));
+        assert!(
+            got.windows(2)
+                .all(|w| w[1]["sequence"].as_u64() > w[0]["sequence"].as_u64())
+        );
         let d: Vec<f64> = got
             .iter()
-            .map(|s| (s["received_ns"].as_f64().unwrap() - s["timestamp_ns"].as_f64().unwrap()) * 1e-3)
+            .map(|s| {
+                (s["received_ns"].as_f64().unwrap() - s["timestamp_ns"].as_f64().unwrap()) * 1e-3
+            })
             .collect();
-        eprintln!("{test}: controller → Python subscriber: median {:.0} µs", median(d));
+        eprintln!(
+            "{test}: controller → Python subscriber: median {:.0} µs",
+            median(d)
+        );
     }
-    assert!(controller.wait(Duration::from_secs(30)).success(), "controller:\n{}", controller.log());
-    let summary: Value = serde_json::from_str(controller.stdout().lines().last().unwrap()).unwrap();
-    eprintln!(
-        "{test}: controller with the gateway attached: compute p99 {} µs, wake p99 {} µs",
-        summary["compute_us"]["p99"], summary["wake_latency_us"]["p99"]
+    assert!(
+        controller.wait(Duration::from_secs(30)).success(),
+        "controller:\n{}",
+        controller.log()
     );
-    assert!(gateway.wait(Duration::from_secs(20)).success(), "gateway:\n{}", gateway.log());
+    assert!(
+        bare.wait(Duration::from_secs(30)).success(),
+        "controller:\n{}",
+        bare.log()
+    );
+    for (name, c) in [
+        ("with the gateway", &mut controller),
+        ("without", &mut bare),
+    ] {
+        let s: Value = serde_json::from_str(c.stdout().lines().last().unwrap()).unwrap();
+        eprintln!(
+            "{test}: controller {name}: wake p50 {} p99 {} µs, compute p50 {} p99 {} µs, state→torque p50 {} p99 {} µs",
+            s["wake_latency_us"]["p50"],
+            s["wake_latency_us"]["p99"],
+            s["compute_us"]["p50"],
+            s["compute_us"]["p99"],
+            s["state_to_torque_us"]["p50"],
+            s["state_to_torque_us"]["p99"]
+        );
+    }
+    assert!(
+        gateway.wait(Duration::from_secs(20)).success(),
+        "gateway:\n{}",
+        gateway.log()
+    );
 }

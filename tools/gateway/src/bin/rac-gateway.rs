@@ -4,12 +4,16 @@
 use clap::{Parser, Subcommand};
 use protocol::ipc::Namespace;
 use rac_gateway::{Endpoint, link, render};
+use std::io::Write as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
 
 #[derive(Parser)]
-#[command(version, about = "Monitoring a controller from another host over zenoh (TCP, explicit endpoints)")]
+#[command(
+    version,
+    about = "Monitoring a controller from another host over zenoh (TCP, explicit endpoints)"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -58,31 +62,48 @@ fn main() -> ExitCode {
         return ExitCode::from(1);
     };
     let result = match Cli::parse().command {
-        Command::Serve { prefix, ipc_root, listen, duration } => {
-            match Namespace::open(ipc_root.as_deref()) {
-                Ok(ns) => link::serve(&prefix, &ns, &listen, duration.map(Duration::from_secs_f64), &stop)
-                    .map(|n| eprintln!("rac-gateway: {n} telemetry samples forwarded")),
-                Err(e) => {
-                    eprintln!("rac-gateway: {e}");
-                    return ExitCode::from(2);
-                }
+        Command::Serve {
+            prefix,
+            ipc_root,
+            listen,
+            duration,
+        } => match Namespace::open(ipc_root.as_deref()) {
+            Ok(ns) => link::serve(
+                &prefix,
+                &ns,
+                &listen,
+                duration.map(Duration::from_secs_f64),
+                &stop,
+            )
+            .map(|n| eprintln!("rac-gateway: {n} telemetry samples forwarded")),
+            Err(e) => {
+                eprintln!("rac-gateway: {e}");
+                return ExitCode::from(2);
             }
-        }
-        Command::Monitor { remote, prefix, samples, timeout, json } => link::monitor(
+        },
+        Command::Monitor {
+            remote,
+            prefix,
+            samples,
+            timeout,
+            json,
+        } => link::monitor(
             &prefix,
             &remote,
             samples,
             Duration::from_secs_f64(timeout),
             &stop,
             |r| {
-                if json {
+                // A closed pipe (`| head`) ends the output, not the process with a panic.
+                let mut out = std::io::stdout().lock();
+                let _ = if json {
                     let mut v = r.value.clone();
                     v["delay_us"] = r.delay_us.into();
                     v["gateway_delay_us"] = r.gateway_delay_us.into();
-                    println!("{v}");
+                    writeln!(out, "{v}")
                 } else {
-                    println!("{}", render(r));
-                }
+                    writeln!(out, "{}", render(r))
+                };
             },
         )
         .map(|(n, refused)| eprintln!("rac-gateway: {n} samples received, {refused} refused")),
