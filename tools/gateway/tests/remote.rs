@@ -125,9 +125,10 @@ fn a_remote_monitor_in_another_namespace_sees_the_controller_through_the_gateway
     ];
     let mut gateway = Namespaces::start(&ns.robot, &bin("rac-gateway"), &gateway_args, &dir);
 
-    // Not reachable from the host's own namespace: the address exists only in the pair.
-    let addr: std::net::SocketAddr = format!("{}:7447", ns.robot_ip).parse().unwrap();
-    assert!(std::net::TcpStream::connect_timeout(&addr, Duration::from_millis(300)).is_err());
+    // The address exists only inside the pair: no interface of the host's own namespace
+    // has it. (A TCP connect from here proves nothing: a sandbox may answer any address.)
+    let host = Command::new("ip").args(["-o", "addr"]).output().unwrap();
+    assert!(!String::from_utf8_lossy(&host.stdout).contains(&ns.robot_ip));
 
     let python = test_support::ext::python("zenoh", test);
     let key = rac_gateway::telemetry_key(&p);
