@@ -4,6 +4,10 @@
 //! and Python's eclipse-zenoh (an independent subscriber, `target/ext/venv`) in the other
 //! ("the workstation"). Needs root (`ip netns`), the workspace's binaries and this
 //! crate's `zenoh` feature; without root or the venv it skips, except on CI.
+//!
+//! Status (helper, 01:07 UTC): written and reviewed, not yet compiled or run (the zenoh
+//! test build did not finish before the deadline); the same steps were run by hand (see
+//! docs/recording.md for the figures).
 #![cfg(feature = "zenoh")]
 
 use serde_json::Value;
