@@ -148,9 +148,16 @@ fn the_same_scenario_twice_gives_bit_identical_time_series() {
     model::record::write_csv(&fa, &a.header(), &a.rows).unwrap();
     model::record::write_csv(&fb, &b.header(), &b.rows).unwrap();
     assert_eq!(std::fs::read(&fa).unwrap(), std::fs::read(&fb).unwrap());
-    // What `rac report --from` reads back is what was run, bit for bit.
+    // What `rac report --from` reads back is what was run, bit for bit, in every column
+    // the CSV has (the twists are MCAP's only: `model::record::Row`).
     let (_, back) = model::record::read_csv(&fa).unwrap();
-    assert_eq!(back, a.rows);
+    let csv_columns = |r: &model::record::Row| model::record::Row {
+        desired_twist: [0.0; 6],
+        actual_twist: [0.0; 6],
+        ..*r
+    };
+    assert!(a.rows.iter().any(|r| r.actual_twist != [0.0; 6]));
+    assert_eq!(back, a.rows.iter().map(csv_columns).collect::<Vec<_>>());
     std::fs::remove_dir_all(&dir).ok();
 }
 

@@ -5,9 +5,6 @@
 //! ("the workstation"). Needs root (`ip netns`), the workspace's binaries and this
 //! crate's `zenoh` feature; without root or the venv it skips, except on CI.
 //!
-//! Status (helper, 01:07 UTC): written and reviewed, not yet compiled or run (the zenoh
-//! test build did not finish before the deadline); the same steps were run by hand (see
-//! docs/recording.md for the figures).
 #![cfg(feature = "zenoh")]
 
 use serde_json::Value;
@@ -181,10 +178,18 @@ fn a_remote_monitor_in_another_namespace_sees_the_controller_through_the_gateway
         samples.last().unwrap()["ticks"].as_u64().unwrap() > 100,
         "the loop runs"
     );
+    // The tracking error from the first tick on (a sample before it carries none: null):
+    // the paper's initial error of about 0.2 m, converging.
+    let errors: Vec<f64> = samples
+        .iter()
+        .filter(|s| s["ticks"].as_u64() > Some(0))
+        .map(|s| s["position_error_m"].as_f64().unwrap_or(f64::NAN))
+        .collect();
     assert!(
-        samples
-            .iter()
-            .all(|s| s["position_error_m"].as_f64().is_some_and(|e| e < 0.1))
+        errors.iter().all(|e| e.is_finite() && *e < 0.5)
+            && errors.last() < errors.first()
+            && errors.last().is_some_and(|e| *e < 0.01),
+        "position errors: {errors:?}"
     );
     let delays: Vec<f64> = samples
         .iter()
