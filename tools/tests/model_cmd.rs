@@ -3,9 +3,11 @@
 
 use std::path::PathBuf;
 use std::process::Command;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
-/// A URDF of `n` revolute joints about alternating axes, each link 0.2 m long, 1 kg.
-fn chain_urdf(n: usize) -> PathBuf {
+/// A URDF of `n` revolute joints about alternating axes, each link 0.2 m long, 1 kg,
+/// written to a directory of its own (`dir`).
+fn chain_urdf(n: usize, dir: &std::path::Path) -> PathBuf {
     let mut body = String::from(
         r#"<link name="l0"><inertial><mass value="1"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link>"#,
     );
@@ -18,15 +20,19 @@ fn chain_urdf(n: usize) -> PathBuf {
             p = i - 1
         ));
     }
-    let dir = std::env::temp_dir().join(format!("rac-model-cmd-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join(format!("chain{n}.urdf"));
     std::fs::write(&path, format!("<robot name=\"chain{n}\">{body}</robot>")).unwrap();
     path
 }
 
+/// Runs `rac model` on `chain_urdf(n)` with `states`, both in a directory of this call's
+/// own: tests run in parallel, and two of them rewriting one `chain2.json` raced (seen in CI).
 fn model(n: usize, states: &str) -> std::process::Output {
-    let urdf = chain_urdf(n);
+    static CALLS: AtomicUsize = AtomicUsize::new(0);
+    let call = CALLS.fetch_add(1, Ordering::Relaxed);
+    let dir = std::env::temp_dir().join(format!("rac-model-cmd-{}-{call}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let urdf = chain_urdf(n, &dir);
     let file = urdf.with_extension("json");
     std::fs::write(&file, states).unwrap();
     Command::new(env!("CARGO_BIN_EXE_rac"))
