@@ -354,6 +354,7 @@ fn log_report(r: &RunReport, lockstep: bool) {
         plant_time_s = r.plant_time_ns as f64 * 1e-9,
         wall_time_s = r.wall_time,
         states = r.states_published,
+        held_states = r.held_states,
         resends = r.resends,
         commands = r.commands_received,
         steps = r.steps,

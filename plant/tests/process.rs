@@ -182,7 +182,11 @@ fn leaves_the_safe_state_on_request_and_holds_when_commands_stop() {
         running.len()
     );
     let last = running.last().unwrap();
-    assert_eq!(last.status, StatusFlags::SIMULATED);
+    // (`COMMAND_HELD` too if the answer to the state before came a period late.)
+    assert_eq!(
+        last.status.difference(StatusFlags::COMMAND_HELD),
+        StatusFlags::SIMULATED
+    );
     assert_eq!(last.faults, FaultFlags::EMPTY);
     assert!(last.last_command_sequence > 0 && last.last_command_sequence <= ctl.sequence);
 

@@ -12,10 +12,10 @@ use core::sync::atomic::{AtomicBool, Ordering};
 use core::time::Duration;
 use nalgebra::SVector;
 use plant::driver::{Clocking, Driver, DriverFault, DriverInfo, DriverKind, Reading, SafeMode};
-use plant::endpoint::{Endpoint, EndpointConfig, Pacing, describe};
+use plant::endpoint::{Endpoint, EndpointConfig, Pacing, RunReport, describe};
 use plant::sim::SimDriver;
 use protocol::controller_to_plant::Mode;
-use protocol::plant_to_controller::{FaultFlags, PlantKind, StatusFlags};
+use protocol::plant_to_controller::{FaultFlags, JointState, PlantKind, StatusFlags};
 use protocol::service::ServiceNames;
 use rt::{monotonic_ns, sleep_until_ns};
 
@@ -67,8 +67,14 @@ impl Driver<N> for MockBridge {
     }
 }
 
-#[test]
-fn a_robot_clocked_bridge_runs_on_the_same_protocol_side() {
+/// The mock bridge (100 Hz states, 1 kHz robot loop) run by the protocol side in this
+/// process until `controller`, on another thread with a fake controller, returns. The
+/// watchdog fires after `watchdog_periods` control periods (5 ms) without a command.
+fn run_bridge<T: Send + 'static>(
+    test: &'static str,
+    watchdog_periods: u32,
+    controller: impl FnOnce(&mut FakeController) -> T + Send + 'static,
+) -> (RunReport, T) {
     let s = scenario();
     let robot = SimDriver::<N>::from_scenario(&s, &plant_config(), 1.0, 1.0).unwrap();
     let info = DriverInfo {
@@ -89,20 +95,15 @@ fn a_robot_clocked_bridge_runs_on_the_same_protocol_side() {
         next_sample_ns: None,
     };
 
-    let test = "robot_clocked";
     let done = std::sync::Arc::new(AtomicBool::new(false));
     let controller = {
         let done = done.clone();
         std::thread::spawn(move || {
             let mut ctl = FakeController::new(test);
             ctl.description(Duration::from_secs(10));
-            // 100 answered states (1 s), then silence.
-            let seen = drive(&mut ctl, 100, |s| (Mode::Torque, gravity(s), true));
-            let silent = ctl.wait_for(Duration::from_secs(5), |s| {
-                s.status.contains(StatusFlags::SAFE_STATE)
-            });
+            let result = controller(&mut ctl);
             done.store(true, Ordering::Relaxed);
-            (seen, silent)
+            result
         })
     };
     let config = EndpointConfig {
@@ -110,7 +111,7 @@ fn a_robot_clocked_bridge_runs_on_the_same_protocol_side() {
         namespace: protocol::ipc::Namespace::open(None).unwrap(),
         pacing: Pacing::RealTime,
         safe_mode: SafeMode::Hold,
-        command_timeout_periods: 3,
+        command_timeout_periods: watchdog_periods,
         control_period: s.control_period(),
         sensor_rate_hz: 200.0,
         duration: Some(30.0),
@@ -119,9 +120,25 @@ fn a_robot_clocked_bridge_runs_on_the_same_protocol_side() {
     let mut endpoint = Endpoint::open(&mut bridge, &config, None).unwrap();
     // Runs until the controller thread is done (or 30 s).
     let report = endpoint.run(&done).unwrap();
-    let (seen, silent) = controller.join().unwrap();
+    (report, controller.join().unwrap())
+}
+
+#[test]
+fn a_robot_clocked_bridge_runs_on_the_same_protocol_side() {
+    let (report, (seen, silent)) = run_bridge("robot_clocked", 3, |ctl| {
+        // 100 answered states (1 s), then silence.
+        let seen = drive(ctl, 100, |s| (Mode::Torque, gravity(s), true));
+        let silent = ctl.wait_for(Duration::from_secs(5), |s| {
+            s.status.contains(StatusFlags::SAFE_STATE)
+        });
+        (seen, silent)
+    });
 
     assert!(report.states_published >= 100, "{report:?}");
+    assert_eq!(
+        report.held_states, 0,
+        "every state was answered: {report:?}"
+    );
     let running: Vec<_> = seen
         .iter()
         .filter(|s| !s.status.contains(StatusFlags::SAFE_STATE))
@@ -145,4 +162,69 @@ fn a_robot_clocked_bridge_runs_on_the_same_protocol_side() {
         StatusFlags::SAFE_STATE | StatusFlags::SAFE_HOLD
     );
     assert_eq!(silent.faults, FaultFlags::COMMAND_TIMEOUT);
+}
+
+/// A controller at half the robot's rate: it answers only the states of even sequence, so
+/// (and a watchdog of 50 ms, so that one unanswered state is not a lost controller)
+/// about every other state in torque mode says `COMMAND_HELD`, exactly those whose period
+/// applied no new command (the same `last_command_sequence` as the state before); neither
+/// the safe state before the claim nor the one after the silence ever says it.
+#[test]
+fn a_state_says_when_the_plant_held_the_previous_command() {
+    let (report, seen) = run_bridge("robot_clocked_held", 10, |ctl| {
+        let mut seen = Vec::new();
+        let mut answered = 0;
+        while answered < 60 {
+            let s = ctl.state();
+            if s.sequence % 2 == 0 {
+                ctl.send(Mode::Torque, &gravity(&s), s.sequence, true);
+                answered += 1;
+            }
+            seen.push(s);
+        }
+        seen.push(ctl.wait_for(Duration::from_secs(5), |s| {
+            s.status.contains(StatusFlags::SAFE_STATE)
+        }));
+        seen
+    });
+
+    let held = |s: &JointState| s.status.contains(StatusFlags::COMMAND_HELD);
+    let first_torque = seen
+        .iter()
+        .position(|s| !s.status.contains(StatusFlags::SAFE_STATE))
+        .expect("the claim was taken");
+    assert!(
+        !seen[..first_torque].iter().any(held),
+        "held before the session's first command"
+    );
+    let torque: Vec<_> = seen[first_torque..]
+        .iter()
+        .filter(|s| !s.status.contains(StatusFlags::SAFE_STATE))
+        .collect();
+    assert!(torque.len() > 40, "{} states in torque mode", torque.len());
+    for pair in torque.windows(2) {
+        let (before, s) = (pair[0], pair[1]);
+        if s.sequence == before.sequence + 1 {
+            assert_eq!(
+                held(s),
+                s.last_command_sequence == before.last_command_sequence,
+                "state {} (status {:?}, command {} after {})",
+                s.sequence,
+                s.status,
+                s.last_command_sequence,
+                before.last_command_sequence
+            );
+        }
+    }
+    let held_count = torque.iter().filter(|s| held(s)).count();
+    assert!(
+        (torque.len() / 3..=2 * torque.len() / 3).contains(&held_count),
+        "{held_count} of {} states held, about half expected",
+        torque.len()
+    );
+    assert!(!held(seen.last().unwrap()), "held in the safe state");
+    assert!(
+        report.held_states >= torque.iter().filter(|s| held(s)).count() as u64,
+        "{report:?}"
+    );
 }

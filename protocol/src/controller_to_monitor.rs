@@ -83,7 +83,7 @@ impl From<ControlLaw> for u32 {
 /// rounding on the wire), cumulative since the controller started. All 0 while `count` is 0.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, ZeroCopySend)]
-#[type_name("rac::protocol::v3::LatencyStats")]
+#[type_name("rac::protocol::v4::LatencyStats")]
 pub struct LatencyStats {
     /// Number of values recorded.
     pub count: u64,
@@ -115,7 +115,7 @@ impl LatencyStats {
 /// controller started; latencies are [`LatencyStats`] in ns.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("rac::protocol::v3::Telemetry")]
+#[type_name("rac::protocol::v4::Telemetry")]
 pub struct Telemetry {
     /// Sequence number of this telemetry sample: 1, 2, … per controller instance.
     pub sequence: u64,
@@ -336,7 +336,7 @@ pub const SPARSE_CAPACITY: usize = 512;
 /// of a bucket maps back to that bucket.
 #[repr(C)]
 #[derive(Clone, Copy, PartialEq, Eq, Hash, ZeroCopySend)]
-#[type_name("rac::protocol::v3::SparseHistogram")]
+#[type_name("rac::protocol::v4::SparseHistogram")]
 pub struct SparseHistogram {
     /// Entries used, `0..=SPARSE_CAPACITY`; read it with [`len`](Self::len).
     pub len: u32,
@@ -495,7 +495,7 @@ pub enum SnapshotError {
 /// `loan()`) and fill it in place, never build it on the stack of the loop thread.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, ZeroCopySend)]
-#[type_name("rac::protocol::v3::HistogramSnapshot")]
+#[type_name("rac::protocol::v4::HistogramSnapshot")]
 pub struct HistogramSnapshot {
     /// Sequence number of this snapshot: 1, 2, … per controller instance.
     pub sequence: u64,

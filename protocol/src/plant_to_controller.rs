@@ -15,7 +15,7 @@ bit_flags! {
     /// What the plant is doing ([`JointState::status`]). The `SAFE_*` bits other than
     /// [`SAFE_STATE`](Self::SAFE_STATE) say which safe behaviour is active; exactly one of
     /// them is set while `SAFE_STATE` is.
-    pub struct StatusFlags: "rac::protocol::v3::StatusFlags" {
+    pub struct StatusFlags: "rac::protocol::v4::StatusFlags" {
         /// The plant is in its safe state: it ignores torque commands and applies its own
         /// safe behaviour. It enters it on a fault (see [`FaultFlags`]) or a
         /// [`Mode::SafeStop`](crate::controller_to_plant::Mode::SafeStop) command, and leaves it
@@ -37,13 +37,19 @@ bit_flags! {
         /// The plant is applying a [`Mode::Hold`](crate::controller_to_plant::Mode::Hold)
         /// command (holding position on request, not as a fault reaction).
         const HOLDING = 7;
+        /// Torque mode: no new command of the session was applied since the previous state,
+        /// so the torque over the period this state ends was the previous command, held (a
+        /// controller running at a divisor of the plant's sensor rate, such as 200 Hz on a
+        /// 1 kHz robot, or an answer that came too late for its period). Never set before
+        /// the session's first command, outside torque mode or in lockstep.
+        const COMMAND_HELD = 8;
     }
 }
 
 bit_flags! {
     /// Why the plant entered its safe state ([`JointState::faults`]). Faults latch: the bits
     /// stay set until the plant leaves its safe state.
-    pub struct FaultFlags: "rac::protocol::v3::FaultFlags" {
+    pub struct FaultFlags: "rac::protocol::v4::FaultFlags" {
         /// No valid command arrived within the plant's command timeout (watchdog).
         const COMMAND_TIMEOUT = 0;
         /// A command held a NaN or infinite torque among its first `joint_count` entries.
@@ -74,7 +80,7 @@ bit_flags! {
 /// per applied command). Joint space, SI units; entries `joint_count..MAX_JOINTS` are 0.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("rac::protocol::v3::JointState")]
+#[type_name("rac::protocol::v4::JointState")]
 pub struct JointState {
     /// Sequence number of this sample: 1, 2, … per plant instance; 0 = never written.
     pub sequence: u64,
@@ -259,7 +265,7 @@ pub enum JointNameError {
 /// model) before it sends a single torque.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("rac::protocol::v3::RobotDescription")]
+#[type_name("rac::protocol::v4::RobotDescription")]
 pub struct RobotDescription {
     /// [`PROTOCOL_VERSION`] of the plant.
     pub protocol_version: u32,

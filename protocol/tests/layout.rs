@@ -36,7 +36,7 @@ macro_rules! assert_layout {
 #[test]
 fn constants_are_frozen() {
     assert_eq!(MAX_JOINTS, 12);
-    assert_eq!(PROTOCOL_VERSION, 3);
+    assert_eq!(PROTOCOL_VERSION, 4);
     assert_eq!(protocol::plant_to_controller::JOINT_NAME_CAPACITY, 64);
     assert_eq!(SPARSE_CAPACITY, 512);
     assert_eq!(METRIC_COUNT, 4);
@@ -214,16 +214,16 @@ fn type_names_are_frozen_and_versioned() {
     assert_eq!(
         names,
         [
-            "rac::protocol::v3::JointState",
-            "rac::protocol::v3::TorqueCommand",
-            "rac::protocol::v3::RobotDescription",
-            "rac::protocol::v3::Telemetry",
-            "rac::protocol::v3::LatencyStats",
-            "rac::protocol::v3::HistogramSnapshot",
-            "rac::protocol::v3::SparseHistogram",
-            "rac::protocol::v3::StatusFlags",
-            "rac::protocol::v3::FaultFlags",
-            "rac::protocol::v3::CommandFlags",
+            "rac::protocol::v4::JointState",
+            "rac::protocol::v4::TorqueCommand",
+            "rac::protocol::v4::RobotDescription",
+            "rac::protocol::v4::Telemetry",
+            "rac::protocol::v4::LatencyStats",
+            "rac::protocol::v4::HistogramSnapshot",
+            "rac::protocol::v4::SparseHistogram",
+            "rac::protocol::v4::StatusFlags",
+            "rac::protocol::v4::FaultFlags",
+            "rac::protocol::v4::CommandFlags",
         ]
     );
     let versioned = format!("rac::protocol::v{PROTOCOL_VERSION}::");
@@ -249,9 +249,10 @@ fn flag_bits_and_enum_values_are_frozen() {
     assert_eq!(StatusFlags::SIMULATED.bits(), 1 << 5);
     assert_eq!(StatusFlags::TORQUE_MEASURED.bits(), 1 << 6);
     assert_eq!(StatusFlags::HOLDING.bits(), 1 << 7);
+    assert_eq!(StatusFlags::COMMAND_HELD.bits(), 1 << 8);
     assert_eq!(
         StatusFlags::ALL.bits(),
-        0xf7,
+        0x1f7,
         "bit 3 is free (v1's SAFE_BRAKE)"
     );
 

@@ -142,6 +142,9 @@ pub struct Freshness {
     pub reused: u64,
     /// States no tick stepped on: gaps in the sequence beyond the plant's states per tick.
     pub skipped: u64,
+    /// Ticks whose state says the plant held the previous command over the period before
+    /// it (`COMMAND_HELD`): the plant ran faster than this controller answered.
+    pub held: u64,
     /// States the plant publishes per control period (at least 1).
     states_per_tick: u64,
     /// `sequence` of the state the last tick stepped on (0: none yet).
@@ -158,8 +161,9 @@ impl Freshness {
         }
     }
 
-    /// A tick stepped on state `sequence`.
-    pub fn ticked_on(&mut self, sequence: u64) {
+    /// A tick stepped on state `sequence`, flagged `COMMAND_HELD` by the plant if `held`.
+    pub fn ticked_on(&mut self, sequence: u64, held: bool) {
+        self.held += u64::from(held);
         if self.last != 0 {
             match sequence.saturating_sub(self.last) {
                 0 => self.reused += 1,
@@ -506,7 +510,10 @@ impl<'a, const N: usize> Loop<'a, N> {
             self.times.record(m, ns);
         }
         self.ticks += 1;
-        self.freshness.ticked_on(state.sequence);
+        self.freshness.ticked_on(
+            state.sequence,
+            state.status.contains(StatusFlags::COMMAND_HELD),
+        );
         self.telemetry.last_state_sequence = state.sequence;
         self.telemetry.last_command_sequence = self.command_sequence;
         match &command {
@@ -655,17 +662,17 @@ mod tests {
     use super::Freshness;
 
     #[test]
-    fn freshness_counts_reused_and_skipped_states() {
+    fn freshness_counts_reused_skipped_and_held_states() {
         let mut f = Freshness::new(1.0);
         for s in [1, 2, 2, 3, 6, 7] {
-            f.ticked_on(s);
+            f.ticked_on(s, s == 6);
         }
-        assert_eq!((f.reused, f.skipped), (1, 2));
+        assert_eq!((f.reused, f.skipped, f.held), (1, 2, 1));
         // A plant at five states per period skips none by design.
         let mut f = Freshness::new(5.0);
         for s in [3, 8, 13, 19] {
-            f.ticked_on(s);
+            f.ticked_on(s, true);
         }
-        assert_eq!((f.reused, f.skipped), (0, 1));
+        assert_eq!((f.reused, f.skipped, f.held), (0, 1, 4));
     }
 }

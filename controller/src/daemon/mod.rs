@@ -286,7 +286,7 @@ impl Report {
             let summary = serde_json::json!({
                 "ticks": self.ticks, "overruns": self.overruns, "faults": self.faults,
                 "late_states": self.freshness.late, "reused_states": self.freshness.reused,
-                "skipped_states": self.freshness.skipped,
+                "skipped_states": self.freshness.skipped, "held_states": self.freshness.held,
                 "rate_hz": self.rate_hz, "uptime_s": self.uptime_s,
                 "stop": format!("{:?}", self.stop),
                 "tracking": self.tracking,

@@ -234,6 +234,7 @@ fn log_report(r: &RunReport, l: &Latency) {
         stop = ?r.stop,
         wall_time_s = r.wall_time,
         states = r.states_published,
+        held_states = r.held_states,
         commands = r.commands_received,
         safe_entries = r.safe_entries,
         torque_commands_sent = t.count,
@@ -258,6 +259,7 @@ fn summary_json(r: &RunReport, l: &Latency, joints: usize) -> serde_json::Value 
         "stop": format!("{:?}", r.stop),
         "wall_time_s": r.wall_time,
         "states": r.states_published,
+        "held_states": r.held_states,
         "commands": r.commands_received,
         "safe_entries": r.safe_entries,
         "latency": {

@@ -315,6 +315,11 @@ fn the_hold_scenario_holds_with_the_controller_at_200_hz() {
     );
     assert!(fresh <= f(&b, &["commands"]), "{b}");
     assert!(held > 0.0, "{b}");
+    // The states say so: `COMMAND_HELD` on the state after each held cycle (the first
+    // and the last cycle of torque control aside), and the controller stepped on some.
+    let held_states = f(&b, &["held_states"]);
+    assert!((held_states - held).abs() <= 2.0, "{b}");
+    assert!(f(&c, &["held_states"]) > 0.0, "{c}");
 }
 
 /// Away from q₀ (franky-sim starts 0.785 rad from it) torque mode is refused with a

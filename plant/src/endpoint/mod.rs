@@ -146,6 +146,9 @@ pub struct RunReport {
     pub stop: PlantStop,
     /// States published (re-sends not counted).
     pub states_published: u64,
+    /// States published with [`StatusFlags::COMMAND_HELD`]: periods that ran on the
+    /// previous command because no new one came in time.
+    pub held_states: u64,
     /// Lockstep re-sends of an unanswered state.
     pub resends: u64,
     /// Commands received.
@@ -301,6 +304,8 @@ pub struct Endpoint<'a, const N: usize, D: Driver<N>> {
     status_base: StatusFlags,
     /// `sequence` of the last state published.
     sequence: u64,
+    /// The supervisor's applied command sequence when the last state was published.
+    applied_at_publish: u64,
     last_state: JointState,
     lateness: hdrhistogram::Histogram<u64>,
     report: RunReport,
@@ -362,12 +367,14 @@ impl<'a, const N: usize, D: Driver<N>> Endpoint<'a, N, D> {
             config,
             status_base,
             sequence: 0,
+            applied_at_publish: 0,
             last_state: JointState::zeroed(),
             lateness: hdrhistogram::Histogram::new_with_bounds(1, 60_000_000_000, 3)
                 .unwrap_or_else(|_| unreachable!("valid histogram bounds")),
             report: RunReport {
                 stop: PlantStop::Signal,
                 states_published: 0,
+                held_states: 0,
                 resends: 0,
                 commands_received: 0,
                 safe_entries: 0,
@@ -453,6 +460,13 @@ impl<'a, const N: usize, D: Driver<N>> Endpoint<'a, N, D> {
             s.tau_measured[..N].copy_from_slice(tau.as_slice());
             s.status.insert(StatusFlags::TORQUE_MEASURED);
         }
+        let applied = self.supervisor.applied_sequence();
+        let held = self.supervisor.phase() == Phase::Torque
+            && applied != 0
+            && applied == self.applied_at_publish;
+        self.applied_at_publish = applied;
+        s.status.set(StatusFlags::COMMAND_HELD, held);
+        self.report.held_states += u64::from(held);
         self.last_state = s;
         if self.recording.is_some() {
             self.flush_row();
@@ -478,6 +492,9 @@ impl<'a, const N: usize, D: Driver<N>> Endpoint<'a, N, D> {
     fn send(&mut self) -> Result<(), PortError> {
         let s = &mut self.last_state;
         s.status = (s.status.difference(PHASE_BITS)) | self.supervisor.status();
+        if self.supervisor.phase() != Phase::Torque {
+            s.status.remove(StatusFlags::COMMAND_HELD);
+        }
         s.faults = self.supervisor.faults();
         s.last_command_sequence = self.supervisor.applied_sequence();
         s.session = self.supervisor.session();
@@ -618,7 +635,8 @@ impl<'a, const N: usize, D: Driver<N>> Endpoint<'a, N, D> {
     }
 }
 
-/// The status bits the supervisor owns (replaced on every send).
+/// The status bits the supervisor owns (replaced on every send). `COMMAND_HELD` is
+/// decided when a state is published and only cleared by a send outside torque mode.
 const PHASE_BITS: StatusFlags = StatusFlags::SAFE_STATE
     .union(StatusFlags::SAFE_HOLD)
     .union(StatusFlags::SAFE_DAMP)
