@@ -22,6 +22,25 @@ pub struct TickFigures {
     pub beyond_velocity_limit: bool,
 }
 
+/// Whether some joint is outside its position limits, and whether some joint moves faster
+/// than its velocity limit (a velocity limit of 0: none), for the joints' URDF `limits` and
+/// the measured `q` [rad or m], `qd` [rad/s or m/s], joint by joint (the shortest sets the
+/// count). What [`TickFigures::beyond_position_limit`] and
+/// [`TickFigures::beyond_velocity_limit`] are, for the live daemon and a recorded run alike.
+#[must_use]
+pub fn beyond_limits<'a>(
+    limits: impl IntoIterator<Item = &'a model::Limits>,
+    q: &[f64],
+    qd: &[f64],
+) -> (bool, bool) {
+    let (mut position, mut velocity) = (false, false);
+    for ((l, q), v) in limits.into_iter().zip(q).zip(qd) {
+        position |= *q < l.lower || *q > l.upper;
+        velocity |= l.velocity > 0.0 && v.abs() > l.velocity;
+    }
+    (position, velocity)
+}
+
 /// Running mean and second moment (Welford), exact for any length and order of magnitude.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 struct Moments {

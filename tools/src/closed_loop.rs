@@ -4,7 +4,7 @@
 
 use controller::fault::Fault;
 use controller::law::{TipMotion, Tracking};
-use controller::metrics::{TickFigures, TrackingStats, TrackingSummary};
+use controller::metrics::{TickFigures, TrackingStats, TrackingSummary, beyond_limits};
 use controller::scenario::ControlSections;
 use controller::step::Controller;
 use model::Limits;
@@ -107,17 +107,17 @@ pub fn summarize(
 /// the `limits`).
 #[must_use]
 pub fn tick_figures(r: &Row, joints: usize, limits: Option<&[Limits]>) -> TickFigures {
-    let beyond = |f: &dyn Fn(&Limits, usize) -> bool| {
-        limits.is_some_and(|l| l.iter().enumerate().any(|(i, l)| f(l, i)))
-    };
+    let (beyond_position_limit, beyond_velocity_limit) = limits.map_or((false, false), |l| {
+        beyond_limits(l, &r.q[..joints], &r.qd[..joints])
+    });
     TickFigures {
         t: r.t,
         position_error: r.position_error(),
         orientation_error: r.orientation_error(),
         max_abs_torque: r.tau[..joints].iter().fold(0.0, |m, t| t.abs().max(m)),
         saturated: r.saturated != 0,
-        beyond_position_limit: beyond(&|l, i| r.q[i] < l.lower || r.q[i] > l.upper),
-        beyond_velocity_limit: beyond(&|l, i| l.velocity > 0.0 && r.qd[i].abs() > l.velocity),
+        beyond_position_limit,
+        beyond_velocity_limit,
     }
 }
 

@@ -3,7 +3,9 @@
 //! `fixtures/read_mcap.py`, in `target/ext/venv`: without it these tests skip, except on
 //! CI), turned into Table 1 by `rac report --from`, and replayed bit for bit by
 //! `rac replay`, for each law, in lockstep and in real time; a recording cut off by
-//! SIGKILL stays readable up to its last whole chunk.
+//! SIGKILL stays readable up to its last whole chunk. The arm's per-link TF is checked
+//! against pinocchio (`fixtures/check_tf.py`), the PlotJuggler layout
+//! (`docs/plotjuggler/paper.xml`) against the series of a real recording.
 
 use serde_json::Value;
 use std::path::{Path, PathBuf};
@@ -235,8 +237,102 @@ fn check_with_python(r: &Run, test: &str) {
     assert_eq!(last, tracking["final_pos_err_m"].as_f64().unwrap());
 }
 
-/// `rac report --from` gives the live run's Table 1 figures; `rac replay` reproduces
-/// every torque.
+/// The arm's links, from the recording alone (`/tf_static` once, `/tf` per tick, parent
+/// link → child link), composed along the URDF's tree at four ticks, equal pinocchio's
+/// frame placements at the recorded q for every link (`fixtures/check_tf.py`); one
+/// transform per URDF joint; the tip link composed in the base link equal to the recorded
+/// tip pose.
+fn check_links_with_pinocchio(r: &Run, test: &str) {
+    let Some(python) = test_support::ext::python("pinocchio", test) else {
+        return;
+    };
+    let ticks = r.summary["tracking"]["ticks"].as_u64().unwrap();
+    let at: Vec<String> = [0, ticks / 3, 2 * ticks / 3, ticks - 1]
+        .iter()
+        .map(u64::to_string)
+        .collect();
+    let out = Command::new(python)
+        .arg(repo("tools/tests/fixtures/check_tf.py"))
+        .arg(&r.mcap)
+        .arg(repo("configs/robots/baxter/baxter.urdf"))
+        .args(&at)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "check_tf.py: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    eprintln!("{test}: links vs pinocchio: {v}");
+    assert_eq!(v["counts"]["/tf_static"], 1, "the constant transforms once");
+    assert_eq!(v["counts"]["/tf"].as_u64(), Some(ticks));
+    assert_eq!(v["moving"], 7, "the chain's 7 joints every tick");
+    assert_eq!(
+        v["static"].as_u64().unwrap() + 7,
+        v["urdf_joints"].as_u64().unwrap(),
+        "one transform per URDF joint"
+    );
+    assert_eq!(v["children_unique"], true);
+    assert_eq!(
+        v["missing_links"],
+        serde_json::json!([]),
+        "every link placed"
+    );
+    assert_eq!(v["links"], v["urdf_links"], "pinocchio has a frame per link");
+    for (key, tol) in [
+        ("max_position_m", 1e-9),
+        ("max_rotation_rad", 1e-9),
+        ("tip_max_position_m", 1e-9),
+        ("tip_max_rotation_rad", 1e-9),
+    ] {
+        assert!(v[key].as_f64().unwrap() <= tol, "{key}: {v}");
+    }
+    assert_eq!(v["tip_frame"], "base", "the tip poses are in the base link");
+}
+
+/// The PlotJuggler layout parses and every curve it names is a series PlotJuggler's MCAP
+/// loader makes of this recording (`read_mcap.py plotjuggler`).
+fn check_plotjuggler_layout(r: &Run, test: &str) {
+    let Some(python) = test_support::ext::python("mcap", test) else {
+        return;
+    };
+    let out = Command::new(python)
+        .arg(repo("tools/tests/fixtures/read_mcap.py"))
+        .arg(&r.mcap)
+        .arg("plotjuggler")
+        .arg(repo("docs/plotjuggler/paper.xml"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "read_mcap.py plotjuggler: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["root"], "root");
+    assert_eq!(v["missing"], serde_json::json!([]), "{v}");
+    let curves: Vec<&str> = v["curves"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c.as_str().unwrap())
+        .collect();
+    for c in [
+        "/tracking/position_norm",
+        "/tracking/orientation_angle",
+        "/joint_states/position[6]",
+        "/command/tau[0]",
+        "/command/saturated",
+        "/timing/compute_ns",
+        "/timing/wake_lateness_ns",
+    ] {
+        assert!(curves.contains(&c), "{c} in {curves:?}");
+    }
+}
+
+/// `rac report --from` gives the live run's Table 1 figures and limit counts; `rac replay`
+/// reproduces every torque.
 fn check_report_and_replay(r: &Run) {
     let file = r.mcap.to_str().unwrap();
     let out = r.dir.join("report");
@@ -261,8 +357,19 @@ fn check_report_and_replay(r: &Run) {
         "max_torque_nm",
         "ticks",
         "saturated_ticks",
+        "position_limit_ticks",
+        "velocity_limit_ticks",
     ] {
         assert_eq!(report["summary"][key], r.summary["tracking"][key], "{key}");
+    }
+    // The paper's run leaves Baxter's URDF position limits and exceeds a velocity limit
+    // (the simulator has no joint stops): the counts compared are not zeros.
+    for key in ["position_limit_ticks", "velocity_limit_ticks"] {
+        assert!(
+            r.summary["tracking"][key].as_u64().unwrap() > 0,
+            "{key}: {}",
+            r.summary
+        );
     }
     assert!(out.join("run.csv").is_file(), "the time series as CSV");
     let (ok, replay) = rac(&["replay", file, "--json"], &r.dir);
@@ -280,6 +387,8 @@ fn a_lockstep_recording_of_the_coupled_law_reads_reports_and_replays_exactly() {
     let r = run(test, &paper(), true, "5");
     assert_eq!(r.summary["tracking"]["ticks"], 1001, "5 s at 200 Hz");
     check_with_python(&r, test);
+    check_links_with_pinocchio(&r, test);
+    check_plotjuggler_layout(&r, test);
     check_report_and_replay(&r);
 
     // Other gains: the replay says where and what differs, and fails.

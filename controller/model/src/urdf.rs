@@ -193,11 +193,17 @@ impl ChainDescription {
             file: path.to_owned(),
             source,
         })?;
-        let robot = urdf_rs::read_from_string(&text).map_err(|source| UrdfError::Parse {
-            file: path.to_owned(),
+        Self::from_text(&text, path, base, tip)
+    }
+
+    /// The chain `base` → `tip` of the URDF `text` (e.g. a recording's attachment); `file`
+    /// names it in errors.
+    pub fn from_text(text: &str, file: &Path, base: &str, tip: &str) -> Result<Self, UrdfError> {
+        let robot = urdf_rs::read_from_string(text).map_err(|source| UrdfError::Parse {
+            file: file.to_owned(),
             source,
         })?;
-        Self::from_robot(&robot, path, base, tip)
+        Self::from_robot(&robot, file, base, tip)
     }
 
     /// The chain `base` → `tip` of a parsed URDF; `file` names it in errors.
@@ -574,7 +580,7 @@ fn origin_ok(xyz: [f64; 3], rpy: [f64; 3]) -> bool {
 }
 
 /// The pose of a URDF `<origin xyz rpy>`: R = Rz(yaw)·Ry(pitch)·Rx(roll).
-fn pose(xyz: [f64; 3], rpy: [f64; 3]) -> Isometry3<f64> {
+pub(crate) fn pose(xyz: [f64; 3], rpy: [f64; 3]) -> Isometry3<f64> {
     Isometry3::from_parts(
         Translation3::new(xyz[0], xyz[1], xyz[2]),
         UnitQuaternion::from_euler_angles(rpy[0], rpy[1], rpy[2]),

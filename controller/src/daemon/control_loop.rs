@@ -9,7 +9,7 @@ use super::handshake::Mismatch;
 use super::stats::LoopTimes;
 use crate::fault::Fault;
 use crate::law::Law;
-use crate::metrics::{TickFigures, TrackingStats};
+use crate::metrics::{TickFigures, TrackingStats, beyond_limits};
 use crate::step::{Command, Controller};
 use model::ArmState;
 use model::record::{Event, EventKind, Recording};
@@ -564,21 +564,19 @@ impl<'a, const N: usize> Loop<'a, N> {
         times: [u64; 4],
     ) {
         let (pos, orient) = (c.tracking.position_norm(), c.tracking.orientation_angle());
-        let joints = self.controller.chain().joints();
+        let (beyond_position_limit, beyond_velocity_limit) = beyond_limits(
+            self.controller.chain().joints().iter().map(|j| &j.limits),
+            measured.q.as_slice(),
+            measured.qd.as_slice(),
+        );
         self.tracking.add(&TickFigures {
             t,
             position_error: pos,
             orientation_error: orient,
             max_abs_torque: c.tau.iter().fold(0.0f64, |m, x| m.max(x.abs())),
             saturated: c.saturated != 0,
-            beyond_position_limit: joints
-                .iter()
-                .zip(measured.q.iter())
-                .any(|(j, q)| *q < j.limits.lower || *q > j.limits.upper),
-            beyond_velocity_limit: joints
-                .iter()
-                .zip(measured.qd.iter())
-                .any(|(j, v)| j.limits.velocity > 0.0 && v.abs() > j.limits.velocity),
+            beyond_position_limit,
+            beyond_velocity_limit,
         });
         self.telemetry.position_error_m = pos;
         self.telemetry.orientation_error_rad = orient;

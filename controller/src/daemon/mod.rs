@@ -183,8 +183,8 @@ fn run_n<const N: usize>(
 }
 
 /// The recording's header: the joints, what the run is (`scenario`: the scenario file's
-/// absolute path, `law`, `timing`, `control_rate_hz`, `source`), the URDF and the scenario
-/// as attachments (MCAP).
+/// absolute path, `law`, `robot_base` and `robot_tip` (the chain's links), `timing`,
+/// `control_rate_hz`, `source`), the URDF and the scenario as attachments (MCAP).
 fn record_header(
     cfg: &DaemonConfig,
     scenario: &Scenario,
@@ -200,6 +200,8 @@ fn record_header(
     m.insert("source".into(), "rac-controller".into());
     m.insert("scenario".into(), path.display().to_string());
     m.insert("law".into(), law.into());
+    m.insert("robot_base".into(), scenario.robot.base.clone());
+    m.insert("robot_tip".into(), scenario.robot.tip.clone());
     m.insert("timing".into(), format!("{:?}", cfg.timing).to_lowercase());
     m.insert(
         "control_rate_hz".into(),

@@ -7,9 +7,10 @@
 use crate::closed_loop::{self, RunLog};
 use crate::plots;
 use crate::table1::{self, ReportConfig, ReportError};
-use model::record;
+use model::record::{self, RecordError};
+use model::urdf::ChainDescription;
 use rt::{ExitStatus, HasExitStatus};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// `rac report` options.
 #[derive(Debug, Clone, clap::Args)]
@@ -41,9 +42,9 @@ impl HasExitStatus for ReportError {
     fn exit_status(&self) -> ExitStatus {
         match self {
             Self::Config(_) => ExitStatus::Config,
-            Self::Record(
-                model::record::RecordError::Format { .. } | model::record::RecordError::Mcap { .. },
-            ) => ExitStatus::Config,
+            Self::Record(RecordError::Format { .. } | RecordError::Mcap { .. }) => {
+                ExitStatus::Config
+            }
             _ => ExitStatus::Runtime,
         }
     }
@@ -76,14 +77,20 @@ pub fn run(args: &ReportArgs) -> Result<(), ReportError> {
 }
 
 /// Table 1's measures and the figures of one recorded run.
-fn from_recording(args: &ReportArgs, file: &std::path::Path) -> Result<(), ReportError> {
+fn from_recording(args: &ReportArgs, file: &Path) -> Result<(), ReportError> {
     let (header, rows) = record::read(file)?;
     let end = rows.last().map_or(0.0, |r| r.t);
-    let summary = closed_loop::summarize(&rows, header.joints.len(), None, (args.window_from, end));
+    let limits = recorded_limits(file, &header)?;
+    let summary = closed_loop::summarize(
+        &rows,
+        header.joints.len(),
+        limits.as_deref(),
+        (args.window_from, end),
+    );
     let log = RunLog {
         period: rows.get(1).map_or(0.0, |r| r.t) - rows.first().map_or(0.0, |r| r.t),
         joints: header.joints,
-        limits: Vec::new(),
+        limits: limits.clone().unwrap_or_default(),
         rows,
         fault: None,
     };
@@ -104,6 +111,16 @@ fn from_recording(args: &ReportArgs, file: &std::path::Path) -> Result<(), Repor
             summary.std_orient_rad,
             summary.max_torque_nm,
         );
+        match limits {
+            Some(_) => println!(
+                "limits: {} ticks saturated, {} beyond a position limit, {} beyond a velocity limit",
+                summary.saturated_ticks, summary.position_limit_ticks, summary.velocity_limit_ticks
+            ),
+            None => println!(
+                "limits: {} ticks saturated; position and velocity limit counts need the URDF and the chain's links (an MCAP recording of the controller)",
+                summary.saturated_ticks
+            ),
+        }
     }
     if !args.no_files {
         std::fs::create_dir_all(&args.out).map_err(|e| ReportError::Write {
@@ -137,4 +154,42 @@ fn from_recording(args: &ReportArgs, file: &std::path::Path) -> Result<(), Repor
         }
     }
     Ok(())
+}
+
+/// The chain's URDF limits, from the recording alone: its attached URDF and the chain's
+/// links (the `robot_base` and `robot_tip` metadata); `None` without them (a CSV, a
+/// plant's recording), so that the position and velocity limit counts stay 0.
+///
+/// # Errors
+/// [`RecordError::Mcap`] naming the file if the attached URDF does not give the recorded
+/// chain.
+fn recorded_limits(
+    file: &Path,
+    header: &record::Header,
+) -> Result<Option<Vec<model::Limits>>, RecordError> {
+    let m = &header.metadata;
+    let (Some(base), Some(tip)) = (m.get("robot_base"), m.get("robot_tip")) else {
+        return Ok(None);
+    };
+    let urdf = header
+        .attachments
+        .iter()
+        .find(|a| a.media_type == record::mcap::URDF_MEDIA_TYPE);
+    let Some(urdf) = urdf else {
+        return Ok(None);
+    };
+    let bad = |reason: String| RecordError::Mcap {
+        file: file.to_owned(),
+        reason: format!("attachment {}: {reason}", urdf.name),
+    };
+    let text = std::str::from_utf8(&urdf.data).map_err(|e| bad(e.to_string()))?;
+    let chain = ChainDescription::from_text(text, Path::new(&urdf.name), base, tip)
+        .map_err(|e| bad(e.to_string()))?;
+    if chain.joint_names != header.joints {
+        return Err(bad(format!(
+            "the chain {base} → {tip} has the joints {:?}, the recording {:?}",
+            chain.joint_names, header.joints
+        )));
+    }
+    Ok(Some(chain.joints.iter().map(|j| j.limits).collect()))
 }

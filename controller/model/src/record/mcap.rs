@@ -6,7 +6,8 @@
 //! |---|---|---|---|
 //! | [`JOINT_STATES`] | `sensor_msgs/msg/JointState` (its fields, as JSON) | row | measured q [rad or m], q̇ [rad/s or m/s]; `header.stamp` the row's time |
 //! | [`COMMAND`] | `rac.TorqueCommand` | row | τ [N·m or N] (controller: commanded; plant: applied), the saturation bits and the saturated joints' names, the state's `state_sequence`, the row's time `t` [s] exactly (the stamps are whole nanoseconds) |
-//! | [`TF`] | `foxglove.FrameTransforms` | tick | `base` → `tip_desired`, `base` → `tip_actual` |
+//! | [`TF`] | `foxglove.FrameTransforms` | tick | base → `tip_desired`, base → `tip_actual` (base: the chain's base link, [`BASE_FRAME`] without one), and every joint of the chain: its parent link → its child link at the row's q ([`tf`](super::tf)) |
+//! | [`TF_STATIC`] | `foxglove.FrameTransforms` | once | every other URDF joint (fixed, or off the chain and locked at 0): parent link → child link, stamped 0 |
 //! | [`TIP_DESIRED`], [`TIP_ACTUAL`] | `foxglove.PoseInFrame` | tick | the tip poses in `base` [m] |
 //! | [`TIP_TWIST`] | `rac.TipTwist` | tick | desired and measured tip-point twists (angular [rad/s], linear [m/s], base frame) |
 //! | [`TRACKING`] | `rac.TrackingError` | tick | p_d − p_c [m], rotation vector of q_d·q_c* [rad], velocity errors, their norms |
@@ -29,6 +30,7 @@
 //! mid-run leaves a file readable up to its last closed chunk.
 
 use super::live::{Entry, Event, EventKind, Sink};
+use super::tf::LinkFrames;
 use super::{Attachment, Columns, Header, RecordError, Row};
 use mcap::records::{MessageHeader, Metadata, Record};
 use protocol::controller_to_monitor::{LatencyStats, Telemetry};
@@ -44,8 +46,10 @@ use std::time::{Duration, Instant};
 pub const JOINT_STATES: &str = "/joint_states";
 /// Torque command (or applied torque), per row.
 pub const COMMAND: &str = "/command";
-/// The tip frames, per tick.
+/// The tip frames and the chain's links, per tick.
 pub const TF: &str = "/tf";
+/// The URDF's constant link transforms, once.
+pub const TF_STATIC: &str = "/tf_static";
 /// Desired tip pose, per tick.
 pub const TIP_DESIRED: &str = "/tip/desired";
 /// Measured tip pose, per tick.
@@ -66,7 +70,8 @@ pub const ROBOT_DESCRIPTION: &str = "/robot_description";
 /// A chunk is closed (written whole) at least this often.
 pub const CHUNK_PERIOD: Duration = Duration::from_millis(500);
 
-/// The frame the poses are in.
+/// The frame the poses are in when the header names no base link (metadata
+/// `robot_base`).
 pub const BASE_FRAME: &str = "base";
 
 const TIME: &str = r#"{"type":"object","properties":{"sec":{"type":"integer","minimum":0},"nsec":{"type":"integer","minimum":0,"maximum":999999999}},"required":["sec","nsec"]}"#;
@@ -114,13 +119,7 @@ fn schemas(columns: Columns) -> Vec<(&'static str, &'static str, String)> {
         return all;
     }
     all.extend([
-        (
-            TF,
-            "foxglove.FrameTransforms",
-            format!(
-                r#"{{"type":"object","properties":{{"transforms":{{"type":"array","items":{{"type":"object","properties":{{"timestamp":{TIME},"parent_frame_id":{{"type":"string"}},"child_frame_id":{{"type":"string"}},"translation":{v3},"rotation":{q}}},"required":["timestamp","parent_frame_id","child_frame_id","translation","rotation"]}}}}}},"required":["transforms"]}}"#
-            ),
-        ),
+        (TF, "foxglove.FrameTransforms", frame_transforms(&v3, &q)),
         (TIP_DESIRED, "foxglove.PoseInFrame", pose_in_frame(&pose)),
         (TIP_ACTUAL, "foxglove.PoseInFrame", pose_in_frame(&pose)),
         (
@@ -163,8 +162,15 @@ fn schemas(columns: Columns) -> Vec<(&'static str, &'static str, String)> {
             "std_msgs/msg/String",
             r#"{"type":"object","properties":{"data":{"type":"string"}},"required":["data"]}"#.into(),
         ),
+        (TF_STATIC, "foxglove.FrameTransforms", frame_transforms(&v3, &q)),
     ]);
     all
+}
+
+fn frame_transforms(v3: &str, q: &str) -> String {
+    format!(
+        r#"{{"type":"object","properties":{{"transforms":{{"type":"array","items":{{"type":"object","properties":{{"timestamp":{TIME},"parent_frame_id":{{"type":"string"}},"child_frame_id":{{"type":"string"}},"translation":{v3},"rotation":{q}}},"required":["timestamp","parent_frame_id","child_frame_id","translation","rotation"]}}}}}},"required":["transforms"]}}"#
+    )
 }
 
 fn pose_in_frame(pose: &str) -> String {
@@ -185,6 +191,10 @@ pub(crate) struct McapSink {
     telemetry: u32,
     /// The newest row's time [ns]: the stamp of telemetry.
     now_ns: u64,
+    /// The frame the tip poses are in, as a JSON string.
+    base: String,
+    /// The URDF's link frames (a controller's recording with a URDF attachment).
+    links: Option<LinkFrames>,
     last_chunk: Instant,
     buf: String,
 }
@@ -240,6 +250,11 @@ impl McapSink {
             })
             .map_err(mcap_io)?;
         }
+        let base = header
+            .metadata
+            .get("robot_base")
+            .map_or(BASE_FRAME, String::as_str);
+        let base = Value::from(base).to_string();
         let mut sink = Self {
             w,
             header,
@@ -248,18 +263,37 @@ impl McapSink {
             events: 0,
             telemetry: 0,
             now_ns: 0,
+            base,
+            links: None,
             last_chunk: Instant::now(),
-            buf: String::with_capacity(8192),
+            buf: String::with_capacity(16384),
         };
         let urdf = sink
             .header
             .attachments
             .iter()
             .find(|a| a.media_type == URDF_MEDIA_TYPE)
-            .map(|a| String::from_utf8_lossy(&a.data).into_owned());
-        if let (Some(urdf), Columns::Tracking) = (urdf, sink.header.columns) {
+            .map(|a| {
+                (
+                    a.name.clone(),
+                    String::from_utf8_lossy(&a.data).into_owned(),
+                )
+            });
+        if let (Some((name, urdf)), Columns::Tracking) = (urdf, sink.header.columns) {
+            let links = LinkFrames::new(&urdf, &sink.header.joints)
+                .map_err(|e| std::io::Error::other(format!("attachment {name}: {e}")))?;
             sink.buf = serde_json::json!({ "data": urdf }).to_string();
             sink.emit(ROBOT_DESCRIPTION, 0, 0)?;
+            sink.buf.clear();
+            sink.buf.push_str(r#"{"transforms":["#);
+            let first = sink.buf.len();
+            links.write_fixed(&mut sink.buf, 0);
+            if sink.buf[first..].starts_with(',') {
+                sink.buf.remove(first);
+            }
+            sink.buf.push_str("]}");
+            sink.emit(TF_STATIC, 0, 0)?;
+            sink.links = Some(links);
         }
         Ok(sink)
     }
@@ -327,6 +361,7 @@ impl McapSink {
     fn tick(&mut self, r: &Row, seq: u32, ns: u64) -> std::io::Result<()> {
         let b = &mut self.buf;
         b.clear();
+        let base = &self.base;
         b.push_str(r#"{"transforms":["#);
         for (i, (child, p)) in [("tip_desired", &r.desired), ("tip_actual", &r.actual)]
             .into_iter()
@@ -339,12 +374,15 @@ impl McapSink {
             stamp(b, ns);
             let _ = write!(
                 b,
-                r#","parent_frame_id":"{BASE_FRAME}","child_frame_id":"{child}","translation":"#
+                r#","parent_frame_id":{base},"child_frame_id":"{child}","translation":"#
             );
             xyz(b, &p[..3]);
             b.push_str(r#","rotation":"#);
             wxyz(b, &p[3..]);
             b.push('}');
+        }
+        if let Some(links) = &self.links {
+            links.write_moving(b, ns, &r.q[..self.header.joints.len()]);
         }
         b.push_str("]}");
         self.emit(TF, seq, ns)?;
@@ -353,7 +391,7 @@ impl McapSink {
             b.clear();
             b.push_str(r#"{"timestamp":"#);
             stamp(b, ns);
-            let _ = write!(b, r#","frame_id":"{BASE_FRAME}","pose":{{"position":"#);
+            let _ = write!(b, r#","frame_id":{},"pose":{{"position":"#, self.base);
             xyz(b, &p[..3]);
             b.push_str(r#","orientation":"#);
             wxyz(b, &p[3..]);
@@ -364,7 +402,7 @@ impl McapSink {
         b.clear();
         b.push_str(r#"{"timestamp":"#);
         stamp(b, ns);
-        let _ = write!(b, r#","frame_id":"{BASE_FRAME}","desired":"#);
+        let _ = write!(b, r#","frame_id":{},"desired":"#, self.base);
         twist(b, &r.desired_twist);
         b.push_str(r#","actual":"#);
         twist(b, &r.actual_twist);
@@ -498,7 +536,7 @@ fn time_ns(t: f64) -> u64 {
     }
 }
 
-fn stamp(b: &mut String, ns: u64) {
+pub(super) fn stamp(b: &mut String, ns: u64) {
     let _ = write!(
         b,
         r#"{{"sec":{},"nsec":{}}}"#,
@@ -507,7 +545,7 @@ fn stamp(b: &mut String, ns: u64) {
     );
 }
 
-fn number(b: &mut String, v: f64) {
+pub(super) fn number(b: &mut String, v: f64) {
     if v.is_finite() {
         let _ = write!(b, "{v:e}");
     } else {
@@ -701,7 +739,7 @@ impl Reader {
             self.telemetry += 1;
             return Ok(());
         }
-        if topic == ROBOT_DESCRIPTION {
+        if topic == ROBOT_DESCRIPTION || topic == TF_STATIC {
             return Ok(());
         }
         let r = self
@@ -851,13 +889,19 @@ mod tests {
         std::env::temp_dir().join(format!("model-mcap-{}-{name}", std::process::id()))
     }
 
+    /// Two moving joints named as the rows' (one with quotes), a fixed one.
+    const URDF: &str = r#"<robot name="r"><link name="l0"/><link name="l1"/><link name="l &quot;2&quot;"/><link name="t"/>
+      <joint name="a" type="revolute"><parent link="l0"/><child link="l1"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+      <joint name="b &quot;2&quot;" type="prismatic"><parent link="l1"/><child link="l &quot;2&quot;"/><axis xyz="1 0 0"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+      <joint name="f" type="fixed"><parent link="l &quot;2&quot;"/><child link="t"/><origin xyz="0 0 0.1"/></joint></robot>"#;
+
     fn header() -> Header {
         let mut h = Header::new(vec!["a".into(), "b \"2\"".into()], Columns::Tracking);
         h.metadata.insert("law".into(), "coupled".into());
         h.attachments.push(Attachment {
             name: "robot.urdf".into(),
             media_type: URDF_MEDIA_TYPE.into(),
-            data: b"<robot name=\"r\"/>".to_vec(),
+            data: URDF.as_bytes().to_vec(),
         });
         h
     }
@@ -898,6 +942,125 @@ mod tests {
             assert_eq!(b, r);
         }
         std::fs::remove_file(&file).unwrap();
+    }
+
+    #[test]
+    fn the_links_are_in_tf_every_tick_and_the_fixed_joints_in_tf_static_once() {
+        let file = temp("links.mcap");
+        let (mut rec, writer) = start(&file, header(), 64).unwrap();
+        for k in 0..3 {
+            rec.push(&row(k));
+        }
+        drop(rec);
+        writer.finish().unwrap();
+        let bytes = std::fs::read(&file).unwrap();
+        let mut topics = BTreeMap::new();
+        let mut seen: Vec<(String, Value)> = Vec::new();
+        for r in mcap::read::ChunkFlattener::new(&bytes).unwrap() {
+            match r.unwrap() {
+                Record::Channel(c) => {
+                    topics.insert(c.id, c.topic);
+                }
+                Record::Message { header, data } => {
+                    let topic = topics[&header.channel_id].clone();
+                    if topic == TF || topic == TF_STATIC {
+                        seen.push((topic, serde_json::from_slice(&data).unwrap()));
+                    }
+                }
+                _ => {}
+            }
+        }
+        let frames = |v: &Value| -> Vec<(String, String)> {
+            v["transforms"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|t| {
+                    let id = |k: &str| t[k].as_str().unwrap().to_owned();
+                    (id("parent_frame_id"), id("child_frame_id"))
+                })
+                .collect()
+        };
+        let pair = |a: &str, b: &str| (a.to_owned(), b.to_owned());
+        assert_eq!(seen[0].0, TF_STATIC, "before the first tick");
+        assert_eq!(frames(&seen[0].1), [pair("l \"2\"", "t")]);
+        assert_eq!(seen.iter().filter(|(t, _)| t == TF_STATIC).count(), 1);
+        let tf: Vec<&Value> = seen
+            .iter()
+            .filter(|(t, _)| t == TF)
+            .map(|(_, v)| v)
+            .collect();
+        assert_eq!(tf.len(), 3);
+        assert_eq!(
+            frames(tf[2]),
+            [
+                pair("base", "tip_desired"),
+                pair("base", "tip_actual"),
+                pair("l0", "l1"),
+                pair("l1", "l \"2\""),
+            ]
+        );
+        // Joint a turns about z by q[0]; joint b "2" slides along x by q[1].
+        let r = row(2);
+        let (a, b) = (&tf[2]["transforms"][2], &tf[2]["transforms"][3]);
+        let half = r.q[0] / 2.0;
+        assert!((a["rotation"]["z"].as_f64().unwrap() - half.sin()).abs() < 1e-15);
+        assert!((a["rotation"]["w"].as_f64().unwrap() - half.cos()).abs() < 1e-15);
+        assert_eq!(b["translation"]["x"].as_f64().unwrap(), r.q[1]);
+        std::fs::remove_file(&file).unwrap();
+    }
+
+    /// The writer thread's encoding cost per tick [ns] and the file's bytes per tick, for
+    /// the Baxter chain, with the URDF attached (per-link TF) and without (tip frames
+    /// only): `cargo test --release -p model --lib encoding_cost -- --ignored --nocapture`.
+    #[test]
+    #[ignore = "a measurement, not a check"]
+    fn encoding_cost_per_tick() {
+        let urdf = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../configs/robots/baxter/baxter.urdf"
+        );
+        let joints: Vec<String> = ["s0", "s1", "e0", "e1", "w0", "w1", "w2"]
+            .iter()
+            .map(|j| format!("right_{j}"))
+            .collect();
+        let encode = |with_urdf: bool, ticks: u64| {
+            let mut h = Header::new(joints.clone(), Columns::Tracking);
+            h.metadata.insert("robot_base".into(), "base".into());
+            if with_urdf {
+                let a = Attachment::read(Path::new(urdf), "robot.urdf", URDF_MEDIA_TYPE);
+                h.attachments.push(a.unwrap());
+            }
+            let file = temp(&format!("cost-{with_urdf}-{ticks}.mcap"));
+            let out = BufWriter::new(std::fs::File::create(&file).unwrap());
+            let mut sink = McapSink::new(out, h).unwrap();
+            let mut per_tick = Vec::new();
+            for k in 0..ticks {
+                let mut r = row(k);
+                r.q[..7].copy_from_slice(&[1e-4 * k as f64; 7]);
+                let t0 = Instant::now();
+                sink.put(&Entry::Tick(r)).unwrap();
+                sink.batch().unwrap();
+                per_tick.push(t0.elapsed().as_nanos());
+            }
+            Box::new(sink).finish().unwrap();
+            per_tick.sort_unstable();
+            let size = std::fs::metadata(&file).unwrap().len();
+            std::fs::remove_file(&file).unwrap();
+            (per_tick, size)
+        };
+        let ticks = 4000;
+        for with_urdf in [false, true] {
+            let (_, empty) = encode(with_urdf, 0);
+            let (t, size) = encode(with_urdf, ticks);
+            eprintln!(
+                "per-link TF {}: encode + write per tick median {} ns, p90 {} ns; {} bytes per tick ({empty} bytes without ticks)",
+                if with_urdf { "on " } else { "off" },
+                t[t.len() / 2],
+                t[t.len() * 9 / 10],
+                (size - empty) / ticks,
+            );
+        }
     }
 
     #[test]

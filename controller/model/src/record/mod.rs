@@ -24,6 +24,7 @@
 
 mod live;
 pub mod mcap;
+mod tf;
 
 pub use live::{Event, EventKind, RecordSummary, RecordWriter, Recording, start};
 
