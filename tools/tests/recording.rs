@@ -279,7 +279,10 @@ fn check_links_with_pinocchio(r: &Run, test: &str) {
         serde_json::json!([]),
         "every link placed"
     );
-    assert_eq!(v["links"], v["urdf_links"], "pinocchio has a frame per link");
+    assert_eq!(
+        v["links"], v["urdf_links"],
+        "pinocchio has a frame per link"
+    );
     for (key, tol) in [
         ("max_position_m", 1e-9),
         ("max_rotation_rad", 1e-9),
@@ -362,15 +365,12 @@ fn check_report_and_replay(r: &Run) {
     ] {
         assert_eq!(report["summary"][key], r.summary["tracking"][key], "{key}");
     }
-    // The paper's run leaves Baxter's URDF position limits and exceeds a velocity limit
-    // (the simulator has no joint stops): the counts compared are not zeros.
-    for key in ["position_limit_ticks", "velocity_limit_ticks"] {
-        assert!(
-            r.summary["tracking"][key].as_u64().unwrap() > 0,
-            "{key}: {}",
-            r.summary
-        );
-    }
+    // The paper's run exceeds a URDF velocity limit from the start and leaves a position
+    // limit after about 3 s (the simulator has no joint stops): the counts compared are
+    // not all zeros (the 5 s run checks the position count too).
+    let count = |key: &str| r.summary["tracking"][key].as_u64().unwrap();
+    assert!(count("velocity_limit_ticks") > 0, "{}", r.summary);
+
     assert!(out.join("run.csv").is_file(), "the time series as CSV");
     let (ok, replay) = rac(&["replay", file, "--json"], &r.dir);
     assert!(ok, "{replay}");
@@ -386,6 +386,14 @@ fn a_lockstep_recording_of_the_coupled_law_reads_reports_and_replays_exactly() {
     let test = "mcap_lockstep_coupled";
     let r = run(test, &paper(), true, "5");
     assert_eq!(r.summary["tracking"]["ticks"], 1001, "5 s at 200 Hz");
+    let beyond = r.summary["tracking"]["position_limit_ticks"]
+        .as_u64()
+        .unwrap();
+    assert!(
+        beyond > 0,
+        "a position limit left within 5 s: {}",
+        r.summary
+    );
     check_with_python(&r, test);
     check_links_with_pinocchio(&r, test);
     check_plotjuggler_layout(&r, test);
