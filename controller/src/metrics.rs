@@ -183,6 +183,29 @@ mod tests {
     }
 
     #[test]
+    fn a_limit_is_left_strictly_beyond_it_and_a_zero_velocity_limit_is_none() {
+        let l = |lower, upper, velocity| model::Limits {
+            lower,
+            upper,
+            velocity,
+            effort: 1.0,
+        };
+        let limits = [l(-1.0, 1.0, 2.0), l(f64::NEG_INFINITY, f64::INFINITY, 0.0)];
+        assert_eq!(
+            beyond_limits(&limits, &[1.0, 1e9], &[-2.0, 1e9]),
+            (false, false)
+        );
+        assert_eq!(
+            beyond_limits(&limits, &[-1.000_001, 0.0], &[0.0, 0.0]),
+            (true, false)
+        );
+        assert_eq!(
+            beyond_limits(&limits, &[0.0, 0.0], &[2.000_001, 0.0]),
+            (false, true)
+        );
+    }
+
+    #[test]
     fn the_window_is_half_open_and_the_moments_are_the_batch_formulas() {
         let mut s = TrackingStats::new(1.0, 2.0);
         for (t, e) in [(0.5, 9.0), (1.0, 7.0), (1.5, 1.0), (2.0, 3.0), (2.5, 11.0)] {
