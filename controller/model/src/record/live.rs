@@ -89,6 +89,8 @@ impl core::fmt::Write for Event {
 
 /// One thing the loop records.
 #[derive(Clone, Copy, Debug)]
+// Fixed size by design: boxing the row would allocate in the loop.
+#[allow(clippy::large_enum_variant)]
 pub(crate) enum Entry {
     /// A tick (or a plant's published state).
     Tick(Row),
