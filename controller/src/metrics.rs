@@ -22,6 +22,25 @@ pub struct TickFigures {
     pub beyond_velocity_limit: bool,
 }
 
+/// Whether some joint is outside its position limits, and whether some joint moves faster
+/// than its velocity limit (a velocity limit of 0: none), for the joints' URDF `limits` and
+/// the measured `q` [rad or m], `qd` [rad/s or m/s], joint by joint (the shortest sets the
+/// count). What [`TickFigures::beyond_position_limit`] and
+/// [`TickFigures::beyond_velocity_limit`] are, for the live daemon and a recorded run alike.
+#[must_use]
+pub fn beyond_limits<'a>(
+    limits: impl IntoIterator<Item = &'a model::Limits>,
+    q: &[f64],
+    qd: &[f64],
+) -> (bool, bool) {
+    let (mut position, mut velocity) = (false, false);
+    for ((l, q), v) in limits.into_iter().zip(q).zip(qd) {
+        position |= *q < l.lower || *q > l.upper;
+        velocity |= l.velocity > 0.0 && v.abs() > l.velocity;
+    }
+    (position, velocity)
+}
+
 /// Running mean and second moment (Welford), exact for any length and order of magnitude.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 struct Moments {
@@ -161,6 +180,29 @@ mod tests {
             max_abs_torque: e,
             ..TickFigures::default()
         }
+    }
+
+    #[test]
+    fn a_limit_is_left_strictly_beyond_it_and_a_zero_velocity_limit_is_none() {
+        let l = |lower, upper, velocity| model::Limits {
+            lower,
+            upper,
+            velocity,
+            effort: 1.0,
+        };
+        let limits = [l(-1.0, 1.0, 2.0), l(f64::NEG_INFINITY, f64::INFINITY, 0.0)];
+        assert_eq!(
+            beyond_limits(&limits, &[1.0, 1e9], &[-2.0, 1e9]),
+            (false, false)
+        );
+        assert_eq!(
+            beyond_limits(&limits, &[-1.000_001, 0.0], &[0.0, 0.0]),
+            (true, false)
+        );
+        assert_eq!(
+            beyond_limits(&limits, &[0.0, 0.0], &[2.000_001, 0.0]),
+            (false, true)
+        );
     }
 
     #[test]
