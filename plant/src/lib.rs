@@ -6,6 +6,8 @@
 //!   shares: the safe-state rules and the command watchdog as a pure state machine, and
 //!   the iceoryx2 endpoint with its real-time, lockstep and robot-clocked loops
 //!   (`protocol/RUNTIME.md` is the contract);
+//! - [`safe`]: the safe behaviours a plant computes itself (hold, damp), their gains and
+//!   the effort limits;
 //! - [`sim`]: the simulated arm: articulated-body forward dynamics in link frames
 //!   (independent of the controller's base-frame CRBA/RNEA), integration with a
 //!   zero-order hold, the declared model mismatch, the sensor, and its driver
@@ -22,6 +24,7 @@ pub mod driver;
 pub mod endpoint;
 #[cfg(feature = "process")]
 pub mod process;
+pub mod safe;
 pub mod scenario;
 pub mod sim;
 #[cfg(feature = "process")]

@@ -9,9 +9,9 @@ use crate::driver::{Clocking, Driver, SafeMode};
 use crate::endpoint::{
     self, Endpoint, EndpointConfig, EndpointError, Pacing, PlantStop, RunReport,
 };
+use crate::safe::{DEFAULT_DAMPING_RATIO, DEFAULT_STIFFNESS};
 use crate::scenario::PlantConfig;
 use crate::sim::SimDriver;
-use crate::sim::driver::{DEFAULT_DAMPING_RATIO, DEFAULT_STIFFNESS};
 use clap::{Args, ValueEnum};
 use model::check::{Invalid, Origin, Range};
 use model::record::{self, Columns, Header, RecordError};

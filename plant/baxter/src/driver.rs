@@ -40,6 +40,7 @@ use model::ArmState;
 use model::Chain;
 use nalgebra::SVector;
 use plant::driver::{Clocking, Driver, DriverFault, DriverInfo, DriverKind, Reading, SafeMode};
+use plant::safe::EffortLimits;
 use ros1::msg::{Empty, JointState as RosJointState};
 use ros1::{NodeOptions, Publisher, RosError, RosNode, Subscriber};
 use rt::monotonic_ns;
@@ -281,7 +282,7 @@ pub struct BaxterDriver<const N: usize> {
     gravity: Gravity,
     chain: Chain<N>,
     g: SVector<f64, N>,
-    effort: SVector<f64, N>,
+    effort: EffortLimits<N>,
     q0: SVector<f64, N>,
     start_tolerance: f64,
     command_seq: u64,
@@ -358,7 +359,7 @@ impl<const N: usize> BaxterDriver<N> {
             Arc::clone(&shared),
         )?;
         let limits = chain.limits();
-        let effort = SVector::from_fn(|i, _| effort_or_none(limits[i].effort));
+        let effort = EffortLimits::from_limits(&limits);
         let info = bridge_info(cfg, joint_names, limits);
         let mut driver = Self {
             info,
@@ -623,7 +624,7 @@ impl<const N: usize> Driver<N> for BaxterDriver<N> {
             Gravity::Firmware => tau - self.g,
             Gravity::Suppress => *tau,
         };
-        let forwarded = forwarded.zip_map(&self.effort, |t, max| t.clamp(-max, max));
+        let forwarded = self.effort.clamp(&forwarded);
         self.post(CommandKind::Torque, forwarded.into());
         Ok(())
     }
@@ -875,11 +876,6 @@ fn bridge_info<const N: usize>(
         safe_modes: vec![SafeMode::Hold],
         measures_torque: true,
     }
-}
-
-/// An effort limit, or none (∞) where the URDF gives 0.
-fn effort_or_none(effort: f64) -> f64 {
-    if effort > 0.0 { effort } else { f64::INFINITY }
 }
 
 /// Starts the writer thread: commands from the loop (through `command_out`) to ROS.

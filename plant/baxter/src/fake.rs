@@ -18,9 +18,9 @@
 use crate::msg::{JointCommand, mode};
 use model::scenario::{ConfigError, Scenario};
 use nalgebra::SVector;
+use plant::safe::{EffortLimits, SafeGains};
 use plant::scenario::PlantConfig;
 use plant::sim::arm::SimulatedArm;
-use plant::sim::driver::SafeGains;
 use ros1::msg::JointState as RosJointState;
 
 /// Every joint in Baxter's `/robot/joint_states`, in the order the robot sends them.
@@ -100,7 +100,7 @@ pub enum FakeEvent {
 pub struct FakeBaxter<const N: usize> {
     arm: SimulatedArm<N>,
     gains: SafeGains<N>,
-    effort: SVector<f64, N>,
+    effort: EffortLimits<N>,
     arm_names: Vec<String>,
     /// Every published joint: its name, and the arm joint or its fixed position.
     full: Vec<(String, Result<usize, f64>)>,
@@ -135,14 +135,7 @@ impl<const N: usize> FakeBaxter<N> {
         plant.mismatch.joint_losses |= settings.joint_losses;
         let arm = SimulatedArm::<N>::from_scenario(&s, &plant)?;
         let gains = SafeGains::scaled(arm.plant_chain(), &arm.truth().q, settings.stiffness, 1.0);
-        let limits = arm.plant_chain().limits();
-        let effort = SVector::from_fn(|i, _| {
-            if limits[i].effort > 0.0 {
-                limits[i].effort
-            } else {
-                f64::INFINITY
-            }
-        });
+        let effort = EffortLimits::from_limits(&arm.plant_chain().limits());
         let arm_names = scenario.chain.joint_names.clone();
         let mut all: Vec<String> = BAXTER_JOINTS.iter().map(|s| (*s).to_string()).collect();
         for n in &arm_names {
@@ -276,17 +269,14 @@ impl<const N: usize> FakeBaxter<N> {
         let chain = self.arm.plant_chain();
         let mut tau = match self.mode {
             FakeMode::Torque(t) => SVector::from(t),
-            FakeMode::Position(p) => {
-                self.gains.kp.component_mul(&(SVector::from(p) - state.q))
-                    - self.gains.kd.component_mul(&state.qd)
-            }
+            FakeMode::Position(p) => self.gains.pd(&SVector::from(p), &state.q, &state.qd),
         };
         if !self.suppressed(now) {
             tau += chain
                 .dynamics(&chain.kinematics(&state.q))
                 .gravity_torques();
         }
-        tau.zip_map(&self.effort, |t, max| t.clamp(-max, max))
+        self.effort.clamp(&tau)
     }
 
     /// One physics step of `h` [s]; returns the events of this step.

@@ -56,6 +56,7 @@ use hdrhistogram::Histogram;
 use model::{ArmState, Chain};
 use nalgebra::SVector;
 use plant::driver::{Clocking, Driver, DriverFault, DriverInfo, DriverKind, Reading, SafeMode};
+use plant::safe::EffortLimits;
 use rt::monotonic_ns;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -208,7 +209,7 @@ pub struct FrankaDriver {
     g: Vec7,
     /// The torque sent last [N·m] (after gravity removal and shaping).
     sent: [f64; JOINTS],
-    effort: Vec7,
+    effort: EffortLimits<JOINTS>,
     stats: FciStats,
     fresh_hist: Histogram<u64>,
     held_hist: Histogram<u64>,
@@ -253,10 +254,7 @@ impl FrankaDriver {
             options.recover_errors,
         )?;
         let limits = chain.limits();
-        let effort = Vec7::from_fn(|i, _| {
-            let e = limits[i].effort;
-            if e > 0.0 { e } else { f64::INFINITY }
-        });
+        let effort = EffortLimits::from_limits(&limits);
         let info = DriverInfo {
             kind: DriverKind::HardwareBridge,
             clocking: Clocking::Robot {
@@ -432,10 +430,7 @@ impl FrankaDriver {
         if self.shaping.limit_rate {
             out = franka::limit_rate_torques(&franka::MAX_TORQUE_RATE, &out, last).unwrap_or(*last);
         }
-        for (o, max) in out.iter_mut().zip(self.effort.iter()) {
-            *o = o.clamp(-max, *max);
-        }
-        out
+        self.effort.clamp(&Vec7::from(out)).into()
     }
 
     /// Sends the held (or just written) controller torque for the current state.

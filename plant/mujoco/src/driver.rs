@@ -8,8 +8,8 @@
 //! [`Driver::step`], which takes ⌈duration / timestep⌉ equal sub-steps (five 1 ms steps
 //! per 200 Hz control period). Safe modes recompute their torque every sub-step, like
 //! the simulator's: hold τ = K_p·(q_entry − q) − K_d·q̇ + G(q), damp τ = G(q) − K_d·q̇,
-//! clamped to the effort limits, with G(q) and the gains of `plant::sim::driver::SafeGains`
-//! on the scenario's chain (the same bodies; `check` measures the agreement).
+//! clamped to the effort limits ([`SafeBehaviour`]), with G(q) and the gains of
+//! [`SafeGains::scaled`] on the scenario's chain (the same bodies; `check` measures the agreement).
 //!
 //! # Failures
 //! MuJoCo resets its state to the model's reference on a non-finite or huge
@@ -31,16 +31,8 @@ use model::{ArmState, Chain, Limits};
 use mujoco_rs::prelude::*;
 use nalgebra::SVector;
 use plant::driver::{Clocking, Driver, DriverFault, DriverInfo, DriverKind, Reading, SafeMode};
-use plant::sim::driver::SafeGains;
+use plant::safe::{EffortLimits, SafeBehaviour, SafeGains};
 use plant::sim::integrator::SimError;
-
-/// What the arm is doing.
-#[derive(Clone, Copy, Debug, PartialEq)]
-enum Behaviour<const N: usize> {
-    Torque,
-    Hold { target: SVector<f64, N> },
-    Damp,
-}
 
 /// One joint's stop entries.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -86,9 +78,7 @@ pub struct MujocoDriver<const N: usize> {
     range: [[f64; 2]; N],
     chain: Chain<N>,
     info: DriverInfo<N>,
-    gains: SafeGains<N>,
-    effort: SVector<f64, N>,
-    behaviour: Behaviour<N>,
+    safe: SafeBehaviour<N>,
     tau: SVector<f64, N>,
     applied: SVector<f64, N>,
     time_ns: u64,
@@ -159,10 +149,7 @@ impl<const N: usize> MujocoDriver<N> {
         let stops_on = m.opt().disableflags & MjtDisableBit::mjDSBL_LIMIT as i32 == 0;
         let initial = scenario.initial_state::<N>();
         let gains = SafeGains::scaled(&chain, &initial.q, stiffness, damping_ratio);
-        let effort = SVector::from_fn(|i, _| match limits[i].effort {
-            e if e > 0.0 => e,
-            _ => f64::INFINITY,
-        });
+        let safe = SafeBehaviour::holding(gains, EffortLimits::from_limits(&limits), &initial.q);
         let mut driver = Self {
             data: MjData::new(Box::new(robot.model)),
             index,
@@ -170,9 +157,7 @@ impl<const N: usize> MujocoDriver<N> {
             range,
             chain,
             info,
-            gains,
-            effort,
-            behaviour: Behaviour::Hold { target: initial.q },
+            safe,
             tau: SVector::zeros(),
             applied: SVector::zeros(),
             time_ns: 0,
@@ -192,7 +177,7 @@ impl<const N: usize> MujocoDriver<N> {
     /// The safe-mode gains.
     #[must_use]
     pub fn gains(&self) -> &SafeGains<N> {
-        &self.gains
+        self.safe.gains()
     }
 
     /// Stop entries and contact so far.
@@ -236,20 +221,11 @@ impl<const N: usize> MujocoDriver<N> {
     #[must_use]
     pub fn safe_torque(&self) -> Option<SVector<f64, N>> {
         let ArmState { q, qd } = self.state();
-        let gravity = || {
+        self.safe.torque(&q, &qd, || {
             self.chain
                 .dynamics(&self.chain.kinematics(&q))
                 .gravity_torques()
-        };
-        let tau = match self.behaviour {
-            Behaviour::Torque => return None,
-            Behaviour::Hold { target } => {
-                self.gains.kp.component_mul(&(target - q)) - self.gains.kd.component_mul(&qd)
-                    + gravity()
-            }
-            Behaviour::Damp => gravity() - self.gains.kd.component_mul(&qd),
-        };
-        Some(tau.zip_map(&self.effort, |t, max| t.clamp(-max, max)))
+        })
     }
 
     /// One `mj_step` of `h` [s] under τ; on failure the state before it is put back.
@@ -326,25 +302,18 @@ impl<const N: usize> Driver<N> for MujocoDriver<N> {
     }
 
     fn write(&mut self, tau: &SVector<f64, N>) -> Result<(), DriverFault> {
-        if self.behaviour != Behaviour::Torque {
-            return Err(DriverFault::Unsupported);
-        }
+        self.safe.check_write()?;
         self.tau = *tau;
         Ok(())
     }
 
     fn enter_safe_mode(&mut self, mode: SafeMode) -> Result<(), DriverFault> {
-        self.behaviour = match mode {
-            SafeMode::Hold => Behaviour::Hold {
-                target: self.state().q,
-            },
-            SafeMode::Damp => Behaviour::Damp,
-        };
+        self.safe.enter(mode, &self.state().q);
         Ok(())
     }
 
     fn leave_safe_mode(&mut self) -> Result<(), DriverFault> {
-        self.behaviour = Behaviour::Torque;
+        self.safe.leave();
         Ok(())
     }
 

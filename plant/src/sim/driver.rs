@@ -4,89 +4,25 @@
 //! - hold: τ = K_p·(q_entry − q) − K_d·q̇ + G(q),
 //! - damp: τ = G(q) − K_d·q̇,
 //!
-//! with G(q) computed on the plant's OWN chain (the model with the declared mass and payload
-//! mismatch: the plant knows what it carries), each torque clamped to the joint's effort
-//! limit, and recomputed at every physics step.
-//!
-//! # Gains ([`SafeGains::scaled`])
-//! K_p,i = s·τ_max,i: the stiffness reaches the joint's effort limit τ_max,i at an error of
-//! 1/s rad (default s = 1 rad⁻¹: Baxter's shoulder and elbow 50 N·m/rad, s1 100 N·m/rad,
-//! wrist 15 N·m/rad). Scaling by the effort limit keeps every joint's hold within what
-//! its motor can give for errors up to 1 rad, so strong joints are stiff and weak wrist joints
-//! soft, without a hand-tuned table per robot. K_d,i = 2ζ·√(K_p,i·H_ii(q₀)) with the
-//! diagonal of the plant's joint-space inertia at the initial state: each joint taken on
-//! its own is damped with ratio ζ (default 1, critical: no overshoot when holding, and a
-//! damp-to-rest time constant of about H_ii/K_d,i = √(H_ii/K_p,i)/(2ζ), 5…140 ms on Baxter).
-//! Baxter's joints then have ω = √(K_p/H_ii) between about 4 rad/s (s0) and 160 rad/s (w2,
-//! H_ii ≈ 6·10⁻⁴ kg·m²), so ω·h ≤ 0.16 at the 1 kHz physics step: the discrete PD (torque
-//! recomputed every physics step) is far from its stability limit.
+//! ([`SafeBehaviour`]) with G(q) computed on the plant's OWN chain (the model with the
+//! declared mass and payload mismatch: the plant knows what it carries), each torque
+//! clamped to the joint's effort limit, and recomputed at every physics step. The gains
+//! are [`SafeGains::scaled`] ([`crate::safe`] states them).
 
 use crate::driver::{Clocking, Driver, DriverFault, DriverInfo, DriverKind, Reading, SafeMode};
+use crate::safe::{EffortLimits, SafeBehaviour, SafeGains};
 use crate::scenario::PlantConfig;
 use crate::sim::arm::SimulatedArm;
+use model::ArmState;
 use model::scenario::{ConfigError, Scenario};
-use model::{ArmState, Chain};
 use nalgebra::SVector;
-
-/// Stiffness and damping of the simulator's safe modes, per joint.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct SafeGains<const N: usize> {
-    /// K_p [N·m/rad or N/m], hold only.
-    pub kp: SVector<f64, N>,
-    /// K_d [N·m·s/rad or N·s/m], hold and damp.
-    pub kd: SVector<f64, N>,
-}
-
-/// Default hold stiffness per unit of effort limit [1/rad or 1/m]: the effort limit is
-/// reached at an error of 1 rad.
-pub const DEFAULT_STIFFNESS: f64 = 1.0;
-/// Default damping ratio of the safe modes: critical.
-pub const DEFAULT_DAMPING_RATIO: f64 = 1.0;
-/// Effort used for the stiffness of a joint whose URDF gives no effort limit [N·m or N].
-pub const FALLBACK_EFFORT: f64 = 50.0;
-
-impl<const N: usize> SafeGains<N> {
-    /// K_p,i = `stiffness`·τ_max,i, K_d,i = 2·`damping_ratio`·√(K_p,i·H_ii(q)) on `chain` at
-    /// `q` (see the module docs).
-    #[must_use]
-    pub fn scaled(
-        chain: &Chain<N>,
-        q: &SVector<f64, N>,
-        stiffness: f64,
-        damping_ratio: f64,
-    ) -> Self {
-        let h = chain.dynamics(&chain.kinematics(q)).mass_matrix();
-        let limits = chain.limits();
-        let kp = SVector::from_fn(|i, _| {
-            let effort = limits[i].effort;
-            stiffness
-                * if effort > 0.0 {
-                    effort
-                } else {
-                    FALLBACK_EFFORT
-                }
-        });
-        let kd = SVector::from_fn(|i, _| 2.0 * damping_ratio * (kp[i] * h[(i, i)].max(0.0)).sqrt());
-        Self { kp, kd }
-    }
-}
-
-/// What the simulated arm is doing.
-#[derive(Clone, Copy, Debug, PartialEq)]
-enum Behaviour<const N: usize> {
-    Torque,
-    Hold { target: SVector<f64, N> },
-    Damp,
-}
 
 /// The simulated arm as a [`Driver`] ([`Clocking::Stepped`]).
 #[derive(Clone, Debug)]
 pub struct SimDriver<const N: usize> {
     arm: SimulatedArm<N>,
     info: DriverInfo<N>,
-    gains: SafeGains<N>,
-    effort: SVector<f64, N>,
-    behaviour: Behaviour<N>,
+    safe: SafeBehaviour<N>,
     tau: SVector<f64, N>,
     applied: SVector<f64, N>,
     time_ns: u64,
@@ -122,21 +58,12 @@ impl<const N: usize> SimDriver<N> {
     /// A driver over `arm`, described by `info`, with safe-mode `gains`.
     #[must_use]
     pub fn new(arm: SimulatedArm<N>, info: DriverInfo<N>, gains: SafeGains<N>) -> Self {
-        let limits = arm.plant_chain().limits();
-        let effort = SVector::from_fn(|i, _| {
-            if limits[i].effort > 0.0 {
-                limits[i].effort
-            } else {
-                f64::INFINITY
-            }
-        });
-        let target = arm.truth().q;
+        let effort = EffortLimits::from_limits(&arm.plant_chain().limits());
+        let safe = SafeBehaviour::holding(gains, effort, &arm.truth().q);
         Self {
             arm,
             info,
-            gains,
-            effort,
-            behaviour: Behaviour::Hold { target },
+            safe,
             tau: SVector::zeros(),
             applied: SVector::zeros(),
             time_ns: 0,
@@ -146,7 +73,7 @@ impl<const N: usize> SimDriver<N> {
     /// The safe-mode gains.
     #[must_use]
     pub fn gains(&self) -> &SafeGains<N> {
-        &self.gains
+        self.safe.gains()
     }
 
     /// The simulated arm.
@@ -160,16 +87,9 @@ impl<const N: usize> SimDriver<N> {
     pub fn safe_torque(&self) -> Option<SVector<f64, N>> {
         let ArmState { q, qd } = *self.arm.truth();
         let chain = self.arm.plant_chain();
-        let gravity = || chain.dynamics(&chain.kinematics(&q)).gravity_torques();
-        let tau = match self.behaviour {
-            Behaviour::Torque => return None,
-            Behaviour::Hold { target } => {
-                self.gains.kp.component_mul(&(target - q)) - self.gains.kd.component_mul(&qd)
-                    + gravity()
-            }
-            Behaviour::Damp => gravity() - self.gains.kd.component_mul(&qd),
-        };
-        Some(tau.zip_map(&self.effort, |t, max| t.clamp(-max, max)))
+        self.safe.torque(&q, &qd, || {
+            chain.dynamics(&chain.kinematics(&q)).gravity_torques()
+        })
     }
 }
 
@@ -188,25 +108,18 @@ impl<const N: usize> Driver<N> for SimDriver<N> {
     }
 
     fn write(&mut self, tau: &SVector<f64, N>) -> Result<(), DriverFault> {
-        if self.behaviour != Behaviour::Torque {
-            return Err(DriverFault::Unsupported);
-        }
+        self.safe.check_write()?;
         self.tau = *tau;
         Ok(())
     }
 
     fn enter_safe_mode(&mut self, mode: SafeMode) -> Result<(), DriverFault> {
-        self.behaviour = match mode {
-            SafeMode::Hold => Behaviour::Hold {
-                target: self.arm.truth().q,
-            },
-            SafeMode::Damp => Behaviour::Damp,
-        };
+        self.safe.enter(mode, &self.arm.truth().q);
         Ok(())
     }
 
     fn leave_safe_mode(&mut self) -> Result<(), DriverFault> {
-        self.behaviour = Behaviour::Torque;
+        self.safe.leave();
         Ok(())
     }
 
@@ -215,7 +128,7 @@ impl<const N: usize> Driver<N> for SimDriver<N> {
     }
 
     fn step(&mut self, duration: f64) -> Result<(), DriverFault> {
-        if self.behaviour == Behaviour::Torque {
+        if self.safe.is_torque() {
             // One call: exactly what the in-process closed loop does (`arm.advance(&tau, T)`).
             self.arm.advance(&self.tau, duration)?;
             self.applied = self.tau;

@@ -18,4 +18,4 @@ pub mod mismatch;
 pub mod sensor;
 
 pub use arm::SimulatedArm;
-pub use driver::{SafeGains, SimDriver};
+pub use driver::SimDriver;

@@ -26,8 +26,9 @@
 
 use controller::step::Controller;
 use hdrhistogram::Histogram;
+use plant::safe::{DEFAULT_DAMPING_RATIO, DEFAULT_STIFFNESS};
 use plant::sim::SimulatedArm;
-use plant::sim::driver::{DEFAULT_DAMPING_RATIO, DEFAULT_STIFFNESS, SimDriver};
+use plant::sim::driver::SimDriver;
 use protocol::controller_to_monitor::{Metric, Telemetry};
 use protocol::controller_to_plant::{Mode, TorqueCommand};
 use protocol::ipc::{MonitorPorts, Namespace, OpenError, PlantPorts, PortError};
