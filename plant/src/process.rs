@@ -4,6 +4,11 @@
 //!
 //! [`serve`] is the part after the driver is built, for any stepped driver: other
 //! simulators (the MuJoCo plant, `plant/mujoco`) take the same flags and run through it.
+//!
+//! What every plant process shares (`rac-plant`, `rac-mujoco-plant`, the hardware
+//! bridges): its common flags ([`ProcessArgs`], flattened into each one's own), its
+//! error type ([`ProcessError`], with the exit statuses of `protocol/RUNTIME.md`) and its
+//! [`instance_id`].
 
 use crate::driver::{Clocking, Driver, SafeMode};
 use crate::endpoint::{
@@ -28,13 +33,6 @@ pub struct PlantArgs {
     /// Scenario file (TOML): robot, initial state, [plant] physics and mismatch, control rate.
     #[arg(long)]
     pub scenario: PathBuf,
-    /// Service-name prefix: services are <prefix>/joint_state, <prefix>/torque_command, …
-    #[arg(long, default_value = DEFAULT_PREFIX)]
-    pub prefix: String,
-    /// The iceoryx2 root directory (default: under the user's runtime directory; see
-    /// `protocol/RUNTIME.md`, "Namespace").
-    #[arg(long)]
-    pub ipc_root: Option<PathBuf>,
     /// Lockstep: advance one control period per command answering the last state
     /// (deterministic, faster than real time).
     #[arg(long)]
@@ -58,28 +56,81 @@ pub struct PlantArgs {
     /// controller on another core: no wake-up when it answers in time; 0 = block at once).
     #[arg(long, default_value_t = 0.0)]
     pub spin_us: f64,
-    /// Real-time settings of the plant loop.
-    #[command(flatten)]
-    pub rt: RtArgs,
-    /// Stop after this much plant time [s]; default: run until SIGINT/SIGTERM.
-    #[arg(long)]
-    pub duration: Option<f64>,
     /// Write every published state's true joint state and the torque applied after it to
     /// this file: MCAP if its name ends in `.mcap`, else CSV (`model::record`).
     #[arg(long)]
     pub record: Option<PathBuf>,
-    /// Check the scenario and the flags, print a summary and exit.
-    #[arg(long)]
-    pub check_config: bool,
-    /// Log format on stderr (filter with RUST_LOG, default info).
-    #[arg(long, value_enum, default_value_t = LogFormat::Human)]
-    pub log_format: LogFormat,
     /// Hold stiffness per unit of effort limit [1/rad]: K_p = this × effort limit.
     #[arg(long, default_value_t = DEFAULT_STIFFNESS)]
     pub hold_stiffness: f64,
     /// Damping ratio of the safe modes: K_d = 2 ζ √(K_p H_ii(q0)).
     #[arg(long, default_value_t = DEFAULT_DAMPING_RATIO)]
     pub damping_ratio: f64,
+    /// The flags of every plant process.
+    #[command(flatten)]
+    pub process: ProcessArgs,
+}
+
+/// The flags every plant process takes (`rac-plant`, `rac-mujoco-plant`, the bridges).
+#[derive(Args, Debug, Clone)]
+pub struct ProcessArgs {
+    /// Service-name prefix: services are <prefix>/joint_state, <prefix>/torque_command, …
+    #[arg(long, default_value = DEFAULT_PREFIX)]
+    pub prefix: String,
+    /// The iceoryx2 root directory (default: under the user's runtime directory; see
+    /// `protocol/RUNTIME.md`, "Namespace").
+    #[arg(long)]
+    pub ipc_root: Option<PathBuf>,
+    /// Stop after this long [s] (a simulator: of plant time); default: run until
+    /// SIGINT/SIGTERM.
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Real-time settings of the process's loop.
+    #[command(flatten)]
+    pub rt: RtArgs,
+    /// Check the scenario, the flags and the settings, print a summary and exit (no
+    /// robot, ROS or controller needed).
+    #[arg(long)]
+    pub check_config: bool,
+    /// Log format on stderr (filter with RUST_LOG, default info).
+    #[arg(long, value_enum, default_value_t = LogFormat::Human)]
+    pub log_format: LogFormat,
+}
+
+impl ProcessArgs {
+    /// The service names of `--prefix`, checked.
+    ///
+    /// # Errors
+    /// [`Invalid`] naming `--prefix` if it is not a valid service-name prefix.
+    pub fn service_names(&self) -> Result<ServiceNames, Invalid> {
+        ServiceNames::new(&self.prefix)
+            .map_err(|e| Origin::flag("--prefix").invalid(format!("{:?}: {e}", self.prefix)))
+    }
+
+    /// The iceoryx2 namespace at `--ipc-root` (default: the user's).
+    ///
+    /// # Errors
+    /// [`NamespaceError`] if it is not the user's.
+    pub fn namespace(&self) -> Result<Namespace, NamespaceError> {
+        Namespace::open(self.ipc_root.as_deref())
+    }
+
+    /// `--duration`, checked against [`DURATION`].
+    ///
+    /// # Errors
+    /// [`Invalid`] naming `--duration` if it is out of range.
+    pub fn check_duration(&self) -> Result<(), Invalid> {
+        if let Some(d) = self.duration {
+            Origin::flag("--duration").check(d, DURATION)?;
+        }
+        Ok(())
+    }
+}
+
+/// A fresh instance id for the handshake: the monotonic clock and the process id, never 0.
+#[must_use]
+pub fn instance_id() -> u64 {
+    (monotonic_ns() ^ (u64::from(std::process::id()) << 40)).max(1)
 }
 
 /// `--safe-mode`.
@@ -91,10 +142,12 @@ pub enum SafeModeArg {
     Damp,
 }
 
-/// Why `rac-plant` did not end cleanly, each with its exit status.
+/// Why a plant process did not end cleanly, each with its exit status
+/// (`protocol/RUNTIME.md`, "Exit statuses"). A process with errors of its own (a bridge's
+/// driver) wraps this one and takes its `From` conversions with [`from_process_errors!`](crate::from_process_errors).
 #[derive(Debug, thiserror::Error)]
-pub enum PlantError {
-    /// A flag (2).
+pub enum ProcessError {
+    /// A flag or a key of a settings file (2).
     #[error(transparent)]
     Setting(#[from] Invalid),
     /// The scenario (2).
@@ -104,15 +157,14 @@ pub enum PlantError {
     #[error(transparent)]
     Namespace(#[from] NamespaceError),
     /// A chain the plant cannot run (2).
-    #[error(
-        "{file}: the chain has {joints} joints; 1 to {} are supported",
-        protocol::MAX_JOINTS
-    )]
+    #[error("{file}: the chain has {joints} joints; {expected}")]
     Joints {
         /// The scenario.
         file: PathBuf,
         /// Its chain's joints.
         joints: usize,
+        /// What the plant runs ("1 to 12 are supported", "a Baxter arm has 7").
+        expected: String,
     },
     /// The protocol side: the arm does not fit (2), or iceoryx2 failed (1).
     #[error(transparent)]
@@ -128,7 +180,50 @@ pub enum PlantError {
     RealTime(#[from] RtRequired),
 }
 
-impl HasExitStatus for PlantError {
+impl ProcessError {
+    /// A chain of `joints` joints in `file`, beyond the protocol's 1 to
+    /// [`protocol::MAX_JOINTS`].
+    #[must_use]
+    pub fn unsupported_joints(file: &std::path::Path, joints: usize) -> Self {
+        Self::Joints {
+            file: file.to_path_buf(),
+            joints,
+            expected: format!("1 to {} are supported", protocol::MAX_JOINTS),
+        }
+    }
+}
+
+/// The errors a [`ProcessError`] is made from, for [`from_process_errors!`](crate::from_process_errors).
+pub mod sources {
+    pub use crate::endpoint::EndpointError;
+    pub use model::check::Invalid;
+    pub use model::record::RecordError;
+    pub use model::scenario::ConfigError;
+    pub use protocol::ipc::NamespaceError;
+    pub use rt::RtRequired;
+}
+
+/// `impl From<E> for $error` through `$error::Process` for every error `E` a
+/// [`ProcessError`](crate::process::ProcessError) is made from, so that `?` works in a
+/// process whose error type wraps it (`Process(#[from] ProcessError)`).
+/// `from_process_errors!(E: Invalid, ConfigError)` takes only the listed ones (names
+/// in [`sources`]).
+#[macro_export]
+macro_rules! from_process_errors {
+    ($error:ty: $($source:ident),+) => {
+        $(impl ::core::convert::From<$crate::process::sources::$source> for $error {
+            fn from(e: $crate::process::sources::$source) -> Self {
+                Self::Process(e.into())
+            }
+        })+
+    };
+    ($error:ty) => {
+        $crate::from_process_errors!($error: Invalid, ConfigError, NamespaceError,
+            EndpointError, RecordError, RtRequired);
+    };
+}
+
+impl HasExitStatus for ProcessError {
     fn exit_status(&self) -> ExitStatus {
         match self {
             Self::Setting(_) | Self::Scenario(_) | Self::Joints { .. } | Self::Namespace(_) => {
@@ -147,7 +242,7 @@ pub const SENSOR_RATE: Range = Range::closed(1.0, 20_000.0, "Hz");
 pub const LOCKSTEP_TIMEOUT: Range = Range::above(0.0, 3600.0, "s");
 /// `--spin-us` [µs]: at most a hundred milliseconds of busy waiting per answer.
 pub const SPIN_US: Range = Range::closed(0.0, 100_000.0, "µs");
-/// `--duration` [s] of plant time.
+/// `--duration` [s] (a simulator's: of plant time).
 pub const DURATION: Range = Range::above(0.0, 1e6, "s");
 /// `--hold-stiffness` [1/rad]: without stiffness the hold only compensates gravity.
 pub const HOLD_STIFFNESS: Range = Range::above(0.0, 1e4, "1/rad");
@@ -163,8 +258,7 @@ struct Checked {
 
 fn check(args: &PlantArgs, s: &Scenario, physics_rate: f64) -> Result<Checked, Invalid> {
     let flag = Origin::flag;
-    let names = ServiceNames::new(&args.prefix)
-        .map_err(|e| flag("--prefix").invalid(format!("{:?}: {e}", args.prefix)))?;
+    let names = args.process.service_names()?;
     let control_rate = s.control_rate_hz;
     let sensor_rate_hz = match args.sensor_rate_hz {
         Some(r) => flag("--sensor-rate-hz").check(r, SENSOR_RATE)?,
@@ -189,9 +283,7 @@ fn check(args: &PlantArgs, s: &Scenario, physics_rate: f64) -> Result<Checked, I
     }
     let lockstep_timeout =
         flag("--lockstep-timeout").check(args.lockstep_timeout, LOCKSTEP_TIMEOUT)?;
-    if let Some(d) = args.duration {
-        flag("--duration").check(d, DURATION)?;
-    }
+    args.process.check_duration()?;
     flag("--hold-stiffness").check(args.hold_stiffness, HOLD_STIFFNESS)?;
     flag("--damping-ratio").check(args.damping_ratio, DAMPING_RATIO)?;
     let spin_us = flag("--spin-us").check(args.spin_us, SPIN_US)?;
@@ -217,14 +309,14 @@ fn check(args: &PlantArgs, s: &Scenario, physics_rate: f64) -> Result<Checked, I
 /// `--check-config` passed).
 ///
 /// # Errors
-/// [`PlantError`], whose exit status the process exits with.
-pub fn run(args: &PlantArgs) -> Result<(), PlantError> {
-    rt::init_logging(args.log_format);
+/// [`ProcessError`], whose exit status the process exits with.
+pub fn run(args: &PlantArgs) -> Result<(), ProcessError> {
+    rt::init_logging(args.process.log_format);
     let scenario = Scenario::load(&args.scenario)?;
     let plant = PlantConfig::load(&scenario)?;
     let joints = scenario.chain.dof();
     model::with_dof!(joints, run_n(args, &scenario, &plant), otherwise {
-        Err(PlantError::Joints { file: args.scenario.clone(), joints })
+        Err(ProcessError::unsupported_joints(&args.scenario, joints))
     })
 }
 
@@ -232,7 +324,7 @@ fn run_n<const N: usize>(
     args: &PlantArgs,
     scenario: &Scenario,
     plant: &PlantConfig,
-) -> Result<(), PlantError> {
+) -> Result<(), ProcessError> {
     let mut driver =
         SimDriver::<N>::from_scenario(scenario, plant, args.hold_stiffness, args.damping_ratio)?;
     let gains = format!(
@@ -250,20 +342,20 @@ fn run_n<const N: usize>(
 /// (ending with `extra`) and returns `Ok(None)`.
 ///
 /// # Errors
-/// [`PlantError`], whose exit status the process exits with.
+/// [`ProcessError`], whose exit status the process exits with.
 pub fn serve<const N: usize, D: Driver<N>>(
     args: &PlantArgs,
     scenario: &Scenario,
     driver: &mut D,
     extra: &str,
-) -> Result<Option<RunReport>, PlantError> {
+) -> Result<Option<RunReport>, ProcessError> {
     let physics_rate = match driver.info().clocking {
         Clocking::Stepped { physics_rate_hz } => physics_rate_hz,
         Clocking::Robot { driver_rate_hz, .. } => driver_rate_hz,
     };
     let checked = check(args, scenario, physics_rate)?;
-    let namespace = Namespace::open(args.ipc_root.as_deref())?;
-    let instance_id = (monotonic_ns() ^ (u64::from(std::process::id()) << 40)).max(1);
+    let namespace = args.process.namespace()?;
+    let instance_id = instance_id();
     let description = endpoint::describe(driver.info(), checked.sensor_rate_hz, instance_id)
         .map_err(EndpointError::from)?;
     let safe_mode = match args.safe_mode {
@@ -278,10 +370,10 @@ pub fn serve<const N: usize, D: Driver<N>>(
         command_timeout_periods: args.command_timeout_periods,
         control_period: scenario.control_period(),
         sensor_rate_hz: checked.sensor_rate_hz,
-        duration: args.duration,
+        duration: args.process.duration,
         instance_id,
     };
-    if args.check_config {
+    if args.process.check_config {
         println!(
             "{}: ok: {N} joints ({}), physics {} Hz, sensor {} Hz, control {} Hz, {}, safe mode {safe_mode:?}, {extra}",
             args.scenario.display(),
@@ -297,7 +389,7 @@ pub fn serve<const N: usize, D: Driver<N>>(
         );
         return Ok(None);
     }
-    let stop = rt::signal::stop_flag().map_err(PlantError::Signals)?;
+    let stop = rt::signal::stop_flag().map_err(ProcessError::Signals)?;
     // The record's writer thread starts before the loop takes on real-time settings.
     let recording = match &args.record {
         Some(file) => Some(record::start(
@@ -310,7 +402,7 @@ pub fn serve<const N: usize, D: Driver<N>>(
     let (recording, writer) = recording.unzip();
     let mut endpoint = Endpoint::open(driver, &config, recording)?;
     // Real-time settings after the set-up, so that mlockall locks everything allocated.
-    let _rt = rt::thread::apply_or_warn(&args.rt.options(), args.rt.require_rt)?;
+    let _rt = rt::thread::apply_or_warn(&args.process.rt.options(), args.process.rt.require_rt)?;
     let report = endpoint.run(&stop)?;
     drop(endpoint);
     log_report(&report, args.lockstep);

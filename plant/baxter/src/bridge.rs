@@ -7,15 +7,15 @@
 use crate::config::BridgeFile;
 use crate::driver::{BaxterDriver, BridgeError, Latency, Percentiles};
 use clap::Args;
-use model::check::{Invalid, Origin, Range};
-use model::scenario::{ConfigError, Scenario};
+use model::check::Origin;
+use model::scenario::Scenario;
 use nalgebra::SVector;
 use plant::driver::{Driver, SafeMode};
-use plant::endpoint::{Endpoint, EndpointConfig, EndpointError, Pacing, RunReport};
-use protocol::ipc::{Namespace, NamespaceError};
-use protocol::service::{DEFAULT_PREFIX, ServiceNames};
+use plant::endpoint::{Endpoint, EndpointConfig, Pacing, RunReport};
+use plant::process::{ProcessArgs, ProcessError};
+use protocol::ipc::Namespace;
 use ros1::{NodeOptions, RosError};
-use rt::{ExitStatus, HasExitStatus, LogFormat, RtArgs, RtRequired, monotonic_ns};
+use rt::{ExitStatus, HasExitStatus};
 use std::path::PathBuf;
 
 /// Joints of one Baxter arm (the driver is generic; the bridge is built for Baxter).
@@ -31,13 +31,6 @@ pub struct BridgeArgs {
     /// Bridge settings (TOML): side, gravity handling, topics, rates, start-up checks.
     #[arg(long, default_value = "configs/bridges/baxter.toml")]
     pub config: PathBuf,
-    /// Service-name prefix: services are <prefix>/joint_state, <prefix>/torque_command, …
-    #[arg(long, default_value = DEFAULT_PREFIX)]
-    pub prefix: String,
-    /// The iceoryx2 root directory (default: under the user's runtime directory; see
-    /// `protocol/RUNTIME.md`, "Namespace").
-    #[arg(long)]
-    pub ipc_root: Option<PathBuf>,
     /// The ROS master (default: ROS_MASTER_URI, or the settings file's master_uri).
     #[arg(long)]
     pub master_uri: Option<String>,
@@ -45,65 +38,33 @@ pub struct BridgeArgs {
     /// (at the settings' move_speed_rad_s) and wait until it is there.
     #[arg(long)]
     pub move_to_start: bool,
-    /// Stop after this long [s]; default: run until SIGINT/SIGTERM.
-    #[arg(long)]
-    pub duration: Option<f64>,
     /// Print the run's summary (latency added by the bridge, counters) as one JSON line
     /// on stdout at exit.
     #[arg(long)]
     pub summary_json: bool,
-    /// Real-time settings of the bridge's loop.
+    /// The flags of every plant process.
     #[command(flatten)]
-    pub rt: RtArgs,
-    /// Check the scenario and the settings, print a summary and exit (no ROS needed).
-    #[arg(long)]
-    pub check_config: bool,
-    /// Log format on stderr (filter with RUST_LOG, default info).
-    #[arg(long, value_enum, default_value_t = LogFormat::Human)]
-    pub log_format: LogFormat,
+    pub process: ProcessArgs,
 }
 
 /// Why the bridge did not end cleanly, each with its exit status.
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {
-    /// A flag or a key of the settings file (2).
+    /// A flag, the scenario or the settings, a chain of the wrong size, the protocol side,
+    /// the signals, the real-time settings (the statuses of every plant process).
     #[error(transparent)]
-    Setting(#[from] Invalid),
-    /// The scenario (2).
-    #[error(transparent)]
-    Scenario(#[from] ConfigError),
-    /// The iceoryx2 namespace is not the user's (2).
-    #[error(transparent)]
-    Namespace(#[from] NamespaceError),
-    /// A chain that is not one Baxter arm (2).
-    #[error("{file}: the chain has {joints} joints; a Baxter arm has {ARM_JOINTS}")]
-    Joints {
-        /// The scenario.
-        file: PathBuf,
-        /// Its chain's joints.
-        joints: usize,
-    },
+    Process(#[from] ProcessError),
     /// The driver's start (its status by cause).
     #[error(transparent)]
     Driver(#[from] BridgeError),
-    /// The protocol side: the arm does not fit (2), or iceoryx2 failed (1).
-    #[error(transparent)]
-    Endpoint(#[from] EndpointError),
-    /// SIGINT/SIGTERM cannot be handled (1).
-    #[error("cannot handle SIGINT/SIGTERM: {0}")]
-    Signals(std::io::Error),
-    /// `--require-rt` and a real-time setting failed (6).
-    #[error(transparent)]
-    RealTime(#[from] RtRequired),
 }
+
+plant::from_process_errors!(RunError);
 
 impl HasExitStatus for RunError {
     fn exit_status(&self) -> ExitStatus {
         match self {
-            Self::Setting(_) | Self::Scenario(_) | Self::Joints { .. } | Self::Namespace(_) => {
-                ExitStatus::Config
-            }
-            Self::Endpoint(e) => e.exit_status(),
+            Self::Process(e) => e.exit_status(),
             Self::Driver(e) => match e {
                 BridgeError::JointCount { .. }
                 | BridgeError::Side { .. }
@@ -117,14 +78,9 @@ impl HasExitStatus for RunError {
                 BridgeError::Move(_) => ExitStatus::Fault,
                 BridgeError::Ros(_) | BridgeError::Thread(..) => ExitStatus::Runtime,
             },
-            Self::Signals(_) => ExitStatus::Runtime,
-            Self::RealTime(_) => ExitStatus::RealTime,
         }
     }
 }
-
-/// `--duration` [s].
-pub const DURATION: Range = Range::above(0.0, 1e6, "s");
 
 /// Runs the bridge to its end: `Ok` for a clean stop (a signal, `--duration`, or
 /// `--check-config` passed). The arm is left holding its pose in position mode.
@@ -132,23 +88,23 @@ pub const DURATION: Range = Range::above(0.0, 1e6, "s");
 /// # Errors
 /// [`RunError`], whose exit status the process exits with.
 pub fn run(args: &BridgeArgs) -> Result<(), RunError> {
-    rt::init_logging(args.log_format);
+    rt::init_logging(args.process.log_format);
     let scenario = Scenario::load(&args.scenario)?;
     let mut bridge = BridgeFile::load(&args.config)?;
     if let Some(m) = &args.master_uri {
         ros1::parse_http_uri(m).map_err(|e| Origin::flag("--master-uri").invalid(e.to_string()))?;
         bridge.master_uri = Some(m.clone());
     }
-    if let Some(d) = args.duration {
-        Origin::flag("--duration").check(d, DURATION)?;
-    }
-    let namespace = Namespace::open(args.ipc_root.as_deref())?;
+    args.process.check_duration()?;
+    let namespace = args.process.namespace()?;
     let joints = scenario.chain.dof();
     if joints != ARM_JOINTS {
-        return Err(RunError::Joints {
+        return Err(ProcessError::Joints {
             file: args.scenario.clone(),
             joints,
-        });
+            expected: format!("a Baxter arm has {ARM_JOINTS}"),
+        }
+        .into());
     }
     run_arm::<ARM_JOINTS>(args, &scenario, &bridge, namespace)
 }
@@ -159,8 +115,7 @@ fn run_arm<const N: usize>(
     bridge: &BridgeFile,
     namespace: Namespace,
 ) -> Result<(), RunError> {
-    let names = ServiceNames::new(&args.prefix)
-        .map_err(|e| Origin::flag("--prefix").invalid(format!("{:?}: {e}", args.prefix)))?;
+    let names = args.process.service_names()?;
     let chain = scenario.chain::<N>()?;
     let q0: SVector<f64, N> = scenario.initial_state::<N>().q;
     let joint_names = scenario.chain.joint_names.clone();
@@ -172,7 +127,7 @@ fn run_arm<const N: usize>(
         }
         .into());
     }
-    if args.check_config {
+    if args.process.check_config {
         println!(
             "{} with {}: ok: {N} joints ({}), side {}, gravity {:?}, joint states {} at {} Hz, commands to {}, watchdog {} × {} s, start tolerance {} rad",
             args.scenario.display(),
@@ -190,7 +145,7 @@ fn run_arm<const N: usize>(
         return Ok(());
     }
 
-    let stop = rt::signal::stop_flag().map_err(RunError::Signals)?;
+    let stop = rt::signal::stop_flag().map_err(ProcessError::Signals)?;
     let ros = NodeOptions::from_env(&bridge.node_name, bridge.master_uri.as_deref())
         .map_err(BridgeError::Ros)?;
     let mut driver = BaxterDriver::<N>::connect(bridge, ros, chain, &joint_names, q0)?;
@@ -210,11 +165,11 @@ fn run_arm<const N: usize>(
         command_timeout_periods: bridge.command_timeout_periods,
         control_period: bridge.control_period(),
         sensor_rate_hz: bridge.sensor_rate_hz,
-        duration: args.duration,
-        instance_id: (monotonic_ns() ^ (u64::from(std::process::id()) << 40)).max(1),
+        duration: args.process.duration,
+        instance_id: plant::process::instance_id(),
     };
     let mut endpoint = Endpoint::open(&mut driver, &config, None)?;
-    let _rt = rt::thread::apply_or_warn(&args.rt.options(), args.rt.require_rt)?;
+    let _rt = rt::thread::apply_or_warn(&args.process.rt.options(), args.process.rt.require_rt)?;
     let report = endpoint.run(&stop)?;
     drop(endpoint);
     let latency = driver.latency();

@@ -9,13 +9,12 @@ use crate::config::{BridgeFile, JOINTS};
 use crate::driver::{BridgeError, FciStats, FrankaDriver, Options, Percentiles};
 use clap::Args;
 use franka::RealtimeConfig;
-use model::check::{Invalid, Origin, Range};
-use model::scenario::{ConfigError, Scenario};
+use model::check::Origin;
+use model::scenario::Scenario;
 use plant::driver::{Driver, SafeMode};
-use plant::endpoint::{Endpoint, EndpointConfig, EndpointError, Pacing, RunReport};
-use protocol::ipc::{Namespace, NamespaceError};
-use protocol::service::{DEFAULT_PREFIX, ServiceNames};
-use rt::{ExitStatus, HasExitStatus, LogFormat, RtArgs, RtRequired, monotonic_ns};
+use plant::endpoint::{Endpoint, EndpointConfig, Pacing, RunReport};
+use plant::process::{ProcessArgs, ProcessError};
+use rt::{ExitStatus, HasExitStatus};
 use std::path::PathBuf;
 use std::sync::Arc;
 
@@ -33,13 +32,6 @@ pub struct BridgeArgs {
     /// The robot's FCI address (host or host:port), instead of the settings' `robot`.
     #[arg(long)]
     pub robot: Option<String>,
-    /// Service-name prefix: services are <prefix>/joint_state, <prefix>/torque_command, …
-    #[arg(long, default_value = DEFAULT_PREFIX)]
-    pub prefix: String,
-    /// The iceoryx2 root directory (default: under the user's runtime directory; see
-    /// `protocol/RUNTIME.md`, "Namespace").
-    #[arg(long)]
-    pub ipc_root: Option<PathBuf>,
     /// Run on a kernel without real-time capabilities (franka-rs' `RealtimeConfig::Ignore`;
     /// default: refuse, as libfranka does). For simulation and trials only.
     #[arg(long)]
@@ -52,56 +44,25 @@ pub struct BridgeArgs {
     /// joint-position motion generator (peak speed: the settings' move_speed_rad_s).
     #[arg(long)]
     pub move_to_start: bool,
-    /// Stop after this long [s]; default: run until SIGINT/SIGTERM.
-    #[arg(long)]
-    pub duration: Option<f64>,
     /// Print the run's summary (FCI latency, missed and held cycles, counters) as one JSON
     /// line on stdout at exit.
     #[arg(long)]
     pub summary_json: bool,
-    /// Real-time settings of the bridge's loop.
+    /// The flags of every plant process.
     #[command(flatten)]
-    pub rt: RtArgs,
-    /// Check the scenario and the settings, print a summary and exit (no robot needed).
-    #[arg(long)]
-    pub check_config: bool,
-    /// Log format on stderr (filter with RUST_LOG, default info).
-    #[arg(long, value_enum, default_value_t = LogFormat::Human)]
-    pub log_format: LogFormat,
+    pub process: ProcessArgs,
 }
 
 /// Why the bridge did not end cleanly, each with its exit status.
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {
-    /// A flag or a key of the settings file (2).
+    /// A flag, the scenario or the settings, a chain of the wrong size, the protocol side,
+    /// the signals, the real-time settings (the statuses of every plant process).
     #[error(transparent)]
-    Setting(#[from] Invalid),
-    /// The scenario (2).
-    #[error(transparent)]
-    Scenario(#[from] ConfigError),
-    /// The iceoryx2 namespace is not the user's (2).
-    #[error(transparent)]
-    Namespace(#[from] NamespaceError),
-    /// A chain that is not a Franka arm (2).
-    #[error("{file}: the chain has {joints} joints; a Franka arm has {JOINTS}")]
-    Joints {
-        /// The scenario.
-        file: PathBuf,
-        /// Its chain's joints.
-        joints: usize,
-    },
+    Process(#[from] ProcessError),
     /// The driver's start (its status by cause).
     #[error(transparent)]
     Driver(#[from] BridgeError),
-    /// The protocol side: the arm does not fit (2), or iceoryx2 failed (1).
-    #[error(transparent)]
-    Endpoint(#[from] EndpointError),
-    /// SIGINT/SIGTERM cannot be handled (1).
-    #[error("cannot handle SIGINT/SIGTERM: {0}")]
-    Signals(std::io::Error),
-    /// `--require-rt` and a real-time setting failed (6).
-    #[error(transparent)]
-    RealTime(#[from] RtRequired),
     /// The FCI connection was lost during the run (4).
     #[error(
         "the robot was lost (no state within franka-rs' 1 s UDP timeout, or the connection closed)"
@@ -109,13 +70,12 @@ pub enum RunError {
     RobotLost,
 }
 
+plant::from_process_errors!(RunError);
+
 impl HasExitStatus for RunError {
     fn exit_status(&self) -> ExitStatus {
         match self {
-            Self::Setting(_) | Self::Scenario(_) | Self::Joints { .. } | Self::Namespace(_) => {
-                ExitStatus::Config
-            }
-            Self::Endpoint(e) => e.exit_status(),
+            Self::Process(e) => e.exit_status(),
             Self::Driver(e) => match e {
                 BridgeError::Connect { error, .. } => match error {
                     franka::FrankaError::IncompatibleVersion { .. } => ExitStatus::PeerMismatch,
@@ -125,15 +85,10 @@ impl HasExitStatus for RunError {
                 BridgeError::Command { .. } => ExitStatus::PeerLost,
                 BridgeError::InError { .. } | BridgeError::Move(_) => ExitStatus::Fault,
             },
-            Self::Signals(_) => ExitStatus::Runtime,
-            Self::RealTime(_) => ExitStatus::RealTime,
             Self::RobotLost => ExitStatus::PeerLost,
         }
     }
 }
-
-/// `--duration` [s].
-pub const DURATION: Range = Range::above(0.0, 1e6, "s");
 
 /// Runs the bridge to its end: `Ok` for a clean stop (a signal, `--duration`, or
 /// `--check-config` passed). The arm is left idle, holding its pose.
@@ -141,7 +96,7 @@ pub const DURATION: Range = Range::above(0.0, 1e6, "s");
 /// # Errors
 /// [`RunError`], whose exit status the process exits with.
 pub fn run(args: &BridgeArgs) -> Result<(), RunError> {
-    rt::init_logging(args.log_format);
+    rt::init_logging(args.process.log_format);
     let scenario = Scenario::load(&args.scenario)?;
     let mut bridge = BridgeFile::load(&args.config)?;
     if let Some(robot) = &args.robot {
@@ -150,23 +105,22 @@ pub fn run(args: &BridgeArgs) -> Result<(), RunError> {
             .check(&args.config)
             .map_err(|e| Origin::flag("--robot").invalid(e.reason))?;
     }
-    if let Some(d) = args.duration {
-        Origin::flag("--duration").check(d, DURATION)?;
-    }
-    let names = ServiceNames::new(&args.prefix)
-        .map_err(|e| Origin::flag("--prefix").invalid(format!("{:?}: {e}", args.prefix)))?;
-    let namespace = Namespace::open(args.ipc_root.as_deref())?;
+    args.process.check_duration()?;
+    let names = args.process.service_names()?;
+    let namespace = args.process.namespace()?;
     let joints = scenario.chain.dof();
     if joints != JOINTS {
-        return Err(RunError::Joints {
+        return Err(ProcessError::Joints {
             file: args.scenario.clone(),
             joints,
-        });
+            expected: format!("a Franka arm has {JOINTS}"),
+        }
+        .into());
     }
     let chain = scenario.chain::<JOINTS>()?;
     let q0 = scenario.initial_state::<JOINTS>().q;
     let joint_names = scenario.chain.joint_names.clone();
-    if args.check_config {
+    if args.process.check_config {
         println!(
             "{} with {}: ok: {JOINTS} joints ({}), robot {}, watchdog {} × {} s, shaping {:?}, start tolerance {} rad, realtime {}",
             args.scenario.display(),
@@ -185,7 +139,7 @@ pub fn run(args: &BridgeArgs) -> Result<(), RunError> {
         );
         return Ok(());
     }
-    let stop = rt::signal::stop_flag().map_err(RunError::Signals)?;
+    let stop = rt::signal::stop_flag().map_err(ProcessError::Signals)?;
     let options = Options {
         realtime: if args.realtime_ignore {
             RealtimeConfig::Ignore
@@ -208,11 +162,11 @@ pub fn run(args: &BridgeArgs) -> Result<(), RunError> {
         command_timeout_periods: bridge.command_timeout_periods,
         control_period: bridge.control_period(),
         sensor_rate_hz: 1.0 / crate::config::FCI_PERIOD_S,
-        duration: args.duration,
-        instance_id: (monotonic_ns() ^ (u64::from(std::process::id()) << 40)).max(1),
+        duration: args.process.duration,
+        instance_id: plant::process::instance_id(),
     };
     let mut endpoint = Endpoint::open(&mut driver, &config, None)?;
-    let _rt = rt::thread::apply_or_warn(&args.rt.options(), args.rt.require_rt)?;
+    let _rt = rt::thread::apply_or_warn(&args.process.rt.options(), args.process.rt.require_rt)?;
     let report = endpoint.run(&stop)?;
     drop(endpoint);
     let stats = driver.stats();

@@ -12,10 +12,10 @@ use crate::driver::{Events, MujocoDriver};
 use crate::robot::{Robot, RobotError};
 use clap::Args;
 use model::Chain;
-use model::check::{Invalid, Origin, Range};
-use model::scenario::{ConfigError, Scenario};
+use model::check::{Origin, Range};
+use model::scenario::Scenario;
 use mujoco_rs::prelude::MjtObjBase;
-use plant::process::{PlantArgs, PlantError};
+use plant::process::{PlantArgs, ProcessError};
 use plant::scenario::PlantConfig;
 use rt::{ExitStatus, HasExitStatus};
 use std::path::PathBuf;
@@ -40,29 +40,13 @@ pub struct CheckArgs {
 /// Why `rac-mujoco-plant` did not end cleanly, each with its exit status.
 #[derive(Debug, thiserror::Error)]
 pub enum MujocoError {
-    /// A flag (2).
-    #[error(transparent)]
-    Setting(#[from] Invalid),
-    /// The scenario (2).
-    #[error(transparent)]
-    Scenario(#[from] ConfigError),
     /// The robot cannot be made a MuJoCo model (2).
     #[error(transparent)]
     Robot(#[from] RobotError),
-    /// A chain the plant cannot run (2).
-    #[error(
-        "{file}: the chain has {joints} joints; 1 to {} are supported",
-        protocol::MAX_JOINTS
-    )]
-    Joints {
-        /// The scenario.
-        file: PathBuf,
-        /// Its chain's joints.
-        joints: usize,
-    },
-    /// The shared plant process (its own statuses).
+    /// A flag, the scenario, a chain the plant cannot run, the shared plant process (its
+    /// own statuses).
     #[error(transparent)]
-    Plant(#[from] PlantError),
+    Process(#[from] ProcessError),
     /// A record that cannot be read (2).
     #[error("--from: {0}")]
     Record(#[from] model::record::RecordError),
@@ -76,15 +60,13 @@ pub enum MujocoError {
     },
 }
 
+plant::from_process_errors!(MujocoError: Invalid, ConfigError);
+
 impl HasExitStatus for MujocoError {
     fn exit_status(&self) -> ExitStatus {
         match self {
-            Self::Setting(_)
-            | Self::Scenario(_)
-            | Self::Robot(_)
-            | Self::Joints { .. }
-            | Self::Record(_) => ExitStatus::Config,
-            Self::Plant(e) => e.exit_status(),
+            Self::Robot(_) | Self::Record(_) => ExitStatus::Config,
+            Self::Process(e) => e.exit_status(),
             Self::Render { .. } => ExitStatus::Runtime,
         }
     }
@@ -119,11 +101,11 @@ pub(crate) fn load(file: &std::path::Path) -> Result<Loaded, MujocoError> {
 /// # Errors
 /// [`MujocoError`], whose exit status the process exits with.
 pub fn run(args: &PlantArgs) -> Result<(), MujocoError> {
-    rt::init_logging(args.log_format);
+    rt::init_logging(args.process.log_format);
     let loaded = load(&args.scenario)?;
     let joints = loaded.scenario.chain.dof();
     model::with_dof!(joints, serve_n(args, loaded), otherwise {
-        Err(MujocoError::Joints { file: args.scenario.clone(), joints })
+        Err(ProcessError::unsupported_joints(&args.scenario, joints).into())
     })
 }
 
@@ -227,7 +209,7 @@ pub fn check(args: &CheckArgs) -> Result<Agreement, MujocoError> {
     let loaded = load(&args.scenario)?;
     let joints = loaded.scenario.chain.dof();
     let a = model::with_dof!(joints, check_n(&loaded, args), otherwise {
-        Err(MujocoError::Joints { file: args.scenario.clone(), joints })
+        Err(ProcessError::unsupported_joints(&args.scenario, joints).into())
     })?;
     println!(
         "{}: MuJoCo {} against the model at {} states (|q̇| ≤ {}), chain {} → {}, {} joints welded:",
