@@ -13,7 +13,9 @@
 //!   zero-order hold, the declared model mismatch, the sensor, and its driver
 //!   (`plant/SIMULATOR.md` states its physics);
 //! - [`scenario`]: the scenario's `[plant]` section;
-//! - [`process`] (feature `process`): `rac-plant`, from its flags to its exit status.
+//! - [`process`] (feature `process`): `rac-plant`, from its flags to its exit status, and
+//!   what every plant process shares (flags, errors);
+//! - [`stats`] (feature `process`): latency percentiles for the processes' reports.
 //!
 //! Hardware bridges are crates of their own beside this one (`plant/baxter`), on the same
 //! driver boundary and protocol side.
@@ -27,5 +29,7 @@ pub mod process;
 pub mod safe;
 pub mod scenario;
 pub mod sim;
+#[cfg(feature = "process")]
+pub mod stats;
 #[cfg(feature = "process")]
 pub mod supervisor;

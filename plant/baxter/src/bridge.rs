@@ -5,7 +5,7 @@
 //! shared protocol side ([`Endpoint`]), the real-time settings, run, report.
 
 use crate::config::BridgeFile;
-use crate::driver::{BaxterDriver, BridgeError, Latency, Percentiles};
+use crate::driver::{BaxterDriver, BridgeError, Latency};
 use clap::Args;
 use model::check::Origin;
 use model::scenario::Scenario;
@@ -202,12 +202,6 @@ fn log_report(r: &RunReport, l: &Latency) {
 
 /// The `--summary-json` line.
 fn summary_json(r: &RunReport, l: &Latency, joints: usize) -> serde_json::Value {
-    let p = |p: &Percentiles| {
-        serde_json::json!({
-            "count": p.count, "p50_us": p.p50_us, "p99_us": p.p99_us,
-            "p999_us": p.p999_us, "max_us": p.max_us,
-        })
-    };
     serde_json::json!({
         "joints": joints,
         "stop": format!("{:?}", r.stop),
@@ -216,10 +210,10 @@ fn summary_json(r: &RunReport, l: &Latency, joints: usize) -> serde_json::Value 
         "commands": r.commands_received,
         "safe_entries": r.safe_entries,
         "latency": {
-            "ros_in_to_ros_out": p(&l.ros_in_to_ros_out),
-            "ros_in_to_loop": p(&l.ros_in_to_loop),
-            "loop_to_write": p(&l.loop_to_write),
-            "write_to_ros_out": p(&l.write_to_ros_out),
+            "ros_in_to_ros_out": l.ros_in_to_ros_out,
+            "ros_in_to_loop": l.ros_in_to_loop,
+            "loop_to_write": l.loop_to_write,
+            "write_to_ros_out": l.write_to_ros_out,
         },
     })
 }

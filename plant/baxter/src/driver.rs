@@ -41,6 +41,7 @@ use model::Chain;
 use nalgebra::SVector;
 use plant::driver::{Clocking, Driver, DriverFault, DriverInfo, DriverKind, Reading, SafeMode};
 use plant::safe::EffortLimits;
+use plant::stats::Percentiles;
 use ros1::msg::{Empty, JointState as RosJointState};
 use ros1::{NodeOptions, Publisher, RosError, RosNode, Subscriber};
 use rt::monotonic_ns;
@@ -178,21 +179,6 @@ struct Command<const N: usize> {
     write_ns: u64,
 }
 
-/// Percentiles of one latency [µs].
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct Percentiles {
-    /// Samples.
-    pub count: u64,
-    /// Median.
-    pub p50_us: f64,
-    /// 99th percentile.
-    pub p99_us: f64,
-    /// 99.9th percentile.
-    pub p999_us: f64,
-    /// Largest.
-    pub max_us: f64,
-}
-
 /// The bridge's latency per torque command, split by stage.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Latency {
@@ -218,19 +204,7 @@ impl Hists {
     }
 
     fn summary(&self) -> Latency {
-        let p = |h: &Histogram<u64>| {
-            if h.is_empty() {
-                return Percentiles::default();
-            }
-            let us = |v: u64| v as f64 * 1e-3;
-            Percentiles {
-                count: h.len(),
-                p50_us: us(h.value_at_quantile(0.5)),
-                p99_us: us(h.value_at_quantile(0.99)),
-                p999_us: us(h.value_at_quantile(0.999)),
-                max_us: us(h.max()),
-            }
-        };
+        let p = Percentiles::of;
         Latency {
             ros_in_to_ros_out: p(&self.0[0]),
             ros_in_to_loop: p(&self.0[1]),

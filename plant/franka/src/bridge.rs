@@ -6,7 +6,7 @@
 //! report.
 
 use crate::config::{BridgeFile, JOINTS};
-use crate::driver::{BridgeError, FciStats, FrankaDriver, Options, Percentiles};
+use crate::driver::{BridgeError, FciStats, FrankaDriver, Options};
 use clap::Args;
 use franka::RealtimeConfig;
 use model::check::Origin;
@@ -203,12 +203,6 @@ fn log_report(r: &RunReport, s: &FciStats) {
 
 /// The `--summary-json` line.
 fn summary_json(r: &RunReport, s: &FciStats, joints: usize) -> serde_json::Value {
-    let p = |p: &Percentiles| {
-        serde_json::json!({
-            "count": p.count, "p50_us": p.p50_us, "p99_us": p.p99_us,
-            "p999_us": p.p999_us, "max_us": p.max_us,
-        })
-    };
     serde_json::json!({
         "joints": joints,
         "stop": format!("{:?}", r.stop),
@@ -224,8 +218,8 @@ fn summary_json(r: &RunReport, s: &FciStats, joints: usize) -> serde_json::Value
             "held_cycles": s.held,
         },
         "latency": {
-            "state_to_fresh_torque": p(&s.state_to_fresh_torque),
-            "state_to_held_torque": p(&s.state_to_held_torque),
+            "state_to_fresh_torque": s.state_to_fresh_torque,
+            "state_to_held_torque": s.state_to_held_torque,
         },
     })
 }

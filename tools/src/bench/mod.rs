@@ -177,13 +177,19 @@ impl Stats {
         if h.is_empty() {
             return Self::default();
         }
-        let us = |ns: u64| ns as f64 / 1e3;
+        let plant::stats::Percentiles {
+            count,
+            p50_us,
+            p99_us,
+            p999_us,
+            max_us,
+        } = plant::stats::Percentiles::of(h);
         Self {
-            count: h.len(),
-            p50_us: us(h.value_at_quantile(0.5)),
-            p99_us: us(h.value_at_quantile(0.99)),
-            p999_us: us(h.value_at_quantile(0.999)),
-            max_us: us(h.max()),
+            count,
+            p50_us,
+            p99_us,
+            p999_us,
+            max_us,
             mean_us: h.mean() / 1e3,
         }
     }
