@@ -246,11 +246,12 @@ mod tests {
     fn hold_brings_a_unit_inertia_back_to_the_entry_pose() {
         let s = safe([0.0; N]);
         let entry = v([0.5, -0.25]);
-        // Unit inertia per joint, no gravity, semi-implicit Euler at 1 ms for 5 s.
+        // Unit inertia per joint, no gravity, semi-implicit Euler at 1 ms for 10 s (the
+        // slower joint decays as e^(−K_d·t/2) = e^(−t)).
         let (mut q, mut qd) = (v([1.5, 0.75]), v([0.0, 0.0]));
         let first = s.torque(&q, &qd, SVector::zeros).unwrap();
         assert!(first[0] < 0.0 && first[1] < 0.0, "{first}");
-        for _ in 0..5000 {
+        for _ in 0..10_000 {
             let tau = s.torque(&q, &qd, SVector::zeros).unwrap();
             qd += tau * 1e-3;
             q += qd * 1e-3;
