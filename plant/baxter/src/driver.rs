@@ -40,6 +40,8 @@ use model::ArmState;
 use model::Chain;
 use nalgebra::SVector;
 use plant::driver::{Clocking, Driver, DriverFault, DriverInfo, DriverKind, Reading, SafeMode};
+use plant::safe::EffortLimits;
+use plant::stats::Percentiles;
 use ros1::msg::{Empty, JointState as RosJointState};
 use ros1::{NodeOptions, Publisher, RosError, RosNode, Subscriber};
 use rt::monotonic_ns;
@@ -177,21 +179,6 @@ struct Command<const N: usize> {
     write_ns: u64,
 }
 
-/// Percentiles of one latency [µs].
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct Percentiles {
-    /// Samples.
-    pub count: u64,
-    /// Median.
-    pub p50_us: f64,
-    /// 99th percentile.
-    pub p99_us: f64,
-    /// 99.9th percentile.
-    pub p999_us: f64,
-    /// Largest.
-    pub max_us: f64,
-}
-
 /// The bridge's latency per torque command, split by stage.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Latency {
@@ -217,19 +204,7 @@ impl Hists {
     }
 
     fn summary(&self) -> Latency {
-        let p = |h: &Histogram<u64>| {
-            if h.is_empty() {
-                return Percentiles::default();
-            }
-            let us = |v: u64| v as f64 * 1e-3;
-            Percentiles {
-                count: h.len(),
-                p50_us: us(h.value_at_quantile(0.5)),
-                p99_us: us(h.value_at_quantile(0.99)),
-                p999_us: us(h.value_at_quantile(0.999)),
-                max_us: us(h.max()),
-            }
-        };
+        let p = Percentiles::of;
         Latency {
             ros_in_to_ros_out: p(&self.0[0]),
             ros_in_to_loop: p(&self.0[1]),
@@ -281,7 +256,7 @@ pub struct BaxterDriver<const N: usize> {
     gravity: Gravity,
     chain: Chain<N>,
     g: SVector<f64, N>,
-    effort: SVector<f64, N>,
+    effort: EffortLimits<N>,
     q0: SVector<f64, N>,
     start_tolerance: f64,
     command_seq: u64,
@@ -358,7 +333,7 @@ impl<const N: usize> BaxterDriver<N> {
             Arc::clone(&shared),
         )?;
         let limits = chain.limits();
-        let effort = SVector::from_fn(|i, _| effort_or_none(limits[i].effort));
+        let effort = EffortLimits::from_limits(&limits);
         let info = bridge_info(cfg, joint_names, limits);
         let mut driver = Self {
             info,
@@ -623,7 +598,7 @@ impl<const N: usize> Driver<N> for BaxterDriver<N> {
             Gravity::Firmware => tau - self.g,
             Gravity::Suppress => *tau,
         };
-        let forwarded = forwarded.zip_map(&self.effort, |t, max| t.clamp(-max, max));
+        let forwarded = self.effort.clamp(&forwarded);
         self.post(CommandKind::Torque, forwarded.into());
         Ok(())
     }
@@ -875,11 +850,6 @@ fn bridge_info<const N: usize>(
         safe_modes: vec![SafeMode::Hold],
         measures_torque: true,
     }
-}
-
-/// An effort limit, or none (∞) where the URDF gives 0.
-fn effort_or_none(effort: f64) -> f64 {
-    if effort > 0.0 { effort } else { f64::INFINITY }
 }
 
 /// Starts the writer thread: commands from the loop (through `command_out`) to ROS.

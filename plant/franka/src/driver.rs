@@ -56,6 +56,8 @@ use hdrhistogram::Histogram;
 use model::{ArmState, Chain};
 use nalgebra::SVector;
 use plant::driver::{Clocking, Driver, DriverFault, DriverInfo, DriverKind, Reading, SafeMode};
+use plant::safe::EffortLimits;
+use plant::stats::Percentiles;
 use rt::monotonic_ns;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -105,37 +107,6 @@ pub enum BridgeError {
     /// `--move-to-start` did not get there.
     #[error("move to start: {0}")]
     Move(String),
-}
-
-/// Percentiles of one latency [µs].
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct Percentiles {
-    /// Samples.
-    pub count: u64,
-    /// Median.
-    pub p50_us: f64,
-    /// 99th percentile.
-    pub p99_us: f64,
-    /// 99.9th percentile.
-    pub p999_us: f64,
-    /// Largest.
-    pub max_us: f64,
-}
-
-impl Percentiles {
-    fn of(h: &Histogram<u64>) -> Self {
-        if h.is_empty() {
-            return Self::default();
-        }
-        let us = |v: u64| v as f64 * 1e-3;
-        Self {
-            count: h.len(),
-            p50_us: us(h.value_at_quantile(0.5)),
-            p99_us: us(h.value_at_quantile(0.99)),
-            p999_us: us(h.value_at_quantile(0.999)),
-            max_us: us(h.max()),
-        }
-    }
 }
 
 /// What the FCI side saw over a run.
@@ -208,7 +179,7 @@ pub struct FrankaDriver {
     g: Vec7,
     /// The torque sent last [N·m] (after gravity removal and shaping).
     sent: [f64; JOINTS],
-    effort: Vec7,
+    effort: EffortLimits<JOINTS>,
     stats: FciStats,
     fresh_hist: Histogram<u64>,
     held_hist: Histogram<u64>,
@@ -253,10 +224,7 @@ impl FrankaDriver {
             options.recover_errors,
         )?;
         let limits = chain.limits();
-        let effort = Vec7::from_fn(|i, _| {
-            let e = limits[i].effort;
-            if e > 0.0 { e } else { f64::INFINITY }
-        });
+        let effort = EffortLimits::from_limits(&limits);
         let info = DriverInfo {
             kind: DriverKind::HardwareBridge,
             clocking: Clocking::Robot {
@@ -432,10 +400,7 @@ impl FrankaDriver {
         if self.shaping.limit_rate {
             out = franka::limit_rate_torques(&franka::MAX_TORQUE_RATE, &out, last).unwrap_or(*last);
         }
-        for (o, max) in out.iter_mut().zip(self.effort.iter()) {
-            *o = o.clamp(-max, *max);
-        }
-        out
+        self.effort.clamp(&Vec7::from(out)).into()
     }
 
     /// Sends the held (or just written) controller torque for the current state.
