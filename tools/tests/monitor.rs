@@ -305,6 +305,8 @@ fn summary(run: &Run) -> Value {
         "state_to_torque_us",
         "pos_err_m",
         "orient_err_rad",
+        "counts",
+        "snapshots",
     ];
     expected.sort_unstable();
     assert_eq!(keys(&json), expected);

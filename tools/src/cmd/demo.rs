@@ -250,6 +250,7 @@ fn watch(
         duration: None,
         wait: Duration::from_secs(15),
         hlog: Some(hlog.to_owned()),
+        exit_after_silence: None,
     };
     let monitor = {
         let stop = Arc::clone(&monitor_stop);

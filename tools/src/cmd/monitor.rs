@@ -12,13 +12,17 @@
 //! twice a second; with `--json` it prints one [`Summary`] on exit; with `--hlog FILE` it
 //! writes an HdrHistogram interval log ([`hlog`], values in ns).
 //!
+//! The loop ([`follow`]) takes its samples from a [`Feed`]: here the controller's iceoryx2
+//! services; `rac-gateway monitor` feeds the same loop, state and view from zenoh, so a
+//! remote user sees exactly this view and this `--json`.
+//!
 //! # Exit statuses (the project's one table, `rt::exit`)
 //! | status | meaning |
 //! |---|---|
 //! | 0 | `--duration` reached, or SIGINT/SIGTERM after the first telemetry (`--json`: the summary was printed) |
 //! | 1 | IPC or other runtime failure (e.g. the interval log could not be written) |
 //! | 2 | bad arguments (prefix, `--hlog` file cannot be created) |
-//! | 4 | no controller answered: no telemetry within `--wait` (also when interrupted before) |
+//! | 4 | no controller answered: no telemetry within `--wait` (also when interrupted before), or none for `--exit-after-silence` after the first |
 
 pub mod hlog;
 pub mod render;
@@ -30,6 +34,7 @@ use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
+use protocol::controller_to_monitor::{HistogramSnapshot, Telemetry};
 use protocol::ipc::{MonitorPorts, Namespace, NamespaceError, OpenError, PortError};
 use protocol::service::{PrefixError, ServiceNames, Topic};
 use rt::{ExitStatus, HasExitStatus};
@@ -48,12 +53,15 @@ const RETRY_PERIOD: Duration = Duration::from_millis(100);
 #[derive(Debug, Clone, clap::Args)]
 #[command(after_help = "\
 Exit status: 0 --duration reached or Ctrl-C (with --json the summary was printed), \
-1 runtime failure, 2 bad arguments, 4 no controller answered within --wait.
+1 runtime failure, 2 bad arguments, 4 no controller answered within --wait (or fell \
+silent for --exit-after-silence).
 
 --json prints one object: {\"ticks\",\"rate_hz\",\"overruns\",\"late_states\",\
 \"reused_states\",\"skipped_states\",\"faults\",\
 \"wake_latency_us\":{\"p50\",\"p99\",\"p999\",\"max\"},\"compute_us\":{..},\
-\"state_to_torque_us\":{..},\"pos_err_m\",\"orient_err_rad\"}. Latencies come from the \
+\"state_to_torque_us\":{..},\"pos_err_m\",\"orient_err_rad\",\"counts\":{\"wake_lateness\",\
+\"compute_time\",\"state_age\",\"state_to_torque\"},\"snapshots\":{\"received\",\"lost\",\
+\"invalid\",\"truncated\"}} (counts: the samples each latency's figures come from). Latencies come from the \
 controller's interval histograms received during the run, or, if none arrived, from its \
 cumulative telemetry percentiles (a note on stderr says so); rate_hz is Δticks/Δtime over \
 the run from the controller's telemetry timestamps, null with fewer than two samples.")]
@@ -78,6 +86,10 @@ pub struct MonitorArgs {
     /// state_to_torque; values in ns.
     #[arg(long, value_name = "FILE")]
     pub hlog: Option<PathBuf>,
+    /// Exit with status 4 if no telemetry arrives for this many seconds after the first
+    /// (default: keep waiting, the view marks its figures stale after a second).
+    #[arg(long, value_name = "SECONDS", value_parser = parse_seconds)]
+    pub exit_after_silence: Option<Duration>,
 }
 
 /// Parses a non-negative, finite number of seconds.
@@ -114,6 +126,17 @@ pub enum MonitorError {
     /// A sample could not be received.
     #[error("iceoryx2: {0}")]
     Port(#[from] PortError),
+    /// Another feed (`rac-gateway monitor`'s zenoh subscriber) failed.
+    #[error("{0}")]
+    Feed(String),
+    /// No telemetry for `--exit-after-silence` after the first.
+    #[error("no samples for {seconds:.1} s from {origin}")]
+    Silent {
+        /// How long nothing came, s.
+        seconds: f64,
+        /// Where the samples came from ([`Feed::origin`]).
+        origin: String,
+    },
     /// No telemetry within the wait.
     #[error("no controller answered on prefix '{prefix}' within {waited:.1} s{detail}")]
     NoController {
@@ -130,8 +153,8 @@ impl HasExitStatus for MonitorError {
     fn exit_status(&self) -> ExitStatus {
         match self {
             Self::Prefix(_) | Self::HlogCreate(_) | Self::Namespace(_) => ExitStatus::Config,
-            Self::Hlog(_) | Self::Open(_) | Self::Port(_) => ExitStatus::Runtime,
-            Self::NoController { .. } => ExitStatus::PeerLost,
+            Self::Hlog(_) | Self::Open(_) | Self::Port(_) | Self::Feed(_) => ExitStatus::Runtime,
+            Self::NoController { .. } | Self::Silent { .. } => ExitStatus::PeerLost,
         }
     }
 }
@@ -148,8 +171,15 @@ pub fn main(args: &MonitorArgs) -> ExitCode {
             return ExitStatus::Runtime.into();
         }
     };
+    finish(args, run(args, &stop, &mut std::io::stdout()))
+}
+
+/// Prints the result of [`run`] or [`follow`] (the `--json` summary or the error) and
+/// returns the exit status.
+#[must_use]
+pub fn finish(args: &MonitorArgs, result: Result<Summary, MonitorError>) -> ExitCode {
     let mut stdout = std::io::stdout();
-    match run(args, &stop, &mut stdout) {
+    match result {
         Ok(summary) => {
             if args.json {
                 if summary.latency_source == LatencySource::Telemetry {
@@ -169,10 +199,7 @@ pub fn main(args: &MonitorArgs) -> ExitCode {
     }
 }
 
-/// Attaches to the controller on `args.prefix`, follows it until `args.duration` after the
-/// first telemetry has passed or `stop` is set, and returns the summary. Without
-/// `args.json` the live view is drawn to `view` (each frame after an ANSI clear if stdout
-/// is a terminal, else one after the other).
+/// Attaches to the controller on `args.prefix` over iceoryx2 and [`follow`]s it.
 ///
 /// # Errors
 /// [`MonitorError`]: bad prefix or interval log file, iceoryx2 failure, or
@@ -184,6 +211,53 @@ pub fn run(
     view: &mut impl Write,
 ) -> Result<Summary, MonitorError> {
     let names = ServiceNames::new(&args.prefix)?;
+    let namespace = Namespace::open(args.ipc_root.as_deref())?;
+    let mut attachment = Attachment::new(names, &namespace)?;
+    follow(args, &mut attachment, stop, view)
+}
+
+/// A sample for the monitor.
+#[derive(Debug)]
+pub enum Sample {
+    /// A telemetry sample.
+    Telemetry(Telemetry),
+    /// A histogram snapshot (boxed: 32 KiB).
+    Snapshot(Box<HistogramSnapshot>),
+}
+
+/// Where the monitor's samples come from.
+pub trait Feed {
+    /// The next sample waiting, if any; also (re)attaches what is not attached yet.
+    ///
+    /// # Errors
+    /// A failure of the transport ([`MonitorError::Port`], [`MonitorError::Feed`]).
+    fn next(&mut self, now: Instant) -> Result<Option<Sample>, MonitorError>;
+    /// Why nothing arrived, appended to the "no controller" message.
+    fn detail(&self) -> String;
+    /// Where the samples come from, for "no samples for N s from …".
+    fn origin(&self) -> String;
+    /// A line the view shows under its figures (e.g. messages refused), if any.
+    fn status(&self) -> Option<String> {
+        None
+    }
+}
+
+/// Follows the controller `feed` delivers until `args.duration` after the first telemetry
+/// has passed or `stop` is set, and returns the summary. Without `args.json` the live view
+/// ([`render::render`]) is drawn to `view` (each frame after an ANSI clear if stdout is a
+/// terminal, else one after the other). Histogram snapshots are validated
+/// ([`MonitorState::on_snapshot`]) before they reach the state or the interval log.
+///
+/// # Errors
+/// [`MonitorError`]: the interval log, the feed, [`MonitorError::NoController`] if no
+/// telemetry arrived within `args.wait` (or before `stop`), [`MonitorError::Silent`] if
+/// none came for `args.exit_after_silence` after the first.
+pub fn follow(
+    args: &MonitorArgs,
+    feed: &mut impl Feed,
+    stop: &AtomicBool,
+    view: &mut impl Write,
+) -> Result<Summary, MonitorError> {
     let mut hlog = match &args.hlog {
         Some(path) => {
             Some(HlogWriter::create(path, &args.prefix).map_err(MonitorError::HlogCreate)?)
@@ -192,20 +266,29 @@ pub fn run(
     };
     let live = !args.json;
     let clear = live && std::io::stdout().is_terminal();
+    let origin = feed.origin();
+    let frame = |state: &MonitorState, silent: Option<f64>, feed: &dyn Feed| {
+        let mut text = render::render(&args.prefix, state, silent, &origin);
+        if let Some(line) = feed.status() {
+            text.push_str(&line);
+            text.push('\n');
+        }
+        text
+    };
 
     let attached_at = Instant::now();
-    let namespace = Namespace::open(args.ipc_root.as_deref())?;
-    let mut attachment = Attachment::new(names, &namespace)?;
     let mut state = MonitorState::default();
     let mut first_telemetry: Option<Instant> = None;
     let mut last_telemetry: Option<Instant> = None;
     let mut next_render = attached_at;
+    let mut warned_invalid = false;
 
     loop {
         let now = Instant::now();
-        attachment.open_missing(now);
         let before = state.telemetry_received;
-        attachment.drain(&mut state, hlog.as_mut())?;
+        while let Some(sample) = feed.next(now)? {
+            take(&mut state, sample, hlog.as_mut(), &mut warned_invalid)?;
+        }
         if state.telemetry_received > before {
             last_telemetry = Some(now);
             first_telemetry.get_or_insert(now);
@@ -217,23 +300,34 @@ pub fn run(
                 return Err(MonitorError::NoController {
                     prefix: args.prefix.clone(),
                     waited: now.duration_since(attached_at).as_secs_f64(),
-                    detail: attachment.detail(),
+                    detail: feed.detail(),
                 });
             }
             if live && now >= next_render {
-                draw(view, clear, &render::render(&args.prefix, &state, None));
+                draw(view, clear, &frame(&state, None, &*feed));
                 next_render = now + REFRESH_PERIOD;
             }
             std::thread::sleep(POLL_PERIOD);
             continue;
         };
+        let silent = last_telemetry.map_or(Duration::ZERO, |t| now.duration_since(t));
+        let lost = args.exit_after_silence.is_some_and(|d| silent >= d);
         let done = args
             .duration
             .is_some_and(|d| now.duration_since(first) >= d);
-        if live && (now >= next_render || done || interrupted) {
-            let silent = last_telemetry.map(|t| now.duration_since(t).as_secs_f64());
-            draw(view, clear, &render::render(&args.prefix, &state, silent));
+        if live && (now >= next_render || done || interrupted || lost) {
+            draw(
+                view,
+                clear,
+                &frame(&state, Some(silent.as_secs_f64()), &*feed),
+            );
             next_render = now + REFRESH_PERIOD;
+        }
+        if lost {
+            return Err(MonitorError::Silent {
+                seconds: silent.as_secs_f64(),
+                origin: origin.clone(),
+            });
         }
         if done || interrupted {
             break;
@@ -246,6 +340,31 @@ pub fn run(
     Ok(state
         .summary()
         .unwrap_or_else(|| unreachable!("telemetry was received")))
+}
+
+/// Takes one sample into the state (a refused snapshot is counted there, warned about once).
+fn take(
+    state: &mut MonitorState,
+    sample: Sample,
+    hlog: Option<&mut HlogWriter>,
+    warned_invalid: &mut bool,
+) -> Result<(), MonitorError> {
+    match sample {
+        Sample::Telemetry(t) => state.on_telemetry(&t),
+        Sample::Snapshot(s) => match state.on_snapshot(&s) {
+            Ok(()) => {
+                if let Some(hlog) = hlog {
+                    hlog.write(&s)?;
+                }
+            }
+            Err(e) if !*warned_invalid => {
+                eprintln!("rac monitor: histogram snapshot refused (counted): {e}");
+                *warned_invalid = true;
+            }
+            Err(_) => {}
+        },
+    }
+    Ok(())
 }
 
 fn draw(view: &mut impl Write, clear: bool, text: &str) {
@@ -265,7 +384,6 @@ struct Attachment {
     next_try: Instant,
     /// Why the telemetry service could not be opened, last time.
     telemetry_error: Option<OpenError>,
-    warned_invalid: bool,
 }
 
 impl Attachment {
@@ -275,7 +393,6 @@ impl Attachment {
             ports: MonitorPorts::new(&names, namespace)?,
             next_try: Instant::now(),
             telemetry_error: None,
-            warned_invalid: false,
         })
     }
 
@@ -290,34 +407,27 @@ impl Attachment {
             Err(e) => self.telemetry_error = Some(e),
         }
     }
+}
 
-    /// Takes every sample waiting on both subscribers.
-    fn drain(
-        &mut self,
-        state: &mut MonitorState,
-        mut hlog: Option<&mut HlogWriter>,
-    ) -> Result<(), MonitorError> {
-        while let Some(sample) = self.ports.telemetry()? {
-            state.on_telemetry(&sample);
+impl Feed for Attachment {
+    fn next(&mut self, now: Instant) -> Result<Option<Sample>, MonitorError> {
+        self.open_missing(now);
+        if let Some(t) = self.ports.telemetry()? {
+            return Ok(Some(Sample::Telemetry(t)));
         }
-        while let Some(sample) = self.ports.histograms()? {
-            match state.on_snapshot(&sample) {
-                Ok(()) => {
-                    if let Some(hlog) = hlog.as_deref_mut() {
-                        hlog.write(&sample)?;
-                    }
-                }
-                Err(e) if !self.warned_invalid => {
-                    eprintln!("rac monitor: histogram snapshot refused (counted): {e}");
-                    self.warned_invalid = true;
-                }
-                Err(_) => {}
-            }
-        }
-        Ok(())
+        Ok(self
+            .ports
+            .histograms()?
+            .map(|s| Sample::Snapshot(Box::new(s))))
     }
 
-    /// Why nothing arrived, for the "no controller" message.
+    fn origin(&self) -> String {
+        format!(
+            "the controller's service {}",
+            self.names.data(Topic::Telemetry)
+        )
+    }
+
     fn detail(&self) -> String {
         let service = self.names.data(Topic::Telemetry);
         match (self.ports.has_telemetry(), &self.telemetry_error) {

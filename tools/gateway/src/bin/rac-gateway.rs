@@ -1,13 +1,15 @@
-//! `rac-gateway`: `serve` on the robot's PC carries the controller's telemetry from
-//! iceoryx2 to zenoh; `monitor` on a workstation shows it (`rac_gateway`).
+//! `rac-gateway`: `serve` on the robot's PC carries the controller's telemetry, tracking and
+//! histogram snapshots from iceoryx2 to zenoh; `monitor` on a workstation shows them as
+//! `rac monitor` does (`rac_gateway`).
 
 use clap::{Parser, Subcommand};
 use protocol::ipc::Namespace;
-use rac_gateway::{Endpoint, link, render};
+use rac_gateway::{Endpoint, link};
 use std::io::Write as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
+use tools::cmd::monitor::{self, MonitorArgs, parse_seconds};
 
 #[derive(Parser)]
 #[command(
@@ -21,7 +23,7 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// On the robot's PC: forward the controller's telemetry to zenoh.
+    /// On the robot's PC: forward the controller's telemetry, tracking and histograms.
     Serve {
         /// The controller's service-name prefix.
         #[arg(long, default_value = "rac")]
@@ -36,7 +38,9 @@ enum Command {
         #[arg(long)]
         duration: Option<f64>,
     },
-    /// On a workstation: show the telemetry a gateway forwards.
+    /// On a workstation: `rac monitor`'s view (or `--json` summary) of what a gateway
+    /// forwards. Exit statuses as `rac monitor`'s (4: nothing within --wait, or silent for
+    /// --exit-after-silence).
     Monitor {
         /// The gateway: tcp/<address>:<port>.
         #[arg(long, value_parser = Endpoint::parse)]
@@ -44,15 +48,25 @@ enum Command {
         /// The controller's service-name prefix.
         #[arg(long, default_value = "rac")]
         prefix: String,
-        /// Stop after this many samples.
-        #[arg(long)]
-        samples: Option<u64>,
-        /// Give up after this many seconds without a sample.
-        #[arg(long, default_value_t = 10.0)]
-        timeout: f64,
-        /// One JSON object per sample (with `delay_us`, `gateway_delay_us`).
+        /// Print `rac monitor --json`'s summary on exit instead of the live view.
         #[arg(long)]
         json: bool,
+        /// Stop this many seconds after the first telemetry (default: until Ctrl-C).
+        #[arg(long, value_name = "SECONDS", value_parser = parse_seconds)]
+        duration: Option<Duration>,
+        /// Give up (status 4) if no telemetry arrives within this many seconds.
+        #[arg(long, value_name = "SECONDS", value_parser = parse_seconds, default_value = "10")]
+        wait: Duration,
+        /// Exit with status 4 after this many seconds without telemetry.
+        #[arg(long, value_name = "SECONDS", value_parser = parse_seconds)]
+        exit_after_silence: Option<Duration>,
+        /// Write an HdrHistogram interval log, as `rac monitor --hlog`.
+        #[arg(long, value_name = "FILE")]
+        hlog: Option<PathBuf>,
+        /// Write one CSV line per message accepted: key,sequence,controller_ns,gateway_ns,
+        /// received_ns (CLOCK_MONOTONIC of each host: the delays mean something on one host).
+        #[arg(long, value_name = "FILE")]
+        delays: Option<PathBuf>,
     },
 }
 
@@ -61,58 +75,99 @@ fn main() -> ExitCode {
         eprintln!("rac-gateway: cannot handle SIGINT/SIGTERM");
         return ExitCode::from(1);
     };
-    let result = match Cli::parse().command {
+    match Cli::parse().command {
         Command::Serve {
             prefix,
             ipc_root,
             listen,
             duration,
-        } => match Namespace::open(ipc_root.as_deref()) {
-            Ok(ns) => link::serve(
-                &prefix,
-                &ns,
-                &listen,
-                duration.map(Duration::from_secs_f64),
-                &stop,
-            )
-            .map(|n| eprintln!("rac-gateway: {n} telemetry samples forwarded")),
-            Err(e) => {
-                eprintln!("rac-gateway: {e}");
-                return ExitCode::from(2);
+        } => {
+            let ns = match Namespace::open(ipc_root.as_deref()) {
+                Ok(ns) => ns,
+                Err(e) => {
+                    eprintln!("rac-gateway: {e}");
+                    return ExitCode::from(2);
+                }
+            };
+            let d = duration.map(Duration::from_secs_f64);
+            match link::serve(&prefix, &ns, &listen, d, &stop) {
+                Ok(n) => {
+                    eprintln!(
+                        "rac-gateway: forwarded {} telemetry samples (with their tracking), {} histogram snapshots; {} invalid snapshots not forwarded",
+                        n.telemetry, n.histograms, n.invalid
+                    );
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("rac-gateway: {e}");
+                    ExitCode::from(1)
+                }
             }
-        },
+        }
         Command::Monitor {
             remote,
             prefix,
-            samples,
-            timeout,
             json,
-        } => link::monitor(
-            &prefix,
-            &remote,
-            samples,
-            Duration::from_secs_f64(timeout),
-            &stop,
-            |r| {
-                // A closed pipe (`| head`) ends the output, not the process with a panic.
-                let mut out = std::io::stdout().lock();
-                let _ = if json {
-                    let mut v = r.value.clone();
-                    v["delay_us"] = r.delay_us.into();
-                    v["gateway_delay_us"] = r.gateway_delay_us.into();
-                    writeln!(out, "{v}")
-                } else {
-                    writeln!(out, "{}", render(r))
-                };
-            },
-        )
-        .map(|(n, refused)| eprintln!("rac-gateway: {n} samples received, {refused} refused")),
-    };
-    match result {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("rac-gateway: {e}");
-            ExitCode::from(1)
+            duration,
+            wait,
+            exit_after_silence,
+            hlog,
+            delays,
+        } => {
+            let args = MonitorArgs {
+                prefix,
+                ipc_root: None,
+                json,
+                duration,
+                wait,
+                hlog,
+                exit_after_silence,
+            };
+            remote_monitor(&args, &remote, delays, &stop)
         }
     }
+}
+
+fn remote_monitor(
+    args: &MonitorArgs,
+    remote: &Endpoint,
+    delays: Option<PathBuf>,
+    stop: &std::sync::atomic::AtomicBool,
+) -> ExitCode {
+    let mut delays = match delays.map(|p| std::fs::File::create(&p).map(|f| (p, f))) {
+        None => None,
+        Some(Ok((_, f))) => Some(std::io::BufWriter::new(f)),
+        Some(Err(e)) => {
+            eprintln!("rac-gateway: --delays: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let stamps = Box::new(move |s: &rac_gateway::inbox::Stamps| {
+        if let Some(out) = delays.as_mut() {
+            let _ = writeln!(
+                out,
+                "{},{},{},{},{}",
+                s.kind.as_str(),
+                s.sequence,
+                s.controller_ns,
+                s.gateway_ns,
+                s.received_ns
+            );
+            let _ = out.flush();
+        }
+    });
+    let mut feed = match link::RemoteFeed::connect(&args.prefix, remote, stamps) {
+        Ok(feed) => feed,
+        Err(e) => {
+            eprintln!("rac-gateway: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    let result = monitor::follow(args, &mut feed, stop, &mut std::io::stdout());
+    eprintln!(
+        "rac-gateway: {}; dropped (inbox full) {}",
+        feed.inbox.status(),
+        feed.dropped()
+    );
+    monitor::finish(args, result)
 }

@@ -78,9 +78,10 @@ fn cells(out: &mut String, p: Option<Percentiles>) {
     }
 }
 
-/// The view, as text. `silent_s`: seconds since the last telemetry arrived.
+/// The view, as text. `silent_s`: seconds since the last telemetry arrived; `origin`:
+/// where it comes from (named when it falls silent).
 #[must_use]
-pub fn render(prefix: &str, state: &MonitorState, silent_s: Option<f64>) -> String {
+pub fn render(prefix: &str, state: &MonitorState, silent_s: Option<f64>, origin: &str) -> String {
     let mut out = String::new();
     let _ = writeln!(out, "rac monitor  prefix {prefix}  (Ctrl-C to quit)");
     let Some(t) = state.latest.as_ref() else {
@@ -96,7 +97,7 @@ pub fn render(prefix: &str, state: &MonitorState, silent_s: Option<f64>) -> Stri
     if let Some(s) = silent_s.filter(|&s| s > 1.0) {
         let _ = writeln!(
             out,
-            "!! no telemetry for {s:.1} s: controller stopped or stalled"
+            "!! no telemetry for {s:.1} s from {origin}: stopped or stalled; the figures below are from before"
         );
     }
     let rate = |r: Option<f64>| r.map_or_else(|| "-".to_owned(), |r| format!("{r:.1}"));
@@ -202,7 +203,7 @@ mod tests {
     #[test]
     fn view_shows_the_telemetry() {
         let mut state = MonitorState::default();
-        assert!(render("rac", &state, None).contains("waiting"));
+        assert!(render("rac", &state, None, "-").contains("waiting"));
         let mut t = Telemetry::zeroed();
         t.ticks = 1234;
         t.fault_count = 1;
@@ -213,14 +214,14 @@ mod tests {
         t.compute_time.count = 3;
         t.compute_time.p99_ns = 12_300;
         state.on_telemetry(&t);
-        let view = render("rac", &state, Some(2.0));
+        let view = render("rac", &state, Some(2.0), "tcp/10.0.0.1:7447");
         for part in [
             "ticks    1234",
             "code 6 PlantLost",
             "LATCHED",
             "controller-clocked",
             "law coupled",
-            "no telemetry for 2.0 s",
+            "no telemetry for 2.0 s from tcp/10.0.0.1:7447",
             "12.3",
         ] {
             assert!(view.contains(part), "{part:?} missing in\n{view}");

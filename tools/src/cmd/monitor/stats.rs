@@ -142,9 +142,39 @@ pub struct Summary {
     pub pos_err_m: f64,
     /// Tip orientation error at the newest telemetry, rad.
     pub orient_err_rad: f64,
+    /// Samples each latency's figures come from, by [`Metric::as_str`] name.
+    pub counts: Counts,
+    /// The histogram snapshots taken (all 0 when the figures come from telemetry).
+    pub snapshots: SnapshotCounts,
     /// Where the latency figures come from (not printed).
     #[serde(skip)]
     pub latency_source: LatencySource,
+}
+
+/// Samples per metric (`--json`'s `counts`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct Counts {
+    /// Wake-up lateness.
+    pub wake_lateness: u64,
+    /// Compute time.
+    pub compute_time: u64,
+    /// State age.
+    pub state_age: u64,
+    /// State to torque.
+    pub state_to_torque: u64,
+}
+
+/// What became of the histogram snapshots (`--json`'s `snapshots`; see [`Accumulator`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct SnapshotCounts {
+    /// Accepted.
+    pub received: u64,
+    /// Missing between accepted ones.
+    pub lost: u64,
+    /// Refused.
+    pub invalid: u64,
+    /// Samples the controller could not fit into them.
+    pub truncated: u64,
 }
 
 /// The loop rate from the controller's own counters: Δticks / Δ`timestamp_ns`.
@@ -333,7 +363,24 @@ impl MonitorState {
             Some(histogram) if from_snapshots => Percentiles::of_histogram(histogram),
             _ => Percentiles::of_stats(stats),
         };
+        let count = |metric: Metric, stats: &LatencyStats| match self.histograms.total(metric) {
+            Some(histogram) if from_snapshots => histogram.len(),
+            _ => stats.count,
+        };
+        let h = &self.histograms;
         Some(Summary {
+            counts: Counts {
+                wake_lateness: count(Metric::WakeLateness, &t.wake_lateness),
+                compute_time: count(Metric::ComputeTime, &t.compute_time),
+                state_age: count(Metric::StateAge, &t.state_age),
+                state_to_torque: count(Metric::StateToTorque, &t.state_to_torque),
+            },
+            snapshots: SnapshotCounts {
+                received: h.received,
+                lost: h.lost,
+                invalid: h.invalid,
+                truncated: h.truncated,
+            },
             ticks: t.ticks,
             rate_hz: self.rate.window_rate(t),
             overruns: t.overruns,
@@ -455,6 +502,7 @@ mod tests {
         assert_eq!(summary.wake_latency_us.max, 99.5);
         assert_eq!(summary.rate_hz, None);
         let json = serde_json::to_value(&summary).unwrap();
-        assert_eq!(json.as_object().unwrap().len(), 12);
+        assert_eq!(json.as_object().unwrap().len(), 14);
+        assert_eq!(json["counts"]["wake_lateness"], 5);
     }
 }
