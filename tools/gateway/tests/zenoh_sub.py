@@ -23,12 +23,13 @@ METRICS = ("wake_lateness", "compute_time", "state_age", "state_to_torque")
 
 
 def percentile(buckets, count, q):
+    """The bucket holding the quantile: (its value, the next bucket's value or inf)."""
     target = max(1, math.ceil(q * count))
     running = 0
-    for value, n in buckets:
+    for i, (value, n) in enumerate(buckets):
         running += n
         if running >= target:
-            return value
+            return value, buckets[i + 1][0] if i + 1 < len(buckets) else math.inf
     raise AssertionError(f"buckets hold {running} < {target}")
 
 
@@ -46,11 +47,12 @@ def check_histograms(msg):
                 "p50_ns": percentile(buckets, total, 0.5),
                 "p99_ns": percentile(buckets, total, 0.99),
                 "p999_ns": percentile(buckets, total, 0.999),
-                "max_ns": buckets[-1][0],
+                "max_ns": (buckets[-1][0], math.inf),
             }
-            for field, value in want.items():
-                if m[field] != value:
-                    sys.exit(f"histograms #{msg['sequence']} {name}.{field}: {m[field]}, recomputed {value}")
+            # HDR reports a bucket's highest equivalent value: inside [bucket, next bucket).
+            for field, (lo, hi) in want.items():
+                if not lo <= m[field] < hi:
+                    sys.exit(f"histograms #{msg['sequence']} {name}.{field}: {m[field]}, recomputed bucket [{lo}, {hi})")
         counts[name] = total
     return counts
 
