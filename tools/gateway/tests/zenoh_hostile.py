@@ -25,8 +25,8 @@ def telemetry(seq, ticks):
         "skipped_states": 0, "fault_count": 0, "last_state_sequence": ticks,
         "last_command_sequence": ticks, "control_rate_hz": 200.0, "fault_code": 0,
         "faulted": False, "timing_mode": 1, "law": 1,
-        "wake_lateness": STATS, "compute_time": STATS, "state_age": STATS,
-        "state_to_torque": STATS,
+        "wake_lateness": dict(STATS), "compute_time": dict(STATS), "state_age": dict(STATS),
+        "state_to_torque": dict(STATS),
     }
 
 
