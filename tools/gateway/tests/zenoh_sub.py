@@ -67,6 +67,7 @@ def main():
     out = {"telemetry": [], "tracking": [], "histograms": []}
     deadline = time.monotonic() + 40
     with zenoh.open(conf) as session:
+        print(f"zenoh_sub: session open to {endpoint}", file=sys.stderr, flush=True)
         subs = {k: session.declare_subscriber(f"rac/{prefix}/{k}") for k in out}
         while len(out["telemetry"]) < count and time.monotonic() < deadline:
             idle = True
@@ -88,7 +89,12 @@ def main():
                 out[kind].append(value)
             if idle:
                 time.sleep(0.001)
-    print(json.dumps(out))
+        print(
+            "zenoh_sub: " + ", ".join(f"{len(v)} {k}" for k, v in out.items()),
+            file=sys.stderr,
+            flush=True,
+        )
+    print(json.dumps(out), flush=True)
 
 
 if __name__ == "__main__":

@@ -1,4 +1,5 @@
-//! A child process of a test: stderr into a log file, stdout piped, `RUST_LOG=info`, and
+//! A child process of a test: stderr into a log file, stdout piped and drained as it comes
+//! (a child that prints more than a pipe holds must not block on it), `RUST_LOG=info`, and
 //! killed (SIGKILL) and reaped when dropped, so a failing test leaves nothing running.
 
 use std::path::{Path, PathBuf};
@@ -11,6 +12,8 @@ pub struct Proc {
     name: String,
     child: Child,
     log: PathBuf,
+    /// The thread reading its stdout to the end.
+    stdout: Option<std::thread::JoinHandle<String>>,
 }
 
 impl Proc {
@@ -38,14 +41,26 @@ impl Proc {
             .file_name()
             .map_or_else(|| "child".into(), |n| n.to_string_lossy().to_string());
         let log = dir.join(format!("{name}-{}.log", N.fetch_add(1, Ordering::Relaxed)));
-        let child = command
+        let mut child = command
             .env("RUST_LOG", "info")
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(std::fs::File::create(&log).expect("log file"))
             .spawn()
             .unwrap_or_else(|e| panic!("start {name}: {e}"));
-        Self { name, child, log }
+        let stdout = child.stdout.take().map(|mut out| {
+            std::thread::spawn(move || {
+                let mut s = String::new();
+                let _ = std::io::Read::read_to_string(&mut out, &mut s);
+                s
+            })
+        });
+        Self {
+            name,
+            child,
+            log,
+            stdout,
+        }
     }
 
     /// Its process id.
@@ -60,13 +75,13 @@ impl Proc {
         std::fs::read_to_string(&self.log).unwrap_or_default()
     }
 
-    /// Everything it wrote to stdout; call after it ended.
+    /// Everything it wrote to stdout; call after it ended (it waits for the end of its
+    /// stdout), once: later calls return nothing.
     pub fn stdout(&mut self) -> String {
-        let mut s = String::new();
-        if let Some(mut out) = self.child.stdout.take() {
-            let _ = std::io::Read::read_to_string(&mut out, &mut s);
-        }
-        s
+        self.stdout
+            .take()
+            .and_then(|reader| reader.join().ok())
+            .unwrap_or_default()
     }
 
     /// Its exit status, if it has exited.
