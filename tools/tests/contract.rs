@@ -252,6 +252,7 @@ fn the_flag_and_enum_tables_are_the_code() {
             ("SIMULATED", s(StatusFlags::SIMULATED)),
             ("TORQUE_MEASURED", s(StatusFlags::TORQUE_MEASURED)),
             ("HOLDING", s(StatusFlags::HOLDING)),
+            ("COMMAND_HELD", s(StatusFlags::COMMAND_HELD)),
         ],
     );
     let f = |f: FaultFlags| f.bits();

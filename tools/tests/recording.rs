@@ -542,3 +542,84 @@ fn a_missing_folder_and_a_plant_recording_are_refused_clearly() {
         "{err}"
     );
 }
+
+/// The main job's own file: `rac demo` (plant, controller, monitor, real time) leaves
+/// `controller.mcap`; the independent reader finds it complete and valid, `rac report
+/// --from` gives the demo's own Table 1 (every "this run" cell, as the demo prints it) and
+/// `rac replay` its torques bit for bit.
+#[test]
+fn the_demo_leaves_a_recording_that_reads_reports_and_replays_as_the_run() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let test = "mcap_demo";
+    let dir = scratch(test);
+    let out = Command::new(bin("rac"))
+        .current_dir(repo(""))
+        .args(["demo", "--no-rt", "--duration", "3", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(
+        out.status.success(),
+        "{text}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let file = dir.join("controller.mcap");
+    // The table's last line, "ticks N, overruns …" (the monitor's view has "ticks    N").
+    let ticks: u64 = text
+        .lines()
+        .find_map(|l| {
+            l.strip_prefix("ticks ")?
+                .split_once(", overruns")?
+                .0
+                .parse()
+                .ok()
+        })
+        .unwrap_or_else(|| panic!("no tick count in the demo's table:\n{text}"));
+
+    if let Some(py) = python_read(&file, "complete", test) {
+        assert_eq!(py["error_count"], 0, "{}", py["errors"]);
+        for topic in ["/joint_states", "/command", "/tf", "/tracking", "/timing"] {
+            assert_eq!(py["counts"][topic].as_u64(), Some(ticks), "{topic}");
+            assert_eq!(py["in_order"][topic], true, "{topic}");
+        }
+    }
+
+    let (ok, report) = rac(
+        &[
+            "report",
+            "--from",
+            file.to_str().unwrap(),
+            "--json",
+            "--out",
+            dir.join("report").to_str().unwrap(),
+        ],
+        &dir,
+    );
+    assert!(ok, "{report}");
+    for (label, key) in [
+        ("RMSE pos (m)", "rmse_pos_m"),
+        ("StD pos (m)", "std_pos_m"),
+        ("RMSE orient (rad)", "rmse_orient_rad"),
+        ("StD orient (rad)", "std_orient_rad"),
+        ("final pos (m)", "final_pos_err_m"),
+        ("final orient (rad)", "final_orient_err_rad"),
+        ("max |τ| (N·m)", "max_torque_nm"),
+    ] {
+        let printed = text
+            .lines()
+            .find_map(|l| l.strip_prefix(label))
+            .and_then(|cells| cells.split_whitespace().next())
+            .unwrap_or_else(|| panic!("no {label:?} row in the demo's table:\n{text}"));
+        let from_file = report["summary"][key]
+            .as_f64()
+            .unwrap_or_else(|| panic!("{key} in {report}"));
+        assert_eq!(printed, format!("{from_file:.4e}"), "{label}");
+    }
+    assert_eq!(report["summary"]["ticks"].as_u64(), Some(ticks));
+
+    let (ok, replay) = rac(&["replay", file.to_str().unwrap(), "--json"], &dir);
+    assert!(ok, "{replay}");
+    assert_eq!(replay["first_difference"], Value::Null, "{replay}");
+    assert_eq!(replay["ticks"].as_u64(), Some(ticks));
+}
