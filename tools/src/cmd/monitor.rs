@@ -218,6 +218,9 @@ pub fn run(
 
 /// A sample for the monitor.
 #[derive(Debug)]
+// A few samples a second, moved once or twice each: boxing the telemetry (352 bytes)
+// would only add an allocation per sample.
+#[allow(clippy::large_enum_variant)]
 pub enum Sample {
     /// A telemetry sample.
     Telemetry(Telemetry),
