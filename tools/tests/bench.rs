@@ -40,17 +40,48 @@ fn roundtrip_measures_every_round_trip_against_the_real_controller() {
     assert_eq!(runs.len(), 1);
     assert_eq!(runs[0]["round_trip"]["count"], 300);
     assert_eq!(runs[0]["controller"]["faults"], 0);
+    // The bare iceoryx2 anchor of the same placement (busy-polling only across cores).
+    let bare = r["bare"].as_array().unwrap();
+    assert_eq!(bare.len(), 1, "{bare:?}");
+    assert_eq!(bare[0]["wait"], "events");
+    assert_eq!(bare[0]["placement"], runs[0]["placement"]);
+    assert_eq!(bare[0]["round_trip"]["count"], 300);
 }
 
 #[test]
-fn freshness_reports_the_controllers_counts_for_both_modes() {
+fn freshness_reports_the_controllers_counts_for_every_mode() {
     let r = bench(
         "bench_freshness",
-        &["freshness", "--ticks", "300", "--runs", "1"],
+        &[
+            "freshness",
+            "--ticks",
+            "300",
+            "--runs",
+            "1",
+            "--spin-us",
+            "100",
+        ],
     );
     let rows = r["rows"].as_array().unwrap();
-    let timings: Vec<&str> = rows.iter().map(|r| r["timing"].as_str().unwrap()).collect();
-    assert_eq!(timings, ["controller", "plant"]);
+    let modes: Vec<&str> = rows.iter().map(|r| r["mode"].as_str().unwrap()).collect();
+    let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
+    if cpus > 1 {
+        assert_eq!(
+            modes,
+            ["controller-clocked", "plant-clocked", "controller-spin"]
+        );
+        let spin = &rows[2];
+        assert_eq!(
+            (spin["timing"].as_str(), spin["spin_us"].as_u64()),
+            (Some("controller"), Some(100))
+        );
+        assert_ne!(
+            spin["plant_core"], r["config"]["core"],
+            "the plant on another CPU"
+        );
+    } else {
+        assert_eq!(modes, ["controller-clocked", "plant-clocked"]);
+    }
     for row in rows {
         let s = &row["summary"];
         assert_eq!(s["faults"], 0, "{row}");

@@ -14,9 +14,33 @@ const PERIOD_NS: u64 = 5_000_000;
 /// A state late by 1.5 ms (past the 0.3 ms phase of the old wake-up) is the state of its
 /// period, stepped on as soon as it comes; a period without a state is stepped once, late,
 /// on the state before (late and reused), and nothing is skipped.
+/// The tests of this file one at a time: each puts a fake plant and a controller under
+/// SCHED_FIFO on a machine of two CPUs.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 #[test]
 fn each_tick_steps_on_its_periods_state_as_soon_as_it_comes() {
-    let test = "fresh";
+    steps_on_each_periods_state("fresh", None, &[]);
+}
+
+/// The same with the wait spinning around each expected sensor instant (`--spin-us`), the
+/// fake plant on another CPU: the late states fall outside the spin window and are still
+/// their periods' (the loop blocks on their events), a missing one is still a late tick.
+#[test]
+fn a_spinning_controller_clocked_tick_counts_the_same() {
+    let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
+    if cpus < 2 {
+        println!("one CPU: a spin beside its plant is not a placement; skipped");
+        return;
+    }
+    steps_on_each_periods_state("fresh_spin", Some(0), &["--spin-us", "300", "--core", "1"]);
+}
+
+/// The fake plant (on `fake_core` if given) against `rac-controller` with `extra` flags.
+fn steps_on_each_periods_state(test: &str, fake_core: Option<usize>, extra: &[&str]) {
+    let _one = ONE_AT_A_TIME
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
     let dir = scratch(test);
     let s = model::scenario::Scenario::load(&paper()).unwrap();
     let mut fake = FakePlant::new(test, &paper_description());
@@ -25,14 +49,15 @@ fn each_tick_steps_on_its_periods_state_as_soon_as_it_comes() {
     // Both under SCHED_FIFO where allowed (root, as on CI), so that a busy machine's other
     // work does not decide what this test sees.
     let (_rt, _) = rt::thread::apply(&rt::thread::RtOptions {
-        core: None,
+        core: fake_core,
         priority: Some(70),
         lock_memory: false,
         cpu_latency_zero: false,
     });
-    let args = ["--duration", "10", "--summary-json", "--priority", "80"];
+    let mut args = vec!["--duration", "10", "--summary-json", "--priority", "80"];
+    args.extend_from_slice(extra);
     let mut c = paper_controller(&prefix(test), &dir, &args);
-    let (mut delayed, mut dropped) = (0u64, 0u64);
+    let (mut delayed, mut dropped, mut stalled) = (0u64, 0u64, 0u64);
     let mut k = 0u64;
     let start = rt::monotonic_ns();
     while c.try_wait().is_none() && k < 2200 {
@@ -43,7 +68,10 @@ fn each_tick_steps_on_its_periods_state_as_soon_as_it_comes() {
         // every 150th period without a state.
         let late = k > 200 && k.is_multiple_of(20);
         let missing = k > 200 && k.is_multiple_of(150);
-        rt::clock::sleep_until_ns(instant + if late { 1_500_000 } else { 0 });
+        let due = instant + if late { 1_500_000 } else { 0 };
+        rt::clock::sleep_until_ns(due);
+        // This fake's own wake-up, a millisecond late: the host stalled it.
+        stalled += u64::from(rt::monotonic_ns() > due + 1_000_000);
         if missing {
             dropped += 1;
             continue;
@@ -65,27 +93,28 @@ fn each_tick_steps_on_its_periods_state_as_soon_as_it_comes() {
         count("skipped_states"),
     );
     println!(
-        "{delayed} states 1.5 ms late, {dropped} missing: {late} late, {reused} reused, {skipped} skipped ticks; state→torque {}",
+        "{delayed} states 1.5 ms late, {dropped} missing, {stalled} stalled by the host: {late} late, {reused} reused, {skipped} skipped ticks; state→torque {}",
         summary["state_to_torque_us"]
     );
-    // Each missing state is a late tick on the previous state. A late state within the
-    // period is not late for the tick: the slack (a tenth of the delayed states) is for
-    // this fake's own wake-up on a busy machine, where the old wake-up made every one of
-    // them a reused state.
+    // Each missing state is a late tick on the previous state. A state late within its
+    // period is not late for the tick: the old wake-up made every delayed state a reused
+    // one (here 80 or more), the new one none. The slack is for a shared host's stalls:
+    // a quarter of the delayed states, and one tick for each stall of this fake seen (a
+    // state sent after its deadline is rightly late, reused, and then skipped).
     assert!(
         dropped >= 5 && delayed >= 50,
         "{dropped} dropped, {delayed} delayed"
     );
-    let slack = delayed / 10;
+    let slack = delayed / 4 + stalled;
     assert!(
         (dropped..=dropped + slack).contains(&late),
-        "{late} late ticks for {dropped} missing states"
+        "{late} late ticks for {dropped} missing states (slack {slack})"
     );
     assert!(
         (dropped..=dropped + slack).contains(&reused),
-        "{reused} reused states for {dropped} missing"
+        "{reused} reused states for {dropped} missing (slack {slack})"
     );
-    assert!(skipped <= slack, "{skipped} states skipped");
+    assert!(skipped <= slack, "{skipped} states skipped (slack {slack})");
     // A tick steps as soon as its state comes: the state is young when it is stepped on.
     let p50 = summary["state_age_us"]["p50"].as_f64().unwrap();
     assert!(p50 < 1000.0, "state age p50 {p50} µs");

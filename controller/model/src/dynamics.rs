@@ -91,35 +91,42 @@ impl<const N: usize> Dynamics<'_, N> {
         back_project(s, &f)
     }
 
-    /// C(q,q̇)·q̇ and G(q) in one Newton-Euler pass.
+    /// C(q,q̇)·q̇ by a Newton-Euler pass without gravity, and G(q) apart
+    /// ([`Self::gravity_torques`]).
     #[must_use]
     pub fn bias_forces(&self, qd: &SVector<f64, N>) -> BiasForces<N> {
         let s = &self.kin.screws;
-        let a_g = Motion::new(Vector3::zeros(), -self.gravity);
         let mut a = Motion::ZERO;
         let mut v = Motion::ZERO;
         let mut fc = [Force::ZERO; N];
-        let mut fg = [Force::ZERO; N];
         for i in 0..N {
             let sq = s[i] * qd[i];
             a += v.cross(&sq);
             v += sq;
             let inertia = &self.inertias[i];
             fc[i] = inertia.mul(&a) + v.cross_force(&inertia.mul(&v));
-            fg[i] = inertia.mul(&a_g);
         }
         BiasForces {
             coriolis: back_project(s, &fc),
-            gravity: back_project(s, &fg),
+            gravity: self.gravity_torques(),
         }
     }
 
-    /// Gravity torques G(q) alone.
+    /// Gravity torques G(q) alone: τᵢ = ŝᵢ · (h × (−g), −m·g) with m and h = m·c the
+    /// total mass and first moment of bodies i…N (their gravity wrench about B's origin,
+    /// what holding them still takes), so no inertia products.
     #[must_use]
     pub fn gravity_torques(&self) -> SVector<f64, N> {
-        let a_g = Motion::new(Vector3::zeros(), -self.gravity);
-        let f = self.inertias.map(|inertia| inertia.mul(&a_g));
-        back_project(&self.kin.screws, &f)
+        let s = &self.kin.screws;
+        let up = -self.gravity;
+        let mut tau = SVector::<f64, N>::zeros();
+        let (mut m, mut h) = (0.0, Vector3::zeros());
+        for i in (0..N).rev() {
+            m += self.inertias[i].mass;
+            h += self.inertias[i].h;
+            tau[i] = s[i].dot(&Force::new(h.cross(&up), up * m));
+        }
+        tau
     }
 }
 

@@ -56,8 +56,10 @@ pub struct DaemonArgs {
     /// Telemetry rate [Hz].
     #[arg(long)]
     pub telemetry_hz: Option<f64>,
-    /// Plant-clocked and lockstep: busy-wait up to this long [µs] for each state before
-    /// blocking (for a plant on another core: no wake-up when it publishes in time).
+    /// Busy-wait for each state [µs] (for a plant on another core: no wake-up when it
+    /// publishes in time). Plant-clocked and lockstep: up to this long before blocking;
+    /// controller-clocked: from this long before the state's expected instant to this
+    /// long after it (never past the slot's deadline, half a period after it).
     #[arg(long)]
     pub spin_us: Option<f64>,
     /// Record the run here: MCAP if the name ends in `.mcap` (every channel, the URDF and
@@ -241,11 +243,6 @@ impl DaemonConfig {
             check_config: args.check_config,
             log_format: args.log_format.or(file.log_format).unwrap_or_default(),
         };
-        if config.timing == Timing::Controller && !config.spin.is_zero() {
-            return Err(given
-                .origin("spin_us", args.spin_us.is_some())
-                .invalid("applies to timing plant or lockstep (a controller-clocked tick waits for its deadline)"));
-        }
         Ok(config)
     }
 }

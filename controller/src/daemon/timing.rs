@@ -49,6 +49,20 @@ impl Slot {
         self.expected_ns.saturating_add(self.period_ns / SLOT_GRACE)
     }
 
+    /// The busy-wait window of `spin` (zero: none) [ns, `CLOCK_MONOTONIC`]: from `spin`
+    /// before the expected sensor instant to `spin` after it, never past the deadline.
+    fn spin_window(&self, spin: Duration) -> (u64, u64) {
+        let spin = spin.as_nanos() as u64;
+        if spin == 0 {
+            return (0, 0);
+        }
+        let closes = self
+            .expected_ns
+            .saturating_add(spin)
+            .min(self.deadline_ns());
+        (self.expected_ns.saturating_sub(spin), closes)
+    }
+
     /// Whether a state stamped `stamp_ns` is this slot's (or a later one's).
     fn owns(&self, stamp_ns: u64) -> bool {
         stamp_ns.saturating_add(self.period_ns / SLOT_OPENS) >= self.expected_ns
@@ -96,7 +110,10 @@ impl<const N: usize> Loop<'_, N> {
     /// One tick per control period. Both processes share `CLOCK_MONOTONIC`, so each period
     /// has a slot: the plant's expected sensor instant. The tick steps as soon as the
     /// slot's state is in; if none has come by the slot's deadline (half a period later)
-    /// it steps on the newest state it has, counted as a late state.
+    /// it steps on the newest state it has, counted as a late state. With a spin (for a
+    /// plant on another core) the wait is a busy look at shared memory from `spin` before
+    /// the expected instant to `spin` after it, so a state published in that window costs
+    /// no wake-up; outside it the loop blocks on the state's event.
     fn run_clocked(&mut self, stop: &AtomicBool) -> Result<Infallible, Stop> {
         let mut state = self.first_state(stop)?;
         let (mut slot, mut fresh) = Slot::first(state.timestamp_ns, monotonic_ns(), self.period_ns);
@@ -114,7 +131,20 @@ impl<const N: usize> Loop<'_, N> {
                 if now >= slot.deadline_ns() {
                     break;
                 }
-                let wait = (slot.deadline_ns() - now).min(STOP_POLL_NS);
+                let (opens, closes) = slot.spin_window(self.spin);
+                if now >= opens && now < closes {
+                    // Inside the window: the state is due; look at shared memory only.
+                    let until = Duration::from_nanos(closes - now);
+                    self.ports.spin_for_state(until);
+                    continue;
+                }
+                // Block until the state's wake-up, the window, the deadline or a stop poll.
+                let until = if now < opens {
+                    opens
+                } else {
+                    slot.deadline_ns()
+                };
+                let wait = (until - now).min(STOP_POLL_NS);
                 if self
                     .ports
                     .wait_state_events(Duration::from_nanos(wait))?
@@ -256,6 +286,17 @@ mod tests {
         let before = s.expected_ns;
         assert_eq!(s.advance(before - T, before + T / 2), 0);
         assert_eq!(s.expected_ns, before + T);
+    }
+
+    #[test]
+    fn the_spin_window_surrounds_the_expected_instant_within_the_deadline() {
+        use core::time::Duration;
+        let (s, _) = Slot::first(10 * T, 10 * T, T);
+        assert_eq!(s.spin_window(Duration::ZERO), (0, 0), "no spin, no window");
+        let us = |n| Duration::from_micros(n);
+        assert_eq!(s.spin_window(us(200)), (10 * T - 200_000, 10 * T + 200_000));
+        // A spin longer than the grace ends at the deadline.
+        assert_eq!(s.spin_window(us(4_000)).1, s.deadline_ns());
     }
 
     #[test]

@@ -3,15 +3,15 @@
 //! ships no meshes) and the scene's boxes are drawn at the joint positions of the record's
 //! rows nearest the chosen times, one PNG per time, `<out>/frame_<t>s.png`.
 //!
-//! The record is any `model::record` CSV of the scenario's chain (`rac-controller
-//! --record` or `rac-plant`/`rac-mujoco-plant --record`). On Linux MuJoCo renders through
+//! The record is any `model::record` recording of the scenario's chain, MCAP or CSV
+//! (`rac-controller --record` or `rac-plant`/`rac-mujoco-plant --record`). On Linux MuJoCo renders through
 //! EGL; without a GPU Mesa's software device (llvmpipe) works headless.
 
 use crate::process::{Loaded, MujocoError, load};
 use crate::robot::body_pose;
 use clap::Args;
 use model::check::Origin;
-use model::record::{Row, read_csv};
+use model::record::{Row, read};
 use mujoco_rs::prelude::*;
 use mujoco_rs::renderer::MjRenderer;
 use std::path::PathBuf;
@@ -22,7 +22,7 @@ pub struct RenderArgs {
     /// Scenario file (TOML): the robot and `[mujoco]`'s scene.
     #[arg(long)]
     pub scenario: PathBuf,
-    /// The record (CSV) of a run of that scenario.
+    /// The recording (`.mcap`, else CSV) of a run of that scenario.
     #[arg(long)]
     pub from: PathBuf,
     /// Times to draw [s], comma-separated (each the nearest row's).
@@ -48,7 +48,7 @@ pub const SIZE: (u32, u32) = (640, 480);
 /// [`MujocoError`]: a bad flag, scenario or record, or the renderer failed.
 pub fn render(args: &RenderArgs) -> Result<Vec<PathBuf>, MujocoError> {
     let loaded = load(&args.scenario)?;
-    let (header, rows) = read_csv(&args.from)?;
+    let (header, rows) = read(&args.from)?;
     let names = &loaded.scenario.chain.joint_names;
     if &header.joints != names {
         return Err(Origin::flag("--from")

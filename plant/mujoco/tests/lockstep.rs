@@ -263,7 +263,11 @@ mod with_mujoco {
     #[test]
     fn a_block_on_the_path_stops_the_hand_and_the_plant_reports_the_contact() {
         let dir = scratch("mujoco_contact");
-        let sim = run("rac-plant", &paper(), "sim", "14", &dir);
+        // 10.5 s: after about 9 s the arm, pushed off its path with no stops to hold it,
+        // whips round the block ever faster (tens of rad/s), and by 12 s, depending on the
+        // last bits of the torques, fast enough for the controller's implausible-state
+        // check to stop the run: chaos, not something a rounding change should decide.
+        let sim = run("rac-plant", &paper(), "sim", "10.5", &dir);
         let at = &sim.controller[2000];
         assert_eq!(at.t, 10.0);
         let (x, y, z) = (at.actual[0], at.actual[1], at.actual[2]);
@@ -274,7 +278,7 @@ mod with_mujoco {
                 "[mujoco]\ncontact = true\n[[mujoco.box]]\nname = \"block\"\npos = [{x}, {y}, {z}]\nhalf_size = [0.04, 0.04, 0.04]"
             ),
         );
-        let mj = run("rac-mujoco-plant", &block, "block", "14", &dir);
+        let mj = run("rac-mujoco-plant", &block, "block", "10.5", &dir);
         let (t_contact, pair) =
             contact_line(&mj.log).unwrap_or_else(|| panic!("no contact reported:\n{}", mj.log));
         eprintln!("contact at {t_contact} s: {pair}");

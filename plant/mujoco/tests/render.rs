@@ -1,8 +1,9 @@
 //! `rac-mujoco-plant render` (feature `render`) on a recorded run: a one-second lockstep
-//! run of the paper scenario against the MuJoCo plant, then pictures at 0 and 1 s. They
-//! are PNGs of MuJoCo's offscreen size, the arm moved between them, drawing the same
-//! time twice gives the same picture, and a time outside the record is refused
-//! (exit status 2). Headless: MuJoCo renders through EGL (Mesa's software device here).
+//! run of the paper scenario against the MuJoCo plant, the controller recording MCAP and
+//! the plant CSV, then pictures at 0 and 1 s. They are PNGs of MuJoCo's offscreen size,
+//! the arm moved between them, drawing the same time twice gives the same picture, the
+//! plant's CSV of the same run gives the same picture as the controller's MCAP, and a
+//! time outside the record is refused (exit status 2). Headless: MuJoCo renders through EGL (Mesa's software device here).
 
 use std::process::Command;
 use std::time::Duration;
@@ -34,7 +35,8 @@ fn png_size(bytes: &[u8]) -> (u32, u32) {
 #[test]
 fn pictures_of_a_recorded_run() {
     let (p, dir) = (prefix("mj_render"), scratch("mj_render"));
-    let record = dir.join("run.csv");
+    let record = dir.join("run.mcap");
+    let plant_record = dir.join("plant.csv");
     let scenario = paper();
     let scenario = scenario.to_str().unwrap();
     let mut pl = Proc::start(
@@ -49,6 +51,8 @@ fn pictures_of_a_recorded_run() {
             "1",
             "--command-timeout-periods",
             STALL_TOLERANT,
+            "--record",
+            plant_record.to_str().unwrap(),
         ],
         &dir,
         &[],
@@ -109,6 +113,17 @@ fn pictures_of_a_recorded_run() {
         std::fs::read(dir.join("again/frame_1.000s.png")).unwrap(),
         bytes[1],
         "same time, same picture"
+    );
+    let csv = render(&dir, &plant_record, "1", "csv");
+    assert!(
+        csv.status.success(),
+        "render from CSV: {}",
+        String::from_utf8_lossy(&csv.stderr)
+    );
+    assert_eq!(
+        std::fs::read(dir.join("csv/frame_1.000s.png")).unwrap(),
+        bytes[1],
+        "the plant's CSV and the controller's MCAP of one run: the same picture"
     );
 
     let outside = render(&dir, &record, "5", "outside");

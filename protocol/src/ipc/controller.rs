@@ -201,6 +201,13 @@ impl ControllerPorts {
         self.state_events()
     }
 
+    /// Spins up to `spin` until a joint-state sample is there (no system call; its
+    /// wake-up is left for the next wait to take); true if one came.
+    #[inline]
+    pub fn spin_for_state(&self, spin: Duration) -> bool {
+        super::wait::spin_until(spin, || self.state.has_samples().unwrap_or(true))
+    }
+
     /// Cleans up dead nodes, so that a killed plant's notifier reports dead. It allocates
     /// and takes about 85 µs: for a fault path, not for every tick.
     pub fn clean_up_dead_nodes(&self) {

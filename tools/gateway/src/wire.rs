@@ -235,7 +235,10 @@ impl Tracking {
 }
 
 /// A decoded message, with the two stamps its delay is measured from.
+// A few messages a second, each moved once into the monitor's feed: boxing the telemetry
+// (352 bytes) would only add an allocation per message.
 #[derive(Debug, Clone, PartialEq)]
+#[allow(clippy::large_enum_variant)]
 pub enum Message {
     /// Telemetry (tracking fields NaN: they come on their own key).
     Telemetry(Telemetry),

@@ -7,8 +7,8 @@
 // project's model does. STATES joint states are drawn with the xorshift64 generator of
 // `rac-bench model` (same SEED, same order: q within the joint limits clipped to [-pi, pi],
 // q' in [-1, 1] rad/s, q'' in [-2, 2] rad/s^2; tau = rnea(q, q', q'') for ABA) and cycled.
-// Each sample times BATCH calls; the median and 90th percentile of the per-call averages of
-// SAMPLES samples are printed [ns], per variant, as one JSON object on stdout.
+// Each sample times BATCH calls; the minimum, median and 90th percentile of the per-call
+// averages of SAMPLES samples are printed [ns], per variant, as one JSON object on stdout.
 #include <pinocchio/algorithm/aba.hpp>
 #include <pinocchio/algorithm/compute-all-terms.hpp>
 #include <pinocchio/algorithm/crba.hpp>
@@ -50,7 +50,7 @@ struct XorShift
 
 struct Stats
 {
-  double median, p90;
+  double min, median, p90;
 };
 
 template <class F>
@@ -71,7 +71,7 @@ Stats time(int n_states, long batch, int samples, F f)
     ns[s] = std::chrono::duration<double, std::nano>(t1 - t0).count() / (double)batch;
   }
   std::sort(ns.begin(), ns.end());
-  return {ns[samples / 2], ns[std::min(samples - 1, (samples * 9) / 10)]};
+  return {ns[0], ns[samples / 2], ns[std::min(samples - 1, (samples * 9) / 10)]};
 }
 
 int main(int argc, char** argv)
@@ -166,7 +166,8 @@ int main(int argc, char** argv)
   };
   auto variant = [&](const char* name, auto f) {
     const Stats s = time(n_states, batch, samples, f);
-    std::printf("%s\"%s\":{\"median_ns\":%.2f,\"p90_ns\":%.2f}", variant_sep, name, s.median, s.p90);
+    std::printf("%s\"%s\":{\"min_ns\":%.2f,\"median_ns\":%.2f,\"p90_ns\":%.2f}", variant_sep, name, s.min, s.median,
+                s.p90);
     variant_sep = ",";
     std::fflush(stdout);
   };

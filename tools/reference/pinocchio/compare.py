@@ -1,10 +1,15 @@
 #!/usr/bin/env python3
-"""compare.py --out F.json [--build TEXT] [--core C] [--cxx FLAGS] [--rust FLAGS] ROUND_FILES...
+"""compare.py --out F.json [--statistic min|median] [--build TEXT] [--core C] [--cxx FLAGS] [--rust FLAGS] ROUND_FILES...
 
-The table run.sh prints: per quantity, the project's median ns per call (`rac-bench model
---json`), pinocchio's best variant's median ns (bench.cpp) and their ratio. Each side's figure
-is the median over the rounds of that round's median; a pinocchio variant is chosen by that
-figure. ROUND_FILES are the JSON outputs of both sides, in any order; F.json gets everything."""
+The table run.sh prints: per quantity, the project's ns per call (`rac-bench model --json`),
+pinocchio's best variant's (bench.cpp) and their ratio. A round's figure of a side is its
+fastest sample (--statistic min, the default: on a shared host other work only ever adds
+time, so the fastest of many samples is the least disturbed) or its median sample; each
+side's figure is the median over the rounds of that; a pinocchio variant is chosen by it. The ratio is paired: each round's project figure over the same round's best pinocchio
+variant (the two measured one right after the other), then the median of those and their
+range, so that a host that runs faster or slower from one round to the next moves both sides
+of a ratio together. ROUND_FILES are the JSON outputs of both sides, a project file before
+the pinocchio file of its round; F.json gets everything."""
 import argparse
 import json
 import statistics
@@ -40,31 +45,35 @@ def main():
     ap.add_argument("--core", default=None)
     ap.add_argument("--cxx", default="")
     ap.add_argument("--rust", default="")
+    ap.add_argument("--statistic", choices=["min", "median"], default="min")
     ap.add_argument("files", nargs="+")
     a = ap.parse_args()
     runs = [(p, load(p)) for p in a.files]
     project = [r for _, r in runs if "pinocchio" not in r]
     pin = [r for _, r in runs if "pinocchio" in r]
-    if not project or not pin:
-        sys.exit("compare.py: expected outputs of both rac-bench model and bench.cpp")
+    if not project or len(project) != len(pin):
+        sys.exit("compare.py: expected as many outputs of rac-bench model as of bench.cpp, one pair per round")
 
+    stat = a.statistic + "_ns"
     names = [q["name"] for q in project[0]["quantities"]]
     rows = {}
     for name in names:
-        ours = [next(q["median_ns"] for q in r["quantities"] if q["name"] == name) for r in project]
         try:
-            variants = {v: [r["quantities"][name][v]["median_ns"] for r in pin] for v in pin[0]["quantities"][name]}
+            ours = [next(q[stat] for q in r["quantities"] if q["name"] == name) for r in project]
+            variants = {v: [r["quantities"][name][v][stat] for r in pin] for v in pin[0]["quantities"][name]}
         except KeyError as e:
-            sys.exit(f"compare.py: pinocchio's output has no quantity {e} that rac-bench model measures")
+            sys.exit(f"compare.py: an output has no {e} (quantity {name}, statistic {stat}): rebuild both sides")
         best = min(variants, key=lambda v: statistics.median(variants[v]))
         p, b = statistics.median(ours), statistics.median(variants[best])
+        paired = [o / min(ns[r] for ns in variants.values()) for r, o in enumerate(ours)]
         rows[name] = {
             "project_ns": p,
             "project_rounds_ns": ours,
             "pinocchio_ns": b,
             "pinocchio_variant": best,
             "pinocchio_variants_rounds_ns": variants,
-            "ratio": p / b,
+            "ratio": statistics.median(paired),
+            "ratio_rounds": paired,
             "computes": next(q["computes"] for q in project[0]["quantities"] if q["name"] == name),
             "note": NOTES.get(name, ""),
         }
@@ -80,17 +89,19 @@ def main():
     print(f"machine: {m['cpus']} CPUs, {m.get('cpu_model')}; load at start {m.get('load_average')}")
     print(f"both sides: {len(project)} alternating rounds, pinned to CPU {a.core}, {cfg['states']} states (seed "
           f"{cfg['seed']}), {cfg['samples']} samples x {cfg['batch']} calls; figure = median over rounds of each "
-          "round's median ns per call")
+          f"round's {a.statistic} sample's ns per call;\nratio = median over rounds of that round's project / best pinocchio variant "
+          "(paired), with its range over the rounds")
     print(f"rust: {a.rust}")
     print(f"c++ : {a.cxx} (pinocchio header-only templates compiled here; {a.build})")
     ok = max(check.values()) < 1e-6
     print(f"same model and states: max |d tau| = {check['max_abs_diff_rnea_tau0']:.1e} N m, "
           f"max |d J'q'| = {check['max_abs_diff_jdot_qd0']:.1e}" + ("" if ok else "  WARNING: the sides differ"))
     print()
-    print(f"{'quantity':<17}{'project ns':>11}{'pinocchio ns':>13}  {'ratio':>6}  pinocchio variant")
+    print(f"{'quantity':<17}{'project ns':>11}{'pinocchio ns':>13}  {'ratio':>6}  {'range':>11}  pinocchio variant")
     for name, r in rows.items():
+        lo, hi = min(r["ratio_rounds"]), max(r["ratio_rounds"])
         print(f"{name:<17}{r['project_ns']:>11.1f}{r['pinocchio_ns']:>13.1f}  {r['ratio']:>6.2f}  "
-              f"{r['pinocchio_variant']}")
+              f"{lo:>5.2f}-{hi:<5.2f}  {r['pinocchio_variant']}")
     print("\nratio = project / pinocchio (below 1: the project is faster)\n\nall pinocchio variants (ns per round):")
     for name, r in rows.items():
         for v, ns in r["pinocchio_variants_rounds_ns"].items():
@@ -101,7 +112,7 @@ def main():
     print("\nwhere the sides differ:")
     for name, r in rows.items():
         print(f"  {name:<17}{r['note']}")
-    report = {"rounds": len(project), "core": a.core, "rust": a.rust, "cxx": a.cxx, "build": a.build,
+    report = {"rounds": len(project), "statistic": a.statistic, "core": a.core, "rust": a.rust, "cxx": a.cxx, "build": a.build,
               "pinocchio": pin[0]["pinocchio"], "machine": m, "config": cfg, "check": check, "quantities": rows}
     with open(a.out, "w", encoding="utf-8") as f:
         json.dump(report, f, indent=1)

@@ -6,9 +6,10 @@
 #
 #   tools/reference/pinocchio/run.sh            # from anywhere in the repository
 #
-# Environment: ROUNDS (3) rounds of project then pinocchio; CORE (the last CPU) both sides
+# Environment: ROUNDS (5) rounds of project then pinocchio; CORE (the last CPU) both sides
 # are pinned to; SCENARIO (configs/scenarios/paper.toml) gives the URDF, base and tip;
-# STATES (64), BATCH (1000 calls per sample), SAMPLES (200), SEED (1) as in `rac-bench model`.
+# STATES (64), BATCH (100 calls per sample), SAMPLES (1000), SEED (1) as in `rac-bench model`;
+# STATISTIC (min: each round's fastest sample, or median) as in compare.py.
 # First run: creates a virtual environment under target/pinocchio/venv (PyPI: pin 4.1 and
 # the cmeel headers it needs) and compiles bench.cpp (minutes); both are cached, bench.cpp is
 # recompiled when it or the flags change.
@@ -18,10 +19,10 @@ ROOT="$(cd "$HERE/../../.." && pwd)"
 TARGET="${CARGO_TARGET_DIR:-$ROOT/target}"
 OUT="$TARGET/pinocchio"
 VENV="$OUT/venv"
-ROUNDS="${ROUNDS:-3}"
+ROUNDS="${ROUNDS:-5}"
 CORE="${CORE:-$(($(nproc) - 1))}"
 SCENARIO="${SCENARIO:-$ROOT/configs/scenarios/paper.toml}"
-SETTINGS=(--states "${STATES:-64}" --batch "${BATCH:-1000}" --samples "${SAMPLES:-200}" --seed "${SEED:-1}")
+SETTINGS=(--states "${STATES:-64}" --batch "${BATCH:-100}" --samples "${SAMPLES:-1000}" --seed "${SEED:-1}")
 mkdir -p "$OUT"
 
 if [ ! -x "$VENV/bin/python" ]; then
@@ -84,6 +85,6 @@ for r in $(seq 1 "$ROUNDS"); do
     > "$OUT/pinocchio-$r.json"
   files+=("$OUT/project-$r.json" "$OUT/pinocchio-$r.json")
 done
-"$PY" "$HERE/compare.py" --out "$OUT/compare.json" --build "$BUILD" --core "$CORE" \
+"$PY" "$HERE/compare.py" --out "$OUT/compare.json" --statistic "${STATISTIC:-min}" --build "$BUILD" --core "$CORE" \
   --cxx "$("$CXX" --version | head -1) ${FLAGS[*]}" --rust "$(rustc --version), release, target features $RUST_FLAGS" \
   "${files[@]}"

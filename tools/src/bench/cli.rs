@@ -131,6 +131,10 @@ struct FreshnessArgs {
     /// CPU of the plant's loop (default: --core, as `rac demo` runs them).
     #[arg(long)]
     plant_core: Option<usize>,
+    /// A third mode: controller-clocked with this `--spin-us`, the plant on another CPU
+    /// than the controller; 0: no such run.
+    #[arg(long, default_value_t = 200)]
+    spin_us: u32,
     /// SCHED_FIFO priority of the controller (the plant gets 10 less); 0 = SCHED_OTHER.
     #[arg(long, value_name = "PRIO", default_value_t = 80, value_parser = clap::value_parser!(u8).range(0..=99))]
     fifo: u8,
@@ -256,6 +260,7 @@ pub fn run(cli: &BenchCli) -> Result<(), BenchError> {
                 a.runs,
                 a.core,
                 a.plant_core,
+                a.spin_us,
                 rt(a.fifo, !a.no_lock_memory, &a.common),
                 a.common.stall_tolerance_ms,
                 &a.common.out,

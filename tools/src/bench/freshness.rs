@@ -1,7 +1,8 @@
 //! `freshness`: does every tick answer the newest state? `rac-plant` in real time with
-//! `rac-controller`, controller-clocked and plant-clocked one after the other, each run a
-//! fixed number of ticks: the controller's own counts of late, reused and skipped states
-//! and its state → torque and state-age percentiles (`--summary-json`).
+//! `rac-controller`, controller-clocked and plant-clocked one after the other (and
+//! controller-clocked with a spin, the plant on the other core), each run a fixed number
+//! of ticks: the controller's own counts of late, reused and skipped states and its state
+//! → torque and state-age percentiles (`--summary-json`).
 
 use super::*;
 
@@ -18,6 +19,8 @@ pub struct FreshnessConfig {
     pub core: usize,
     /// CPU of the plant's loop.
     pub plant_core: usize,
+    /// Spin [µs] of the spinning run (`--spin-us`; 0: none), the plant on the other core.
+    pub spin_us: u32,
     /// Real-time settings (the plant gets priority − 10).
     pub rt: RtSettings,
     /// Stall tolerance [ms] (0: the daemon's and the plant's default thresholds).
@@ -29,8 +32,14 @@ pub struct FreshnessConfig {
 /// One run.
 #[derive(Clone, Debug, Serialize)]
 pub struct FreshnessRow {
+    /// The mode's label (its timing, `-spin` if spinning).
+    pub mode: String,
     /// `controller` or `plant`.
     pub timing: String,
+    /// The controller's `--spin-us`.
+    pub spin_us: u32,
+    /// CPU of the plant's loop in this run.
+    pub plant_core: usize,
     /// Ticks, late, reused and skipped states, overruns and how the run ended.
     pub summary: DaemonSummary,
 }
@@ -46,8 +55,46 @@ pub struct FreshnessReport {
     pub rows: Vec<FreshnessRow>,
 }
 
-/// The timing modes compared, in the order each round runs them.
-const MODES: [&str; 2] = ["controller", "plant"];
+/// One timing mode compared: a run of each per round.
+#[derive(Clone, Copy, Debug)]
+struct Mode {
+    label: &'static str,
+    timing: &'static str,
+    spin_us: u32,
+    plant_core: usize,
+}
+
+impl FreshnessConfig {
+    /// The modes each round runs, in order: controller- and plant-clocked on the
+    /// configured cores, then (with a spin, on a machine of two CPUs or more)
+    /// controller-clocked spinning, the plant on another CPU than the controller.
+    fn modes(&self, machine: &Machine) -> Vec<Mode> {
+        let mode = |label, timing| Mode {
+            label,
+            timing,
+            spin_us: 0,
+            plant_core: self.plant_core,
+        };
+        let mut modes = vec![
+            mode("controller-clocked", "controller"),
+            mode("plant-clocked", "plant"),
+        ];
+        let other = (0..machine.cpus).find(|&c| c != self.core);
+        if let (true, Some(other)) = (self.spin_us > 0, other) {
+            modes.push(Mode {
+                label: "controller-spin",
+                timing: "controller",
+                spin_us: self.spin_us,
+                plant_core: if self.plant_core == self.core {
+                    other
+                } else {
+                    self.plant_core
+                },
+            });
+        }
+        modes
+    }
+}
 
 /// Builds the freshness configuration.
 ///
@@ -61,6 +108,7 @@ pub fn freshness_config(
     runs: u32,
     core: Option<usize>,
     plant_core: Option<usize>,
+    spin_us: u32,
     rt: RtSettings,
     stall_tolerance_ms: f64,
     out: &Path,
@@ -74,6 +122,7 @@ pub fn freshness_config(
             runs,
             core,
             plant_core: plant_core.unwrap_or(core),
+            spin_us,
             rt,
             stall_tolerance_ms,
             out: out_dir(out)?,
@@ -94,17 +143,21 @@ pub fn freshness(
 ) -> Result<FreshnessReport, BenchError> {
     let bins = (sibling("rac-plant")?, sibling("rac-controller")?);
     let period = 1.0 / scenario.scenario.control_rate_hz;
+    let modes = config.modes(&machine);
     let mut rows = Vec::new();
     for run in 1..=config.runs {
-        for timing in MODES {
+        for mode in &modes {
             check(stop)?;
             eprintln!(
-                "rac-bench freshness: {timing}-clocked, run {run}/{}, {} ticks",
-                config.runs, config.ticks
+                "rac-bench freshness: {}, run {run}/{}, {} ticks",
+                mode.label, config.runs, config.ticks
             );
-            let summary = one_run(&config, timing, period, run, &bins, stop)?;
+            let summary = one_run(&config, mode, period, run, &bins, stop)?;
             rows.push(FreshnessRow {
-                timing: timing.into(),
+                mode: mode.label.into(),
+                timing: mode.timing.into(),
+                spin_us: mode.spin_us,
+                plant_core: mode.plant_core,
                 summary,
             });
         }
@@ -118,24 +171,28 @@ pub fn freshness(
 
 fn one_run(
     config: &FreshnessConfig,
-    timing: &str,
+    mode: &Mode,
     period: f64,
     run: u32,
     (plant_bin, controller_bin): &(PathBuf, PathBuf),
     stop: &AtomicBool,
 ) -> Result<DaemonSummary, BenchError> {
+    let (timing, label) = (mode.timing, mode.label);
     let prefix = unique_prefix();
     let scenario = config.scenario.display().to_string();
     let tolerance = tolerance_periods(config.stall_tolerance_ms, period);
     let mut plant_args = vec!["--scenario".into(), scenario.clone(), "--prefix".into()];
     plant_args.push(prefix.clone());
-    plant_args.extend(config.rt.flags(config.plant_core, 10, false));
+    plant_args.extend(config.rt.flags(mode.plant_core, 10, false));
     let mut ctl_args = vec!["--scenario".into(), scenario, "--prefix".into(), prefix];
     ctl_args.extend(["--timing".into(), timing.into(), "--summary-json".into()]);
     // --duration counts ticks from 0: N ticks end after (N − 1) periods.
     let seconds = (config.ticks.saturating_sub(1)) as f64 * period;
     ctl_args.extend(["--duration".into(), format!("{seconds}")]);
     ctl_args.extend(config.rt.flags(config.core, 0, true));
+    if mode.spin_us > 0 {
+        ctl_args.extend(["--spin-us".into(), mode.spin_us.to_string()]);
+    }
     if let Some(p) = tolerance {
         plant_args.extend(["--command-timeout-periods".into(), p.to_string()]);
         ctl_args.extend(["--max-state-age-periods".into(), p.to_string()]);
@@ -143,7 +200,7 @@ fn one_run(
     let log = |who: &str| {
         config
             .out
-            .join(format!("freshness-{timing}-{run}-{who}.log"))
+            .join(format!("freshness-{label}-{run}-{who}.log"))
     };
     let mut plant = Proc::spawn(
         "rac-plant",
@@ -175,7 +232,7 @@ fn one_run(
     let stdout = controller.stdout();
     let failed = |why: String| {
         BenchError::Child(format!(
-            "{timing}-clocked run {run}: {why}\n{}\n{}",
+            "{label} run {run}: {why}\n{}\n{}",
             controller.log_tail(4),
             plant.log_tail(4)
         ))
@@ -220,6 +277,13 @@ impl FreshnessReport {
             c.plant_core,
             c.rt.describe()
         );
+        if let Some(r) = self.rows.iter().find(|r| r.spin_us > 0) {
+            let _ = writeln!(
+                s,
+                "controller-spin: controller-clocked with --spin-us {}, rac-plant on core {}\n",
+                r.spin_us, r.plant_core
+            );
+        }
         let _ = writeln!(
             s,
             "{:<20} {:>6} {:>5} {:>6} {:>7} {:>8}   {:>28}   {:>16}",
@@ -246,23 +310,29 @@ impl FreshnessReport {
                 d.state_age_us.p50
             )
         };
+        let mut modes: Vec<&str> = Vec::new();
+        for r in &self.rows {
+            if !modes.contains(&r.mode.as_str()) {
+                modes.push(&r.mode);
+            }
+        }
         for (i, r) in self.rows.iter().enumerate() {
-            let run = i / MODES.len() + 1;
-            s.push_str(&line(&format!("{}-clocked #{run}", r.timing), &r.summary));
+            let run = i / modes.len() + 1;
+            s.push_str(&line(&format!("{} #{run}", r.mode), &r.summary));
         }
         s.push_str("\nmedians over the runs\n");
-        for timing in MODES {
+        for mode in modes {
             let runs: Vec<&DaemonSummary> = self
                 .rows
                 .iter()
-                .filter(|r| r.timing == timing)
+                .filter(|r| r.mode == mode)
                 .map(|r| &r.summary)
                 .collect();
             let m = |f: fn(&DaemonSummary) -> f64| median(runs.iter().map(|d| f(d)).collect());
             let _ = writeln!(
                 s,
                 "{:<20} {:>6.0} {:>5.0} {:>6.0} {:>7.0} {:>8.0}   {:>9.1} {:>8.1} {:>9.1}   {:>16.1}",
-                format!("{timing}-clocked"),
+                mode,
                 m(|d| d.ticks as f64),
                 m(|d| d.late_states as f64),
                 m(|d| d.reused_states as f64),

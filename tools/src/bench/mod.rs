@@ -565,6 +565,7 @@ fn monitor_ports(
 // roundtrip
 // ---------------------------------------------------------------------------------------
 
+mod bare;
 pub mod cli;
 mod freshness;
 // Not `mod model`: that would shadow the `model` crate in this module and its children.
@@ -573,6 +574,7 @@ mod model_timing;
 mod roundtrip;
 mod throughput;
 mod wakeup;
+pub use bare::{BareRun, BareWait};
 pub use freshness::*;
 pub use model_timing::*;
 pub use roundtrip::*;

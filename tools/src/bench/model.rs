@@ -34,6 +34,8 @@ pub struct ModelConfig {
 /// Time per call of one quantity [ns].
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Timing {
+    /// Fastest sample's per-call average [ns]: the least disturbed by other work.
+    pub min_ns: f64,
     /// Median of the samples' per-call averages [ns].
     pub median_ns: f64,
     /// 90th percentile of the samples' per-call averages [ns].
@@ -102,14 +104,14 @@ impl ModelReport {
         );
         let _ = writeln!(
             s,
-            "{:<18}{:>10}{:>10}  computes",
-            "quantity", "p50 ns", "p90 ns"
+            "{:<18}{:>10}{:>10}{:>10}  computes",
+            "quantity", "min ns", "p50 ns", "p90 ns"
         );
         for q in &self.quantities {
             let _ = writeln!(
                 s,
-                "{:<18}{:>10.1}{:>10.1}  {}",
-                q.name, q.timing.median_ns, q.timing.p90_ns, q.computes
+                "{:<18}{:>10.1}{:>10.1}{:>10.1}  {}",
+                q.name, q.timing.min_ns, q.timing.median_ns, q.timing.p90_ns, q.computes
             );
         }
         s
@@ -211,6 +213,7 @@ fn time<S, R>(
     samples.sort_by(f64::total_cmp);
     let n = samples.len();
     Timing {
+        min_ns: samples[0],
         median_ns: samples[n / 2],
         p90_ns: samples[(n * 9 / 10).min(n - 1)],
     }

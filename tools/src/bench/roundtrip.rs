@@ -1,5 +1,7 @@
-//! `roundtrip`: the state → torque → state round trip against the real controller in lockstep.
+//! `roundtrip`: the state → torque → state round trip against the real controller in
+//! lockstep, and in the same run the bare iceoryx2 round trip it stands on (`bare`).
 
+use super::bare::{bare_run, bare_runs};
 use super::*;
 
 /// `rac-bench roundtrip` settings.
@@ -45,6 +47,8 @@ pub struct RoundtripReport {
     pub config: RoundtripConfig,
     /// One per placement.
     pub runs: Vec<RoundtripRun>,
+    /// The bare iceoryx2 round trips of the same placements, measured after them.
+    pub bare: Vec<BareRun>,
 }
 
 /// Builds the roundtrip configuration from the command-line values.
@@ -104,10 +108,16 @@ pub fn roundtrip(
             stop,
         )?);
     }
+    let mut bare = Vec::new();
+    for (wait, placement) in bare_runs(&config.placements) {
+        check(stop)?;
+        bare.push(bare_run(&config, wait, placement, stop)?);
+    }
     Ok(RoundtripReport {
         machine,
         config,
         runs,
+        bare,
     })
 }
 
@@ -349,7 +359,7 @@ impl RoundtripReport {
         );
         let _ = writeln!(
             s,
-            "settings: {} measured round trips after {} warm-up ones per placement; {}\n          this process plays the plant (Baxter's q0 held still, description handshake) against\n          rac-controller --timing lockstep --scenario {}{}\n          wait: ppoll on the torque_command/event listener, then its try_wait; t0 before send+notify of state k,\n          t1 after receiving the command answering k",
+            "settings: {} measured round trips after {} warm-up ones per placement; {}\n          this process plays the plant (Baxter's q0 held still, description handshake) against\n          rac-controller --timing lockstep --scenario {}{}\n          wait: ppoll on the torque_command/event listener, then its try_wait; t0 before send+notify of state k,\n          t1 after receiving the command answering k\n          bare: two threads of this process, JointState out and TorqueCommand back over iceoryx2 alone, waiting\n          on iceoryx2's Listener::timed_wait (events) or polling the subscriber (busy-poll)",
             c.iterations,
             c.warmup,
             c.rt.describe(),
@@ -363,6 +373,36 @@ impl RoundtripReport {
         for r in &self.runs {
             let label = format!("{} [bench, ctl]", r.placement.label());
             s.push_str(&row(&label, &r.round_trip, ""));
+        }
+        for b in &self.bare {
+            let wait = match b.wait {
+                BareWait::Events => "events",
+                BareWait::BusyPoll => "busy-poll",
+            };
+            let label = format!("bare {wait}, {}", b.placement.label());
+            s.push_str(&row(&label, &b.round_trip, ""));
+        }
+        let ratios: Vec<String> = self
+            .runs
+            .iter()
+            .filter_map(|r| {
+                let b = self
+                    .bare
+                    .iter()
+                    .find(|b| b.wait == BareWait::Events && b.placement == r.placement)?;
+                Some(format!(
+                    "{} {:.2}",
+                    r.placement.label(),
+                    r.round_trip.p50_us / b.round_trip.p50_us
+                ))
+            })
+            .collect();
+        if !ratios.is_empty() {
+            let _ = writeln!(
+                s,
+                "p50 of the project's round trip over the bare one with events: {}",
+                ratios.join(", ")
+            );
         }
         let _ = writeln!(
             s,
