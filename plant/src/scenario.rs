@@ -13,8 +13,11 @@ pub enum IntegratorKind {
     /// Fourth-order Runge-Kutta.
     #[default]
     Rk4,
-    /// Semi-implicit Euler.
+    /// Semi-implicit (symplectic) Euler, implicit in the joint losses.
     SemiImplicitEuler,
+    /// Euler for the velocity (implicit in the joint losses), the trapezoidal rule for the
+    /// position: the fast choice for throughput runs (`docs/performance.md`).
+    EulerTrapezoid,
 }
 
 /// `[plant]`.

@@ -4,13 +4,14 @@
 //! the two runs' tips.
 
 use crate::closed_loop::{self, InProcess, RunError};
-use controller::metrics::TrackingSummary;
+use controller::metrics::{TrackingStats, TrackingSummary};
 use plant::scenario::IntegratorKind;
+use plant::sim::integrator::SimError;
 use serde::Serialize;
 use std::fmt::Write as _;
 use std::time::Instant;
 
-/// An integrator at a physics rate, written `rk4@1000` or `semi_implicit_euler@2000`.
+/// An integrator at a physics rate, written `rk4@1000` or `euler_trapezoid@200`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Choice {
     /// The integrator.
@@ -26,19 +27,19 @@ pub const REFERENCE: Choice = Choice {
 };
 
 /// The documented fast choice for throughput runs under the declared mismatch
-/// (`docs/performance.md`, `rac sweep`): semi-implicit Euler at 1 kHz, one ABA call per
-/// millisecond instead of four. RK4 below 500 Hz diverges once the plant has the URDF's
-/// Coulomb friction (stiff near q̇ = 0).
+/// (`docs/performance.md`, `rac sweep`): one Euler step per control period (200 Hz), one
+/// ABA call per tick instead of twenty, implicit in the joint damping, the position by the
+/// trapezoidal rule. Explicit 5 ms steps diverge with the URDF's damping (stiff for the
+/// light wrist joints): RK4 below 500 Hz and explicit Euler at 200 Hz.
 pub const FAST: Choice = Choice {
-    integrator: IntegratorKind::SemiImplicitEuler,
-    physics_rate_hz: 1000.0,
+    integrator: IntegratorKind::EulerTrapezoid,
+    physics_rate_hz: 200.0,
 };
 
 /// The choices `rac accuracy` compares by default, the reference first.
-pub const DEFAULT_CHOICES: &str =
-    "rk4@1000,rk4@500,rk4@200,semi_implicit_euler@1000,semi_implicit_euler@2000";
+pub const DEFAULT_CHOICES: &str = "rk4@1000,rk4@500,rk4@200,semi_implicit_euler@1000,semi_implicit_euler@200,euler_trapezoid@1000,euler_trapezoid@200";
 
-/// Parses an integrator name: `rk4` or `semi_implicit_euler`.
+/// Parses an integrator name: `rk4`, `semi_implicit_euler` or `euler_trapezoid`.
 ///
 /// # Errors
 /// A message naming the accepted values.
@@ -46,7 +47,10 @@ pub fn parse_integrator(s: &str) -> Result<IntegratorKind, String> {
     match s {
         "rk4" => Ok(IntegratorKind::Rk4),
         "semi_implicit_euler" => Ok(IntegratorKind::SemiImplicitEuler),
-        _ => Err(format!("expected rk4 or semi_implicit_euler, got '{s}'")),
+        "euler_trapezoid" => Ok(IntegratorKind::EulerTrapezoid),
+        _ => Err(format!(
+            "expected rk4, semi_implicit_euler or euler_trapezoid, got '{s}'"
+        )),
     }
 }
 
@@ -56,6 +60,7 @@ pub fn integrator_name(i: IntegratorKind) -> &'static str {
     match i {
         IntegratorKind::Rk4 => "rk4",
         IntegratorKind::SemiImplicitEuler => "semi_implicit_euler",
+        IntegratorKind::EulerTrapezoid => "euler_trapezoid",
     }
 }
 
@@ -124,13 +129,31 @@ pub struct Measured {
     pub max_tip_deviation_m: f64,
     /// Whether a control fault ended the run early.
     pub fault: Option<String>,
+    /// When and why the simulation diverged (then every figure is NaN, `null` in JSON).
+    pub diverged: Option<String>,
 }
 
 impl Measured {
-    /// The largest of the four deviations [%].
+    /// The largest of the four deviations [%]; infinite for a run that diverged.
     #[must_use]
     pub fn worst_deviation_pct(&self) -> f64 {
+        if self.diverged.is_some() {
+            return f64::INFINITY;
+        }
         self.deviation_pct.iter().fold(0.0, |m, d| d.abs().max(m))
+    }
+
+    /// A choice whose simulation failed at `t` [s].
+    fn diverged(choice: &Choice, window: (f64, f64), t: f64, why: &SimError) -> Self {
+        Self {
+            choice: choice.to_string(),
+            sim_per_wall: f64::NAN,
+            summary: TrackingStats::new(window.0, window.1).summary(),
+            deviation_pct: [f64::NAN; 4],
+            max_tip_deviation_m: f64::NAN,
+            fault: None,
+            diverged: Some(format!("t = {t} s: {why}")),
+        }
     }
 }
 
@@ -145,10 +168,11 @@ fn table1(s: &TrackingSummary) -> [f64; 4] {
 }
 
 /// Runs `base` with each choice (the first is the reference), `repeats` timed runs each,
-/// Table 1 over t ∈ (from, end] [s].
+/// Table 1 over t ∈ (from, end] [s]. A choice whose simulation diverges is measured as
+/// such.
 ///
 /// # Errors
-/// [`RunError`] of the first run that cannot be made.
+/// [`RunError`] of the first run that cannot be made, or the reference's divergence.
 pub fn measure(
     base: &InProcess,
     choices: &[Choice],
@@ -163,11 +187,19 @@ pub fn measure(
         let mut log = None;
         for _ in 0..repeats.max(1) {
             let t0 = Instant::now();
-            let l = closed_loop::run(&s)?;
+            let l = match closed_loop::run(&s) {
+                Err(RunError::Sim { t, source }) if reference.is_some() => {
+                    out.push(Measured::diverged(c, (from, s.duration()), t, &source));
+                    break;
+                }
+                run => run?,
+            };
             best = best.min(t0.elapsed().as_secs_f64());
             log = Some(l);
         }
-        let log = log.expect("at least one repeat");
+        let Some(log) = log else {
+            continue;
+        };
         let summary = log.summary((from, s.duration()));
         let figures = table1(&summary);
         let (deviation_pct, max_tip_deviation_m) = match &reference {
@@ -191,6 +223,7 @@ pub fn measure(
             deviation_pct,
             max_tip_deviation_m,
             fault: log.fault.map(|(t, f)| format!("t = {t:.3} s: {f}")),
+            diverged: None,
         });
         if reference.is_none() {
             reference = Some((log, figures));
@@ -217,6 +250,10 @@ pub fn to_table(m: &[Measured]) -> String {
         "max Δtip m"
     );
     for r in m {
+        if let Some(why) = &r.diverged {
+            let _ = writeln!(out, "{:<26}diverges at {why}", r.choice);
+            continue;
+        }
         let f = table1(&r.summary);
         let d = r.deviation_pct;
         let _ = writeln!(

@@ -22,9 +22,12 @@ fn the_fast_step_keeps_table_1_within_5_percent_of_the_reference() {
         noise_seed: 7,
         delay_ticks: 1,
     };
+    // The paper's gains, and the sweep's best (the highest, where the step's error counts
+    // most against the small tracking errors).
     for (law, kp, kv) in [
         (LawKind::Coupled, 190.0, 6.0),
         (LawKind::Decoupled, 270.0, 8.0),
+        (LawKind::Coupled, 2154.4347, 88.1083),
     ] {
         let mut s = base.clone();
         s.controller.control.law = law;
@@ -32,6 +35,11 @@ fn the_fast_step_keeps_table_1_within_5_percent_of_the_reference() {
         s.controller.control.kv = Gain::Uniform(kv);
         let m = accuracy::measure(&s, &[REFERENCE, FAST], 2.0, 1).unwrap();
         assert!(m.iter().all(|m| m.fault.is_none()));
+        eprintln!(
+            "{law:?} {kp}/{kv}: worst {:.2} %",
+            m[1].worst_deviation_pct()
+        );
+        eprintln!("{}", accuracy::to_table(&m));
         assert!(
             m[1].worst_deviation_pct() < 5.0,
             "{law:?} {kp}/{kv}: {}",

@@ -46,7 +46,7 @@ impl Integrator {
     pub fn like(plant: IntegratorKind) -> Self {
         match plant {
             IntegratorKind::Rk4 => Self::Rk4,
-            IntegratorKind::SemiImplicitEuler => Self::Euler,
+            IntegratorKind::SemiImplicitEuler | IntegratorKind::EulerTrapezoid => Self::Euler,
         }
     }
 }

@@ -167,6 +167,19 @@ impl<const N: usize> ArticulatedBodies<N> {
         qd: &SVector<f64, N>,
         tau: &SVector<f64, N>,
     ) -> Result<SVector<f64, N>, Singular> {
+        self.forward_dynamics_with_armature(q, qd, tau, &SVector::zeros())
+    }
+
+    /// The accelerations q̈ of (H(q) + diag(armature))·q̈ = τ − C(q,q̇)·q̇ − G(q), with
+    /// `armature` ≥ 0 [kg·m² or kg]: an inertia each joint feels along its own axis only (a
+    /// rotor's, or an implicit integrator's h·∂τ/∂q̇), which ABA adds to the joint's D exactly.
+    pub fn forward_dynamics_with_armature(
+        &self,
+        q: &SVector<f64, N>,
+        qd: &SVector<f64, N>,
+        tau: &SVector<f64, N>,
+        armature: &SVector<f64, N>,
+    ) -> Result<SVector<f64, N>, Singular> {
         let mut xf = [Xform {
             e: Matrix3::identity(),
             p: Vector3::zeros(),
@@ -211,7 +224,7 @@ impl<const N: usize> ArticulatedBodies<N> {
                 JointKind::Prismatic => (3, pa[i].fixed_rows::<3>(3).dot(axis)),
             };
             u[i] = ia.fixed_columns::<3>(first) * axis;
-            d[i] = u[i].fixed_rows::<3>(first).dot(axis);
+            d[i] = u[i].fixed_rows::<3>(first).dot(axis) + armature[i];
             // Also refuses NaN.
             if d[i].is_nan() || d[i] <= 0.0 {
                 return Err(Singular { joint: i });

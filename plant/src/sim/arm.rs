@@ -45,6 +45,7 @@ impl<const N: usize> SimulatedArm<N> {
         let integrator = match p.integrator {
             IntegratorKind::Rk4 => Integrator::Rk4,
             IntegratorKind::SemiImplicitEuler => Integrator::SemiImplicitEuler,
+            IntegratorKind::EulerTrapezoid => Integrator::EulerTrapezoid,
         };
         let noisy = m.noise_q_std > 0.0 || m.noise_qd_std > 0.0;
         let noise = noisy.then_some(Noise {

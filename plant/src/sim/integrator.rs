@@ -11,8 +11,13 @@ use nalgebra::SVector;
 pub enum Integrator {
     /// Classical fourth-order Runge-Kutta: four ABA calls per step.
     Rk4,
-    /// Semi-implicit (symplectic) Euler: one ABA call per step.
+    /// Semi-implicit (symplectic) Euler, the velocity step implicit in the joint losses:
+    /// q̇⁺ = q̇ + h·q̈, q⁺ = q + h·q̇⁺. One ABA call per step.
     SemiImplicitEuler,
+    /// The same velocity step, the position by the trapezoidal rule:
+    /// q⁺ = q + h·(q̇ + q̇⁺)/2 = q + h·q̇ + h²/2·q̈, exact for a constant acceleration (what a
+    /// step of a control period under a held torque nearly is). One ABA call per step.
+    EulerTrapezoid,
 }
 
 /// Joint losses the plant applies and the controller's model may not know about:
@@ -51,13 +56,24 @@ impl<const N: usize> JointLosses<N> {
     /// The loss torques at velocity q̇.
     #[must_use]
     pub fn torque(&self, qd: &SVector<f64, N>) -> SVector<f64, N> {
-        SVector::from_fn(|i, _| {
-            let coulomb = match self.coulomb[i] {
-                0.0 => 0.0,
-                f => f * libm::tanh(qd[i] / self.coulomb_velocity),
-            };
-            -self.damping[i] * qd[i] - coulomb
-        })
+        SVector::from_fn(|i, _| self.joint(i, qd[i]).0)
+    }
+
+    /// Joint `i`'s loss torque at velocity `v` and its slope −∂τ_loss/∂v ≥ 0
+    /// (b + (f_c/v_c)·sech²(v/v_c)).
+    #[inline]
+    fn joint(&self, i: usize, v: f64) -> (f64, f64) {
+        let b = self.damping[i];
+        match self.coulomb[i] {
+            0.0 => (-b * v, b),
+            f => {
+                let t = libm::tanh(v / self.coulomb_velocity);
+                (
+                    -b * v - f * t,
+                    b + f / self.coulomb_velocity * (1.0 - t * t),
+                )
+            }
+        }
     }
 
     /// Whether every loss is zero.
@@ -140,12 +156,42 @@ impl<const N: usize> Simulator<N> {
         q: &SVector<f64, N>,
         qd: &SVector<f64, N>,
         tau: &SVector<f64, N>,
-    ) -> Result<SVector<f64, N>, Singular> {
+    ) -> Result<SVector<f64, N>, SimError> {
+        finite(q, qd)?;
         if self.lossless {
-            return self.bodies.forward_dynamics(q, qd, tau);
+            return Ok(self.bodies.forward_dynamics(q, qd, tau)?);
         }
-        self.bodies
-            .forward_dynamics(q, qd, &(tau + self.losses.torque(qd)))
+        Ok(self
+            .bodies
+            .forward_dynamics(q, qd, &(tau + self.losses.torque(qd)))?)
+    }
+
+    /// The Euler steps' velocity change over h, divided by h: implicit in the
+    /// joint losses, linearised at q̇ (as MuJoCo's Euler treats damping),
+    /// (H + h·K)·a = τ + τ_loss(q̇) − C·q̇ − G with K = −∂τ_loss/∂q̇ diagonal and ≥ 0, which
+    /// ABA takes as armature. Explicit, a joint's loss slope over its inertia limits the
+    /// step (with Baxter's URDF damping on its light wrist, explicit 5 ms steps diverge);
+    /// implicit, a step of the control period stays stable.
+    fn euler_accel(
+        &self,
+        q: &SVector<f64, N>,
+        qd: &SVector<f64, N>,
+        tau: &SVector<f64, N>,
+        h: f64,
+    ) -> Result<SVector<f64, N>, SimError> {
+        finite(q, qd)?;
+        if self.lossless {
+            return Ok(self.bodies.forward_dynamics(q, qd, tau)?);
+        }
+        let (mut total, mut armature) = (*tau, SVector::zeros());
+        for i in 0..N {
+            let (loss, slope) = self.losses.joint(i, qd[i]);
+            total[i] += loss;
+            armature[i] = h * slope;
+        }
+        Ok(self
+            .bodies
+            .forward_dynamics_with_armature(q, qd, &total, &armature)?)
     }
 
     /// Advances by `duration` [s] under the constant torque τ, in equal sub-steps of at
@@ -160,8 +206,13 @@ impl<const N: usize> Simulator<N> {
         for _ in 0..steps {
             match self.integrator {
                 Integrator::SemiImplicitEuler => {
-                    qd += self.accel(&q, &qd, tau)? * h;
+                    qd += self.euler_accel(&q, &qd, tau, h)? * h;
                     q += qd * h;
+                }
+                Integrator::EulerTrapezoid => {
+                    let before = qd;
+                    qd += self.euler_accel(&q, &qd, tau, h)? * h;
+                    q += (before + qd) * (0.5 * h);
                 }
                 Integrator::Rk4 => {
                     let k1v = self.accel(&q, &qd, tau)?;
@@ -177,11 +228,19 @@ impl<const N: usize> Simulator<N> {
                 }
             }
         }
-        if !(q.iter().chain(qd.iter()).all(|x| x.is_finite())) {
-            return Err(SimError::Diverged);
-        }
+        finite(&q, &qd)?;
         self.state = ArmState { q, qd };
         self.time += duration;
         Ok(())
+    }
+}
+
+/// A state (or an integrator stage's) that blew up is a divergence, not a question for ABA.
+#[inline]
+fn finite<const N: usize>(q: &SVector<f64, N>, qd: &SVector<f64, N>) -> Result<(), SimError> {
+    if q.iter().chain(qd.iter()).all(|x| x.is_finite()) {
+        Ok(())
+    } else {
+        Err(SimError::Diverged)
     }
 }

@@ -33,9 +33,18 @@ pub struct DemoArgs {
     /// Seconds of control (default: the scenario's duration).
     #[arg(long)]
     pub duration: Option<f64>,
-    /// CPU core for both real-time loops (same core: cheaper wake-ups, see the README).
+    /// CPU core of the controller's loop.
     #[arg(long, default_value_t = 1)]
     pub core: usize,
+    /// CPU core of the plant's loop (default: another CPU than `--core` if the machine has
+    /// one, so that the controller can spin for its state; else `--core`).
+    #[arg(long)]
+    pub plant_core: Option<usize>,
+    /// The controller's `--spin-us` when the plant runs on another core: it looks at the
+    /// shared memory for this long around each state's instant instead of sleeping until
+    /// the state's wake-up (`docs/performance.md`); 0: it sleeps.
+    #[arg(long, default_value_t = 200)]
+    pub spin_us: u32,
     /// Run without SCHED_FIFO, pinning and locked memory.
     #[arg(long)]
     pub no_rt: bool,
@@ -81,8 +90,16 @@ pub fn main(args: &DemoArgs) -> ExitCode {
     }
 }
 
-/// The flags of both children on `prefix`, and the priority each gets.
-fn child_args(args: &DemoArgs, prefix: &str, priority: u8) -> Vec<String> {
+/// The plant's core: `--plant-core`, else the lowest CPU other than `--core`, else `--core`.
+fn plant_core(args: &DemoArgs) -> usize {
+    args.plant_core.unwrap_or_else(|| {
+        let cpus = std::thread::available_parallelism().map_or(1, usize::from);
+        (0..cpus).find(|&c| c != args.core).unwrap_or(args.core)
+    })
+}
+
+/// The flags of a child on `prefix`, its loop on `core` at `priority`.
+fn child_args(args: &DemoArgs, prefix: &str, core: usize, priority: u8) -> Vec<String> {
     let mut a = vec![
         "--scenario".to_owned(),
         args.scenario.display().to_string(),
@@ -95,7 +112,7 @@ fn child_args(args: &DemoArgs, prefix: &str, priority: u8) -> Vec<String> {
     if !args.no_rt {
         a.extend([
             "--core".into(),
-            args.core.to_string(),
+            core.to_string(),
             "--lock-memory".into(),
             "--priority".into(),
             priority.to_string(),
@@ -122,11 +139,6 @@ fn run(args: &DemoArgs) -> Result<ExitCode, String> {
     println!(
         "rac demo: {} on prefix {prefix}, {duration} s in real time",
         args.scenario.display()
-    );
-    println!(
-        "  plant      {} (log {})",
-        plant_bin.display(),
-        plant_log.display()
     );
     let (plant, mut controller) = start_children(
         args,
@@ -190,20 +202,31 @@ fn start_children(
     record: &Path,
     duration: f64,
 ) -> Result<(Proc, Proc), String> {
+    let plant_core = plant_core(args);
+    // Spinning on the controller's core while the plant shares it would delay the state.
+    let spin = !args.no_rt && plant_core != args.core && args.spin_us > 0;
+    let placement = if args.no_rt {
+        String::new()
+    } else {
+        format!(", core {plant_core}")
+    };
     println!(
-        "  plant      {} (log {})",
+        "  plant      {} (log {}{placement})",
         plant_bin.display(),
         plant_log.display()
     );
     let plant = Proc::spawn(
         "rac-plant",
         plant_bin,
-        &child_args(args, prefix, 70),
+        &child_args(args, prefix, plant_core, 70),
         plant_log,
         Stdio::null(),
     )
     .map_err(|e| e.to_string())?;
-    let mut controller_args = child_args(args, prefix, 80);
+    let mut controller_args = child_args(args, prefix, args.core, 80);
+    if spin {
+        controller_args.extend(["--spin-us".into(), args.spin_us.to_string()]);
+    }
     controller_args.extend([
         "--duration".into(),
         duration.to_string(),
@@ -211,8 +234,13 @@ fn start_children(
         "--record".into(),
         record.display().to_string(),
     ]);
+    let placement = match (args.no_rt, spin) {
+        (true, _) => String::new(),
+        (false, true) => format!(", core {}, spinning {} µs", args.core, args.spin_us),
+        (false, false) => format!(", core {}", args.core),
+    };
     println!(
-        "  controller {} (log {})",
+        "  controller {} (log {}{placement})",
         controller_bin.display(),
         controller_log.display()
     );

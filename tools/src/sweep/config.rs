@@ -40,7 +40,7 @@ pub struct SweepConfig {
 #[derive(Clone, Copy, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct StepConfig {
-    /// `rk4` or `semi_implicit_euler`.
+    /// `rk4`, `semi_implicit_euler` or `euler_trapezoid`.
     pub integrator: IntegratorKind,
     /// Physics rate [Hz].
     pub physics_rate_hz: f64,

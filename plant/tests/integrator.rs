@@ -1,0 +1,113 @@
+//! The Euler steps, implicit in the joint losses: with Baxter's URDF damping (0.7
+//! N·m·s/rad, stiff for the light wrist) a step of the control period, 5 ms, follows a fine
+//! RK4 reference over 2 s of the free arm (the symplectic step to 2 % of the largest joint
+//! travel, the trapezoidal one, made for held-torque control periods, to 5 %), where the
+//! same step taken explicitly diverges within 0.1 s.
+
+use model::urdf::ChainDescription;
+use model::{ArmState, Chain};
+use nalgebra::SVector;
+use plant::sim::aba::ArticulatedBodies;
+use plant::sim::integrator::{Integrator, JointLosses, SimError, Simulator};
+use test_support::repo;
+
+const N: usize = 7;
+const STEP: f64 = 0.005;
+const SECONDS: usize = 2;
+
+fn baxter() -> Chain<N> {
+    ChainDescription::from_file(
+        &repo("configs/robots/baxter/baxter.urdf"),
+        "base",
+        "right_hand",
+    )
+    .unwrap()
+    .chain()
+    .unwrap()
+}
+
+/// The paper's q0 at rest, and a torque that holds it plus 0.5 N·m on every joint: the arm
+/// moves off and its damping works throughout.
+fn start(chain: &Chain<N>) -> (ArmState<N>, SVector<f64, N>) {
+    let q = SVector::from([-0.332, -0.732, -0.536, 1.130, 0.291, 1.068, -1.646]);
+    let g = chain.dynamics(&chain.kinematics(&q)).gravity_torques();
+    let state = ArmState {
+        q,
+        qd: SVector::zeros(),
+    };
+    (state, g.add_scalar(0.5))
+}
+
+/// Positions after each 5 ms of `integrator` stepping at most `max_step`.
+fn run(integrator: Integrator, max_step: f64) -> Result<Vec<SVector<f64, N>>, SimError> {
+    let chain = baxter();
+    let (initial, tau) = start(&chain);
+    let mut sim = Simulator::new(
+        &chain,
+        JointLosses::from_urdf(&chain),
+        integrator,
+        max_step,
+        initial,
+    );
+    (0..SECONDS * 200)
+        .map(|_| {
+            sim.advance(&tau, STEP)?;
+            Ok(sim.state().q)
+        })
+        .collect()
+}
+
+#[test]
+fn a_control_period_step_implicit_in_the_damping_follows_the_reference() {
+    let reference = run(Integrator::Rk4, 1e-4).unwrap();
+    for (integrator, share) in [
+        (Integrator::SemiImplicitEuler, 0.02),
+        (Integrator::EulerTrapezoid, 0.05),
+    ] {
+        let euler = run(integrator, STEP).unwrap();
+        let (mut worst, mut travel) = (0.0_f64, 0.0_f64);
+        for (e, r) in euler.iter().zip(&reference) {
+            worst = worst.max((e - r).amax());
+            travel = travel.max((r - reference[0]).amax());
+        }
+        eprintln!(
+            "{integrator:?}, 2 s: largest joint travel {travel:.3} rad, largest deviation {worst:.2e} rad"
+        );
+        assert!(travel > 0.5, "the arm hardly moved ({travel} rad)");
+        assert!(
+            worst < share * travel,
+            "{integrator:?}: deviation {worst} rad of {travel} rad travelled"
+        );
+    }
+}
+
+/// The step at which explicit 5 ms steps, q̇ += h·ABA(q, q̇, τ + τ_loss(q̇)), blow up, if
+/// they do within the run: what the implicit step replaces.
+fn explicit_divergence(losses: &JointLosses<N>) -> Option<usize> {
+    let chain = baxter();
+    let (state, tau) = start(&chain);
+    let aba = ArticulatedBodies::new(&chain);
+    let (mut q, mut qd) = (state.q, state.qd);
+    for k in 0..SECONDS * 200 {
+        match aba.forward_dynamics(&q, &qd, &(tau + losses.torque(&qd))) {
+            Ok(qdd) if qdd.iter().all(|x| x.is_finite() && x.abs() < 1e6) => {
+                qd += qdd * STEP;
+                q += qd * STEP;
+            }
+            _ => return Some(k),
+        }
+    }
+    None
+}
+
+#[test]
+fn the_same_step_taken_explicitly_diverges_by_the_damping() {
+    let chain = baxter();
+    let damped = explicit_divergence(&JointLosses::from_urdf(&chain));
+    let undamped = explicit_divergence(&JointLosses::none());
+    eprintln!("explicit 5 ms steps diverge at step {damped:?} (damped), {undamped:?} (undamped)");
+    // Damped, within 0.1 s; undamped the free arm's own fast motion breaks a 5 ms step
+    // too, but only after about a second of it.
+    assert!(damped.is_some_and(|k| k < 20), "damped: {damped:?}");
+    assert!(undamped.is_none_or(|k| k > 100), "undamped: {undamped:?}");
+}
