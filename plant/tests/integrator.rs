@@ -4,26 +4,20 @@
 //! travel, the trapezoidal one, made for held-torque control periods, to 5 %), where the
 //! same step taken explicitly diverges within 0.1 s.
 
-use model::urdf::ChainDescription;
+mod common;
+
+use common::N;
 use model::{ArmState, Chain};
 use nalgebra::SVector;
 use plant::sim::aba::ArticulatedBodies;
 use plant::sim::integrator::{Integrator, JointLosses, SimError, Simulator};
-use test_support::repo;
 
-const N: usize = 7;
 const STEP: f64 = 0.005;
 const SECONDS: usize = 2;
 
+/// Baxter's right arm, as the paper scenario names it.
 fn baxter() -> Chain<N> {
-    ChainDescription::from_file(
-        &repo("configs/robots/baxter/baxter.urdf"),
-        "base",
-        "right_hand",
-    )
-    .unwrap()
-    .chain()
-    .unwrap()
+    common::scenario().chain().unwrap()
 }
 
 /// The paper's q0 at rest, and a torque that holds it plus 0.5 N·m on every joint: the arm

@@ -4,13 +4,12 @@
 //! starts real-time processes, and on two cores they would only disturb each other.
 //! Timing thresholds belong in benchmarks (`rac-bench`); the bounds here are generous.
 
-use protocol::ipc::{MonitorPorts, Namespace};
-use protocol::plant_to_controller::{FaultFlags, JointState, StatusFlags};
-use protocol::service::ServiceNames;
+use protocol::plant_to_controller::{FaultFlags, StatusFlags};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
+use test_support::fake::StateWatch;
 use test_support::{Proc, bin, paper, paper_controller, paper_plant, prefix, repo, scratch};
 
 static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
@@ -18,38 +17,6 @@ static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
 /// A binary of the workspace, its log in `dir`.
 fn start(name: &str, args: &[&str], dir: &Path) -> Proc {
     Proc::start(&bin(name), args, dir, &[])
-}
-
-/// Watches the plant's joint states like any other observer.
-struct StateWatch {
-    ports: MonitorPorts,
-}
-
-impl StateWatch {
-    fn new(p: &str) -> Self {
-        let namespace = Namespace::open(None).unwrap();
-        let mut ports = MonitorPorts::new(&ServiceNames::new(p).unwrap(), &namespace).unwrap();
-        let end = Instant::now() + Duration::from_secs(10);
-        while let Err(e) = ports.watch_states() {
-            assert!(Instant::now() < end, "plant services never appeared: {e}");
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        Self { ports }
-    }
-
-    /// Waits up to `timeout` for a state satisfying `pred`.
-    fn until(&self, timeout: Duration, pred: impl Fn(&JointState) -> bool) -> Option<JointState> {
-        let end = Instant::now() + timeout;
-        while Instant::now() < end {
-            while let Some(s) = self.ports.state().unwrap() {
-                if pred(&s) {
-                    return Some(s);
-                }
-            }
-            std::thread::sleep(Duration::from_millis(2));
-        }
-        None
-    }
 }
 
 #[test]

@@ -26,7 +26,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 use std::time::{Duration, Instant};
 use test_support::ros::{Master, have_ros};
-use test_support::{Proc, bin, prefix, repo, scratch};
+use test_support::{Proc, bin, number, prefix, repo, scratch, summary};
 
 static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
 
@@ -206,24 +206,6 @@ impl Watch {
     }
 }
 
-fn json(text: &str, what: &str) -> serde_json::Value {
-    let line = text
-        .lines()
-        .rev()
-        .find(|l| l.starts_with('{'))
-        .unwrap_or_else(|| panic!("no JSON summary from {what} in {text:?}"));
-    serde_json::from_str(line).unwrap()
-}
-
-fn f(v: &serde_json::Value, path: &[&str]) -> f64 {
-    let mut v = v;
-    for k in path {
-        v = &v[*k];
-    }
-    v.as_f64()
-        .unwrap_or_else(|| panic!("{path:?} is not a number in {v}"))
-}
-
 /// A full run: fake, bridge, controller for `duration` s; returns the controller's and the
 /// bridge's summaries and the fake's log.
 fn paper_run(
@@ -242,13 +224,13 @@ fn paper_run(
     let status = ctl.wait(Duration::from_secs(120));
     let wall = started.elapsed();
     assert_eq!(status.code(), Some(0), "controller log:\n{}", ctl.log());
-    let controller = json(&ctl.stdout(), "the controller");
+    let controller = summary(&ctl.stdout(), "the controller");
     fake.wait_log("mode=1", Duration::from_secs(10));
     // Past the fake's own timeouts (0.2 s), so that their effects are in its log.
     std::thread::sleep(Duration::from_millis(500));
     let status = bridge.terminate();
     assert_eq!(status.code(), Some(0), "bridge log:\n{}", bridge.log());
-    let bridge_summary = json(&bridge.stdout(), "the bridge");
+    let bridge_summary = summary(&bridge.stdout(), "the bridge");
     println!("{test}: {duration} s of control in {wall:?}");
     println!("{test}: controller {controller}");
     println!("{test}: bridge {bridge_summary}");
@@ -258,13 +240,16 @@ fn paper_run(
 fn assert_tracks(c: &serde_json::Value, ticks_at_least: f64) {
     assert_eq!(c["stop"], "Duration", "{c}");
     assert_eq!(c["faults"], 0, "{c}");
-    assert_eq!(f(c, &["rate_hz"]), 100.0, "Baxter's rate: {c}");
-    assert!(f(c, &["ticks"]) >= ticks_at_least, "{c}");
+    assert_eq!(number(c, &["rate_hz"]), 100.0, "Baxter's rate: {c}");
+    assert!(number(c, &["ticks"]) >= ticks_at_least, "{c}");
     // Generous: the simulator path gives ~0.1 mm and ~1 mrad, the real Baxter ~9 mm.
-    assert!(f(c, &["tracking", "rmse_pos_m"]) < 0.01, "{c}");
-    assert!(f(c, &["tracking", "rmse_orient_rad"]) < 0.05, "{c}");
-    assert!(f(c, &["tracking", "final_pos_err_m"]) < 0.01, "{c}");
-    assert!(f(c, &["tracking", "final_orient_err_rad"]) < 0.05, "{c}");
+    assert!(number(c, &["tracking", "rmse_pos_m"]) < 0.01, "{c}");
+    assert!(number(c, &["tracking", "rmse_orient_rad"]) < 0.05, "{c}");
+    assert!(number(c, &["tracking", "final_pos_err_m"]) < 0.01, "{c}");
+    assert!(
+        number(c, &["tracking", "final_orient_err_rad"]) < 0.05,
+        "{c}"
+    );
 }
 
 /// (a) The paper scenario, all 20 s, through ROS with Baxter's firmware gravity
@@ -278,11 +263,11 @@ fn the_paper_scenario_tracks_through_ros_with_firmware_gravity() {
     let (c, b, fake) = paper_run("paper_firmware", "baxter.toml", "20", &[], &[]);
     assert_tracks(&c, 1500.0);
     assert!(
-        f(&b, &["latency", "ros_in_to_ros_out", "count"]) >= 1500.0,
+        number(&b, &["latency", "ros_in_to_ros_out", "count"]) >= 1500.0,
         "{b}"
     );
     assert!(
-        f(&b, &["latency", "ros_in_to_ros_out", "p50_us"]) > 0.0,
+        number(&b, &["latency", "ros_in_to_ros_out", "p50_us"]) > 0.0,
         "{b}"
     );
     assert!(
@@ -733,7 +718,7 @@ fn measure_paper_scenario_through_ros_and_the_simulator() {
     assert_eq!(ctl.wait(Duration::from_secs(120)).code(), Some(0));
     rows.push((
         "simulator process (rac-plant)",
-        json(&ctl.stdout(), "the controller"),
+        summary(&ctl.stdout(), "the controller"),
         None,
     ));
     sim.terminate();
@@ -742,12 +727,12 @@ fn measure_paper_scenario_through_ros_and_the_simulator() {
     );
     println!("|---|---|---|---|---|---|");
     for (name, c, b) in rows {
-        let t = |k: &str| f(&c, &["tracking", k]) * 1e3;
+        let t = |k: &str| number(&c, &["tracking", k]) * 1e3;
         let ros = b.map_or("—".into(), |b| {
             format!(
                 "{:.0} / {:.0}",
-                f(&b, &["latency", "ros_in_to_ros_out", "p50_us"]),
-                f(&b, &["latency", "ros_in_to_ros_out", "p99_us"])
+                number(&b, &["latency", "ros_in_to_ros_out", "p50_us"]),
+                number(&b, &["latency", "ros_in_to_ros_out", "p99_us"])
             )
         });
         println!(
@@ -758,8 +743,8 @@ fn measure_paper_scenario_through_ros_and_the_simulator() {
             t("std_orient_rad"),
             t("final_pos_err_m"),
             t("final_orient_err_rad"),
-            f(&c, &["state_to_torque_us", "p50"]),
-            f(&c, &["state_to_torque_us", "p99"]),
+            number(&c, &["state_to_torque_us", "p50"]),
+            number(&c, &["state_to_torque_us", "p99"]),
         );
     }
 }

@@ -28,7 +28,7 @@ use std::path::{Path, PathBuf};
 use std::sync::{Mutex, MutexGuard, PoisonError};
 use std::time::{Duration, Instant};
 use test_support::fake::FakeController;
-use test_support::{Proc, bin, prefix, repo, scratch};
+use test_support::{Proc, bin, number, prefix, repo, scratch, summary};
 
 static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
 
@@ -141,24 +141,6 @@ fn controller(test: &str, scenario: &str, extra: &[&str]) -> Proc {
     Proc::start(&bin("rac-controller"), &args, &scratch(test), &[])
 }
 
-fn json(text: &str, what: &str) -> serde_json::Value {
-    let line = text
-        .lines()
-        .rev()
-        .find(|l| l.starts_with('{'))
-        .unwrap_or_else(|| panic!("no JSON summary from {what} in {text:?}"));
-    serde_json::from_str(line).unwrap()
-}
-
-fn f(v: &serde_json::Value, path: &[&str]) -> f64 {
-    let mut v = v;
-    for k in path {
-        v = &v[*k];
-    }
-    v.as_f64()
-        .unwrap_or_else(|| panic!("{path:?} is not a number in {v}"))
-}
-
 /// Sim, bridge (moved to the start pose), controller on `scenario` for `duration` s of
 /// control; returns the controller's and the bridge's summaries.
 fn run(
@@ -177,14 +159,14 @@ fn run(
     let status = ctl.wait(Duration::from_secs(600));
     let wall = started.elapsed();
     assert_eq!(status.code(), Some(0), "controller log:\n{}", ctl.log());
-    let c = json(&ctl.stdout(), "the controller");
+    let c = summary(&ctl.stdout(), "the controller");
     // The controller's safe stop, then the bridge's safe state: the robot idles.
     bridge.wait_log("torque control finished", Duration::from_secs(10));
     let (_, mode) = sim.status();
     assert_eq!(mode, IDLE, "the robot is not idle after the run");
     let status = bridge.terminate();
     assert_eq!(status.code(), Some(0), "bridge log:\n{}", bridge.log());
-    let b = json(&bridge.stdout(), "the bridge");
+    let b = summary(&bridge.stdout(), "the bridge");
     println!(
         "{test}: {duration} s of control in {wall:?} (load {})",
         load()
@@ -205,15 +187,18 @@ fn load() -> String {
 fn assert_converges(c: &serde_json::Value, b: &serde_json::Value, ticks_at_least: f64) {
     assert_eq!(c["stop"], "Duration", "{c}");
     assert_eq!(c["faults"], 0, "{c}");
-    assert_eq!(f(c, &["rate_hz"]), 1000.0, "the FCI's rate: {c}");
-    assert!(f(c, &["ticks"]) >= ticks_at_least, "{c}");
-    assert!(f(c, &["tracking", "final_pos_err_m"]) < 1e-3, "{c}");
-    assert!(f(c, &["tracking", "final_orient_err_rad"]) < 0.01, "{c}");
+    assert_eq!(number(c, &["rate_hz"]), 1000.0, "the FCI's rate: {c}");
+    assert!(number(c, &["ticks"]) >= ticks_at_least, "{c}");
+    assert!(number(c, &["tracking", "final_pos_err_m"]) < 1e-3, "{c}");
     assert!(
-        f(b, &["fci", "fresh_cycles"]) >= 0.5 * ticks_at_least,
+        number(c, &["tracking", "final_orient_err_rad"]) < 0.01,
+        "{c}"
+    );
+    assert!(
+        number(b, &["fci", "fresh_cycles"]) >= 0.5 * ticks_at_least,
         "{b}"
     );
-    assert_eq!(f(b, &["last_faults"]), 0.0, "{b}");
+    assert_eq!(number(b, &["last_faults"]), 0.0, "{b}");
 }
 
 /// The handshake (robot description at 1 kHz, a hardware bridge), the move to q₀ with the
@@ -297,29 +282,32 @@ fn the_hold_scenario_holds_with_the_controller_at_200_hz() {
     let mut ctl = Proc::start(&bin("rac-controller"), &args, &dir, &[]);
     let status = ctl.wait(Duration::from_secs(120));
     assert_eq!(status.code(), Some(0), "controller log:\n{}", ctl.log());
-    let c = json(&ctl.stdout(), "the controller");
+    let c = summary(&ctl.stdout(), "the controller");
     bridge.wait_log("torque control finished", Duration::from_secs(10));
     assert_eq!(bridge.terminate().code(), Some(0), "{}", bridge.log());
-    let b = json(&bridge.stdout(), "the bridge");
+    let b = summary(&bridge.stdout(), "the bridge");
     println!("{test}: controller {c}");
     println!("{test}: bridge {b} (load {})", load());
     assert_eq!(c["faults"], 0, "{c}");
-    assert_eq!(f(&c, &["rate_hz"]), 200.0, "{c}");
-    assert!(f(&c, &["tracking", "final_pos_err_m"]) < 1e-3, "{c}");
-    assert!(f(&c, &["tracking", "final_orient_err_rad"]) < 0.01, "{c}");
+    assert_eq!(number(&c, &["rate_hz"]), 200.0, "{c}");
+    assert!(number(&c, &["tracking", "final_pos_err_m"]) < 1e-3, "{c}");
+    assert!(
+        number(&c, &["tracking", "final_orient_err_rad"]) < 0.01,
+        "{c}"
+    );
     // Each command answers one cycle at most; every other torque-mode cycle is held (about
     // four in five at real time; franky-sim's slower pace makes it fewer).
     let (fresh, held) = (
-        f(&b, &["fci", "fresh_cycles"]),
-        f(&b, &["fci", "held_cycles"]),
+        number(&b, &["fci", "fresh_cycles"]),
+        number(&b, &["fci", "held_cycles"]),
     );
-    assert!(fresh <= f(&b, &["commands"]), "{b}");
+    assert!(fresh <= number(&b, &["commands"]), "{b}");
     assert!(held > 0.0, "{b}");
     // The states say so: `COMMAND_HELD` on the state after each held cycle (the first
     // and the last cycle of torque control aside), and the controller stepped on some.
-    let held_states = f(&b, &["held_states"]);
+    let held_states = number(&b, &["held_states"]);
     assert!((held_states - held).abs() <= 2.0, "{b}");
-    assert!(f(&c, &["held_states"]) > 0.0, "{c}");
+    assert!(number(&c, &["held_states"]) > 0.0, "{c}");
 }
 
 /// Away from q₀ (franky-sim starts 0.785 rad from it) torque mode is refused with a
@@ -653,14 +641,14 @@ fn measure_a_minute_of_the_screw_scenario() {
         b["fci"]["fresh_cycles"],
         b["fci"]["held_cycles"],
         b["fci"]["missed_cycles"],
-        f(&b, &["latency", "state_to_fresh_torque", "p50_us"]),
-        f(&b, &["latency", "state_to_fresh_torque", "p99_us"]),
-        f(&b, &["latency", "state_to_fresh_torque", "p999_us"]),
-        f(&b, &["latency", "state_to_fresh_torque", "max_us"]),
-        f(&b, &["latency", "state_to_held_torque", "p50_us"]),
-        f(&b, &["latency", "state_to_held_torque", "p99_us"]),
-        f(&c, &["tracking", "final_pos_err_m"]) * 1e3,
-        f(&c, &["tracking", "final_orient_err_rad"]) * 1e3,
+        number(&b, &["latency", "state_to_fresh_torque", "p50_us"]),
+        number(&b, &["latency", "state_to_fresh_torque", "p99_us"]),
+        number(&b, &["latency", "state_to_fresh_torque", "p999_us"]),
+        number(&b, &["latency", "state_to_fresh_torque", "max_us"]),
+        number(&b, &["latency", "state_to_held_torque", "p50_us"]),
+        number(&b, &["latency", "state_to_held_torque", "p99_us"]),
+        number(&c, &["tracking", "final_pos_err_m"]) * 1e3,
+        number(&c, &["tracking", "final_orient_err_rad"]) * 1e3,
         load()
     );
 }

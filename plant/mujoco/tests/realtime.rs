@@ -19,12 +19,11 @@ fn skipped_without_the_mujoco_feature() {
 
 #[cfg(feature = "mujoco")]
 mod with_mujoco {
-    use protocol::ipc::{MonitorPorts, Namespace};
-    use protocol::plant_to_controller::{FaultFlags, JointState, StatusFlags};
-    use protocol::service::ServiceNames;
+    use protocol::plant_to_controller::{FaultFlags, StatusFlags};
     use std::path::Path;
     use std::sync::Mutex;
-    use std::time::{Duration, Instant};
+    use std::time::Duration;
+    use test_support::fake::StateWatch;
     use test_support::{Proc, STALL_TOLERANT, bin, paper, paper_controller, prefix, scratch};
 
     static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
@@ -45,41 +44,6 @@ mod with_mujoco {
             dir,
             &[],
         )
-    }
-
-    /// Watches the plant's joint states like any other observer.
-    struct StateWatch {
-        ports: MonitorPorts,
-    }
-
-    impl StateWatch {
-        fn new(p: &str) -> Self {
-            let namespace = Namespace::open(None).unwrap();
-            let mut ports = MonitorPorts::new(&ServiceNames::new(p).unwrap(), &namespace).unwrap();
-            let end = Instant::now() + Duration::from_secs(10);
-            while let Err(e) = ports.watch_states() {
-                assert!(Instant::now() < end, "plant services never appeared: {e}");
-                std::thread::sleep(Duration::from_millis(20));
-            }
-            Self { ports }
-        }
-
-        fn until(
-            &self,
-            timeout: Duration,
-            pred: impl Fn(&JointState) -> bool,
-        ) -> Option<JointState> {
-            let end = Instant::now() + timeout;
-            while Instant::now() < end {
-                while let Some(s) = self.ports.state().unwrap() {
-                    if pred(&s) {
-                        return Some(s);
-                    }
-                }
-                std::thread::sleep(Duration::from_millis(2));
-            }
-            None
-        }
     }
 
     #[test]

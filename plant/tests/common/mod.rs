@@ -1,6 +1,6 @@
 //! Shared by the plant's integration tests: the paper scenario, a fake controller's
 //! script, small conversions.
-#![allow(dead_code)] // each test binary uses a part
+#![allow(dead_code, unused_imports)] // each test binary uses a part
 
 use model::scenario::Scenario;
 use model::{ArmState, Chain};

@@ -147,11 +147,12 @@ struct FreshnessArgs {
 
 #[derive(Args)]
 struct ThroughputArgs {
-    /// Simulated seconds of the short runs (the long ones are twice as long).
-    #[arg(long, default_value_t = 20.0)]
+    /// Simulated seconds of the short runs (the long ones are twice as long); runs of 20 s
+    /// last well under a second of wall time and scatter by 2× on a shared host.
+    #[arg(long, default_value_t = 100.0)]
     duration: f64,
     /// Runs of each length per placement (the median is reported).
-    #[arg(long, default_value_t = 5)]
+    #[arg(long, default_value_t = 3)]
     runs: u32,
     /// Only the same-core placement.
     #[arg(long, conflicts_with = "cores")]

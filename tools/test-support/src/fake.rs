@@ -1,9 +1,10 @@
 //! Fakes driven by hand, sample by sample: a controller for the tests of plants
 //! (`protocol::ipc::ControllerPorts`), and a plant for the tests of controllers
-//! (`protocol::ipc::PlantPorts`), free to send what no honest plant would.
+//! (`protocol::ipc::PlantPorts`), free to send what no honest plant would; and a watcher
+//! of a plant's states (`protocol::ipc::MonitorPorts`).
 
 use protocol::controller_to_plant::{CommandFlags, Mode, TorqueCommand};
-use protocol::ipc::{ControllerPorts, Namespace, PlantPorts};
+use protocol::ipc::{ControllerPorts, MonitorPorts, Namespace, PlantPorts};
 use protocol::plant_to_controller::{JointState, PlantKind, RobotDescription};
 use protocol::service::ServiceNames;
 use std::time::{Duration, Instant};
@@ -227,4 +228,48 @@ pub fn paper_description() -> RobotDescription {
         d.effort_max[i] = none_is_inf(j.limits.effort);
     }
     d
+}
+
+/// Watches a plant's joint states like any other observer (the monitor's ports).
+pub struct StateWatch {
+    ports: MonitorPorts,
+}
+
+impl StateWatch {
+    /// Attaches to the plant on prefix `p`, waiting up to 10 s for its services.
+    ///
+    /// # Panics
+    /// If they do not appear in time.
+    #[must_use]
+    pub fn new(p: &str) -> Self {
+        let namespace = Namespace::open(None).unwrap();
+        let mut ports = MonitorPorts::new(&ServiceNames::new(p).unwrap(), &namespace).unwrap();
+        let end = Instant::now() + Duration::from_secs(10);
+        while let Err(e) = ports.watch_states() {
+            assert!(Instant::now() < end, "plant services never appeared: {e}");
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        Self { ports }
+    }
+
+    /// Waits up to `timeout` for a state satisfying `pred`.
+    ///
+    /// # Panics
+    /// If the subscriber fails.
+    pub fn until(
+        &self,
+        timeout: Duration,
+        pred: impl Fn(&JointState) -> bool,
+    ) -> Option<JointState> {
+        let end = Instant::now() + timeout;
+        while Instant::now() < end {
+            while let Some(s) = self.ports.state().unwrap() {
+                if pred(&s) {
+                    return Some(s);
+                }
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        None
+    }
 }

@@ -5,9 +5,11 @@
 //!   scratch directory and a service-name prefix unique to a test;
 //! - [`Proc`]: a child process with its stderr in a file, killed when the test ends;
 //!   [`paper_plant`], [`paper_controller`]: the real binaries on the paper scenario;
-//! - [`fake`] (feature `ipc`): a fake controller and a fake plant on the role ports;
+//! - [`fake`] (feature `ipc`): a fake controller and a fake plant on the role ports, and a
+//!   watcher of a plant's states;
 //! - [`ros`] (feature `ros`): a ROS master of a test's own;
 //! - [`ext`]: what `tools/setup` installs (the tests' Python environment);
+//! - [`summary`], [`number`]: a process's JSON summary line and the numbers in it;
 //! - [`fuzz`]: a small mutation fuzzer over a committed corpus.
 #![warn(missing_docs)]
 
@@ -19,9 +21,11 @@ pub mod fuzz;
 mod proc;
 #[cfg(feature = "ros")]
 pub mod ros;
+mod summary;
 
 pub use proc::Proc;
 use std::path::{Path, PathBuf};
+pub use summary::{number, summary};
 
 /// `path` relative to the workspace's root.
 #[must_use]
