@@ -8,8 +8,8 @@
 //!   (`protocol/RUNTIME.md` is the contract);
 //! - [`safe`]: the safe behaviours a plant computes itself (hold, damp), their gains and
 //!   the effort limits;
-//! - [`sim`]: the simulated arm: articulated-body forward dynamics in link frames
-//!   (independent of the controller's base-frame CRBA/RNEA), integration with a
+//! - [`sim`]: the simulated arm: articulated-body forward dynamics in the base frame
+//!   (its own recursions on the model's kinematics), integration with a
 //!   zero-order hold, the declared model mismatch, the sensor, and its driver
 //!   (`plant/SIMULATOR.md` states its physics);
 //! - [`scenario`]: the scenario's `[plant]` section;

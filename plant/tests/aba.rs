@@ -1,5 +1,5 @@
-//! The plant's articulated-body algorithm (link frames) against the model's RNEA (base
-//! frame): ABA(q, q̇, RNEA(q, q̇, q̈)) = q̈ on Baxter and on a prismatic/continuous arm, with
+//! The plant's articulated-body algorithm against the model's Newton-Euler (both in the base
+//! frame, different recursions): ABA(q, q̇, RNEA(q, q̇, q̈)) = q̈ on Baxter and on a prismatic/continuous arm, with
 //! armature against (H + diag(armature))·q̈ + C·q̇ + G = τ, and forward dynamics allocates
 //! nothing.
 

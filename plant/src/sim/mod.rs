@@ -3,7 +3,7 @@
 //! hold on the torque, the sensor (delay, noise), and the arm as a [`Driver`](crate::driver::Driver).
 //! `plant/SIMULATOR.md` states the physics.
 //!
-//! - [`aba`]: forward dynamics by the articulated-body algorithm, in link-local frames;
+//! - [`aba`]: forward dynamics by the articulated-body algorithm, in the base frame;
 //! - [`integrator`]: RK4 or semi-implicit Euler sub-steps, joint losses;
 //! - [`mismatch`], [`sensor`]: how the plant differs from the controller's model, and what
 //!   its sensors report;
