@@ -500,3 +500,42 @@ fn the_demo_survives_ctrl_c_and_runs_again() {
         "{out}"
     );
 }
+
+#[test]
+fn the_demo_puts_the_plant_on_another_cpu_and_spins_for_its_states() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = scratch("demo_placement");
+    let run = Command::new(bin("rac"))
+        .current_dir(repo(""))
+        .args(["demo", "--duration", "3", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    let out = String::from_utf8_lossy(&run.stdout);
+    assert!(
+        run.status.success(),
+        "{out}\n{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let line = |who: &str| {
+        out.lines()
+            .find(|l| l.trim_start().starts_with(who))
+            .unwrap_or_else(|| panic!("no {who} line in {out}"))
+            .to_owned()
+    };
+    if std::thread::available_parallelism().map_or(1, usize::from) >= 2 {
+        assert!(line("plant").ends_with("core 0)"), "{out}");
+        assert!(
+            line("controller").ends_with("core 1, spinning 200 µs)"),
+            "{out}"
+        );
+        let log = std::fs::read_to_string(dir.join("controller.log")).unwrap();
+        assert!(
+            log.contains("spin_us=200"),
+            "the controller did not spin:\n{log}"
+        );
+    } else {
+        assert!(!line("controller").contains("spinning"), "{out}");
+    }
+    assert!(out.contains("faults 0"), "{out}");
+}

@@ -339,7 +339,14 @@ fn control_thread<const N: usize>(
     ports.connect()?;
     let law = controller.settings().law.name();
     let mut control = Loop::new(cfg, &ports, controller, period, &description, recording);
-    info!(law, rate_hz = 1.0 / period, timing = ?cfg.timing, joints = N, "plant accepted, control running");
+    info!(
+        law,
+        rate_hz = 1.0 / period,
+        timing = ?cfg.timing,
+        spin_us = cfg.spin.as_micros(),
+        joints = N,
+        "plant accepted, control running"
+    );
 
     let reason = control.run(stop);
     control.note(EventKind::Stop, format_args!("{reason}"));
