@@ -90,11 +90,13 @@ pub fn main(args: &DemoArgs) -> ExitCode {
     }
 }
 
-/// The plant's core: `--plant-core`, else the lowest CPU other than `--core`, else `--core`.
+/// The plant's core: `--plant-core`, else the lowest CPU other than `--core` on a machine
+/// of two or more, else `--core`.
 fn plant_core(args: &DemoArgs) -> usize {
     args.plant_core.unwrap_or_else(|| {
         let cpus = std::thread::available_parallelism().map_or(1, usize::from);
-        (0..cpus).find(|&c| c != args.core).unwrap_or(args.core)
+        let other = (0..cpus).find(|&c| c != args.core);
+        other.filter(|_| cpus >= 2).unwrap_or(args.core)
     })
 }
 
