@@ -3,7 +3,7 @@
 
 use crate::screw::{Force, Motion};
 use core::ops::{Add, AddAssign};
-use nalgebra::{Isometry3, Matrix3, Vector3};
+use nalgebra::{Isometry3, Matrix3, Matrix6, Vector3};
 
 /// Inertia of a rigid body in some frame F: mass [kg], centre of mass [m] in F, and
 /// rotational inertia [kg·m²] about the centre of mass, in F's axes.
@@ -117,6 +117,20 @@ impl SpatialInertia {
             v.lin * self.mass - self.h.cross(&v.ang),
         )
     }
+
+    /// The 6×6 form [I_O, h×; (h×)ᵀ, m·1], mapping [ω; v₀] to [n; f] as [`Self::mul`] does.
+    #[must_use]
+    #[inline]
+    pub fn to_matrix(&self) -> Matrix6<f64> {
+        let hx = self.h.cross_matrix();
+        let mut m = Matrix6::zeros();
+        m.fixed_view_mut::<3, 3>(0, 0).copy_from(&self.i_o);
+        m.fixed_view_mut::<3, 3>(0, 3).copy_from(&hx);
+        m.fixed_view_mut::<3, 3>(3, 0).copy_from(&hx.transpose());
+        m.fixed_view_mut::<3, 3>(3, 3)
+            .copy_from(&Matrix3::from_diagonal_element(self.mass));
+        m
+    }
 }
 
 impl Add for SpatialInertia {
@@ -171,6 +185,20 @@ mod tests {
         let d = b.displaced(&r, &g_from_f.translation.vector);
         let t = b.transformed(&g_from_f).spatial();
         assert!((d.i_o - t.i_o).norm() < 1e-14 && (d.h - t.h).norm() < 1e-14);
+    }
+
+    #[test]
+    fn the_matrix_form_maps_motion_to_momentum_as_mul_does() {
+        let i = body().displaced(
+            &UnitQuaternion::from_euler_angles(0.4, -0.2, 0.9)
+                .to_rotation_matrix()
+                .into_inner(),
+            &Vector3::new(0.3, -0.1, 0.7),
+        );
+        let v = Motion::new(Vector3::new(0.2, -1.0, 0.5), Vector3::new(0.7, 0.1, -0.3));
+        let by_matrix = i.to_matrix() * v.to_vector();
+        assert!((by_matrix - i.mul(&v).to_vector()).amax() < 1e-15);
+        assert_eq!(i.to_matrix(), i.to_matrix().transpose(), "symmetric");
     }
 
     #[test]

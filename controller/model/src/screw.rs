@@ -133,6 +133,15 @@ impl Force {
     pub const fn new(ang: Vector3<f64>, lin: Vector3<f64>) -> Self {
         Self { ang, lin }
     }
+
+    /// The 6-vector [n; f].
+    #[must_use]
+    #[inline]
+    pub fn to_vector(&self) -> Vector6<f64> {
+        Vector6::new(
+            self.ang.x, self.ang.y, self.ang.z, self.lin.x, self.lin.y, self.lin.z,
+        )
+    }
 }
 
 macro_rules! vector_ops {

@@ -9,9 +9,8 @@
 //! and its q̈ agrees with pinocchio's ABA (`tools/tests/pinocchio.rs`).
 
 use model::Chain;
-use model::inertia::SpatialInertia;
-use model::screw::{Force, Motion};
-use nalgebra::{Matrix3, Matrix6, SVector, Vector6};
+use model::screw::Motion;
+use nalgebra::{Matrix6, SVector, Vector6};
 
 /// A joint whose articulated inertia along its axis vanishes: the bodies beyond it
 /// are massless, so its acceleration is undefined.
@@ -73,8 +72,8 @@ impl<const N: usize> ArticulatedBodies<N> {
             let sq = kin.screws[i] * qd[i];
             c[i] = v.cross(&sq).to_vector();
             v += sq;
-            pa[i] = force_vector(&v.cross_force(&bodies[i].mul(&v)));
-            ia[i] = matrix(&bodies[i]);
+            pa[i] = v.cross_force(&bodies[i].mul(&v)).to_vector();
+            ia[i] = bodies[i].to_matrix();
             s[i] = kin.screws[i].to_vector();
         }
 
@@ -110,25 +109,6 @@ impl<const N: usize> ArticulatedBodies<N> {
         }
         Ok(qdd)
     }
-}
-
-/// The 6-vector [n; f].
-#[inline]
-fn force_vector(f: &Force) -> Vector6<f64> {
-    Vector6::new(f.ang.x, f.ang.y, f.ang.z, f.lin.x, f.lin.y, f.lin.z)
-}
-
-/// The 6×6 form of a spatial inertia, [I_O, h×; (h×)ᵀ, m·1], mapping [ω; v₀] to [n; f].
-#[inline]
-fn matrix(b: &SpatialInertia) -> Matrix6<f64> {
-    let hx = b.h.cross_matrix();
-    let mut m = Matrix6::zeros();
-    m.fixed_view_mut::<3, 3>(0, 0).copy_from(&b.i_o);
-    m.fixed_view_mut::<3, 3>(0, 3).copy_from(&hx);
-    m.fixed_view_mut::<3, 3>(3, 0).copy_from(&hx.transpose());
-    m.fixed_view_mut::<3, 3>(3, 3)
-        .copy_from(&Matrix3::from_diagonal_element(b.mass));
-    m
 }
 
 /// I − U·Uᵀ/D of a symmetric I, by its upper triangle.

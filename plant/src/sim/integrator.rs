@@ -150,34 +150,18 @@ impl<const N: usize> Simulator<N> {
         self.time
     }
 
-    /// Joint accelerations under the applied torque plus the joint losses.
+    /// Joint accelerations under the applied torque plus the joint losses, the losses
+    /// implicit over a step of `implicit_h` [s] (0: explicit): linearised at q̇ (as MuJoCo's
+    /// Euler treats damping), (H + h·K)·q̈ = τ + τ_loss(q̇) − C·q̇ − G with K = −∂τ_loss/∂q̇
+    /// diagonal and ≥ 0, which ABA takes as armature. Explicit, a joint's loss slope over
+    /// its inertia limits the step (with Baxter's URDF damping on its light wrist, explicit
+    /// 5 ms steps diverge); implicit, a step of the control period stays stable.
     fn accel(
         &self,
         q: &SVector<f64, N>,
         qd: &SVector<f64, N>,
         tau: &SVector<f64, N>,
-    ) -> Result<SVector<f64, N>, SimError> {
-        finite(q, qd)?;
-        if self.lossless {
-            return Ok(self.bodies.forward_dynamics(q, qd, tau)?);
-        }
-        Ok(self
-            .bodies
-            .forward_dynamics(q, qd, &(tau + self.losses.torque(qd)))?)
-    }
-
-    /// The Euler steps' velocity change over h, divided by h: implicit in the
-    /// joint losses, linearised at q̇ (as MuJoCo's Euler treats damping),
-    /// (H + h·K)·a = τ + τ_loss(q̇) − C·q̇ − G with K = −∂τ_loss/∂q̇ diagonal and ≥ 0, which
-    /// ABA takes as armature. Explicit, a joint's loss slope over its inertia limits the
-    /// step (with Baxter's URDF damping on its light wrist, explicit 5 ms steps diverge);
-    /// implicit, a step of the control period stays stable.
-    fn euler_accel(
-        &self,
-        q: &SVector<f64, N>,
-        qd: &SVector<f64, N>,
-        tau: &SVector<f64, N>,
-        h: f64,
+        implicit_h: f64,
     ) -> Result<SVector<f64, N>, SimError> {
         finite(q, qd)?;
         if self.lossless {
@@ -187,7 +171,7 @@ impl<const N: usize> Simulator<N> {
         for i in 0..N {
             let (loss, slope) = self.losses.joint(i, qd[i]);
             total[i] += loss;
-            armature[i] = h * slope;
+            armature[i] = implicit_h * slope;
         }
         Ok(self
             .bodies
@@ -206,23 +190,23 @@ impl<const N: usize> Simulator<N> {
         for _ in 0..steps {
             match self.integrator {
                 Integrator::SemiImplicitEuler => {
-                    qd += self.euler_accel(&q, &qd, tau, h)? * h;
+                    qd += self.accel(&q, &qd, tau, h)? * h;
                     q += qd * h;
                 }
                 Integrator::EulerTrapezoid => {
                     let before = qd;
-                    qd += self.euler_accel(&q, &qd, tau, h)? * h;
+                    qd += self.accel(&q, &qd, tau, h)? * h;
                     q += (before + qd) * (0.5 * h);
                 }
                 Integrator::Rk4 => {
-                    let k1v = self.accel(&q, &qd, tau)?;
+                    let k1v = self.accel(&q, &qd, tau, 0.0)?;
                     let k1q = qd;
                     let k2q = qd + k1v * (0.5 * h);
-                    let k2v = self.accel(&(q + k1q * (0.5 * h)), &k2q, tau)?;
+                    let k2v = self.accel(&(q + k1q * (0.5 * h)), &k2q, tau, 0.0)?;
                     let k3q = qd + k2v * (0.5 * h);
-                    let k3v = self.accel(&(q + k2q * (0.5 * h)), &k3q, tau)?;
+                    let k3v = self.accel(&(q + k2q * (0.5 * h)), &k3q, tau, 0.0)?;
                     let k4q = qd + k3v * h;
-                    let k4v = self.accel(&(q + k3q * h), &k4q, tau)?;
+                    let k4v = self.accel(&(q + k3q * h), &k4q, tau, 0.0)?;
                     q += (k1q + k2q * 2.0 + k3q * 2.0 + k4q) * (h / 6.0);
                     qd += (k1v + k2v * 2.0 + k3v * 2.0 + k4v) * (h / 6.0);
                 }
