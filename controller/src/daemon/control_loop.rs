@@ -31,6 +31,10 @@ pub const TAKE_OVER_TIMEOUT_S: f64 = 1.0;
 /// be trusted [ns].
 pub const FUTURE_TOLERANCE_NS: u64 = 1_000_000;
 
+/// How long the controller keeps its ports open after its final command at most [ns]: see
+/// [`Loop::await_delivery`].
+pub const DELIVERY_WAIT_NS: u64 = 100_000_000;
+
 /// A joint further than this outside its position limits is implausible [rad or m]: 100 rad
 /// is 16 turns, no arm's reading. Not smaller because a simulator without joint stops lets
 /// a redundant arm drift a few turns in its null space (the 20 s Baxter run through ROS
@@ -646,6 +650,33 @@ impl<'a, const N: usize> Loop<'a, N> {
         cmd.timestamp_ns = monotonic_ns();
         self.ports.send_command(&cmd)?;
         self.publish_telemetry(monotonic_ns(), None)
+    }
+
+    /// Keeps the ports open after the final command until the plant has published two
+    /// states since it went out, for at most [`DELIVERY_WAIT_NS`]: a plant whose loop
+    /// receives between the two has received it. Without this wait a controller that
+    /// faults on its first state could exit before the plant's subscriber connected to its
+    /// publisher, and iceoryx2 drops the samples of a publisher gone by then.
+    ///
+    /// # Errors
+    /// [`PortError`].
+    pub fn await_delivery(&self) -> Result<(), PortError> {
+        let end = monotonic_ns().saturating_add(DELIVERY_WAIT_NS);
+        let queued = self.ports.newest_state()?.map_or(0, |s| s.sequence);
+        let since = queued.max(self.last_state_sequence);
+        loop {
+            let left = end.saturating_sub(monotonic_ns());
+            if left == 0 {
+                return Ok(());
+            }
+            self.ports
+                .wait_state_events(core::time::Duration::from_nanos(left))?;
+            if let Some(s) = self.ports.newest_state()?
+                && s.sequence >= since.saturating_add(2)
+            {
+                return Ok(());
+            }
+        }
     }
 
     /// Seconds since the loop started.

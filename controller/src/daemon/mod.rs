@@ -354,8 +354,12 @@ fn control_thread<const N: usize>(
     // overwrite that answer (the torque topic keeps only the newest sample).
     let lockstep_done = reason == Stop::Duration && cfg.timing == Timing::Lockstep;
     let mode: Mode = reason.final_mode();
-    if !lockstep_done && let Err(e) = control.send_final(mode) {
-        warn!("could not send the final {mode:?} command: {e}");
+    if !lockstep_done {
+        if let Err(e) = control.send_final(mode) {
+            warn!("could not send the final {mode:?} command: {e}");
+        } else if let Err(e) = control.await_delivery() {
+            warn!("could not wait for the plant after the final command: {e}");
+        }
     }
     let (ticks, overruns, faults) = control.counters();
     let freshness = control.freshness();
