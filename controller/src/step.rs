@@ -122,7 +122,7 @@ impl<const N: usize> Controller<N> {
 
         let terms = self.chain.terms(&state.q, &state.qd);
         let tip = TipMotion {
-            pose: terms.kinematics.pose,
+            pose: terms.kinematics.pose(),
             twist: terms.twist,
         };
         if !(udq::is_finite(&tip.pose) && tip.twist.is_finite()) {

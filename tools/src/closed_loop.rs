@@ -282,7 +282,7 @@ pub fn drive<const N: usize>(
         let truth = *arm.truth();
         let kin = controller.chain().kinematics(&truth.q);
         let tip = TipMotion {
-            pose: kin.pose,
+            pose: kin.pose(),
             twist: kin.twist(&truth.qd),
         };
         // Recorded as the true tip and state, against the command's reference.

@@ -3,12 +3,14 @@
 //!
 //! Frames: the base frame B is fixed; body i's frame is joint i's frame, which moves
 //! with the body (at qᵢ = 0 it sits at `Joint::origin` in the previous body's frame);
-//! the tip frame E is fixed in body N. Every derived quantity is in B.
+//! the tip frame E is fixed in body N. Body i's *axis frame* is its frame turned so that
+//! joint i's axis is the z axis (the same frame when the URDF axis is z, as on Baxter
+//! and the Panda); [`Chain::kinematics`] composes those. Every derived quantity is in B.
 
 use crate::inertia::RigidBody;
 use crate::screw::Motion;
 use crate::udq::Pose;
-use nalgebra::{Isometry3, Vector3};
+use nalgebra::{Isometry3, Matrix3, UnitQuaternion, Vector3};
 
 /// What a joint does along or about its axis.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -76,6 +78,30 @@ pub enum ModelError {
     BadTip,
 }
 
+/// The pose of a frame in another as a rotation matrix and an origin.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Frame {
+    /// Rotation from the frame's axes to the other's.
+    pub rotation: Matrix3<f64>,
+    /// The frame's origin in the other [m].
+    pub origin: Vector3<f64>,
+}
+
+impl Frame {
+    /// The frame that is the other.
+    pub const IDENTITY: Self = Self {
+        rotation: Matrix3::new(1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0),
+        origin: Vector3::new(0.0, 0.0, 0.0),
+    };
+
+    fn from_isometry(iso: &Isometry3<f64>) -> Self {
+        Self {
+            rotation: iso.rotation.to_rotation_matrix().into_inner(),
+            origin: iso.translation.vector,
+        }
+    }
+}
+
 /// A serial chain of `N` joints with everything the kinematics and dynamics need.
 #[derive(Clone, Debug)]
 pub struct Chain<const N: usize> {
@@ -85,7 +111,9 @@ pub struct Chain<const N: usize> {
     gravity: Vector3<f64>,
     screws0: [Motion; N],
     tip0: Pose,
-    bodies0: [RigidBody; N],
+    axis_frames0: [Frame; N],
+    axis_bodies: [RigidBody; N],
+    axis_tip: Frame,
 }
 
 /// Standard gravity along −z of the base frame [m/s²].
@@ -129,15 +157,20 @@ impl<const N: usize> Chain<N> {
             gravity: STANDARD_GRAVITY,
             screws0: [Motion::ZERO; N],
             tip0: Pose::identity(),
-            bodies0: [RigidBody::ZERO; N],
+            axis_frames0: [Frame::IDENTITY; N],
+            axis_bodies: [RigidBody::ZERO; N],
+            axis_tip: Frame::IDENTITY,
         };
         chain.derive_zero_configuration();
         Ok(chain)
     }
 
-    /// The zero-configuration screws ŝᵢ₀, tip pose x_c0 and body inertias, in B.
+    /// The zero-configuration screws ŝᵢ₀ and tip pose x_c0 in B; the axis frames at
+    /// q = 0, each in the one before, and the bodies and the tip in them.
     fn derive_zero_configuration(&mut self) {
         let mut frame = Isometry3::identity();
+        // The turn of the previous body's axis frame in its frame.
+        let mut turn = UnitQuaternion::identity();
         for i in 0..N {
             let j = &self.joints[i];
             frame *= j.origin;
@@ -146,9 +179,21 @@ impl<const N: usize> Chain<N> {
                 JointKind::Revolute => Motion::new(axis, frame.translation.vector.cross(&axis)),
                 JointKind::Prismatic => Motion::new(Vector3::zeros(), axis),
             };
-            self.bodies0[i] = self.bodies[i].transformed(&frame);
+            let axis_turn = z_to(&j.axis);
+            let local = Isometry3::from_parts(Default::default(), turn.inverse())
+                * j.origin
+                * Isometry3::from_parts(Default::default(), axis_turn);
+            self.axis_frames0[i] = Frame::from_isometry(&local);
+            self.axis_bodies[i] = self.bodies[i].transformed(&Isometry3::from_parts(
+                Default::default(),
+                axis_turn.inverse(),
+            ));
+            turn = axis_turn;
         }
         self.tip0 = Pose::from_isometry(&(frame * self.tip));
+        self.axis_tip = Frame::from_isometry(
+            &(Isometry3::from_parts(Default::default(), turn.inverse()) * self.tip),
+        );
     }
 
     /// The same chain under another gravity vector (base frame, m/s²).
@@ -207,11 +252,36 @@ impl<const N: usize> Chain<N> {
         &self.tip0
     }
 
-    /// Bodies at the zero configuration, in B.
+    /// Each body's axis frame at q = 0 in the previous body's axis frame (in B for body 1):
+    /// what [`Chain::kinematics`] composes, turning each about its z axis by qᵢ (or
+    /// shifting it along z).
     #[must_use]
-    pub fn bodies0(&self) -> &[RigidBody; N] {
-        &self.bodies0
+    pub fn axis_frames0(&self) -> &[Frame; N] {
+        &self.axis_frames0
     }
+
+    /// The bodies, each in its axis frame.
+    #[must_use]
+    pub fn axis_bodies(&self) -> &[RigidBody; N] {
+        &self.axis_bodies
+    }
+
+    /// Pose of the tip frame in body N's axis frame.
+    #[must_use]
+    pub fn axis_tip(&self) -> &Frame {
+        &self.axis_tip
+    }
+}
+
+/// The rotation that turns z onto the unit vector `axis` (none for z itself).
+fn z_to(axis: &Vector3<f64>) -> UnitQuaternion<f64> {
+    if *axis == Vector3::z() {
+        return UnitQuaternion::identity();
+    }
+    UnitQuaternion::rotation_between(&Vector3::z(), axis).unwrap_or_else(|| {
+        // −z: half a turn about x.
+        UnitQuaternion::from_axis_angle(&Vector3::x_axis(), core::f64::consts::PI)
+    })
 }
 
 fn iso_is_finite(iso: &Isometry3<f64>) -> bool {

@@ -33,9 +33,8 @@ impl<const N: usize> Chain<N> {
     pub fn dynamics<'a>(&self, kin: &'a Kinematics<N>) -> Dynamics<'a, N> {
         let mut inertias = [SpatialInertia::ZERO; N];
         for (i, inertia) in inertias.iter_mut().enumerate() {
-            let d = &kin.displacements[i];
-            let r = d.rotation().to_rotation_matrix().into_inner();
-            *inertia = self.bodies0()[i].displaced(&r, &crate::udq::position(d));
+            let f = &kin.frames[i];
+            *inertia = self.axis_bodies()[i].displaced(&f.rotation, &f.origin);
         }
         Dynamics {
             kin,
@@ -63,12 +62,12 @@ impl<const N: usize> Dynamics<'_, N> {
         for j in (0..N).rev() {
             composite += self.inertias[j];
             let f = composite.mul(&s[j]);
-            for i in 0..=j {
-                let hij = s[i].dot(&f);
-                h[(i, j)] = hij;
-                h[(j, i)] = hij;
+            // Column j down to the diagonal; the lower triangle is its mirror.
+            for (hij, si) in h.column_mut(j).iter_mut().zip(&s[..=j]) {
+                *hij = si.dot(&f);
             }
         }
+        h.fill_lower_triangle_with_upper_triangle();
         h
     }
 

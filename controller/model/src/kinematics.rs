@@ -2,21 +2,33 @@
 //! screw displacements, the screw Jacobian and its time derivative, and the tip-point
 //! Jacobian. Everything is in the base frame B; screw quantities use B's origin as
 //! reference point, tip-point quantities use the tip frame's origin.
+//!
+//! [`Chain::forward_kinematics`] is eq 18 as it stands, a product of unit dual
+//! quaternions. [`Chain::kinematics`], which the control law and the dynamics step on,
+//! evaluates the same chain by composing the bodies' axis frames as rotation matrices:
+//! joint i's screw (eq 20) is the z axis of its axis frame through that frame's origin,
+//! ŝᵢ = (zᵢ, pᵢ × zᵢ), and the dynamics needs each body's rotation matrix anyway. Turning
+//! a frame about its own z axis mixes two columns, where a dual-quaternion product and a
+//! screw's adjoint take about twice the arithmetic. `tests/kinematics.rs` holds the
+//! screws, poses and tip pose to eq 18-21 in dual quaternions.
 
-use crate::chain::{Chain, JointKind};
+use crate::chain::{Chain, Frame, JointKind};
 use crate::screw::Motion;
-use crate::udq::{self, Pose};
-use nalgebra::{DualQuaternion, Quaternion, SMatrix, SVector, Vector3};
+use crate::udq::Pose;
+use nalgebra::{
+    DualQuaternion, Isometry3, Matrix3, Quaternion, Rotation3, SMatrix, SVector, Translation3,
+    UnitQuaternion, Vector3,
+};
 
 /// The kinematic state of a chain at joint positions q.
 #[derive(Clone, Copy, Debug)]
 pub struct Kinematics<const N: usize> {
     /// Joint screws ŝᵢ = Ad(δ₁⋯δᵢ₋₁)·ŝᵢ₀ at q (eq 20): the columns of the screw Jacobian.
     pub screws: [Motion; N],
-    /// Displacement of body i from its zero-configuration pose, δ₁⋯δᵢ (eq 21).
-    pub displacements: [Pose; N],
-    /// Tip pose x_c = δ₁⋯δₙ·x_c0 (eq 18).
-    pub pose: Pose,
+    /// Pose in B of each body's axis frame ([`Chain::axis_bodies`] are given in them).
+    pub frames: [Frame; N],
+    /// Pose of the tip frame E in B; [`Kinematics::pose`] gives it as x_c (eq 18).
+    pub tip: Frame,
 }
 
 /// The screw displacement δ = exp(q/2·ŝ₀) of a joint with unit zero-configuration screw ŝ₀.
@@ -38,6 +50,17 @@ fn displacement(kind: JointKind, s0: &Motion, q: f64) -> Pose {
     Pose::new_unchecked(DualQuaternion::from_real_and_dual(real, dual))
 }
 
+/// `r` turned by `q` about its own z axis: r·Rz(q).
+#[inline]
+fn turn_about_z(r: &mut Matrix3<f64>, q: f64) {
+    let (s, c) = libm::sincos(q);
+    for row in 0..3 {
+        let (x, y) = (r[(row, 0)], r[(row, 1)]);
+        r[(row, 0)] = c * x + s * y;
+        r[(row, 1)] = c * y - s * x;
+    }
+}
+
 impl<const N: usize> Chain<N> {
     /// Tip pose x_c in B at joint positions q (eq 18).
     #[must_use]
@@ -49,31 +72,60 @@ impl<const N: usize> Chain<N> {
         x * self.tip0()
     }
 
-    /// Joint screws, body displacements and tip pose at joint positions q.
+    /// Joint screws, body axis frames and tip pose at joint positions q.
     #[must_use]
     pub fn kinematics(&self, q: &SVector<f64, N>) -> Kinematics<N> {
-        // Filled in place: the result is large (N screws and N poses), so no copies.
+        // Filled in place: the result is large (N screws and N frames), so no copies.
         let mut k = Kinematics {
             screws: [Motion::ZERO; N],
-            displacements: [Pose::identity(); N],
-            pose: Pose::identity(),
+            frames: [Frame::IDENTITY; N],
+            tip: Frame::IDENTITY,
         };
-        let mut x = Pose::identity();
+        let (mut r, mut p) = (Matrix3::identity(), Vector3::zeros());
         for i in 0..N {
-            k.screws[i] = udq::adjoint(&x, &self.screws0()[i]);
-            x *= displacement(self.joints()[i].kind, &self.screws0()[i], q[i]);
-            k.displacements[i] = x;
+            let local = &self.axis_frames0()[i];
+            p += r * local.origin;
+            r *= local.rotation;
+            let z = Vector3::new(r[(0, 2)], r[(1, 2)], r[(2, 2)]);
+            match self.joints()[i].kind {
+                JointKind::Revolute => {
+                    k.screws[i] = Motion::new(z, p.cross(&z));
+                    turn_about_z(&mut r, q[i]);
+                }
+                JointKind::Prismatic => {
+                    k.screws[i] = Motion::new(Vector3::zeros(), z);
+                    p += z * q[i];
+                }
+            }
+            k.frames[i] = Frame {
+                rotation: r,
+                origin: p,
+            };
         }
-        k.pose = x * self.tip0();
+        let tip = self.axis_tip();
+        k.tip = Frame {
+            rotation: r * tip.rotation,
+            origin: p + r * tip.origin,
+        };
         k
     }
 }
 
 impl<const N: usize> Kinematics<N> {
+    /// Tip pose x_c = δ₁⋯δₙ·x_c0 (eq 18) as a unit dual quaternion.
+    #[must_use]
+    pub fn pose(&self) -> Pose {
+        let rotation = Rotation3::from_matrix_unchecked(self.tip.rotation);
+        Pose::from_isometry(&Isometry3::from_parts(
+            Translation3::from(self.tip.origin),
+            UnitQuaternion::from_rotation_matrix(&rotation),
+        ))
+    }
+
     /// Tip position in B [m].
     #[must_use]
     pub fn position(&self) -> Vector3<f64> {
-        udq::position(&self.pose)
+        self.tip.origin
     }
 
     /// Screw Jacobian (eq 19), 6×N, rows [ω; v₀]: the tip's screw velocity is J·q̇.

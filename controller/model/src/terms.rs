@@ -8,7 +8,7 @@ use nalgebra::{SMatrix, SVector};
 /// The model evaluated at (q, q̇): kinematics in the base frame B, dynamics in joint space.
 #[derive(Clone, Copy, Debug)]
 pub struct ModelTerms<const N: usize> {
-    /// Screws, body displacements and tip pose at q.
+    /// Screws, body axis frames and tip pose at q.
     pub kinematics: Kinematics<N>,
     /// Screw Jacobian J (eq 19), rows [ω; v₀].
     pub jacobian: SMatrix<f64, 6, N>,

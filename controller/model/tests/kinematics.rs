@@ -19,8 +19,77 @@ fn fd_twist(minus: &udq::Pose, plus: &udq::Pose, x: &udq::Pose) -> Motion {
     } else {
         p
     };
+    let x = x.into_inner();
+    let x = if m.real.coords.dot(&x.real.coords) < 0.0 {
+        -x
+    } else {
+        x
+    };
     let xdot = (p - m) * (0.5 / H);
-    udq::vector_parts(&(xdot * x.conjugate().into_inner() * 2.0))
+    udq::vector_parts(&(xdot * x.conjugate() * 2.0))
+}
+
+/// The screws, axis frames and tip pose of `kin` are those of eq 18-21 evaluated in unit
+/// dual quaternions: ŝᵢ = Ad(δ₁⋯δᵢ₋₁)·ŝᵢ₀, body i's axis frame δ₁⋯δᵢ times its pose at
+/// q = 0, x_c = δ₁⋯δₙ·x_c0 (the same pose, whichever sign).
+fn by_dual_quaternions<const N: usize>(
+    chain: &Chain<N>,
+    q: &nalgebra::SVector<f64, N>,
+    kin: &model::kinematics::Kinematics<N>,
+) {
+    let pose = |f: &model::chain::Frame| {
+        udq::Pose::from_isometry(&nalgebra::Isometry3::from_parts(
+            f.origin.into(),
+            nalgebra::UnitQuaternion::from_matrix(&f.rotation),
+        ))
+    };
+    let same = |a: &udq::Pose, b: &udq::Pose| {
+        let (a, b) = (
+            udq::canonical(a).into_inner(),
+            udq::canonical(b).into_inner(),
+        );
+        (a.real.coords - b.real.coords)
+            .amax()
+            .max((a.dual.coords - b.dual.coords).amax())
+    };
+    let (mut x, mut frame0) = (udq::Pose::identity(), udq::Pose::identity());
+    for i in 0..N {
+        let s = udq::adjoint(&x, &chain.screws0()[i]);
+        assert!(
+            (s.to_vector() - kin.screws[i].to_vector()).amax() < 1e-14,
+            "screw {i}: {s:?} against {:?}",
+            kin.screws[i]
+        );
+        let zero = pose(&chain.axis_frames0()[i]);
+        frame0 *= zero;
+        // δᵢ = exp(qᵢ/2·ŝᵢ₀): the joint's move, in B, at q = 0.
+        let s0 = chain.screws0()[i];
+        let delta = match chain.joints()[i].kind {
+            model::JointKind::Revolute => {
+                let (sn, c) = (0.5 * q[i]).sin_cos();
+                udq::Pose::new_unchecked(nalgebra::DualQuaternion::from_real_and_dual(
+                    nalgebra::Quaternion::from_parts(c, s0.ang * sn),
+                    nalgebra::Quaternion::from_parts(0.0, s0.lin * sn),
+                ))
+            }
+            model::JointKind::Prismatic => {
+                udq::Pose::new_unchecked(nalgebra::DualQuaternion::from_real_and_dual(
+                    nalgebra::Quaternion::identity(),
+                    nalgebra::Quaternion::from_parts(0.0, s0.lin * (0.5 * q[i])),
+                ))
+            }
+        };
+        x *= delta;
+        let d = same(&(x * frame0), &pose(&kin.frames[i]));
+        assert!(d < 1e-14, "axis frame {i} off by {d}");
+    }
+    let fk = chain.forward_kinematics(q);
+    assert!(
+        same(&fk, &kin.pose()) < 1e-14,
+        "{fk:?} against {:?}",
+        kin.pose()
+    );
+    assert!(same(&(x * *chain.tip0()), &fk) < 1e-15);
 }
 
 fn check<const N: usize>(chain: &Chain<N>, seed: u64) {
@@ -29,19 +98,14 @@ fn check<const N: usize>(chain: &Chain<N>, seed: u64) {
         let q = vector::<N>(&mut seed, 1.5);
         let qd = vector::<N>(&mut seed, 1.0);
         let kin = chain.kinematics(&q);
-        assert!(
-            (chain.forward_kinematics(&q).into_inner() - kin.pose.into_inner())
-                .real
-                .norm()
-                < 1e-15
-        );
+        by_dual_quaternions(chain, &q, &kin);
 
         // J·q̇ is the screw velocity of the tip.
         let (minus, plus) = (
             chain.kinematics(&(q - qd * H)),
             chain.kinematics(&(q + qd * H)),
         );
-        let fd = fd_twist(&minus.pose, &plus.pose, &kin.pose);
+        let fd = fd_twist(&minus.pose(), &plus.pose(), &kin.pose());
         let jqd = kin.twist(&qd);
         assert!(
             (fd.to_vector() - jqd.to_vector()).norm() < 1e-8,

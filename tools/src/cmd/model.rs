@@ -266,7 +266,7 @@ fn state_out<const N: usize>(
     let kin = chain.kinematics(q);
     let dynamics = chain.dynamics(&kin);
     let bias = dynamics.bias_forces(qd);
-    let pose = udq::canonical(&kin.pose);
+    let pose = udq::canonical(&kin.pose());
     let p = kin.position();
     let r = pose.rotation();
     StateOut {
