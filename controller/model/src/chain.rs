@@ -94,6 +94,12 @@ impl Frame {
         origin: Vector3::new(0.0, 0.0, 0.0),
     };
 
+    /// All zeros: a placeholder to be overwritten (its rotation is no rotation).
+    pub const ZERO: Self = Self {
+        rotation: Matrix3::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+        origin: Vector3::new(0.0, 0.0, 0.0),
+    };
+
     fn from_isometry(iso: &Isometry3<f64>) -> Self {
         Self {
             rotation: iso.rotation.to_rotation_matrix().into_inner(),

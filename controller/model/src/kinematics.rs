@@ -78,7 +78,7 @@ impl<const N: usize> Chain<N> {
         // Filled in place: the result is large (N screws and N frames), so no copies.
         let mut k = Kinematics {
             screws: [Motion::ZERO; N],
-            frames: [Frame::IDENTITY; N],
+            frames: [Frame::ZERO; N],
             tip: Frame::IDENTITY,
         };
         let (mut r, mut p) = (Matrix3::identity(), Vector3::zeros());
