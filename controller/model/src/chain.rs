@@ -327,8 +327,29 @@ macro_rules! with_dof {
 
 #[cfg(test)]
 mod tests {
+    use nalgebra::Vector3;
+
     fn dof<const N: usize>() -> usize {
         N
+    }
+
+    #[test]
+    fn an_axis_frame_turns_z_onto_the_joint_axis() {
+        for axis in [
+            Vector3::z(),
+            -Vector3::z(),
+            Vector3::x(),
+            -Vector3::y(),
+            Vector3::new(0.6, 0.0, 0.8),
+            Vector3::new(-0.36, 0.48, -0.8),
+        ] {
+            let turned = super::z_to(&axis) * Vector3::z();
+            assert!((turned - axis).amax() < 1e-15, "{axis:?} → {turned:?}");
+        }
+        assert_eq!(
+            super::z_to(&Vector3::z()),
+            nalgebra::UnitQuaternion::identity()
+        );
     }
 
     #[test]
