@@ -247,16 +247,31 @@ fn lying_plant(
     from: u64,
     lie: impl Fn(&mut JointState),
 ) -> (Option<i32>, String, Vec<Mode>) {
+    lying_plant_reading_every(test, from, lie, 1)
+}
+
+/// [`lying_plant`], reading the commands only every `every`-th state (and once more after
+/// the controller exited); above 1, its command subscriber connects to the controller's
+/// publisher only when it reads.
+fn lying_plant_reading_every(
+    test: &str,
+    from: u64,
+    lie: impl Fn(&mut JointState),
+    every: u64,
+) -> (Option<i32>, String, Vec<Mode>) {
     let dir = scratch(test);
     let s = model::scenario::Scenario::load(&paper()).unwrap();
     let mut fake = FakePlant::new(test, &paper_description());
     fake.state.q[..7].copy_from_slice(&s.initial.q);
     fake.state.status = StatusFlags::SAFE_STATE | StatusFlags::SAFE_HOLD | StatusFlags::SIMULATED;
+    fake.connect_on_send = every == 1;
     let mut c = paper_controller(&prefix(test), &dir, &["--duration", "5"]);
     let (mut modes, mut k) = (Vec::new(), 0);
     let end = Instant::now() + Duration::from_secs(20);
     while c.try_wait().is_none() && Instant::now() < end {
-        modes.extend(fake.follow_claims().iter().filter_map(|c| c.mode().ok()));
+        if k % every == 0 {
+            modes.extend(fake.follow_claims().iter().filter_map(|c| c.mode().ok()));
+        }
         k += 1;
         if k >= from {
             fake.send(&lie);
@@ -344,6 +359,20 @@ fn another_instance_or_joint_count_ends_the_run_with_its_status() {
         "plant mismatch",
         3,
     );
+}
+
+/// RUNTIME.md, section 7: the final command reaches a plant that reads commands (and so
+/// connects to a new controller's publisher) only every 40 ms, even from a controller that
+/// faults on its first state: iceoryx2 drops the samples of a publisher gone before the
+/// subscriber connected, so the controller waits (up to 100 ms) for a sign of receipt.
+/// Without that wait this plant saw no command in 8 runs of 8.
+#[test]
+fn a_plant_reading_seldom_still_gets_the_safe_stop_of_a_controller_faulting_at_once() {
+    let _one = one_at_a_time();
+    let (code, log, modes) =
+        lying_plant_reading_every("slow_reader", 1, |s| s.timestamp_ns += 3_600_000_000_000, 8);
+    assert_eq!(code, Some(5), "{log}");
+    assert_eq!(modes.last(), Some(&Mode::SafeStop), "{log}");
 }
 
 /// Finding 3: a state stamped an hour ahead used to block the controller (no command,

@@ -10,7 +10,7 @@
 use crate::inertia::RigidBody;
 use crate::screw::Motion;
 use crate::udq::Pose;
-use nalgebra::{Isometry3, Matrix3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Matrix3, Quaternion, UnitQuaternion, Vector3};
 
 /// What a joint does along or about its axis.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -94,7 +94,7 @@ impl Frame {
         origin: Vector3::new(0.0, 0.0, 0.0),
     };
 
-    /// All zeros: a placeholder to be overwritten (its rotation is no rotation).
+    /// All zeros: a placeholder to be overwritten (its rotation is not a rotation).
     pub const ZERO: Self = Self {
         rotation: Matrix3::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
         origin: Vector3::new(0.0, 0.0, 0.0),
@@ -279,15 +279,19 @@ impl<const N: usize> Chain<N> {
     }
 }
 
-/// The rotation that turns z onto the unit vector `axis` (none for z itself).
+/// The rotation that turns z onto the unit vector `axis`: the half-way quaternion
+/// (1 + z·a, z × a), normalised, which is exact near z (none for z itself); an axis below
+/// the xy plane is first turned up by half a turn about x.
 fn z_to(axis: &Vector3<f64>) -> UnitQuaternion<f64> {
-    if *axis == Vector3::z() {
-        return UnitQuaternion::identity();
-    }
-    UnitQuaternion::rotation_between(&Vector3::z(), axis).unwrap_or_else(|| {
-        // −z: half a turn about x.
+    let half_way = |a: &Vector3<f64>| {
+        UnitQuaternion::new_normalize(Quaternion::new(1.0 + a.z, -a.y, a.x, 0.0))
+    };
+    if axis.z >= 0.0 {
+        half_way(axis)
+    } else {
         UnitQuaternion::from_axis_angle(&Vector3::x_axis(), core::f64::consts::PI)
-    })
+            * half_way(&Vector3::new(axis.x, -axis.y, -axis.z))
+    }
 }
 
 fn iso_is_finite(iso: &Isometry3<f64>) -> bool {
@@ -342,6 +346,8 @@ mod tests {
             -Vector3::y(),
             Vector3::new(0.6, 0.0, 0.8),
             Vector3::new(-0.36, 0.48, -0.8),
+            Vector3::new(1e-7, 0.0, 1.0).normalize(),
+            Vector3::new(0.0, -1e-7, -1.0).normalize(),
         ] {
             let turned = super::z_to(&axis) * Vector3::z();
             assert!((turned - axis).amax() < 1e-15, "{axis:?} → {turned:?}");

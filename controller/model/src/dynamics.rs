@@ -1,7 +1,8 @@
 //! Rigid-body dynamics of the chain (eq 1): the joint-space inertia matrix H(q) by the
 //! composite-rigid-body algorithm, and C(q,q̇)·q̇, G(q) and τ(q,q̇,q̈) by recursive
 //! Newton-Euler. Both run in the base frame B (reference point B's origin), on the
-//! joint screws of [`Kinematics`], so no per-link frame transforms are needed.
+//! joint screws of [`Kinematics`]: each body's inertia is brought into B once, by its
+//! axis frame, and nothing else is transformed between frames.
 
 use crate::chain::Chain;
 use crate::inertia::SpatialInertia;

@@ -1,6 +1,6 @@
-//! Screw-based kinematics (eq 18-21, 38): forward kinematics by products of joint
-//! screw displacements, the screw Jacobian and its time derivative, and the tip-point
-//! Jacobian. Everything is in the base frame B; screw quantities use B's origin as
+//! Screw-based kinematics (eq 18-21, 38): forward kinematics (eq 18, a product of joint
+//! screw displacements), the joint screws, the screw Jacobian and its time derivative, and
+//! the tip-point Jacobian. Everything is in the base frame B; screw quantities use B's origin as
 //! reference point, tip-point quantities use the tip frame's origin.
 //!
 //! [`Chain::forward_kinematics`] is eq 18 as it stands, a product of unit dual

@@ -32,7 +32,7 @@ pub const TAKE_OVER_TIMEOUT_S: f64 = 1.0;
 pub const FUTURE_TOLERANCE_NS: u64 = 1_000_000;
 
 /// How long the controller keeps its ports open after its final command at most [ns]: see
-/// [`Loop::await_delivery`].
+/// [`Loop::await_delivery`]. Long enough for any plant reading commands at 10 Hz or more.
 pub const DELIVERY_WAIT_NS: u64 = 100_000_000;
 
 /// A joint further than this outside its position limits is implausible [rad or m]: 100 rad
@@ -208,6 +208,8 @@ pub struct Loop<'a, const N: usize> {
     last_state_sequence: u64,
     /// The fault bits of the newest state ([`wire::JointState::faults`]).
     plant_faults: u32,
+    /// The newest state's count of commands the plant ignored as not its session's.
+    plant_foreign_commands: u64,
     telemetry_period_ns: u64,
     next_telemetry_ns: u64,
     telemetry: Telemetry,
@@ -281,6 +283,7 @@ impl<'a, const N: usize> Loop<'a, N> {
             session: 0,
             last_state_sequence: 0,
             plant_faults: 0,
+            plant_foreign_commands: 0,
             telemetry_period_ns: (1e9 / cfg.telemetry_hz) as u64,
             next_telemetry_ns: start_ns,
             telemetry,
@@ -365,6 +368,7 @@ impl<'a, const N: usize> Loop<'a, N> {
             }));
         }
         self.last_state_sequence = state.sequence;
+        self.plant_foreign_commands = state.foreign_commands;
         // Both processes share CLOCK_MONOTONIC: a state stamped later than its receipt
         // (beyond the publish/receive race) comes from a clock that cannot be trusted.
         if state.timestamp_ns > now.saturating_add(FUTURE_TOLERANCE_NS) {
@@ -652,30 +656,31 @@ impl<'a, const N: usize> Loop<'a, N> {
         self.publish_telemetry(monotonic_ns(), None)
     }
 
-    /// Keeps the ports open after the final command until the plant has published two
-    /// states since it went out, for at most [`DELIVERY_WAIT_NS`]: a plant whose loop
-    /// receives between the two has received it. Without this wait a controller that
-    /// faults on its first state could exit before the plant's subscriber connected to its
-    /// publisher, and iceoryx2 drops the samples of a publisher gone by then.
+    /// Keeps the ports open after the final command until a state shows that the plant
+    /// received it (it applied it, `last_command_sequence`, or ignored it as not its
+    /// session's, `foreign_commands` grew), for at most [`DELIVERY_WAIT_NS`]. Without this
+    /// wait a controller that faults on its first state could exit before the plant's
+    /// subscriber connected to its publisher, and iceoryx2 drops the samples of a
+    /// publisher gone by then.
     ///
     /// # Errors
     /// [`PortError`].
     pub fn await_delivery(&self) -> Result<(), PortError> {
         let end = monotonic_ns().saturating_add(DELIVERY_WAIT_NS);
-        let queued = self.ports.newest_state()?.map_or(0, |s| s.sequence);
-        let since = queued.max(self.last_state_sequence);
+        let sent = self.command_sequence;
         loop {
+            if let Some(s) = self.ports.newest_state()?
+                && (s.last_command_sequence >= sent
+                    || s.foreign_commands > self.plant_foreign_commands)
+            {
+                return Ok(());
+            }
             let left = end.saturating_sub(monotonic_ns());
             if left == 0 {
                 return Ok(());
             }
             self.ports
                 .wait_state_events(core::time::Duration::from_nanos(left))?;
-            if let Some(s) = self.ports.newest_state()?
-                && s.sequence >= since.saturating_add(2)
-            {
-                return Ok(());
-            }
         }
     }
 

@@ -354,10 +354,14 @@ fn control_thread<const N: usize>(
     // overwrite that answer (the torque topic keeps only the newest sample).
     let lockstep_done = reason == Stop::Duration && cfg.timing == Timing::Lockstep;
     let mode: Mode = reason.final_mode();
+    let uptime_s = control.uptime();
     if !lockstep_done {
         if let Err(e) = control.send_final(mode) {
             warn!("could not send the final {mode:?} command: {e}");
-        } else if let Err(e) = control.await_delivery() {
+        }
+        // A plant gone or replaced cannot show that it received the command.
+        let plant_there = !matches!(reason, Stop::PlantLost(_) | Stop::PlantRestarted { .. });
+        if plant_there && let Err(e) = control.await_delivery() {
             warn!("could not wait for the plant after the final command: {e}");
         }
     }
@@ -379,7 +383,7 @@ fn control_thread<const N: usize>(
         faults,
         freshness,
         rate_hz: 1.0 / period,
-        uptime_s: control.uptime(),
+        uptime_s,
         tracking: control.tracking.summary(),
         latency: Metric::ALL.map(percentiles),
         stop: reason,

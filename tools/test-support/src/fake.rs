@@ -141,6 +141,10 @@ pub struct FakePlant {
     /// The next state sent: [`send`](Self::send) fills `sequence`, `timestamp_ns` and
     /// `plant_instance` first unless the test's edit overrides them.
     pub state: JointState,
+    /// Whether [`send`](Self::send) first updates every port's connections (the default),
+    /// or leaves the command subscriber to connect to a new controller when it next
+    /// receives, as iceoryx2 does by itself.
+    pub connect_on_send: bool,
 }
 
 impl FakePlant {
@@ -160,7 +164,11 @@ impl FakePlant {
         state.joint_count = description.joint_count;
         state.plant_instance = description.instance_id;
         state.session_offer = 0x5e55_1010;
-        Self { ports, state }
+        Self {
+            ports,
+            state,
+            connect_on_send: true,
+        }
     }
 
     /// Sends [`state`](Self::state) with the next sequence and a fresh timestamp, after
@@ -172,7 +180,9 @@ impl FakePlant {
         self.state.sequence += 1;
         self.state.timestamp_ns = rt::monotonic_ns();
         edit(&mut self.state);
-        self.ports.connect().expect("connect");
+        if self.connect_on_send {
+            self.ports.connect().expect("connect");
+        }
         self.ports.send_state(&self.state).expect("send a state");
     }
 
