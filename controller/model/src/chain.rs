@@ -10,7 +10,7 @@
 use crate::inertia::RigidBody;
 use crate::screw::Motion;
 use crate::udq::Pose;
-use nalgebra::{Isometry3, Matrix3, Quaternion, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, IsometryMatrix3, Quaternion, UnitQuaternion, Vector3};
 
 /// What a joint does along or about its axis.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -78,36 +78,6 @@ pub enum ModelError {
     BadTip,
 }
 
-/// The pose of a frame in another as a rotation matrix and an origin.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Frame {
-    /// Rotation from the frame's axes to the other's.
-    pub rotation: Matrix3<f64>,
-    /// The frame's origin in the other [m].
-    pub origin: Vector3<f64>,
-}
-
-impl Frame {
-    /// The frame that is the other.
-    pub const IDENTITY: Self = Self {
-        rotation: Matrix3::new(1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0),
-        origin: Vector3::new(0.0, 0.0, 0.0),
-    };
-
-    /// All zeros: a placeholder to be overwritten (its rotation is not a rotation).
-    pub const ZERO: Self = Self {
-        rotation: Matrix3::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
-        origin: Vector3::new(0.0, 0.0, 0.0),
-    };
-
-    fn from_isometry(iso: &Isometry3<f64>) -> Self {
-        Self {
-            rotation: iso.rotation.to_rotation_matrix().into_inner(),
-            origin: iso.translation.vector,
-        }
-    }
-}
-
 /// A serial chain of `N` joints with everything the kinematics and dynamics need.
 #[derive(Clone, Debug)]
 pub struct Chain<const N: usize> {
@@ -117,9 +87,9 @@ pub struct Chain<const N: usize> {
     gravity: Vector3<f64>,
     screws0: [Motion; N],
     tip0: Pose,
-    axis_frames0: [Frame; N],
+    axis_frames0: [IsometryMatrix3<f64>; N],
     axis_bodies: [RigidBody; N],
-    axis_tip: Frame,
+    axis_tip: IsometryMatrix3<f64>,
 }
 
 /// Standard gravity along −z of the base frame [m/s²].
@@ -163,9 +133,9 @@ impl<const N: usize> Chain<N> {
             gravity: STANDARD_GRAVITY,
             screws0: [Motion::ZERO; N],
             tip0: Pose::identity(),
-            axis_frames0: [Frame::IDENTITY; N],
+            axis_frames0: [IsometryMatrix3::identity(); N],
             axis_bodies: [RigidBody::ZERO; N],
-            axis_tip: Frame::IDENTITY,
+            axis_tip: IsometryMatrix3::identity(),
         };
         chain.derive_zero_configuration();
         Ok(chain)
@@ -189,7 +159,7 @@ impl<const N: usize> Chain<N> {
             let local = Isometry3::from_parts(Default::default(), turn.inverse())
                 * j.origin
                 * Isometry3::from_parts(Default::default(), axis_turn);
-            self.axis_frames0[i] = Frame::from_isometry(&local);
+            self.axis_frames0[i] = as_matrices(&local);
             self.axis_bodies[i] = self.bodies[i].transformed(&Isometry3::from_parts(
                 Default::default(),
                 axis_turn.inverse(),
@@ -197,9 +167,8 @@ impl<const N: usize> Chain<N> {
             turn = axis_turn;
         }
         self.tip0 = Pose::from_isometry(&(frame * self.tip));
-        self.axis_tip = Frame::from_isometry(
-            &(Isometry3::from_parts(Default::default(), turn.inverse()) * self.tip),
-        );
+        self.axis_tip =
+            as_matrices(&(Isometry3::from_parts(Default::default(), turn.inverse()) * self.tip));
     }
 
     /// The same chain under another gravity vector (base frame, m/s²).
@@ -262,7 +231,7 @@ impl<const N: usize> Chain<N> {
     /// what [`Chain::kinematics`] composes, turning each about its z axis by qᵢ (or
     /// shifting it along z).
     #[must_use]
-    pub fn axis_frames0(&self) -> &[Frame; N] {
+    pub fn axis_frames0(&self) -> &[IsometryMatrix3<f64>; N] {
         &self.axis_frames0
     }
 
@@ -274,7 +243,7 @@ impl<const N: usize> Chain<N> {
 
     /// Pose of the tip frame in body N's axis frame.
     #[must_use]
-    pub fn axis_tip(&self) -> &Frame {
+    pub fn axis_tip(&self) -> &IsometryMatrix3<f64> {
         &self.axis_tip
     }
 }
@@ -292,6 +261,11 @@ fn z_to(axis: &Vector3<f64>) -> UnitQuaternion<f64> {
         UnitQuaternion::from_axis_angle(&Vector3::x_axis(), core::f64::consts::PI)
             * half_way(&Vector3::new(axis.x, -axis.y, -axis.z))
     }
+}
+
+/// The same pose with its rotation as a matrix.
+fn as_matrices(iso: &Isometry3<f64>) -> IsometryMatrix3<f64> {
+    IsometryMatrix3::from_parts(iso.translation, iso.rotation.to_rotation_matrix())
 }
 
 fn iso_is_finite(iso: &Isometry3<f64>) -> bool {

@@ -35,7 +35,7 @@ impl<const N: usize> Chain<N> {
         let mut inertias = [SpatialInertia::ZERO; N];
         for (i, inertia) in inertias.iter_mut().enumerate() {
             let f = &kin.frames[i];
-            *inertia = self.axis_bodies()[i].displaced(&f.rotation, &f.origin);
+            *inertia = self.axis_bodies()[i].displaced(f.rotation.matrix(), &f.translation.vector);
         }
         Dynamics {
             kin,

@@ -12,12 +12,12 @@
 //! screw's adjoint take about twice the arithmetic. `tests/kinematics.rs` holds the
 //! screws, poses and tip pose to eq 18-21 in dual quaternions.
 
-use crate::chain::{Chain, Frame, JointKind};
+use crate::chain::{Chain, JointKind};
 use crate::screw::Motion;
 use crate::udq::Pose;
 use nalgebra::{
-    DualQuaternion, Isometry3, Matrix3, Quaternion, Rotation3, SMatrix, SVector, Translation3,
-    UnitQuaternion, Vector3,
+    DualQuaternion, Isometry3, IsometryMatrix3, Matrix3, Quaternion, Rotation3, SMatrix, SVector,
+    Translation3, UnitQuaternion, Vector3,
 };
 
 /// The kinematic state of a chain at joint positions q.
@@ -26,9 +26,9 @@ pub struct Kinematics<const N: usize> {
     /// Joint screws ŝᵢ = Ad(δ₁⋯δᵢ₋₁)·ŝᵢ₀ at q (eq 20): the columns of the screw Jacobian.
     pub screws: [Motion; N],
     /// Pose in B of each body's axis frame ([`Chain::axis_bodies`] are given in them).
-    pub frames: [Frame; N],
+    pub frames: [IsometryMatrix3<f64>; N],
     /// Pose of the tip frame E in B; [`Kinematics::pose`] gives it as x_c (eq 18).
-    pub tip: Frame,
+    pub tip: IsometryMatrix3<f64>,
 }
 
 /// The screw displacement δ = exp(q/2·ŝ₀) of a joint with unit zero-configuration screw ŝ₀.
@@ -61,6 +61,13 @@ fn turn_about_z(r: &mut Matrix3<f64>, q: f64) {
     }
 }
 
+/// All zeros, the frames' starting value before the kinematics fill them in: zeroing
+/// takes fewer instructions than copying identities (its rotation is not a rotation).
+const UNFILLED: IsometryMatrix3<f64> = IsometryMatrix3::from_parts(
+    Translation3::new(0.0, 0.0, 0.0),
+    Rotation3::from_matrix_unchecked(Matrix3::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)),
+);
+
 impl<const N: usize> Chain<N> {
     /// Tip pose x_c in B at joint positions q (eq 18).
     #[must_use]
@@ -78,35 +85,28 @@ impl<const N: usize> Chain<N> {
         // Filled in place: the result is large (N screws and N frames), so no copies.
         let mut k = Kinematics {
             screws: [Motion::ZERO; N],
-            frames: [Frame::ZERO; N],
-            tip: Frame::IDENTITY,
+            frames: [UNFILLED; N],
+            tip: UNFILLED,
         };
-        let (mut r, mut p) = (Matrix3::identity(), Vector3::zeros());
+        let mut frame = IsometryMatrix3::identity();
         for i in 0..N {
-            let local = &self.axis_frames0()[i];
-            p += r * local.origin;
-            r *= local.rotation;
-            let z = Vector3::new(r[(0, 2)], r[(1, 2)], r[(2, 2)]);
+            frame *= self.axis_frames0()[i];
+            let z = frame.rotation.matrix().column(2).into_owned();
+            let p = &mut frame.translation.vector;
             match self.joints()[i].kind {
                 JointKind::Revolute => {
                     k.screws[i] = Motion::new(z, p.cross(&z));
-                    turn_about_z(&mut r, q[i]);
+                    // Turned about its own axis, the matrix stays a rotation.
+                    turn_about_z(frame.rotation.matrix_mut_unchecked(), q[i]);
                 }
                 JointKind::Prismatic => {
                     k.screws[i] = Motion::new(Vector3::zeros(), z);
-                    p += z * q[i];
+                    *p += z * q[i];
                 }
             }
-            k.frames[i] = Frame {
-                rotation: r,
-                origin: p,
-            };
+            k.frames[i] = frame;
         }
-        let tip = self.axis_tip();
-        k.tip = Frame {
-            rotation: r * tip.rotation,
-            origin: p + r * tip.origin,
-        };
+        k.tip = frame * self.axis_tip();
         k
     }
 }
@@ -115,17 +115,16 @@ impl<const N: usize> Kinematics<N> {
     /// Tip pose x_c = δ₁⋯δₙ·x_c0 (eq 18) as a unit dual quaternion.
     #[must_use]
     pub fn pose(&self) -> Pose {
-        let rotation = Rotation3::from_matrix_unchecked(self.tip.rotation);
         Pose::from_isometry(&Isometry3::from_parts(
-            Translation3::from(self.tip.origin),
-            UnitQuaternion::from_rotation_matrix(&rotation),
+            self.tip.translation,
+            UnitQuaternion::from_rotation_matrix(&self.tip.rotation),
         ))
     }
 
     /// Tip position in B [m].
     #[must_use]
     pub fn position(&self) -> Vector3<f64> {
-        self.tip.origin
+        self.tip.translation.vector
     }
 
     /// Screw Jacobian (eq 19), 6×N, rows [ω; v₀]: the tip's screw velocity is J·q̇.

@@ -37,10 +37,10 @@ fn by_dual_quaternions<const N: usize>(
     q: &nalgebra::SVector<f64, N>,
     kin: &model::kinematics::Kinematics<N>,
 ) {
-    let pose = |f: &model::chain::Frame| {
+    let pose = |f: &nalgebra::IsometryMatrix3<f64>| {
         udq::Pose::from_isometry(&nalgebra::Isometry3::from_parts(
-            f.origin.into(),
-            nalgebra::UnitQuaternion::from_matrix(&f.rotation),
+            f.translation,
+            nalgebra::UnitQuaternion::from_matrix(f.rotation.matrix()),
         ))
     };
     let same = |a: &udq::Pose, b: &udq::Pose| {
