@@ -18,6 +18,10 @@ pub enum IntegratorKind {
     /// Euler for the velocity (implicit in the joint losses), the trapezoidal rule for the
     /// position: the fast choice for throughput runs (`docs/performance.md`).
     EulerTrapezoid,
+    /// Newmark's linear-acceleration method, an Euler-trapezoid predictor and a corrector
+    /// along the linearly varying acceleration: two ABA calls a step, the fast choice on the
+    /// exact model (`docs/performance.md`).
+    LinearAcceleration,
 }
 
 /// `[plant]`.

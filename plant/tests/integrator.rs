@@ -2,7 +2,9 @@
 //! N·m·s/rad, stiff for the light wrist) a step of the control period, 5 ms, follows a fine
 //! RK4 reference over 2 s of the free arm (the symplectic step to 2 % of the largest joint
 //! travel, the trapezoidal one, made for held-torque control periods, to 5 %), where the
-//! same step taken explicitly diverges within 0.1 s.
+//! same step taken explicitly diverges within 0.1 s. The linear-acceleration step (an
+//! Euler-trapezoid predictor and a corrector, two ABA calls) converges at second order on
+//! the lossless arm, the Euler steps at first.
 
 mod common;
 
@@ -34,16 +36,25 @@ fn start(chain: &Chain<N>) -> (ArmState<N>, SVector<f64, N>) {
 
 /// Positions after each 5 ms of `integrator` stepping at most `max_step`.
 fn run(integrator: Integrator, max_step: f64) -> Result<Vec<SVector<f64, N>>, SimError> {
-    let chain = baxter();
-    let (initial, tau) = start(&chain);
-    let mut sim = Simulator::new(
-        &chain,
-        JointLosses::from_urdf(&chain),
+    run_with(
         integrator,
         max_step,
-        initial,
-    );
-    (0..SECONDS * 200)
+        &JointLosses::from_urdf(&baxter()),
+        SECONDS * 200,
+    )
+}
+
+/// The same, with joint `losses`, for `ticks` control periods.
+fn run_with(
+    integrator: Integrator,
+    max_step: f64,
+    losses: &JointLosses<N>,
+    ticks: usize,
+) -> Result<Vec<SVector<f64, N>>, SimError> {
+    let chain = baxter();
+    let (initial, tau) = start(&chain);
+    let mut sim = Simulator::new(&chain, *losses, integrator, max_step, initial);
+    (0..ticks)
         .map(|_| {
             sim.advance(&tau, STEP)?;
             Ok(sim.state().q)
@@ -57,6 +68,7 @@ fn a_control_period_step_implicit_in_the_damping_follows_the_reference() {
     for (integrator, share) in [
         (Integrator::SemiImplicitEuler, 0.02),
         (Integrator::EulerTrapezoid, 0.05),
+        (Integrator::LinearAcceleration, 0.05),
     ] {
         let euler = run(integrator, STEP).unwrap();
         let (mut worst, mut travel) = (0.0_f64, 0.0_f64);
@@ -73,6 +85,35 @@ fn a_control_period_step_implicit_in_the_damping_follows_the_reference() {
             "{integrator:?}: deviation {worst} rad of {travel} rad travelled"
         );
     }
+}
+
+#[test]
+fn the_linear_acceleration_step_converges_at_second_order_or_better_the_euler_steps_at_first() {
+    // Lossless (the exact model's plant): the error after 0.5 s against a fine RK4, at
+    // steps of 1 and 0.5 ms (at 5 ms the free arm's fast motion is not yet in the
+    // asymptotic range). Halving the step divides a method's error by about 2^order.
+    let losses = JointLosses::none();
+    let ticks = 100;
+    let end = |integrator, step| run_with(integrator, step, &losses, ticks).unwrap()[ticks - 1];
+    let reference = end(Integrator::Rk4, 1e-4);
+    let order = |integrator| {
+        let error = |step| (end(integrator, step) - reference).amax();
+        let (coarse, fine) = (error(1e-3), error(5e-4));
+        let order = (coarse / fine).log2();
+        eprintln!(
+            "{integrator:?}: {coarse:.2e} rad at 1 ms, {fine:.2e} at 0.5 ms: order {order:.2}"
+        );
+        order
+    };
+    for integrator in [Integrator::SemiImplicitEuler, Integrator::EulerTrapezoid] {
+        let observed = order(integrator);
+        assert!(
+            (observed - 1.0).abs() < 0.3,
+            "{integrator:?}: order {observed}"
+        );
+    }
+    let observed = order(Integrator::LinearAcceleration);
+    assert!(observed > 1.8, "linear acceleration: order {observed}");
 }
 
 /// The step at which explicit 5 ms steps, q̇ += h·ABA(q, q̇, τ + τ_loss(q̇)), blow up, if

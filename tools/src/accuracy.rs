@@ -26,20 +26,23 @@ pub const REFERENCE: Choice = Choice {
     physics_rate_hz: 1000.0,
 };
 
-/// The documented fast choice for throughput runs under the declared mismatch
-/// (`docs/performance.md`, `rac sweep`): one Euler step per control period (200 Hz), one
-/// ABA call per tick instead of twenty, implicit in the joint damping, the position by the
-/// trapezoidal rule. Explicit 5 ms steps diverge with the URDF's damping (stiff for the
-/// light wrist joints): RK4 below 500 Hz and explicit Euler at 200 Hz.
+/// The documented fast choice for throughput runs (`docs/performance.md`, `rac sweep`):
+/// one linear-acceleration step per control period (200 Hz), two ABA calls per tick
+/// instead of twenty, implicit in the joint damping; Table 1 near the reference's on the
+/// exact model as under the declared mismatch. The one-call Euler steps are faster but
+/// first order: close enough under the mismatch, whose tracking errors are large, not on
+/// the exact model, whose are 1e-4 m. Explicit 5 ms steps diverge with the URDF's damping
+/// (stiff for the light wrist joints): RK4 below 500 Hz and explicit Euler at 200 Hz.
 pub const FAST: Choice = Choice {
-    integrator: IntegratorKind::EulerTrapezoid,
+    integrator: IntegratorKind::LinearAcceleration,
     physics_rate_hz: 200.0,
 };
 
 /// The choices `rac accuracy` compares by default, the reference first.
-pub const DEFAULT_CHOICES: &str = "rk4@1000,rk4@500,rk4@200,semi_implicit_euler@1000,semi_implicit_euler@200,euler_trapezoid@1000,euler_trapezoid@200";
+pub const DEFAULT_CHOICES: &str = "rk4@1000,rk4@500,rk4@200,semi_implicit_euler@1000,semi_implicit_euler@200,euler_trapezoid@1000,euler_trapezoid@200,linear_acceleration@200";
 
-/// Parses an integrator name: `rk4`, `semi_implicit_euler` or `euler_trapezoid`.
+/// Parses an integrator name: `rk4`, `semi_implicit_euler`, `euler_trapezoid` or
+/// `linear_acceleration`.
 ///
 /// # Errors
 /// A message naming the accepted values.
@@ -48,8 +51,9 @@ pub fn parse_integrator(s: &str) -> Result<IntegratorKind, String> {
         "rk4" => Ok(IntegratorKind::Rk4),
         "semi_implicit_euler" => Ok(IntegratorKind::SemiImplicitEuler),
         "euler_trapezoid" => Ok(IntegratorKind::EulerTrapezoid),
+        "linear_acceleration" => Ok(IntegratorKind::LinearAcceleration),
         _ => Err(format!(
-            "expected rk4, semi_implicit_euler or euler_trapezoid, got '{s}'"
+            "expected rk4, semi_implicit_euler, euler_trapezoid or linear_acceleration, got '{s}'"
         )),
     }
 }
@@ -61,6 +65,7 @@ pub fn integrator_name(i: IntegratorKind) -> &'static str {
         IntegratorKind::Rk4 => "rk4",
         IntegratorKind::SemiImplicitEuler => "semi_implicit_euler",
         IntegratorKind::EulerTrapezoid => "euler_trapezoid",
+        IntegratorKind::LinearAcceleration => "linear_acceleration",
     }
 }
 

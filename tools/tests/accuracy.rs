@@ -1,16 +1,56 @@
 //! The documented fast simulator step (`tools::accuracy::FAST`, `docs/performance.md`)
-//! keeps the paper scenario's Table 1 figures within 5 % of the reference (RK4 at 1 kHz)
-//! under every declared mismatch at once (what `rac sweep` runs), for both laws;
-//! deterministic, so this is a behaviour test, not a timing test.
+//! keeps Table 1's figures within 5 % of the reference (RK4 at 1 kHz) under every
+//! declared mismatch at once (what `rac sweep` runs) at the paper's gains and the sweep's
+//! best, and on the exact model at the paper's gains; the one-call Euler step, first
+//! order, does not on the exact model. (On the exact model at the sweep's best gains,
+//! 2154/88, the fast step is 17 % off: errors of 3e-5 m; `docs/performance.md`.)
+//! Deterministic, so these are behaviour tests, not timing tests.
 
 use controller::scenario::{Gain, LawKind};
-use plant::scenario::MismatchConfig;
-use tools::accuracy::{self, FAST, REFERENCE};
+use plant::scenario::{IntegratorKind, MismatchConfig};
+use tools::accuracy::{self, Choice, FAST, REFERENCE};
 use tools::closed_loop::InProcess;
 
+/// Table 1's three runs: the paper's gains for both laws, and the decoupled law's
+/// hand-tuned ones.
+const PAPER_GAINS: [(LawKind, f64, f64); 3] = [
+    (LawKind::Coupled, 190.0, 6.0),
+    (LawKind::Decoupled, 190.0, 6.0),
+    (LawKind::Decoupled, 270.0, 8.0),
+];
+
+/// The sweep's best gains (the highest, where the step's error counts most against the
+/// small tracking errors).
+const SWEEP_BEST: (LawKind, f64, f64) = (LawKind::Coupled, 2154.4347, 88.1083);
+
+fn paper() -> InProcess {
+    InProcess::load(&test_support::repo("configs/scenarios/paper.toml")).unwrap()
+}
+
+/// The worst deviation [%] of `choice` from the reference on `base` at each of `gains`.
+fn worst_deviations(base: &InProcess, choice: Choice, gains: &[(LawKind, f64, f64)]) -> Vec<f64> {
+    gains
+        .iter()
+        .map(|&(law, kp, kv)| {
+            let mut s = base.clone();
+            s.controller.control.law = law;
+            s.controller.control.kp = Gain::Uniform(kp);
+            s.controller.control.kv = Gain::Uniform(kv);
+            let m = accuracy::measure(&s, &[REFERENCE, choice], 2.0, 1).unwrap();
+            assert!(
+                m.iter().all(|m| m.fault.is_none()),
+                "{}",
+                accuracy::to_table(&m)
+            );
+            eprintln!("{law:?} {kp}/{kv}:\n{}", accuracy::to_table(&m));
+            m[1].worst_deviation_pct()
+        })
+        .collect()
+}
+
 #[test]
-fn the_fast_step_keeps_table_1_within_5_percent_of_the_reference() {
-    let mut base = InProcess::load(&test_support::repo("configs/scenarios/paper.toml")).unwrap();
+fn the_fast_step_keeps_table_1_within_5_percent_of_the_reference_under_the_mismatch() {
+    let mut base = paper();
     base.plant.mismatch = MismatchConfig {
         joint_losses: true,
         mass_scale: 1.1,
@@ -22,28 +62,20 @@ fn the_fast_step_keeps_table_1_within_5_percent_of_the_reference() {
         noise_seed: 7,
         delay_ticks: 1,
     };
-    // The paper's gains, and the sweep's best (the highest, where the step's error counts
-    // most against the small tracking errors).
-    for (law, kp, kv) in [
-        (LawKind::Coupled, 190.0, 6.0),
-        (LawKind::Decoupled, 270.0, 8.0),
-        (LawKind::Coupled, 2154.4347, 88.1083),
-    ] {
-        let mut s = base.clone();
-        s.controller.control.law = law;
-        s.controller.control.kp = Gain::Uniform(kp);
-        s.controller.control.kv = Gain::Uniform(kv);
-        let m = accuracy::measure(&s, &[REFERENCE, FAST], 2.0, 1).unwrap();
-        assert!(m.iter().all(|m| m.fault.is_none()));
-        eprintln!(
-            "{law:?} {kp}/{kv}: worst {:.2} %",
-            m[1].worst_deviation_pct()
-        );
-        eprintln!("{}", accuracy::to_table(&m));
-        assert!(
-            m[1].worst_deviation_pct() < 5.0,
-            "{law:?} {kp}/{kv}: {}",
-            accuracy::to_table(&m)
-        );
-    }
+    let worst = worst_deviations(&base, FAST, &[PAPER_GAINS[0], PAPER_GAINS[2], SWEEP_BEST]);
+    assert!(worst.iter().all(|&w| w < 5.0), "{FAST}: {worst:?} %");
+}
+
+#[test]
+fn the_fast_step_keeps_table_1_within_5_percent_of_the_reference_on_the_exact_model() {
+    let worst = worst_deviations(&paper(), FAST, &PAPER_GAINS);
+    assert!(worst.iter().all(|&w| w < 5.0), "{FAST}: {worst:?} %");
+    // The one-call Euler step is not enough here: at the paper's gains the tracking
+    // errors are 1e-4 m and 1e-3 rad, and its own error moves them by tens of per cent.
+    let euler = Choice {
+        integrator: IntegratorKind::EulerTrapezoid,
+        physics_rate_hz: 200.0,
+    };
+    let worst = worst_deviations(&paper(), euler, &PAPER_GAINS[..1]);
+    assert!(worst[0] > 5.0, "{euler}: {worst:?} %");
 }

@@ -46,7 +46,9 @@ impl Integrator {
     pub fn like(plant: IntegratorKind) -> Self {
         match plant {
             IntegratorKind::Rk4 => Self::Rk4,
-            IntegratorKind::SemiImplicitEuler | IntegratorKind::EulerTrapezoid => Self::Euler,
+            IntegratorKind::SemiImplicitEuler
+            | IntegratorKind::EulerTrapezoid
+            | IntegratorKind::LinearAcceleration => Self::Euler,
         }
     }
 }

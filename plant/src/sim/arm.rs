@@ -46,6 +46,7 @@ impl<const N: usize> SimulatedArm<N> {
             IntegratorKind::Rk4 => Integrator::Rk4,
             IntegratorKind::SemiImplicitEuler => Integrator::SemiImplicitEuler,
             IntegratorKind::EulerTrapezoid => Integrator::EulerTrapezoid,
+            IntegratorKind::LinearAcceleration => Integrator::LinearAcceleration,
         };
         let noisy = m.noise_q_std > 0.0 || m.noise_qd_std > 0.0;
         let noise = noisy.then_some(Noise {

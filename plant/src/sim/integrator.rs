@@ -18,6 +18,13 @@ pub enum Integrator {
     /// q⁺ = q + h·(q̇ + q̇⁺)/2 = q + h·q̇ + h²/2·q̈, exact for a constant acceleration (what a
     /// step of a control period under a held torque nearly is). One ABA call per step.
     EulerTrapezoid,
+    /// Newmark's linear-acceleration method (β = 1/6, γ = 1/2) in explicit
+    /// predictor-corrector form: the Euler-trapezoid step predicts the step's end, and the
+    /// state follows an acceleration varying linearly from the start's q̈₀ to the predicted
+    /// end's q̈₁: q̇⁺ = q̇ + h·(q̈₀ + q̈₁)/2, q⁺ = q + h·q̇ + h²·(q̈₀/3 + q̈₁/6). Second order in
+    /// the velocity and third in the position, where the Euler steps are first and second;
+    /// both calls implicit in the joint losses as the Euler steps are. Two ABA calls.
+    LinearAcceleration,
 }
 
 /// Joint losses the plant applies and the controller's model may not know about:
@@ -197,6 +204,13 @@ impl<const N: usize> Simulator<N> {
                     let before = qd;
                     qd += self.accel(&q, &qd, tau, h)? * h;
                     q += (before + qd) * (0.5 * h);
+                }
+                Integrator::LinearAcceleration => {
+                    let a0 = self.accel(&q, &qd, tau, h)?;
+                    let end_q = q + qd * h + a0 * (0.5 * h * h);
+                    let a1 = self.accel(&end_q, &(qd + a0 * h), tau, h)?;
+                    q += qd * h + (a0 * (1.0 / 3.0) + a1 * (1.0 / 6.0)) * (h * h);
+                    qd += (a0 + a1) * (0.5 * h);
                 }
                 Integrator::Rk4 => {
                     let k1v = self.accel(&q, &qd, tau, 0.0)?;

@@ -22,7 +22,8 @@ pub struct SimArgs {
     /// Override `plant.physics_rate_hz` [Hz].
     #[arg(long)]
     pub physics_rate_hz: Option<f64>,
-    /// Override `plant.integrator`: `rk4`, `semi_implicit_euler` or `euler_trapezoid`.
+    /// Override `plant.integrator`: `rk4`, `semi_implicit_euler`, `euler_trapezoid` or
+    /// `linear_acceleration`.
     #[arg(long, value_parser = crate::accuracy::parse_integrator)]
     pub integrator: Option<IntegratorKind>,
 }

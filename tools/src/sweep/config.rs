@@ -40,7 +40,7 @@ pub struct SweepConfig {
 #[derive(Clone, Copy, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct StepConfig {
-    /// `rk4`, `semi_implicit_euler` or `euler_trapezoid`.
+    /// `rk4`, `semi_implicit_euler`, `euler_trapezoid` or `linear_acceleration`.
     pub integrator: IntegratorKind,
     /// Physics rate [Hz].
     pub physics_rate_hz: f64,
