@@ -50,10 +50,9 @@ fn displacement(kind: JointKind, s0: &Motion, q: f64) -> Pose {
     Pose::new_unchecked(DualQuaternion::from_real_and_dual(real, dual))
 }
 
-/// `r` turned by `q` about its own z axis: r·Rz(q).
+/// `r` turned about its own z axis by the angle whose sine and cosine are `(s, c)`: r·Rz.
 #[inline]
-fn turn_about_z(r: &mut Matrix3<f64>, q: f64) {
-    let (s, c) = libm::sincos(q);
+fn turn_about_z(r: &mut Matrix3<f64>, (s, c): (f64, f64)) {
     for row in 0..3 {
         let (x, y) = (r[(row, 0)], r[(row, 1)]);
         r[(row, 0)] = c * x + s * y;
@@ -88,6 +87,11 @@ impl<const N: usize> Chain<N> {
             frames: [UNFILLED; N],
             tip: UNFILLED,
         };
+        // The joints' sines and cosines first: none waits for the frames' chain of products.
+        let turns: [(f64, f64); N] = core::array::from_fn(|i| match self.joints()[i].kind {
+            JointKind::Revolute => libm::sincos(q[i]),
+            JointKind::Prismatic => (0.0, 1.0),
+        });
         let mut frame = IsometryMatrix3::identity();
         for i in 0..N {
             frame *= self.axis_frames0()[i];
@@ -97,7 +101,7 @@ impl<const N: usize> Chain<N> {
                 JointKind::Revolute => {
                     k.screws[i] = Motion::new(z, p.cross(&z));
                     // Turned about its own axis, the matrix stays a rotation.
-                    turn_about_z(frame.rotation.matrix_mut_unchecked(), q[i]);
+                    turn_about_z(frame.rotation.matrix_mut_unchecked(), turns[i]);
                 }
                 JointKind::Prismatic => {
                     k.screws[i] = Motion::new(Vector3::zeros(), z);
