@@ -16,11 +16,11 @@ pub enum IntegratorKind {
     /// Semi-implicit (symplectic) Euler, implicit in the joint losses.
     SemiImplicitEuler,
     /// Euler for the velocity (implicit in the joint losses), the trapezoidal rule for the
-    /// position: the fast choice for throughput runs (`docs/performance.md`).
+    /// position: one ABA call a step, first order.
     EulerTrapezoid,
     /// Newmark's linear-acceleration method, an Euler-trapezoid predictor and a corrector
-    /// along the linearly varying acceleration: two ABA calls a step, the fast choice on the
-    /// exact model (`docs/performance.md`).
+    /// along the linearly varying acceleration: two ABA calls a step, second order; the
+    /// documented fast choice for throughput runs and `rac sweep` (`docs/performance.md`).
     LinearAcceleration,
 }
 

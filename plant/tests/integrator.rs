@@ -3,8 +3,9 @@
 //! RK4 reference over 2 s of the free arm (the symplectic step to 2 % of the largest joint
 //! travel, the trapezoidal one, made for held-torque control periods, to 5 %), where the
 //! same step taken explicitly diverges within 0.1 s. The linear-acceleration step (an
-//! Euler-trapezoid predictor and a corrector, two ABA calls) converges at second order on
-//! the lossless arm, the Euler steps at first.
+//! Euler-trapezoid predictor and a corrector, two ABA calls) converges at second order or
+//! better on the lossless arm, the Euler steps at first, and one step of it errs by O(h⁴)
+//! in position and O(h³) in velocity, the Euler-trapezoid step's by O(h³) and O(h²).
 
 mod common;
 
@@ -114,6 +115,42 @@ fn the_linear_acceleration_step_converges_at_second_order_or_better_the_euler_st
     }
     let observed = order(Integrator::LinearAcceleration);
     assert!(observed > 1.8, "linear acceleration: order {observed}");
+}
+
+#[test]
+fn one_linear_acceleration_step_errs_by_h4_in_position_and_h3_in_velocity() {
+    // One step from a moving state, lossless, against a fine RK4 over the same step:
+    // halving h divides a step's own error by 2^(order + 1). Newmark's β = 1/6 is what
+    // makes the position's O(h⁴); any other β (or the Euler steps' q⁺) leaves O(h³).
+    let chain = baxter();
+    let (mut initial, tau) = start(&chain);
+    initial.qd = SVector::from([0.6, -0.4, 0.5, 0.8, -0.7, 0.5, 0.9]);
+    let step = |integrator, max_step, h| {
+        let mut sim = Simulator::new(&chain, JointLosses::none(), integrator, max_step, initial);
+        sim.advance(&tau, h).unwrap();
+        *sim.state()
+    };
+    let errors = |integrator, h| {
+        let (s, r) = (step(integrator, h, h), step(Integrator::Rk4, 1e-5, h));
+        ((s.q - r.q).amax(), (s.qd - r.qd).amax())
+    };
+    let ratios = |integrator| {
+        let ((q1, v1), (q2, v2)) = (errors(integrator, 2e-3), errors(integrator, 1e-3));
+        eprintln!(
+            "{integrator:?}: one step of 2 ms / 1 ms errs by q {q1:.2e} / {q2:.2e} rad, q̇ {v1:.2e} / {v2:.2e} rad/s"
+        );
+        (q1 / q2, v1 / v2)
+    };
+    let (q, v) = ratios(Integrator::LinearAcceleration);
+    assert!(
+        q > 13.0 && v > 6.5,
+        "linear acceleration: ratios q {q}, q̇ {v} (expected 16, 8)"
+    );
+    let (q, v) = ratios(Integrator::EulerTrapezoid);
+    assert!(
+        q < 10.0 && v < 5.0,
+        "Euler-trapezoid: ratios q {q}, q̇ {v} (expected 8, 4)"
+    );
 }
 
 /// The step at which explicit 5 ms steps, q̇ += h·ABA(q, q̇, τ + τ_loss(q̇)), blow up, if

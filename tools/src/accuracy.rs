@@ -139,10 +139,11 @@ pub struct Measured {
 }
 
 impl Measured {
-    /// The largest of the four deviations [%]; infinite for a run that diverged.
+    /// The largest of the four deviations [%]; infinite for a run that diverged or a
+    /// deviation that is not a number (a figure of zero, say).
     #[must_use]
     pub fn worst_deviation_pct(&self) -> f64 {
-        if self.diverged.is_some() {
+        if self.diverged.is_some() || self.deviation_pct.iter().any(|d| d.is_nan()) {
             return f64::INFINITY;
         }
         self.deviation_pct.iter().fold(0.0, |m, d| d.abs().max(m))

@@ -27,8 +27,13 @@ fn paper() -> InProcess {
     InProcess::load(&test_support::repo("configs/scenarios/paper.toml")).unwrap()
 }
 
-/// The worst deviation [%] of `choice` from the reference on `base` at each of `gains`.
-fn worst_deviations(base: &InProcess, choice: Choice, gains: &[(LawKind, f64, f64)]) -> Vec<f64> {
+/// The worst deviation [%] of each of `choices` from the reference on `base`, at each of
+/// `gains` (one reference run per gain point).
+fn worst_deviations(
+    base: &InProcess,
+    choices: &[Choice],
+    gains: &[(LawKind, f64, f64)],
+) -> Vec<Vec<f64>> {
     gains
         .iter()
         .map(|&(law, kp, kv)| {
@@ -36,14 +41,20 @@ fn worst_deviations(base: &InProcess, choice: Choice, gains: &[(LawKind, f64, f6
             s.controller.control.law = law;
             s.controller.control.kp = Gain::Uniform(kp);
             s.controller.control.kv = Gain::Uniform(kv);
-            let m = accuracy::measure(&s, &[REFERENCE, choice], 2.0, 1).unwrap();
+            let runs: Vec<Choice> = std::iter::once(REFERENCE)
+                .chain(choices.iter().copied())
+                .collect();
+            let m = accuracy::measure(&s, &runs, 2.0, 1).unwrap();
             assert!(
                 m.iter().all(|m| m.fault.is_none()),
                 "{}",
                 accuracy::to_table(&m)
             );
             eprintln!("{law:?} {kp}/{kv}:\n{}", accuracy::to_table(&m));
-            m[1].worst_deviation_pct()
+            m[1..]
+                .iter()
+                .map(accuracy::Measured::worst_deviation_pct)
+                .collect()
         })
         .collect()
 }
@@ -62,20 +73,21 @@ fn the_fast_step_keeps_table_1_within_5_percent_of_the_reference_under_the_misma
         noise_seed: 7,
         delay_ticks: 1,
     };
-    let worst = worst_deviations(&base, FAST, &[PAPER_GAINS[0], PAPER_GAINS[2], SWEEP_BEST]);
-    assert!(worst.iter().all(|&w| w < 5.0), "{FAST}: {worst:?} %");
+    let gains = [PAPER_GAINS[0], PAPER_GAINS[2], SWEEP_BEST];
+    let worst = worst_deviations(&base, &[FAST], &gains);
+    assert!(worst.iter().all(|w| w[0] < 5.0), "{FAST}: {worst:?} %");
 }
 
 #[test]
 fn the_fast_step_keeps_table_1_within_5_percent_of_the_reference_on_the_exact_model() {
-    let worst = worst_deviations(&paper(), FAST, &PAPER_GAINS);
-    assert!(worst.iter().all(|&w| w < 5.0), "{FAST}: {worst:?} %");
-    // The one-call Euler step is not enough here: at the paper's gains the tracking
-    // errors are 1e-4 m and 1e-3 rad, and its own error moves them by tens of per cent.
+    // The one-call Euler step beside it is not enough here: at the paper's gains the
+    // tracking errors are 1e-4 m and 1e-3 rad, and its own error moves them by tens of
+    // per cent.
     let euler = Choice {
         integrator: IntegratorKind::EulerTrapezoid,
         physics_rate_hz: 200.0,
     };
-    let worst = worst_deviations(&paper(), euler, &PAPER_GAINS[..1]);
-    assert!(worst[0] > 5.0, "{euler}: {worst:?} %");
+    let worst = worst_deviations(&paper(), &[FAST, euler], &PAPER_GAINS);
+    assert!(worst.iter().all(|w| w[0] < 5.0), "{FAST}: {worst:?} %");
+    assert!(worst[0][1] > 5.0, "{euler} at 190/6: {:?} %", worst[0]);
 }

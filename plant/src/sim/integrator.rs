@@ -21,9 +21,11 @@ pub enum Integrator {
     /// Newmark's linear-acceleration method (β = 1/6, γ = 1/2) in explicit
     /// predictor-corrector form: the Euler-trapezoid step predicts the step's end, and the
     /// state follows an acceleration varying linearly from the start's q̈₀ to the predicted
-    /// end's q̈₁: q̇⁺ = q̇ + h·(q̈₀ + q̈₁)/2, q⁺ = q + h·q̇ + h²·(q̈₀/3 + q̈₁/6). Second order in
-    /// the velocity and third in the position, where the Euler steps are first and second;
-    /// both calls implicit in the joint losses as the Euler steps are. Two ABA calls.
+    /// end's q̈₁: q̇⁺ = q̇ + h·(q̈₀ + q̈₁)/2, q⁺ = q + h·q̇ + h²·(q̈₀/3 + q̈₁/6). Second order
+    /// over a run where the Euler steps are first (a step's own error O(h³) in q̇, O(h⁴) in
+    /// q; theirs O(h²), O(h³)). Both calls take the joint losses implicit as the Euler
+    /// steps do (armature h·∂τ/∂q̇, a backward-Euler weight): stable with stiff damping,
+    /// but first order in the loss terms; second order on a lossless plant. Two ABA calls.
     LinearAcceleration,
 }
 
