@@ -41,21 +41,17 @@ pub const FAST: Choice = Choice {
 /// The choices `rac accuracy` compares by default, the reference first.
 pub const DEFAULT_CHOICES: &str = "rk4@1000,rk4@500,rk4@200,semi_implicit_euler@1000,semi_implicit_euler@200,euler_trapezoid@1000,euler_trapezoid@200,linear_acceleration@200";
 
-/// Parses an integrator name: `rk4`, `semi_implicit_euler`, `euler_trapezoid` or
-/// `linear_acceleration`.
+/// Parses an integrator name as the scenario file writes it (`rk4`, `semi_implicit_euler`,
+/// `euler_trapezoid`, `linear_acceleration`): by the file's own deserializer, so the names
+/// are defined once, on [`IntegratorKind`].
 ///
 /// # Errors
 /// A message naming the accepted values.
 pub fn parse_integrator(s: &str) -> Result<IntegratorKind, String> {
-    match s {
-        "rk4" => Ok(IntegratorKind::Rk4),
-        "semi_implicit_euler" => Ok(IntegratorKind::SemiImplicitEuler),
-        "euler_trapezoid" => Ok(IntegratorKind::EulerTrapezoid),
-        "linear_acceleration" => Ok(IntegratorKind::LinearAcceleration),
-        _ => Err(format!(
-            "expected rk4, semi_implicit_euler, euler_trapezoid or linear_acceleration, got '{s}'"
-        )),
-    }
+    use serde::Deserialize as _;
+    use serde::de::IntoDeserializer as _;
+    IntegratorKind::deserialize(s.into_deserializer())
+        .map_err(|e: serde::de::value::Error| e.to_string())
 }
 
 /// An integrator's name as the scenario file writes it.
@@ -282,4 +278,26 @@ pub fn to_table(m: &[Measured]) -> String {
         );
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_integrator_name_parses_back_to_its_integrator() {
+        for kind in [
+            IntegratorKind::Rk4,
+            IntegratorKind::SemiImplicitEuler,
+            IntegratorKind::EulerTrapezoid,
+            IntegratorKind::LinearAcceleration,
+        ] {
+            assert_eq!(parse_integrator(integrator_name(kind)), Ok(kind));
+        }
+        let err = parse_integrator("rk5").unwrap_err();
+        assert!(
+            err.contains("rk5") && err.contains("linear_acceleration"),
+            "{err}"
+        );
+    }
 }

@@ -42,9 +42,9 @@ pub enum Integrator {
 
 impl Integrator {
     /// MuJoCo's integrator closest to the simulator's `[plant].integrator`: RK4 for RK4,
-    /// else Euler, for the simulator's one- and two-call steps alike (run at the control
-    /// period, where MuJoCo's explicit RK4 diverges with the URDF's damping; Euler treats
-    /// damping implicitly, as those steps do).
+    /// else Euler, for the simulator's one- and two-call steps alike: like them, MuJoCo's
+    /// Euler takes the joint damping implicitly (explicit steps of a control period diverge
+    /// with the URDF's damping in the simulator, `plant/tests/integrator.rs`).
     #[must_use]
     pub fn like(plant: IntegratorKind) -> Self {
         match plant {
