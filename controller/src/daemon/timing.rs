@@ -196,7 +196,7 @@ impl<const N: usize> Loop<'_, N> {
             let events = self
                 .ports
                 .spin_then_wait_state_events(Duration::from_millis(50), self.spin)?;
-            if events.peer_gone {
+            if events.is_some_and(|e| e.peer_gone) {
                 return Err(Stop::PlantLost(PlantLoss::NotifierGone));
             }
             let Some(state) = self.ports.newest_state()? else {

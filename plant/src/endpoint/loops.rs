@@ -88,7 +88,6 @@ impl<const N: usize, D: Driver<N>> Endpoint<'_, N, D> {
             if stop.load(Ordering::Relaxed) {
                 return Ok(PlantStop::Signal);
             }
-            self.ports.drain_command_events();
             if let Some(command) = self.receive()? {
                 let before = (self.supervisor.status(), self.supervisor.faults());
                 let outcome = self.on_command(&command);

@@ -79,20 +79,22 @@ impl<const N: usize> ArticulatedBodies<N> {
 
         // Pass 2, tip → base: articulated inertias and bias forces, each body's own plus
         // what its child hands on; all in B, so handing on is adding.
+        // One division per joint: its 1/D serves the downdate and both passes.
         let mut u = [Vector6::zeros(); N];
-        let mut d = [0.0; N];
+        let mut d_inv = [0.0; N];
         let mut uu = [0.0; N];
         for i in (0..N).rev() {
             u[i] = ia[i] * s[i];
-            d[i] = s[i].dot(&u[i]) + armature[i];
+            let d = s[i].dot(&u[i]) + armature[i];
             // Also refuses NaN.
-            if d[i].is_nan() || d[i] <= 0.0 {
+            if d.is_nan() || d <= 0.0 {
                 return Err(Singular { joint: i });
             }
+            d_inv[i] = 1.0 / d;
             uu[i] = tau[i] - s[i].dot(&pa[i]);
             if i > 0 {
-                let i_a = downdate(&ia[i], &u[i], d[i]);
-                let p_a = pa[i] + i_a * c[i] + u[i] * (uu[i] / d[i]);
+                let i_a = downdate(&ia[i], &u[i], d_inv[i]);
+                let p_a = pa[i] + i_a * c[i] + u[i] * (uu[i] * d_inv[i]);
                 ia[i - 1] += i_a;
                 pa[i - 1] += p_a;
             }
@@ -104,17 +106,17 @@ impl<const N: usize> ArticulatedBodies<N> {
         let mut qdd = SVector::<f64, N>::zeros();
         for i in 0..N {
             a += c[i];
-            qdd[i] = (uu[i] - u[i].dot(&a)) / d[i];
+            qdd[i] = (uu[i] - u[i].dot(&a)) * d_inv[i];
             a += s[i] * qdd[i];
         }
         Ok(qdd)
     }
 }
 
-/// I − U·Uᵀ/D of a symmetric I, by its upper triangle.
+/// I − U·Uᵀ/D of a symmetric I, by its upper triangle, from 1/D.
 #[inline]
-fn downdate(i: &Matrix6<f64>, u: &Vector6<f64>, d: f64) -> Matrix6<f64> {
-    let w = u / d;
+fn downdate(i: &Matrix6<f64>, u: &Vector6<f64>, d_inv: f64) -> Matrix6<f64> {
+    let w = u * d_inv;
     let mut out = *i;
     for k in 0..6 {
         for r in 0..=k {

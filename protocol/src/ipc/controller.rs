@@ -182,11 +182,17 @@ impl ControllerPorts {
     /// # Errors
     /// [`PortError::Wait`].
     pub fn wait_state_events(&self, timeout: Duration) -> Result<PeerEvents, PortError> {
-        self.spin_then_wait_state_events(timeout, Duration::ZERO)
+        super::wait::readable(&self.state_events, timeout);
+        self.state_events()
     }
 
     /// Spins up to `spin` for a joint-state sample (no system call), then, if none came,
-    /// waits up to `timeout` for a wake-up; the wake-ups are taken either way.
+    /// waits up to `timeout` for a wake-up and takes the wake-ups. `None`: the spin saw a
+    /// sample and left its wake-up pending, so the listener stays notified and the plant's
+    /// next wake-ups cost it no system call either (iceoryx2 sends an event's datagram
+    /// only to a listener that has taken the last one). A spin that ends empty takes the
+    /// pending wake-ups and looks once more for a sample (one whose wake-up it just took)
+    /// before it blocks.
     ///
     /// # Errors
     /// [`PortError::Wait`].
@@ -194,11 +200,17 @@ impl ControllerPorts {
         &self,
         timeout: Duration,
         spin: Duration,
-    ) -> Result<PeerEvents, PortError> {
-        if !super::wait::spin_until(spin, || self.state.has_samples().unwrap_or(true)) {
-            super::wait::readable(&self.state_events, timeout);
+    ) -> Result<Option<PeerEvents>, PortError> {
+        if self.spin_for_state(spin) {
+            return Ok(None);
         }
-        self.state_events()
+        if !spin.is_zero() {
+            let taken = self.state_events()?;
+            if taken.peer_gone || self.state.has_samples().unwrap_or(true) {
+                return Ok(Some(taken));
+            }
+        }
+        self.wait_state_events(timeout).map(Some)
     }
 
     /// Spins up to `spin` until a joint-state sample is there (no system call; its

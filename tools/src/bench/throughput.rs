@@ -468,7 +468,7 @@ impl ThroughputReport {
         self.human_placements(&mut s);
         self.human_in_process(&mut s);
         self.human_breakdown(&mut s);
-        self.human_goal(&mut s);
+        self.human_bound(&mut s);
         s
     }
 
@@ -495,10 +495,19 @@ impl ThroughputReport {
         s
     }
 
+    /// Width of the placement column: its longest label.
+    fn label_width(&self) -> usize {
+        self.placements
+            .iter()
+            .map(|p| p.placement.label().chars().count() + 2)
+            .fold(22, usize::max)
+    }
+
     fn human_placements(&self, s: &mut String) {
+        let w = self.label_width();
         let _ = writeln!(
             *s,
-            "\n{:<22}{:>14}{:>14}{:>14}{:>18}{:>20}{:>15}",
+            "\n{:<w$}{:>14}{:>14}{:>14}{:>18}{:>20}{:>15}",
             "placement [plant, ctl]",
             "sim-s/wall-s",
             "(difference)",
@@ -512,7 +521,7 @@ impl ThroughputReport {
             let cpu = |all: f64, sys: f64| format!("{all:.1} ({sys:.1})");
             let _ = writeln!(
                 *s,
-                "{:<22}{:>14.1}{:>14.1}{:>14.1}{:>18}{:>20}{:>15.2}",
+                "{:<w$}{:>14.1}{:>14.1}{:>14.1}{:>18}{:>20}{:>15.2}",
                 p.placement.label(),
                 p.sim_per_wall,
                 d.sim_per_wall,
@@ -540,7 +549,7 @@ impl ThroughputReport {
                     )
                 })
                 .collect();
-            let _ = writeln!(*s, "  {:<26} {}", p.placement.label(), list.join(", "));
+            let _ = writeln!(*s, "  {:<w$} {}", p.placement.label(), list.join(", "));
         }
     }
 
@@ -579,6 +588,7 @@ impl ThroughputReport {
 
     fn human_breakdown(&self, s: &mut String) {
         let ip = &self.in_process;
+        let w = self.label_width();
         let _ = writeln!(
             *s,
             "\nwhere a lockstep tick's wall time goes (µs, from the differences; in-process means beside)"
@@ -587,7 +597,7 @@ impl ThroughputReport {
             let d = &p.difference;
             let _ = writeln!(
                 *s,
-                "  {:<22} {:.1} = plant {:.1} (physics {:.1} + protocol/IPC {:.1}) + controller {:.1} (step {:.1} + daemon/IPC {:.1}) + neither running {:.1}",
+                "  {:<w$} {:.1} = plant {:.1} (physics {:.1} + protocol/IPC {:.1}) + controller {:.1} (step {:.1} + daemon/IPC {:.1}) {}",
                 p.placement.label(),
                 d.wall_us_per_tick,
                 d.plant_cpu_us_per_tick,
@@ -596,26 +606,44 @@ impl ThroughputReport {
                 d.controller_cpu_us_per_tick,
                 ip.controller_step.mean_us,
                 d.controller_cpu_us_per_tick - ip.controller_step.mean_us,
-                d.wall_us_per_tick - d.plant_cpu_us_per_tick - d.controller_cpu_us_per_tick
+                idle_or_overlap(
+                    d.wall_us_per_tick - d.plant_cpu_us_per_tick - d.controller_cpu_us_per_tick
+                )
             );
         }
     }
 
-    fn human_goal(&self, s: &mut String) {
+    /// The best placement beside the in-process loop, its bound without IPC.
+    fn human_bound(&self, s: &mut String) {
         let ip = &self.in_process;
-        let budget_us = self.period_s / 1000.0 * 1e6;
-        let best = self
+        let Some(best) = self
             .placements
             .iter()
-            .map(|p| p.sim_per_wall)
-            .fold(f64::NAN, f64::max);
+            .max_by(|a, b| a.sim_per_wall.total_cmp(&b.sim_per_wall))
+        else {
+            return;
+        };
         let _ = writeln!(
             *s,
-            "\ngoal ≥ 1000 sim-s/wall-s = at most {budget_us:.1} µs per tick at T = {} ms: {}; best measured {best:.1};\nthe plant's physics alone ({:.1} µs/tick in process) caps even `rac sim` at about {:.0}",
-            self.period_s * 1e3,
-            if best >= 1000.0 { "met" } else { "NOT met" },
+            "\nbest lockstep placement: {} at {:.1} sim-s/wall-s, {:.0} % of the in-process loop's {:.1} \
+             (the same loop without IPC);\nthe plant's physics alone ({:.1} µs/tick in process) caps \
+             even that at about {:.0}",
+            best.placement.label(),
+            best.sim_per_wall,
+            100.0 * best.sim_per_wall / ip.closed_loop_sim_per_wall,
+            ip.closed_loop_sim_per_wall,
             ip.plant_advance.mean_us,
             self.period_s / (ip.plant_advance.mean_us * 1e-6)
         );
+    }
+}
+
+/// The rest of a tick's wall time beyond both processes' CPU time [µs]: time neither ran
+/// (waking each other), or, negative, time both ran at once (both spinning).
+fn idle_or_overlap(rest_us: f64) -> String {
+    if rest_us >= 0.0 {
+        format!("+ neither running {rest_us:.1}")
+    } else {
+        format!("− both running at once {:.1}", -rest_us)
     }
 }
