@@ -160,9 +160,13 @@ impl<const N: usize> Loop<'_, N> {
                 if wake.saturating_sub(state.timestamp_ns) > self.max_age_ns {
                     // A stall of the whole machine makes every state old at once: give the
                     // plant one period to publish a fresh one before calling it stale.
-                    let _ = self
+                    if self
                         .ports
-                        .wait_state_events(Duration::from_nanos(self.period_ns))?;
+                        .wait_state_events(Duration::from_nanos(self.period_ns))?
+                        .peer_gone
+                    {
+                        return Err(Stop::PlantLost(PlantLoss::NotifierGone));
+                    }
                     wake = monotonic_ns();
                     if let Some(s) = self.ports.newest_state()?
                         && self.accept(&s, wake)?

@@ -166,7 +166,6 @@ impl<const N: usize, D: Driver<N>> Endpoint<'_, N, D> {
             // Give the controller half a period to answer this state.
             let answer_by = monotonic_ns() + period_ns / 2;
             loop {
-                self.ports.drain_command_events();
                 if let Some(command) = self.receive()? {
                     let outcome = self.on_command(&command);
                     if command.0.state_sequence == self.sequence || !outcome.fresh {

@@ -86,8 +86,8 @@ impl<const N: usize> ArticulatedBodies<N> {
         for i in (0..N).rev() {
             u[i] = ia[i] * s[i];
             let d = s[i].dot(&u[i]) + armature[i];
-            // Also refuses NaN.
-            if d.is_nan() || d <= 0.0 {
+            // Also refuses NaN, and a subnormal D, whose 1/D would overflow.
+            if d.is_nan() || d < f64::MIN_POSITIVE {
                 return Err(Singular { joint: i });
             }
             d_inv[i] = 1.0 / d;

@@ -177,22 +177,27 @@ impl ControllerPorts {
         Ok(ev)
     }
 
-    /// Waits up to `timeout` for joint-state wake-ups.
+    /// Waits up to `timeout` for a joint-state wake-up and takes the wake-ups; returns at
+    /// once if a sample is already there or the plant's notifier is gone. It takes the
+    /// pending wake-ups and looks at the subscriber before it blocks (`wait`'s `take,
+    /// look, block`), so a state published just before it is never slept through.
     ///
     /// # Errors
     /// [`PortError::Wait`].
     pub fn wait_state_events(&self, timeout: Duration) -> Result<PeerEvents, PortError> {
+        let taken = self.state_events()?;
+        if taken.peer_gone || self.state.has_samples().unwrap_or(true) {
+            return Ok(taken);
+        }
         super::wait::readable(&self.state_events, timeout);
         self.state_events()
     }
 
-    /// Spins up to `spin` for a joint-state sample (no system call), then, if none came,
-    /// waits up to `timeout` for a wake-up and takes the wake-ups. `None`: the spin saw a
-    /// sample and left its wake-up pending, so the listener stays notified and the plant's
-    /// next wake-ups cost it no system call either (iceoryx2 sends an event's datagram
-    /// only to a listener that has taken the last one). A spin that ends empty takes the
-    /// pending wake-ups and looks once more for a sample (one whose wake-up it just took)
-    /// before it blocks.
+    /// Spins up to `spin` (at most `timeout`) for a joint-state sample (no system call),
+    /// then, if none came, [`wait_state_events`](Self::wait_state_events). `None`: the
+    /// spin saw a sample and left its wake-up pending, so the listener stays notified and
+    /// the plant's next wake-ups cost it no system call either (iceoryx2 sends an event's
+    /// datagram only to a listener that has taken the last one).
     ///
     /// # Errors
     /// [`PortError::Wait`].
@@ -201,14 +206,8 @@ impl ControllerPorts {
         timeout: Duration,
         spin: Duration,
     ) -> Result<Option<PeerEvents>, PortError> {
-        if self.spin_for_state(spin) {
+        if self.spin_for_state(spin.min(timeout)) {
             return Ok(None);
-        }
-        if !spin.is_zero() {
-            let taken = self.state_events()?;
-            if taken.peer_gone || self.state.has_samples().unwrap_or(true) {
-                return Ok(Some(taken));
-            }
         }
         self.wait_state_events(timeout).map(Some)
     }

@@ -178,26 +178,26 @@ impl PlantPorts {
     }
 
     /// Waits up to `timeout` for a command wake-up (a signal ends the wait early), after
-    /// spinning up to `spin` for a command sample (no system call; zero: no spin).
+    /// spinning up to `spin` (at most `timeout`) for a command sample (no system call;
+    /// zero: no spin).
     ///
     /// A sample seen by the spin returns at once and leaves its wake-up pending: the
     /// listener stays notified, so the controller's next wake-ups cost it no system call
     /// either (iceoryx2 sends an event's datagram only to a listener that has taken the
-    /// last one). A spin that ends empty takes the pending wake-ups, looks once more for a
-    /// sample (one whose wake-up it just took), and only then blocks.
+    /// last one). Otherwise it takes the pending wake-ups, looks once more for a sample
+    /// (one whose wake-up it just took), and only then blocks (`wait`'s `take, look,
+    /// block`).
     ///
     /// # Errors
     /// [`PortError::Wait`].
     pub fn wait_command_event(&self, timeout: Duration, spin: Duration) -> Result<(), PortError> {
         let sample = || self.commands.has_samples().unwrap_or(true);
-        if super::wait::spin_until(spin, sample) {
+        if super::wait::spin_until(spin.min(timeout), sample) {
             return Ok(());
         }
-        if !spin.is_zero() {
-            self.take_command_events()?;
-            if sample() {
-                return Ok(());
-            }
+        self.take_command_events()?;
+        if sample() {
+            return Ok(());
         }
         super::wait::readable(&self.command_event, timeout);
         self.take_command_events()

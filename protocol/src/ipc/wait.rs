@@ -2,7 +2,17 @@
 //! switches its socket to blocking mode, sets a receive timeout and receives, then switches
 //! back to drain: about eight system calls per wake-up (`strace -c` of the controller). Here
 //! the socket stays non-blocking: `ppoll` on its file descriptor waits, then the listener's
-//! `try_wait` drains it (one receive per event and one that finds none).
+//! `try_wait` takes the wake-up (one or two receives).
+//!
+//! The descriptor alone does not say whether a wake-up is pending. iceoryx2 0.10 keeps a
+//! listener's state in shared memory and sends a datagram only to a listener whose state
+//! is idle (it took its last wake-up); a `notify` that finds it notified is a
+//! compare-and-swap only. A `try_wait` that races with a `notify` can read that notify's
+//! datagram and leave the state notified, the socket empty: a `ppoll` then would sleep
+//! through every later notify. So every block is `take, look, block`: take the wake-ups,
+//! look at the subscriber (the racing notify's sample is there: samples are published
+//! before their notify), and only then `ppoll`; the take leaves the state idle or the
+//! look finds the sample.
 
 use core::time::Duration;
 use iceoryx2::port::listener::Listener;
@@ -29,8 +39,9 @@ pub(super) fn spin_until(spin: Duration, mut ready: impl FnMut() -> bool) -> boo
     }
 }
 
-/// Waits until `listener` has a wake-up to take or `timeout` has passed (a signal ends
-/// the wait early). Returns without waiting when one is already there.
+/// Waits until `listener`'s socket has a wake-up to take or `timeout` has passed (a
+/// signal ends the wait early). Call it only right after taking the wake-ups and finding
+/// no sample (the module's `take, look, block`).
 pub(super) fn readable(listener: &Listener<ipc::Service>, timeout: Duration) {
     // SAFETY: the descriptor is only polled, never closed; it lives as long as `listener`.
     let fd = unsafe { listener.file_descriptor().native_handle() };
