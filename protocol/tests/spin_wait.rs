@@ -104,6 +104,30 @@ fn await_command(plant: &PlantPorts, spin: Duration, within: Duration) -> bool {
     true
 }
 
+/// Asks for a command `after` from now and asserts that a wait (spinning up to `spin`)
+/// returns with it well within `within`.
+fn sent_later_wakes(
+    plant: &PlantPorts,
+    peer: &Peer,
+    spin: Duration,
+    after: Duration,
+    within: Duration,
+    what: &str,
+) {
+    peer.ask.send(Ask::SendAfter(after)).unwrap();
+    let t = Instant::now();
+    assert!(
+        await_command(plant, spin, within),
+        "{what}, spin {spin:?}: the command was missed"
+    );
+    assert!(
+        t.elapsed() < within / 2,
+        "{what}, spin {spin:?}: the command took {:?}: the wait slept through its wake-up",
+        t.elapsed()
+    );
+    peer.done.recv().unwrap();
+}
+
 /// Has a command sent and received (its wake-up left pending when `spin` saw it), then
 /// measures a wait with nothing to come.
 fn received_then_idle(plant: &PlantPorts, peer: &Peer, spin: Duration) -> Duration {
@@ -142,20 +166,14 @@ fn a_command_sent_while_the_plant_blocks_wakes_it() {
             // A command seen by the spin, its wake-up left pending, as in spinning lockstep.
             peer.run(Ask::Send);
             assert!(await_command(plant, SPIN, long), "no command arrived");
-            peer.ask
-                .send(Ask::SendAfter(Duration::from_millis(50)))
-                .unwrap();
-            let t = Instant::now();
-            assert!(
-                await_command(plant, spin, long),
-                "spin {spin:?}: the command sent during the block was missed"
+            sent_later_wakes(
+                plant,
+                peer,
+                spin,
+                Duration::from_millis(50),
+                long,
+                "a block",
             );
-            assert!(
-                t.elapsed() < long / 2,
-                "spin {spin:?}: the command took {:?}: the wait slept through its wake-up",
-                t.elapsed()
-            );
-            peer.done.recv().unwrap();
         }
     });
 }
@@ -178,25 +196,13 @@ fn a_command_after_a_burst_of_them_wakes_the_plant() {
             // Take wake-ups and samples while the notifies come.
             let t = Instant::now();
             while t.elapsed() < Duration::from_millis(5) {
-                plant.drain_command_events();
+                plant.drain_command_events().unwrap();
                 let _ = commands(plant);
             }
             peer.done.recv().unwrap();
             let _ = commands(plant);
-            peer.ask
-                .send(Ask::SendAfter(Duration::from_millis(2)))
-                .unwrap();
-            let t = Instant::now();
-            assert!(
-                await_command(plant, spin, within),
-                "round {round}, spin {spin:?}: the command after a burst was slept through"
-            );
-            assert!(
-                t.elapsed() < within / 2,
-                "round {round}, spin {spin:?}: the command after a burst took {:?}",
-                t.elapsed()
-            );
-            peer.done.recv().unwrap();
+            let what = format!("round {round}, after a burst");
+            sent_later_wakes(plant, peer, spin, Duration::from_millis(2), within, &what);
         }
     });
 }

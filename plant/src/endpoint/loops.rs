@@ -55,7 +55,7 @@ impl<const N: usize, D: Driver<N>> Endpoint<'_, N, D> {
                     return Ok(PlantStop::Duration);
                 }
                 if i == catch_up {
-                    self.ports.drain_command_events();
+                    self.ports.drain_command_events()?;
                     if let Some(command) = self.receive()? {
                         self.on_command(&command);
                     }

@@ -185,12 +185,12 @@ impl ControllerPorts {
     /// # Errors
     /// [`PortError::Wait`].
     pub fn wait_state_events(&self, timeout: Duration) -> Result<PeerEvents, PortError> {
-        let taken = self.state_events()?;
-        if taken.peer_gone || self.state.has_samples().unwrap_or(true) {
-            return Ok(taken);
-        }
-        super::wait::readable(&self.state_events, timeout);
-        self.state_events()
+        super::wait::take_look_block(
+            &self.state_events,
+            timeout,
+            || self.state_events(),
+            |taken| taken.peer_gone || self.state.has_samples().unwrap_or(true),
+        )
     }
 
     /// Spins up to `spin` (at most `timeout`) for a joint-state sample (no system call),

@@ -172,9 +172,18 @@ impl PlantPorts {
         Ok(())
     }
 
-    /// Consumes pending command wake-ups (they carry no data).
-    pub fn drain_command_events(&self) {
-        let _ = self.command_event.try_wait(|_| {});
+    /// Consumes pending command wake-ups without waiting (they carry no data).
+    ///
+    /// # Errors
+    /// [`PortError::Wait`].
+    pub fn drain_command_events(&self) -> Result<(), PortError> {
+        match self.command_event.try_wait(|_| {}) {
+            Ok(_) | Err(ListenerWaitError::InterruptSignal) => Ok(()),
+            Err(cause) => Err(PortError::Wait {
+                topic: Topic::TorqueCommand,
+                cause,
+            }),
+        }
     }
 
     /// Waits up to `timeout` for a command wake-up (a signal ends the wait early), after
@@ -195,21 +204,11 @@ impl PlantPorts {
         if super::wait::spin_until(spin.min(timeout), sample) {
             return Ok(());
         }
-        self.take_command_events()?;
-        if sample() {
-            return Ok(());
-        }
-        super::wait::readable(&self.command_event, timeout);
-        self.take_command_events()
-    }
-
-    fn take_command_events(&self) -> Result<(), PortError> {
-        match self.command_event.try_wait(|_| {}) {
-            Ok(_) | Err(ListenerWaitError::InterruptSignal) => Ok(()),
-            Err(cause) => Err(PortError::Wait {
-                topic: Topic::TorqueCommand,
-                cause,
-            }),
-        }
+        super::wait::take_look_block(
+            &self.command_event,
+            timeout,
+            || self.drain_command_events(),
+            |()| sample(),
+        )
     }
 }

@@ -39,10 +39,27 @@ pub(super) fn spin_until(spin: Duration, mut ready: impl FnMut() -> bool) -> boo
     }
 }
 
+/// The module's `take, look, block`: `take` the listener's pending wake-ups; if `ready`
+/// says yes of what was taken (a sample is there, say), return that; otherwise wait up to
+/// `timeout` for the socket (a signal ends the wait early) and `take` again. The only
+/// way the ports block on a listener.
+pub(super) fn take_look_block<T, E>(
+    listener: &Listener<ipc::Service>,
+    timeout: Duration,
+    mut take: impl FnMut() -> Result<T, E>,
+    ready: impl FnOnce(&T) -> bool,
+) -> Result<T, E> {
+    let taken = take()?;
+    if ready(&taken) {
+        return Ok(taken);
+    }
+    readable(listener, timeout);
+    take()
+}
+
 /// Waits until `listener`'s socket has a wake-up to take or `timeout` has passed (a
-/// signal ends the wait early). Call it only right after taking the wake-ups and finding
-/// no sample (the module's `take, look, block`).
-pub(super) fn readable(listener: &Listener<ipc::Service>, timeout: Duration) {
+/// signal ends the wait early).
+fn readable(listener: &Listener<ipc::Service>, timeout: Duration) {
     // SAFETY: the descriptor is only polled, never closed; it lives as long as `listener`.
     let fd = unsafe { listener.file_descriptor().native_handle() };
     let mut pfd = libc::pollfd {
