@@ -1,6 +1,8 @@
 //! Real-time faults: small `Copy` values naming the reflex that fired (libfranka
 //! style). A fault latches in the controller; only an explicit request clears it.
 
+use protocol::controller_to_monitor::FaultCode;
+
 /// Where in the control step a non-finite value appeared.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Stage {
@@ -49,12 +51,6 @@ pub enum Fault {
         /// Its age [µs].
         age_us: u64,
     },
-    /// The plant stopped answering.
-    #[error("plant lost: no joint state for {silent_us} µs")]
-    PlantLost {
-        /// How long it has been silent [µs].
-        silent_us: u64,
-    },
     /// The plant flagged a fault of its own, fell back into its safe state, or never left
     /// it for us (the take-over time or the run ended first).
     #[error("the plant refuses our commands (its fault flags {flags:#x})")]
@@ -67,6 +63,15 @@ pub enum Fault {
     #[error("the plant obeys another controller (its session {session:#x})")]
     ForeignSession {
         /// The plant's session token.
+        session: u64,
+    },
+    /// Another controller's claim of the offer we claimed was admitted: the plant's session
+    /// carries our token but names another publisher as its holder (we lost the claim).
+    #[error(
+        "another controller claimed the plant's offer at the same time and the plant admitted it (session {session:#x}): this controller never commanded the arm"
+    )]
+    ClaimLost {
+        /// The session token both claimed.
         session: u64,
     },
     /// A state stamped later than now: the plant's clock cannot be trusted.
@@ -96,21 +101,21 @@ pub enum Fault {
 }
 
 impl Fault {
-    /// A stable number per kind of fault for the wire and exit statuses (0 means none).
+    /// Its code on the wire ([`Telemetry::fault_code`](protocol::controller_to_monitor::Telemetry::fault_code)).
     #[must_use]
-    pub fn code(&self) -> u32 {
+    pub const fn code(&self) -> FaultCode {
         match self {
-            Self::NonFiniteState { .. } => 1,
-            Self::NonFinite { .. } => 2,
-            Self::JointVelocityLimit { .. } => 3,
-            Self::JointPositionLimit { .. } => 4,
-            Self::StaleState { .. } => 5,
-            Self::PlantLost { .. } => 6,
-            Self::PlantFault { .. } => 7,
-            Self::ForeignSession { .. } => 8,
-            Self::FutureState { .. } => 9,
-            Self::ImplausibleState { .. } => 10,
-            Self::StateSequence { .. } => 11,
+            Self::NonFiniteState { .. } => FaultCode::NonFiniteState,
+            Self::NonFinite { .. } => FaultCode::NonFinite,
+            Self::JointVelocityLimit { .. } => FaultCode::JointVelocityLimit,
+            Self::JointPositionLimit { .. } => FaultCode::JointPositionLimit,
+            Self::StaleState { .. } => FaultCode::StaleState,
+            Self::PlantFault { .. } => FaultCode::PlantFault,
+            Self::ForeignSession { .. } => FaultCode::ForeignSession,
+            Self::FutureState { .. } => FaultCode::FutureState,
+            Self::ImplausibleState { .. } => FaultCode::ImplausibleState,
+            Self::StateSequence { .. } => FaultCode::StateSequence,
+            Self::ClaimLost { .. } => FaultCode::ClaimLost,
         }
     }
 }

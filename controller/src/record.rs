@@ -1,10 +1,10 @@
-//! A control tick as a row of the run's time series (std; `model::record` writes and
+//! A control tick as a row of the run's time series (std; `record` writes and
 //! reads them).
 
 use crate::step::Command;
 use model::ArmState;
-use model::record::Row;
 use model::udq::{self, Pose};
+use record::Row;
 
 /// Position [m] and orientation (w, x, y, z) of `x`, with w ≥ 0.
 #[must_use]

@@ -10,11 +10,10 @@
 use controller::daemon::config::{DaemonArgs, DaemonConfig, Timing};
 use controller::daemon::control_loop::{Loop, Stop};
 use controller::daemon::handshake;
-use controller::scenario::ControlSections;
 use controller::step::Controller;
-use model::record::{Columns, Header};
-use model::scenario::Scenario;
 use protocol::ipc::{ControllerPorts, Namespace};
+use record::{Columns, Header};
+use scenario::Scenario;
 use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 use test_support::{Proc, bin, prefix, repo, scratch};
@@ -60,9 +59,11 @@ fn allocations_of_a_run(test: &str, record: bool) {
     };
     let cfg = DaemonConfig::resolve(&args).unwrap();
     let loaded = Scenario::load(&scenario).unwrap();
-    let sections = ControlSections::load(&loaded).unwrap();
     let chain = loaded.chain::<7>().unwrap();
-    let controller = Controller::new(chain.clone(), sections.settings(&loaded, &chain).unwrap());
+    let controller = Controller::new(
+        chain.clone(),
+        controller::scenario::settings(&loaded, &chain).unwrap(),
+    );
     let ports = ControllerPorts::open(&cfg.names, &Namespace::open(None).unwrap()).unwrap();
     let stop = AtomicBool::new(false);
     let description = handshake::wait_for_plant(&ports, Duration::from_secs(10), &stop)
@@ -73,7 +74,7 @@ fn allocations_of_a_run(test: &str, record: bool) {
     let header = Header::new(loaded.chain.joint_names.clone(), Columns::Tracking);
     let (recording, writer) = match record {
         true => {
-            let (r, w) = model::record::start(&file, header, 4096).unwrap();
+            let (r, w) = record::start(&file, header, 4096).unwrap();
             (Some(r), Some(w))
         }
         false => (None, None),
@@ -103,7 +104,7 @@ fn allocations_of_a_run(test: &str, record: bool) {
         drop(control.recording.take());
         let summary = writer.finish().unwrap();
         assert_eq!((summary.rows, summary.dropped), (ticks, 0));
-        let recorded = model::record::mcap::read(&file).unwrap();
+        let recorded = record::mcap::read(&file).unwrap();
         assert_eq!(recorded.rows.len() as u64, ticks);
         assert!(recorded.telemetry > 0, "telemetry recorded too");
     }

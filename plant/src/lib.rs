@@ -12,7 +12,6 @@
 //!   (its own recursions on the model's kinematics), integration with a
 //!   zero-order hold, the declared model mismatch, the sensor, and its driver
 //!   (`plant/SIMULATOR.md` states its physics);
-//! - [`scenario`]: the scenario's `[plant]` section;
 //! - [`process`] (feature `process`): `rac-plant`, from its flags to its exit status, and
 //!   what every plant process shares (flags, errors);
 //! - [`stats`] (feature `process`): latency percentiles for the processes' reports.
@@ -27,7 +26,6 @@ pub mod endpoint;
 #[cfg(feature = "process")]
 pub mod process;
 pub mod safe;
-pub mod scenario;
 pub mod sim;
 #[cfg(feature = "process")]
 pub mod stats;

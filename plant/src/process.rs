@@ -15,15 +15,14 @@ use crate::endpoint::{
     self, Endpoint, EndpointConfig, EndpointError, Pacing, PlantStop, RunReport,
 };
 use crate::safe::{DEFAULT_DAMPING_RATIO, DEFAULT_STIFFNESS};
-use crate::scenario::PlantConfig;
 use crate::sim::SimDriver;
 use clap::{Args, ValueEnum};
-use model::check::{Invalid, Origin, Range};
-use model::record::{self, Columns, Header, RecordError};
-use model::scenario::{ConfigError, Scenario};
 use protocol::ipc::{Namespace, NamespaceError};
 use protocol::service::{DEFAULT_PREFIX, ServiceNames};
+use record::{self, Columns, Header, RecordError};
 use rt::{ExitStatus, HasExitStatus, LogFormat, RtArgs, RtRequired, monotonic_ns};
+use scenario::check::{Invalid, Origin, Range};
+use scenario::{ConfigError, Scenario};
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -57,7 +56,7 @@ pub struct PlantArgs {
     #[arg(long, default_value_t = 0.0)]
     pub spin_us: f64,
     /// Write every published state's true joint state and the torque applied after it to
-    /// this file: MCAP if its name ends in `.mcap`, else CSV (`model::record`).
+    /// this file: MCAP if its name ends in `.mcap`, else CSV (`record`).
     #[arg(long)]
     pub record: Option<PathBuf>,
     /// Hold stiffness per unit of effort limit [1/rad]: K_p = this × effort limit.
@@ -196,11 +195,11 @@ impl ProcessError {
 /// The errors a [`ProcessError`] is made from, for [`from_process_errors!`](crate::from_process_errors).
 pub mod sources {
     pub use crate::endpoint::EndpointError;
-    pub use model::check::Invalid;
-    pub use model::record::RecordError;
-    pub use model::scenario::ConfigError;
     pub use protocol::ipc::NamespaceError;
+    pub use record::RecordError;
     pub use rt::RtRequired;
+    pub use scenario::ConfigError;
+    pub use scenario::check::Invalid;
 }
 
 /// `impl From<E> for $error` through `$error::Process` for every error `E` a
@@ -259,7 +258,7 @@ struct Checked {
 fn check(args: &PlantArgs, s: &Scenario, physics_rate: f64) -> Result<Checked, Invalid> {
     let flag = Origin::flag;
     let names = args.process.service_names()?;
-    let control_rate = s.control_rate_hz;
+    let control_rate = s.control.rate_hz;
     let sensor_rate_hz = match args.sensor_rate_hz {
         Some(r) => flag("--sensor-rate-hz").check(r, SENSOR_RATE)?,
         None => control_rate,
@@ -313,20 +312,15 @@ fn check(args: &PlantArgs, s: &Scenario, physics_rate: f64) -> Result<Checked, I
 pub fn run(args: &PlantArgs) -> Result<(), ProcessError> {
     rt::init_logging(args.process.log_format);
     let scenario = Scenario::load(&args.scenario)?;
-    let plant = PlantConfig::load(&scenario)?;
     let joints = scenario.chain.dof();
-    model::with_dof!(joints, run_n(args, &scenario, &plant), otherwise {
+    model::with_dof!(joints, run_n(args, &scenario), otherwise {
         Err(ProcessError::unsupported_joints(&args.scenario, joints))
     })
 }
 
-fn run_n<const N: usize>(
-    args: &PlantArgs,
-    scenario: &Scenario,
-    plant: &PlantConfig,
-) -> Result<(), ProcessError> {
+fn run_n<const N: usize>(args: &PlantArgs, scenario: &Scenario) -> Result<(), ProcessError> {
     let mut driver =
-        SimDriver::<N>::from_scenario(scenario, plant, args.hold_stiffness, args.damping_ratio)?;
+        SimDriver::<N>::from_scenario(scenario, args.hold_stiffness, args.damping_ratio)?;
     let gains = format!(
         "K_p {:?}, K_d {:?}",
         driver.gains().kp.as_slice(),
@@ -380,7 +374,7 @@ pub fn serve<const N: usize, D: Driver<N>>(
             driver.info().joint_names.join(", "),
             description.physics_rate_hz,
             description.sensor_rate_hz,
-            scenario.control_rate_hz,
+            scenario.control.rate_hz,
             if args.lockstep {
                 "lockstep"
             } else {

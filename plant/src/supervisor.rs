@@ -171,6 +171,13 @@ impl<const N: usize> Supervisor<N> {
         self.session.map_or(0, |s| s.token)
     }
 
+    /// The iceoryx2 publisher id of the session's holder; 0 = no session (the state's
+    /// `session_holder`).
+    #[must_use]
+    pub fn holder(&self) -> u128 {
+        self.session.map_or(0, |s| s.publisher)
+    }
+
     /// The token a controller claims the plant with; 0 while a session is open (the
     /// state's `session_offer`).
     #[must_use]

@@ -8,14 +8,13 @@
 
 use core::sync::atomic::{AtomicBool, Ordering};
 use core::time::Duration;
-use model::record::{self, Columns, Header};
-use model::scenario::Scenario;
 use plant::driver::SafeMode;
 use plant::endpoint::{Endpoint, EndpointConfig, Pacing, RunReport};
-use plant::scenario::PlantConfig;
 use plant::sim::SimDriver;
 use protocol::controller_to_plant::Mode;
 use protocol::service::ServiceNames;
+use record::{self, Columns, Header};
+use scenario::Scenario;
 use std::time::Instant;
 use test_support::fake::FakeController;
 
@@ -77,8 +76,7 @@ fn counted_run(test: &'static str, pacing: Pacing, duration: f64) -> (u64, RunRe
     static DONE: [AtomicBool; 2] = [AtomicBool::new(false), AtomicBool::new(false)];
     let done = &DONE[usize::from(matches!(pacing, Pacing::RealTime))];
     let s = Scenario::load(&test_support::repo("configs/scenarios/paper.toml")).unwrap();
-    let mut driver =
-        SimDriver::<N>::from_scenario(&s, &PlantConfig::load(&s).unwrap(), 1.0, 1.0).unwrap();
+    let mut driver = SimDriver::<N>::from_scenario(&s, 1.0, 1.0).unwrap();
     let config = EndpointConfig {
         names: ServiceNames::new(&test_support::prefix(test)).unwrap(),
         namespace: protocol::ipc::Namespace::open(None).unwrap(),

@@ -7,7 +7,7 @@
 
 mod common;
 
-use common::{FakeController, N, drive, gravity, plant_config, scenario};
+use common::{FakeController, N, drive, gravity, scenario};
 use core::sync::atomic::{AtomicBool, Ordering};
 use core::time::Duration;
 use nalgebra::SVector;
@@ -76,7 +76,7 @@ fn run_bridge<T: Send + 'static>(
     controller: impl FnOnce(&mut FakeController) -> T + Send + 'static,
 ) -> (RunReport, T) {
     let s = scenario();
-    let robot = SimDriver::<N>::from_scenario(&s, &plant_config(), 1.0, 1.0).unwrap();
+    let robot = SimDriver::<N>::from_scenario(&s, 1.0, 1.0).unwrap();
     let info = DriverInfo {
         kind: DriverKind::HardwareBridge,
         clocking: Clocking::Robot {

@@ -48,6 +48,91 @@ impl From<TimingMode> for u32 {
     }
 }
 
+/// Why the controller faulted ([`Telemetry::fault_code`]; 0 = no fault). One value per
+/// reflex of the controller's `Fault`; 6 (v4's `PlantLost`) is retired: a lost plant ends
+/// the run with exit status 4, never as a fault.
+#[repr(u32)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum FaultCode {
+    /// A measured joint position or velocity is not finite.
+    NonFiniteState = 1,
+    /// A value computed in the control step is not finite.
+    NonFinite = 2,
+    /// A joint moved faster than its limit allows (`control.limits.velocity_scale`).
+    JointVelocityLimit = 3,
+    /// A joint left its position limits (`control.limits.position_margin`).
+    JointPositionLimit = 4,
+    /// The newest joint state was older than `--max-state-age-periods` allows.
+    StaleState = 5,
+    /// The plant flagged a fault, fell back into its safe state, or never left it for us.
+    PlantFault = 7,
+    /// The plant obeys another controller.
+    ForeignSession = 8,
+    /// A state stamped in the future.
+    FutureState = 9,
+    /// A measured value far beyond what the joint can do.
+    ImplausibleState = 10,
+    /// A state's sequence did not grow.
+    StateSequence = 11,
+    /// Another controller's claim of the same offer was admitted.
+    ClaimLost = 12,
+}
+
+impl FaultCode {
+    /// Every code, in value order.
+    pub const ALL: [Self; 11] = [
+        Self::NonFiniteState,
+        Self::NonFinite,
+        Self::JointVelocityLimit,
+        Self::JointPositionLimit,
+        Self::StaleState,
+        Self::PlantFault,
+        Self::ForeignSession,
+        Self::FutureState,
+        Self::ImplausibleState,
+        Self::StateSequence,
+        Self::ClaimLost,
+    ];
+
+    /// Its name, as the controller's `Fault` variant is called.
+    #[must_use]
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::NonFiniteState => "NonFiniteState",
+            Self::NonFinite => "NonFinite",
+            Self::JointVelocityLimit => "JointVelocityLimit",
+            Self::JointPositionLimit => "JointPositionLimit",
+            Self::StaleState => "StaleState",
+            Self::PlantFault => "PlantFault",
+            Self::ForeignSession => "ForeignSession",
+            Self::FutureState => "FutureState",
+            Self::ImplausibleState => "ImplausibleState",
+            Self::StateSequence => "StateSequence",
+            Self::ClaimLost => "ClaimLost",
+        }
+    }
+}
+
+impl TryFrom<u32> for FaultCode {
+    type Error = UnknownValue;
+
+    fn try_from(value: u32) -> Result<Self, UnknownValue> {
+        Self::ALL
+            .into_iter()
+            .find(|c| *c as u32 == value)
+            .ok_or(UnknownValue {
+                what: "Telemetry fault_code",
+                value,
+            })
+    }
+}
+
+impl From<FaultCode> for u32 {
+    fn from(code: FaultCode) -> u32 {
+        code as u32
+    }
+}
+
 /// The resolved-acceleration law in use ([`Telemetry::law`]).
 #[repr(u32)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -83,7 +168,7 @@ impl From<ControlLaw> for u32 {
 /// rounding on the wire), cumulative since the controller started. All 0 while `count` is 0.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, ZeroCopySend)]
-#[type_name("rac::protocol::v4::LatencyStats")]
+#[type_name("rac::protocol::v5::LatencyStats")]
 pub struct LatencyStats {
     /// Number of values recorded.
     pub count: u64,
@@ -115,7 +200,7 @@ impl LatencyStats {
 /// controller started; latencies are [`LatencyStats`] in ns.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("rac::protocol::v4::Telemetry")]
+#[type_name("rac::protocol::v5::Telemetry")]
 pub struct Telemetry {
     /// Sequence number of this telemetry sample: 1, 2, … per controller instance.
     pub sequence: u64,
@@ -336,7 +421,7 @@ pub const SPARSE_CAPACITY: usize = 512;
 /// of a bucket maps back to that bucket.
 #[repr(C)]
 #[derive(Clone, Copy, PartialEq, Eq, Hash, ZeroCopySend)]
-#[type_name("rac::protocol::v4::SparseHistogram")]
+#[type_name("rac::protocol::v5::SparseHistogram")]
 pub struct SparseHistogram {
     /// Entries used, `0..=SPARSE_CAPACITY`; read it with [`len`](Self::len).
     pub len: u32,
@@ -495,7 +580,7 @@ pub enum SnapshotError {
 /// `loan()`) and fill it in place, never build it on the stack of the loop thread.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, ZeroCopySend)]
-#[type_name("rac::protocol::v4::HistogramSnapshot")]
+#[type_name("rac::protocol::v5::HistogramSnapshot")]
 pub struct HistogramSnapshot {
     /// Sequence number of this snapshot: 1, 2, … per controller instance.
     pub sequence: u64,

@@ -15,7 +15,7 @@ bit_flags! {
     /// What the plant is doing ([`JointState::status`]). The `SAFE_*` bits other than
     /// [`SAFE_STATE`](Self::SAFE_STATE) say which safe behaviour is active; exactly one of
     /// them is set while `SAFE_STATE` is.
-    pub struct StatusFlags: "rac::protocol::v4::StatusFlags" {
+    pub struct StatusFlags: "rac::protocol::v5::StatusFlags" {
         /// The plant is in its safe state: it ignores torque commands and applies its own
         /// safe behaviour. It enters it on a fault (see [`FaultFlags`]) or a
         /// [`Mode::SafeStop`](crate::controller_to_plant::Mode::SafeStop) command, and leaves it
@@ -27,6 +27,9 @@ bit_flags! {
         const SAFE_HOLD = 1;
         /// Safe behaviour: gravity compensation and joint damping to rest, τ = G(q) − D·q̇.
         const SAFE_DAMP = 2;
+        /// The arm touches something this period (a simulator with contact, a robot that
+        /// reports it): [`JointState::contact_force`] is the largest contact force.
+        const CONTACT = 3;
         /// Lockstep: the plant advances one step per received command (simulated time, not
         /// wall time, see [`JointState::plant_time_ns`]).
         const LOCKSTEP = 4;
@@ -49,7 +52,7 @@ bit_flags! {
 bit_flags! {
     /// Why the plant entered its safe state ([`JointState::faults`]). Faults latch: the bits
     /// stay set until the plant leaves its safe state.
-    pub struct FaultFlags: "rac::protocol::v4::FaultFlags" {
+    pub struct FaultFlags: "rac::protocol::v5::FaultFlags" {
         /// No valid command arrived within the plant's command timeout (watchdog).
         const COMMAND_TIMEOUT = 0;
         /// A command held a NaN or infinite torque among its first `joint_count` entries.
@@ -80,7 +83,7 @@ bit_flags! {
 /// per applied command). Joint space, SI units; entries `joint_count..MAX_JOINTS` are 0.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("rac::protocol::v4::JointState")]
+#[type_name("rac::protocol::v5::JointState")]
 pub struct JointState {
     /// Sequence number of this sample: 1, 2, … per plant instance; 0 = never written.
     pub sequence: u64,
@@ -110,6 +113,15 @@ pub struct JointState {
     /// Commands the plant received and ignored because they were not the session's (from
     /// another publisher, instance or session) since it started.
     pub foreign_commands: u64,
+    /// Who holds the session: the iceoryx2 `UniquePublisherId` (its 128-bit value, low 64
+    /// bits first) of the `torque_command` publisher whose claim opened it, as iceoryx2's
+    /// header of that claim gave it; `[0, 0]` while no session is open. A controller that
+    /// claimed the offer but does not find its own publisher's id here lost the claim to
+    /// another publisher.
+    pub session_holder: [u64; 2],
+    /// With [`StatusFlags::CONTACT`]: the largest contact force on the arm over the period
+    /// this state ends, N; otherwise 0.
+    pub contact_force: f64,
     /// Joint positions q, rad (revolute) or m (prismatic).
     pub q: [f64; MAX_JOINTS],
     /// Joint velocities q̇, rad/s or m/s.
@@ -140,6 +152,8 @@ impl JointState {
             session: 0,
             session_offer: 0,
             foreign_commands: 0,
+            session_holder: [0; 2],
+            contact_force: 0.0,
             q: [0.0; MAX_JOINTS],
             qd: [0.0; MAX_JOINTS],
             tau_measured: [0.0; MAX_JOINTS],
@@ -166,6 +180,17 @@ impl JointState {
         crate::all_finite(&self.q, n)
             && crate::all_finite(&self.qd, n)
             && (!self.has_measured_torque() || crate::all_finite(&self.tau_measured, n))
+    }
+
+    /// [`session_holder`](Self::session_holder) as the publisher id's 128-bit value.
+    #[must_use]
+    pub const fn session_holder(&self) -> u128 {
+        (self.session_holder[0] as u128) | ((self.session_holder[1] as u128) << 64)
+    }
+
+    /// Sets [`session_holder`](Self::session_holder) from a publisher id's 128-bit value.
+    pub const fn set_session_holder(&mut self, publisher: u128) {
+        self.session_holder = [publisher as u64, (publisher >> 64) as u64];
     }
 
     /// True if [`tau_measured`](Self::tau_measured) is valid.
@@ -265,7 +290,7 @@ pub enum JointNameError {
 /// model) before it sends a single torque.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("rac::protocol::v4::RobotDescription")]
+#[type_name("rac::protocol::v5::RobotDescription")]
 pub struct RobotDescription {
     /// [`PROTOCOL_VERSION`] of the plant.
     pub protocol_version: u32,

@@ -55,7 +55,7 @@ fn flags_are_one_u32() {
 
 #[test]
 fn joint_state_layout() {
-    assert_layout!(JointState, size 368, align 8, {
+    assert_layout!(JointState, size 392, align 8, {
         sequence: 0 + 8,
         timestamp_ns: 8 + 8,
         plant_time_ns: 16 + 8,
@@ -64,13 +64,15 @@ fn joint_state_layout() {
         session: 40 + 8,
         session_offer: 48 + 8,
         foreign_commands: 56 + 8,
-        q: 64 + 96,
-        qd: 160 + 96,
-        tau_measured: 256 + 96,
-        joint_count: 352 + 4,
-        status: 356 + 4,
-        faults: 360 + 4,
-        reserved: 364 + 4,
+        session_holder: 64 + 16,
+        contact_force: 80 + 8,
+        q: 88 + 96,
+        qd: 184 + 96,
+        tau_measured: 280 + 96,
+        joint_count: 376 + 4,
+        status: 380 + 4,
+        faults: 384 + 4,
+        reserved: 388 + 4,
     });
 }
 
@@ -214,16 +216,16 @@ fn type_names_are_frozen_and_versioned() {
     assert_eq!(
         names,
         [
-            "rac::protocol::v4::JointState",
-            "rac::protocol::v4::TorqueCommand",
-            "rac::protocol::v4::RobotDescription",
-            "rac::protocol::v4::Telemetry",
-            "rac::protocol::v4::LatencyStats",
-            "rac::protocol::v4::HistogramSnapshot",
-            "rac::protocol::v4::SparseHistogram",
-            "rac::protocol::v4::StatusFlags",
-            "rac::protocol::v4::FaultFlags",
-            "rac::protocol::v4::CommandFlags",
+            "rac::protocol::v5::JointState",
+            "rac::protocol::v5::TorqueCommand",
+            "rac::protocol::v5::RobotDescription",
+            "rac::protocol::v5::Telemetry",
+            "rac::protocol::v5::LatencyStats",
+            "rac::protocol::v5::HistogramSnapshot",
+            "rac::protocol::v5::SparseHistogram",
+            "rac::protocol::v5::StatusFlags",
+            "rac::protocol::v5::FaultFlags",
+            "rac::protocol::v5::CommandFlags",
         ]
     );
     let versioned = format!("rac::protocol::v{PROTOCOL_VERSION}::");
@@ -245,16 +247,13 @@ fn flag_bits_and_enum_values_are_frozen() {
     assert_eq!(StatusFlags::SAFE_STATE.bits(), 1 << 0);
     assert_eq!(StatusFlags::SAFE_HOLD.bits(), 1 << 1);
     assert_eq!(StatusFlags::SAFE_DAMP.bits(), 1 << 2);
+    assert_eq!(StatusFlags::CONTACT.bits(), 1 << 3);
     assert_eq!(StatusFlags::LOCKSTEP.bits(), 1 << 4);
     assert_eq!(StatusFlags::SIMULATED.bits(), 1 << 5);
     assert_eq!(StatusFlags::TORQUE_MEASURED.bits(), 1 << 6);
     assert_eq!(StatusFlags::HOLDING.bits(), 1 << 7);
     assert_eq!(StatusFlags::COMMAND_HELD.bits(), 1 << 8);
-    assert_eq!(
-        StatusFlags::ALL.bits(),
-        0x1f7,
-        "bit 3 is free (v1's SAFE_BRAKE)"
-    );
+    assert_eq!(StatusFlags::ALL.bits(), 0x1ff);
 
     assert_eq!(FaultFlags::COMMAND_TIMEOUT.bits(), 1 << 0);
     assert_eq!(FaultFlags::NON_FINITE_COMMAND.bits(), 1 << 1);

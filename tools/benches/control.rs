@@ -7,11 +7,11 @@ use controller::law::{Gains, Law};
 use controller::step::Controller;
 use criterion::{Criterion, criterion_group, criterion_main};
 use model::ArmState;
+use scenario::Scenario;
 use std::hint::black_box;
-use tools::closed_loop::InProcess;
 
-fn scenario() -> InProcess {
-    InProcess::load(
+fn scenario() -> Scenario {
+    Scenario::load(
         &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/scenarios/paper.toml"),
     )
     .unwrap()
@@ -19,9 +19,9 @@ fn scenario() -> InProcess {
 
 fn control_step(c: &mut Criterion) {
     let s = scenario();
-    let chain = s.scenario.chain::<7>().unwrap();
-    let base = s.controller.settings(&s.scenario, &chain).unwrap();
-    let state = s.scenario.initial_state::<7>();
+    let chain = s.chain::<7>().unwrap();
+    let base = controller::scenario::settings(&s, &chain).unwrap();
+    let state = s.initial_state::<7>();
     let mut g = c.benchmark_group("control_step_baxter");
     for law in [
         Law::Coupled(Gains::uniform(190.0, 6.0)),

@@ -3,10 +3,11 @@
 //! figures and their deviation from the reference run's, and the largest distance between
 //! the two runs' tips.
 
-use crate::closed_loop::{self, InProcess, RunError};
+use crate::closed_loop::{self, RunError};
 use controller::metrics::{TrackingStats, TrackingSummary};
-use plant::scenario::IntegratorKind;
 use plant::sim::integrator::SimError;
+use scenario::IntegratorKind;
+use scenario::Scenario;
 use serde::Serialize;
 use std::fmt::Write as _;
 use std::time::Instant;
@@ -106,7 +107,7 @@ impl Choice {
     ///
     /// # Errors
     /// [`RunError::Config`] if the rate is out of range for the scenario.
-    pub fn apply(&self, base: &InProcess) -> Result<InProcess, RunError> {
+    pub fn apply(&self, base: &Scenario) -> Result<Scenario, RunError> {
         let mut s = base.clone();
         s.plant.integrator = self.integrator;
         s.plant.physics_rate_hz = self.physics_rate_hz;
@@ -176,7 +177,7 @@ fn table1(s: &TrackingSummary) -> [f64; 4] {
 /// # Errors
 /// [`RunError`] of the first run that cannot be made, or the reference's divergence.
 pub fn measure(
-    base: &InProcess,
+    base: &Scenario,
     choices: &[Choice],
     from: f64,
     repeats: u32,

@@ -5,57 +5,12 @@
 use controller::fault::Fault;
 use controller::law::{TipMotion, Tracking};
 use controller::metrics::{TickFigures, TrackingStats, TrackingSummary, beyond_limits};
-use controller::scenario::ControlSections;
 use controller::step::Controller;
 use model::Limits;
-use model::record::{Columns, Header, Row};
-use model::scenario::{ConfigError, Scenario};
-use plant::scenario::PlantConfig;
 use plant::sim::SimulatedArm;
 use plant::sim::integrator::SimError;
-use std::path::Path;
-
-/// A scenario with the sections of both sides, as one process runs it.
-#[derive(Clone, Debug)]
-pub struct InProcess {
-    /// The shared sections and the chain.
-    pub scenario: Scenario,
-    /// `[control]` and `[trajectory]`.
-    pub controller: ControlSections,
-    /// `[plant]`.
-    pub plant: PlantConfig,
-}
-
-impl InProcess {
-    /// Reads and checks every section of a scenario file.
-    ///
-    /// # Errors
-    /// [`ConfigError`] naming the file and the key.
-    pub fn load(file: &Path) -> Result<Self, ConfigError> {
-        let scenario = Scenario::load(file)?;
-        Ok(Self {
-            controller: ControlSections::load(&scenario)?,
-            plant: PlantConfig::load(&scenario)?,
-            scenario,
-        })
-    }
-
-    /// Checks every section again (after a change).
-    ///
-    /// # Errors
-    /// [`ConfigError::Invalid`] for the first value out of range.
-    pub fn check(&self) -> Result<(), ConfigError> {
-        self.scenario.check()?;
-        self.controller.check(&self.scenario)?;
-        self.plant.check(&self.scenario)
-    }
-
-    /// Simulated duration of a run [s].
-    #[must_use]
-    pub fn duration(&self) -> f64 {
-        self.controller.duration(&self.scenario)
-    }
-}
+use record::{Columns, Header, Row};
+use scenario::{ConfigError, Scenario};
 
 /// The time series of one run: one row per control tick, of the TRUE state and tip (the
 /// sensor's noise and delay affect only what the controller sees).
@@ -172,8 +127,8 @@ pub const MAX_IN_PROCESS_TICKS: usize = 2_000_000;
 ///
 /// # Errors
 /// [`RunError`].
-pub fn run(s: &InProcess) -> Result<RunLog, RunError> {
-    let dof = s.scenario.chain.dof();
+pub fn run(s: &Scenario) -> Result<RunLog, RunError> {
+    let dof = s.chain.dof();
     model::with_dof!(dof, run_n(s), otherwise Err(RunError::Dof { dof }))
 }
 
@@ -182,40 +137,40 @@ pub fn run(s: &InProcess) -> Result<RunLog, RunError> {
 ///
 /// # Errors
 /// [`RunError`]; a failed simulation is an error, a control fault is in the figures.
-pub fn run_figures(s: &InProcess, window: (f64, f64)) -> Result<RunFigures, RunError> {
-    let dof = s.scenario.chain.dof();
+pub fn run_figures(s: &Scenario, window: (f64, f64)) -> Result<RunFigures, RunError> {
+    let dof = s.chain.dof();
     model::with_dof!(dof, figures_n(s, window), otherwise Err(RunError::Dof { dof }))
 }
 
 /// The controller and the arm of a scenario, at its initial state.
 fn parts<const N: usize>(
-    s: &InProcess,
+    s: &Scenario,
 ) -> Result<(Controller<N>, SimulatedArm<N>, Vec<Limits>), RunError> {
-    let chain = s.scenario.chain::<N>()?;
-    let settings = s.controller.settings(&s.scenario, &chain)?;
-    let arm = SimulatedArm::<N>::from_scenario(&s.scenario, &s.plant)?;
+    let chain = s.chain::<N>()?;
+    let settings = controller::scenario::settings(&s, &chain)?;
+    let arm = SimulatedArm::<N>::from_scenario(&s)?;
     let limits = chain.limits().to_vec();
     Ok((Controller::new(chain, settings), arm, limits))
 }
 
 /// Control ticks of a run, within [`MAX_IN_PROCESS_TICKS`].
-fn ticks(s: &InProcess) -> Result<usize, RunError> {
-    let ticks = (s.duration() / s.scenario.control_period()).round() as usize + 1;
+fn ticks(s: &Scenario) -> Result<usize, RunError> {
+    let ticks = (s.duration() / s.control_period()).round() as usize + 1;
     if ticks > MAX_IN_PROCESS_TICKS {
         return Err(RunError::TooLong {
-            file: s.scenario.file.clone(),
+            file: s.file.clone(),
             ticks,
         });
     }
     Ok(ticks)
 }
 
-fn run_n<const N: usize>(s: &InProcess) -> Result<RunLog, RunError> {
+fn run_n<const N: usize>(s: &Scenario) -> Result<RunLog, RunError> {
     let (mut controller, mut arm, limits) = parts::<N>(s)?;
-    let period = s.scenario.control_period();
+    let period = s.control_period();
     let ticks = ticks(s)?;
     let mut log = RunLog {
-        joints: s.scenario.chain.joint_names.clone(),
+        joints: s.chain.joint_names.clone(),
         limits,
         period,
         rows: Vec::with_capacity(ticks),
@@ -225,9 +180,9 @@ fn run_n<const N: usize>(s: &InProcess) -> Result<RunLog, RunError> {
     Ok(log)
 }
 
-fn figures_n<const N: usize>(s: &InProcess, window: (f64, f64)) -> Result<RunFigures, RunError> {
+fn figures_n<const N: usize>(s: &Scenario, window: (f64, f64)) -> Result<RunFigures, RunError> {
     let (mut controller, mut arm, limits) = parts::<N>(s)?;
-    let period = s.scenario.control_period();
+    let period = s.control_period();
     let mut stats = TrackingStats::new(window.0, window.1);
     let mut window_max_torque_nm = 0.0_f64;
     let fault = drive(&mut controller, &mut arm, period, ticks(s)?, |row| {

@@ -12,7 +12,7 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 use plotters::style::{FontStyle, register_font};
 
 use crate::closed_loop::RunLog;
-use model::record::Row;
+use record::Row;
 
 /// DejaVu Sans, see `assets/DejaVuSans-LICENSE.txt`.
 const FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
@@ -451,14 +451,15 @@ pub(crate) fn font_registered() -> Result<(), ()> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::closed_loop::{InProcess, run};
-    use controller::scenario::{Gain, LawKind};
+    use crate::closed_loop::run;
+    use scenario::Scenario;
+    use scenario::{Gain, LawKind};
 
     fn paper_run(law: LawKind, kp: f64, kv: f64) -> RunLog {
-        let mut s = InProcess::load("../configs/scenarios/paper.toml".as_ref()).unwrap();
-        s.controller.control.law = law;
-        s.controller.control.kp = Gain::Uniform(kp);
-        s.controller.control.kv = Gain::Uniform(kv);
+        let mut s = Scenario::load("../configs/scenarios/paper.toml".as_ref()).unwrap();
+        s.control.law = law;
+        s.control.kp = Gain::Uniform(kp);
+        s.control.kv = Gain::Uniform(kv);
         run(&s).unwrap()
     }
 

@@ -5,13 +5,12 @@
 //! plant or hardware bridge; a difference means the code, the scenario or the robot is
 //! not the one of the run.
 
-use controller::scenario::ControlSections;
 use controller::step::Controller;
 use model::ArmState;
-use model::record::mcap::{self, Recorded};
-use model::record::{Columns, RecordError, Row};
-use model::scenario::{ConfigError, Scenario};
 use nalgebra::SVector;
+use record::mcap::{self, Recorded};
+use record::{Columns, RecordError, Row};
+use scenario::{ConfigError, Scenario};
 use std::path::{Path, PathBuf};
 
 /// The first tick where the replay and the recording part.
@@ -109,9 +108,8 @@ pub fn replay(file: &Path, scenario: Option<&Path>) -> Result<ReplayReport, Repl
             recorded.header.joints, loaded.chain.joint_names
         )));
     }
-    let sections = ControlSections::load(&loaded)?;
     let joints = loaded.chain.dof();
-    let first_difference = model::with_dof!(joints, compare(&loaded, &sections, &recorded.rows), otherwise {
+    let first_difference = model::with_dof!(joints, compare(&loaded, &recorded.rows), otherwise {
         return Err(refuse(format!("{joints} joints: a chain has 1 to 12")))
     })?;
     Ok(ReplayReport {
@@ -163,12 +161,14 @@ fn missing_rows(recorded: &Recorded) -> u64 {
 /// Steps a fresh controller on every row; the first difference.
 fn compare<const N: usize>(
     scenario: &Scenario,
-    sections: &ControlSections,
     rows: &[Row],
 ) -> Result<Option<Difference>, ConfigError> {
     let chain = scenario.chain::<N>()?;
     let names = scenario.chain.joint_names.clone();
-    let mut controller = Controller::new(chain.clone(), sections.settings(scenario, &chain)?);
+    let mut controller = Controller::new(
+        chain.clone(),
+        controller::scenario::settings(scenario, &chain)?,
+    );
     for (tick, r) in rows.iter().enumerate() {
         let state = ArmState {
             q: SVector::<f64, N>::from_column_slice(&r.q[..N]),

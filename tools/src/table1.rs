@@ -2,13 +2,14 @@
 //! configured law and gains on the paper scenario (and, on request, under each declared
 //! model mismatch), and writes the table, the time series (CSV) and the figures.
 
-use crate::closed_loop::{self, InProcess, RunError, RunLog};
+use crate::closed_loop::{self, RunError, RunLog};
 use controller::metrics::TrackingSummary as Summary;
-use controller::scenario::{Gain, LawKind};
-use model::check::Origin;
-use model::record::{self, RecordError};
-use model::scenario::ConfigError;
-use plant::scenario::MismatchConfig;
+use record::{self, RecordError};
+use scenario::ConfigError;
+use scenario::MismatchConfig;
+use scenario::Scenario;
+use scenario::check::Origin;
+use scenario::{Gain, LawKind};
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -128,8 +129,8 @@ impl ReportConfig {
     ///
     /// # Errors
     /// [`ConfigError`] naming the file and the key.
-    pub fn load(file: &Path) -> Result<(Self, InProcess), ConfigError> {
-        let config: Self = model::scenario::read_toml(file)?;
+    pub fn load(file: &Path) -> Result<(Self, Scenario), ConfigError> {
+        let config: Self = scenario::read_toml(file)?;
         let invalid = |key: &str, reason: &str| Origin::key(file, key).invalid(reason);
         let [from, to] = config.window;
         if !(from.is_finite() && to.is_finite() && from < to) {
@@ -141,7 +142,7 @@ impl ReportConfig {
         if config.run.is_empty() {
             return Err(invalid("run", "expected at least one [[run]]"))?;
         }
-        let scenario = InProcess::load(
+        let scenario = Scenario::load(
             &file
                 .parent()
                 .unwrap_or(Path::new("."))
@@ -153,14 +154,14 @@ impl ReportConfig {
 
 /// The scenario with a run's law and gains and a mismatch set applied, re-checked.
 fn variant(
-    base: &InProcess,
+    base: &Scenario,
     run: &RunSpec,
     mismatch: Option<&MismatchSpec>,
-) -> Result<InProcess, ConfigError> {
+) -> Result<Scenario, ConfigError> {
     let mut s = base.clone();
-    s.controller.control.law = run.law;
-    s.controller.control.kp = run.kp;
-    s.controller.control.kv = run.kv;
+    s.control.law = run.law;
+    s.control.kp = run.kp;
+    s.control.kv = run.kv;
     if let Some(m) = mismatch {
         s.plant.mismatch = m.plant.clone();
     }
@@ -172,7 +173,7 @@ fn variant(
 /// time, in the configured order.
 pub fn run_all(
     config: &ReportConfig,
-    base: &InProcess,
+    base: &Scenario,
     with_mismatch: bool,
 ) -> Result<Vec<RunResult>, ReportError> {
     let mut jobs = Vec::new();

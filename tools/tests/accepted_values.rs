@@ -1,7 +1,7 @@
 //! `docs/usage.md`, "Accepted values", and the code agree: each range the table gives is
 //! the constant the process checks with.
 
-use model::check::Range;
+use scenario::check::Range;
 use std::collections::BTreeMap;
 
 fn rows() -> BTreeMap<String, String> {
@@ -22,11 +22,12 @@ fn rows() -> BTreeMap<String, String> {
 #[test]
 fn every_documented_range_is_the_one_the_code_checks() {
     use controller::daemon::config as daemon;
-    use controller::scenario as control;
-    use model::scenario as shared;
     use model::urdf::bounds;
     use plant::process as flags;
-    use plant::scenario as sim;
+    use scenario as shared;
+    use scenario::control;
+    use scenario::plant as sim;
+    use scenario::trajectory;
 
     let rows = rows();
     let range = |key: &str, r: Range| {
@@ -36,7 +37,7 @@ fn every_documented_range_is_the_one_the_code_checks() {
             "{key}: doc {cell:?}, code {r}"
         );
     };
-    range("`control.rate_hz`", shared::CONTROL_RATE);
+    range("`control.rate_hz`", control::CONTROL_RATE);
     range("`run.duration`", shared::RUN_DURATION);
     range("`robot.gravity` (its length)", shared::GRAVITY);
     range(
@@ -46,16 +47,16 @@ fn every_documented_range_is_the_one_the_code_checks() {
     range("`control.damping`", control::DAMPING);
     range("`control.limits.velocity_scale`", control::VELOCITY_SCALE);
     range("`control.limits.position_margin`", control::POSITION_MARGIN);
-    range("`trajectory.duration`", control::TRAJECTORY_DURATION);
+    range("`trajectory.duration`", trajectory::TRAJECTORY_DURATION);
     range(
         "`trajectory.line_point`, `line_direction`, `start_position`, `position` (each coordinate)",
-        control::POSITION,
+        trajectory::POSITION,
     );
     range(
         "`trajectory.theta_start`, `theta_end`, `start_rpy`, `rpy`",
-        control::ANGLE,
+        trajectory::ANGLE,
     );
-    range("`trajectory.pitch`", control::PITCH);
+    range("`trajectory.pitch`", trajectory::PITCH);
     range("`--duration` (controller)", daemon::DURATION);
     range("`--max-state-age-periods`", daemon::STATE_AGE_PERIODS);
     range("`--plant-timeout`", daemon::PLANT_TIMEOUT);

@@ -6,10 +6,10 @@
 //! 2154/88, the fast step is 17 % off: errors of 3e-5 m; `docs/performance.md`.)
 //! Deterministic, so these are behaviour tests, not timing tests.
 
-use controller::scenario::{Gain, LawKind};
-use plant::scenario::{IntegratorKind, MismatchConfig};
+use scenario::Scenario;
+use scenario::{Gain, LawKind};
+use scenario::{IntegratorKind, MismatchConfig};
 use tools::accuracy::{self, Choice, FAST, REFERENCE};
-use tools::closed_loop::InProcess;
 
 /// Table 1's three runs: the paper's gains for both laws, and the decoupled law's
 /// hand-tuned ones.
@@ -23,14 +23,14 @@ const PAPER_GAINS: [(LawKind, f64, f64); 3] = [
 /// small tracking errors).
 const SWEEP_BEST: (LawKind, f64, f64) = (LawKind::Coupled, 2154.4347, 88.1083);
 
-fn paper() -> InProcess {
-    InProcess::load(&test_support::repo("configs/scenarios/paper.toml")).unwrap()
+fn paper() -> Scenario {
+    Scenario::load(&test_support::repo("configs/scenarios/paper.toml")).unwrap()
 }
 
 /// The worst deviation [%] of each of `choices` from the reference on `base`, at each of
 /// `gains` (one reference run per gain point).
 fn worst_deviations(
-    base: &InProcess,
+    base: &Scenario,
     choices: &[Choice],
     gains: &[(LawKind, f64, f64)],
 ) -> Vec<Vec<f64>> {
@@ -38,9 +38,9 @@ fn worst_deviations(
         .iter()
         .map(|&(law, kp, kv)| {
             let mut s = base.clone();
-            s.controller.control.law = law;
-            s.controller.control.kp = Gain::Uniform(kp);
-            s.controller.control.kv = Gain::Uniform(kv);
+            s.control.law = law;
+            s.control.kp = Gain::Uniform(kp);
+            s.control.kv = Gain::Uniform(kv);
             let runs: Vec<Choice> = std::iter::once(REFERENCE)
                 .chain(choices.iter().copied())
                 .collect();

@@ -2,24 +2,25 @@
 //! tracking of both laws, the effect of the control rate, the error dynamics of eq 36,
 //! determinism, and that every declared mismatch changes the result.
 
-use controller::scenario::{Gain, LawKind, TrajectoryConfig};
-use model::record::Row;
 use model::udq;
 use nalgebra::{UnitQuaternion, Vector3};
-use tools::closed_loop::{self, InProcess, RunLog};
+use record::Row;
+use scenario::Scenario;
+use scenario::{Gain, LawKind, TrajectoryConfig};
+use tools::closed_loop::{self, RunLog};
 
-fn scenario(name: &str) -> InProcess {
-    InProcess::load(&test_support::repo("configs/scenarios").join(name)).unwrap()
+fn scenario(name: &str) -> Scenario {
+    Scenario::load(&test_support::repo("configs/scenarios").join(name)).unwrap()
 }
 
-fn with_law(mut s: InProcess, law: LawKind, kp: f64, kv: f64) -> InProcess {
-    s.controller.control.law = law;
-    s.controller.control.kp = Gain::Uniform(kp);
-    s.controller.control.kv = Gain::Uniform(kv);
+fn with_law(mut s: Scenario, law: LawKind, kp: f64, kv: f64) -> Scenario {
+    s.control.law = law;
+    s.control.kp = Gain::Uniform(kp);
+    s.control.kv = Gain::Uniform(kv);
     s
 }
 
-fn run(s: &InProcess) -> RunLog {
+fn run(s: &Scenario) -> RunLog {
     let log = closed_loop::run(s).unwrap();
     assert!(log.fault.is_none(), "{:?}", log.fault);
     log
@@ -59,7 +60,7 @@ fn both_laws_converge_from_the_papers_initial_error_and_track() {
 }
 
 /// RMSE of position and orientation error once the initial transient is gone.
-fn steady_error(s: &InProcess) -> (f64, f64) {
+fn steady_error(s: &Scenario) -> (f64, f64) {
     let sm = run(s).summary((10.0, 20.0));
     (sm.rmse_pos_m, sm.rmse_orient_rad)
 }
@@ -68,9 +69,9 @@ fn steady_error(s: &InProcess) -> (f64, f64) {
 fn the_remaining_error_shrinks_as_the_control_rate_rises() {
     for law in [LawKind::Coupled, LawKind::Decoupled] {
         let mut slow = with_law(scenario("paper.toml"), law, 190.0, 6.0);
-        slow.controller.control.damping = 0.0; // leave only the sampling error
+        slow.control.damping = 0.0; // leave only the sampling error
         let mut fast = slow.clone();
-        fast.scenario.control_rate_hz = 1000.0;
+        fast.control.rate_hz = 1000.0;
         let ((p200, o200), (p1k, o1k)) = (steady_error(&slow), steady_error(&fast));
         eprintln!(
             "{law:?} steady error: 200 Hz ({p200:e} m, {o200:e} rad), 1 kHz ({p1k:e} m, {o1k:e} rad)"
@@ -87,12 +88,12 @@ fn the_remaining_error_shrinks_as_the_control_rate_rises() {
 fn eq36_deviation(rate_hz: f64) -> f64 {
     let (kp, kv) = (190.0, 6.0);
     let mut s = with_law(scenario("paper.toml"), LawKind::Coupled, kp, kv);
-    s.scenario.control_rate_hz = rate_hz;
-    s.controller.control.damping = 0.0;
-    s.scenario.run.duration = Some(3.0);
+    s.control.rate_hz = rate_hz;
+    s.control.damping = 0.0;
+    s.run.duration = Some(3.0);
     // Hold a pose 5 mm and 0.01 rad away from where the arm starts, at rest.
-    let chain = s.scenario.chain::<7>().unwrap();
-    let here = chain.forward_kinematics(&s.scenario.initial_state::<7>().q);
+    let chain = s.chain::<7>().unwrap();
+    let here = chain.forward_kinematics(&s.initial_state::<7>().q);
     let offset = udq::exp(&model::screw::Motion::new(
         Vector3::new(0.006, -0.004, 0.0065),
         Vector3::new(0.003, 0.002, -0.0035),
@@ -100,7 +101,7 @@ fn eq36_deviation(rate_hz: f64) -> f64 {
     let target = offset * here;
     let (r, p, y) = target.rotation().euler_angles();
     let t = udq::position(&target);
-    s.controller.trajectory = TrajectoryConfig::Hold {
+    s.trajectory = TrajectoryConfig::Hold {
         position: Some([t.x, t.y, t.z]),
         rpy: Some([r, p, y]),
     };
@@ -145,13 +146,13 @@ fn the_same_scenario_twice_gives_bit_identical_time_series() {
     assert_eq!(a.rows, b.rows);
     let dir = test_support::scratch("determinism");
     let (fa, fb) = (dir.join("a.csv"), dir.join("b.csv"));
-    model::record::write_csv(&fa, &a.header(), &a.rows).unwrap();
-    model::record::write_csv(&fb, &b.header(), &b.rows).unwrap();
+    record::write_csv(&fa, &a.header(), &a.rows).unwrap();
+    record::write_csv(&fb, &b.header(), &b.rows).unwrap();
     assert_eq!(std::fs::read(&fa).unwrap(), std::fs::read(&fb).unwrap());
     // What `rac report --from` reads back is what was run, bit for bit, in every column
-    // the CSV has (the twists are MCAP's only: `model::record::Row`).
-    let (_, back) = model::record::read_csv(&fa).unwrap();
-    let csv_columns = |r: &model::record::Row| model::record::Row {
+    // the CSV has (the twists are MCAP's only: `record::Row`).
+    let (_, back) = record::read_csv(&fa).unwrap();
+    let csv_columns = |r: &record::Row| record::Row {
         desired_twist: [0.0; 6],
         actual_twist: [0.0; 6],
         ..*r
@@ -164,7 +165,7 @@ fn the_same_scenario_twice_gives_bit_identical_time_series() {
 #[test]
 fn every_mismatch_option_changes_the_result() {
     let exact = run(&scenario("paper.toml"));
-    type Set = fn(&mut plant::scenario::MismatchConfig);
+    type Set = fn(&mut scenario::MismatchConfig);
     let options: [(&str, Set); 7] = [
         ("joint_losses", |m| m.joint_losses = true),
         ("mass_scale", |m| m.mass_scale = 1.1),

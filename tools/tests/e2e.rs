@@ -47,9 +47,8 @@ fn a_lockstep_run_reproduces_the_in_process_simulation_exactly() {
         pl.log()
     );
 
-    let reference =
-        tools::closed_loop::run(&tools::closed_loop::InProcess::load(&paper()).unwrap()).unwrap();
-    let (header, rows) = model::record::read_csv(&record).unwrap();
+    let reference = tools::closed_loop::run(&scenario::Scenario::load(&paper()).unwrap()).unwrap();
+    let (header, rows) = record::read_csv(&record).unwrap();
     assert_eq!(rows.len(), reference.rows.len(), "one row per control tick");
     assert_eq!(header.joints, reference.joints);
     for (k, (row, s)) in rows.iter().zip(&reference.rows).enumerate() {

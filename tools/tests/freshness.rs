@@ -42,7 +42,7 @@ fn steps_on_each_periods_state(test: &str, fake_core: Option<usize>, extra: &[&s
         .lock()
         .unwrap_or_else(std::sync::PoisonError::into_inner);
     let dir = scratch(test);
-    let s = model::scenario::Scenario::load(&paper()).unwrap();
+    let s = scenario::Scenario::load(&paper()).unwrap();
     let mut fake = FakePlant::new(test, &paper_description());
     fake.state.q[..7].copy_from_slice(&s.initial.q);
     fake.state.status = StatusFlags::SAFE_STATE | StatusFlags::SAFE_HOLD | StatusFlags::SIMULATED;

@@ -3,9 +3,10 @@
 //! accepts runs in-process without a non-finite torque (`test_support::fuzz`; corpus in
 //! `tools/fuzz/`, seeds also the shipped scenarios).
 
+use scenario::Scenario;
 use std::path::Path;
 use test_support::{fuzz, repo};
-use tools::closed_loop::{InProcess, run};
+use tools::closed_loop::run;
 use tools::cmd::model::{evaluate, parse_states};
 
 fn seeds(files: &[&str]) -> Vec<Vec<u8>> {
@@ -25,22 +26,11 @@ fn the_scenario_loader_survives_mutated_input_and_accepted_scenarios_run() {
     let file = repo("configs/scenarios/fuzz.toml");
     fuzz::run("scenario", &repo("tools/fuzz/scenario"), &seeds, |bytes| {
         let text = String::from_utf8_lossy(bytes).into_owned();
-        let Ok(scenario) = model::scenario::Scenario::parse(text, &file) else {
+        let Ok(mut s) = Scenario::parse(text, &file) else {
             return false;
-        };
-        let (Ok(controller), Ok(plant)) = (
-            controller::scenario::ControlSections::load(&scenario),
-            plant::scenario::PlantConfig::load(&scenario),
-        ) else {
-            return false;
-        };
-        let mut s = InProcess {
-            scenario,
-            controller,
-            plant,
         };
         // Twenty ticks at most: the point is the set-up and the first steps.
-        s.scenario.run.duration = Some(20.0 / s.scenario.control_rate_hz);
+        s.run.duration = Some(20.0 / s.control.rate_hz);
         if let Ok(log) = run(&s) {
             for row in &log.rows {
                 assert!(row.tau.iter().all(|t| t.is_finite()), "a non-finite torque");

@@ -167,6 +167,118 @@ fn a_rogue_that_claims_the_plant_first_makes_the_controller_fault() {
     assert!(c.log().contains("obeys another controller"), "{}", c.log());
 }
 
+/// Issue 22, the claim race: a rogue holds the idle plant while the controller starts,
+/// then hands the plant back (Hold, so the plant offers a new token) and claims that offer
+/// at once from a second publisher, racing the controller's claim of the same offer. The
+/// plant admits exactly one claim, and echoes its publisher as the session's holder: a
+/// controller that lost never goes active and faults (exit 5, `ClaimLost`); one that won
+/// drives the arm and tracks. It never exits 0 while the rogue drives the arm (before the
+/// fix: 10 of 11 tries).
+#[test]
+fn of_two_claims_of_one_offer_the_loser_knows_it_lost() {
+    use iceoryx2::prelude::*;
+    use protocol::controller_to_plant::{CommandFlags, TorqueCommand};
+    use protocol::service::Topic;
+    let _one = one_at_a_time();
+    let (mut won, mut lost) = (0, 0);
+    for attempt in 0..4 {
+        let test = format!("race{attempt}");
+        let (p, dir) = (prefix(&test), scratch(&test));
+        let _pl = paper_plant(&p, &dir, &[]);
+        let ns = Namespace::open(None).unwrap();
+        let mut states = MonitorPorts::new(&ServiceNames::new(&p).unwrap(), &ns).unwrap();
+        while states.watch_states().is_err() {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let node = NodeBuilder::new()
+            .config(ns.config())
+            .create::<ipc::Service>()
+            .unwrap();
+        let qos = Topic::TorqueCommand.qos();
+        let service = node
+            .service_builder(&ServiceName::new(&format!("{p}/torque_command")).unwrap())
+            .publish_subscribe::<TorqueCommand>()
+            .history_size(qos.history_size)
+            .subscriber_max_buffer_size(qos.subscriber_max_buffer_size)
+            .enable_safe_overflow(qos.enable_safe_overflow)
+            .max_publishers(qos.max_publishers)
+            .max_subscribers(qos.max_subscribers)
+            .open_or_create()
+            .unwrap();
+        let (first, second) = (
+            service.publisher_builder().create().unwrap(),
+            service.publisher_builder().create().unwrap(),
+        );
+        let mut sequence = 0;
+        let mut command = |s: &JointState, mode: Mode| {
+            sequence += 1;
+            let mut c = TorqueCommand::zeroed();
+            (c.sequence, c.state_sequence) = (sequence, s.sequence);
+            c.timestamp_ns = rt::monotonic_ns();
+            c.controller_instance = 0xbad;
+            c.session = if s.session != 0 {
+                s.session
+            } else {
+                s.session_offer
+            };
+            c.joint_count = 7;
+            c.set_mode(mode);
+            c.flags = CommandFlags::REQUEST_LEAVE_SAFE_STATE;
+            c
+        };
+        // The rogue holds the idle plant (gravity torques are not needed for the 0.3 s).
+        let held = loop {
+            let Some(s) = states.state().unwrap() else {
+                std::thread::sleep(Duration::from_millis(1));
+                continue;
+            };
+            if s.session != 0 {
+                break s;
+            }
+            first.send_copy(command(&s, Mode::Torque)).unwrap();
+        };
+        let mut c = paper_controller(&p, &dir, &["--duration", "2", "--summary-json"]);
+        let end = Instant::now() + Duration::from_millis(300);
+        while Instant::now() < end {
+            if let Some(s) = states.state().unwrap() {
+                first.send_copy(command(&s, Mode::Torque)).unwrap();
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        // Hand it back, and claim the next offer from the second publisher at once.
+        first.send_copy(command(&held, Mode::Hold)).unwrap();
+        let run_end = Instant::now() + Duration::from_secs(4);
+        while Instant::now() < run_end {
+            match states.state().unwrap() {
+                Some(s) if s.session_offer != 0 || s.session != 0 => {
+                    second.send_copy(command(&s, Mode::Torque)).unwrap();
+                }
+                _ => std::thread::sleep(Duration::from_micros(200)),
+            }
+        }
+        let status = c.wait(Duration::from_secs(30));
+        let log = c.log();
+        if status.success() {
+            let s = summary(&mut c);
+            let t = &s["tracking"];
+            assert!(
+                t["final_pos_err_m"].as_f64().unwrap() < 5e-3,
+                "attempt {attempt}: exit 0 but the arm did not follow the controller: {s}\n{log}"
+            );
+            won += 1;
+        } else {
+            assert_eq!(status.code(), Some(5), "attempt {attempt}:\n{log}");
+            assert!(
+                log.contains("claimed the plant's offer at the same time")
+                    || log.contains("obeys another controller"),
+                "attempt {attempt}:\n{log}"
+            );
+            lost += 1;
+        }
+    }
+    eprintln!("the controller won {won} and lost {lost} of 4 races");
+}
+
 /// Finding 1, orphan take-over: after a kill -9 of the controller the watchdog ends the
 /// session; a rogue repeating the dead session's token from another publisher cannot
 /// leave the safe state, and a new controller then claims the plant and runs.
@@ -260,7 +372,7 @@ fn lying_plant_reading_every(
     every: u64,
 ) -> (Option<i32>, String, Vec<Mode>) {
     let dir = scratch(test);
-    let s = model::scenario::Scenario::load(&paper()).unwrap();
+    let s = scenario::Scenario::load(&paper()).unwrap();
     let mut fake = FakePlant::new(test, &paper_description());
     fake.state.q[..7].copy_from_slice(&s.initial.q);
     fake.state.status = StatusFlags::SAFE_STATE | StatusFlags::SAFE_HOLD | StatusFlags::SIMULATED;
@@ -317,7 +429,7 @@ fn a_plant_that_never_obeys_fails_even_a_short_run() {
     let _one = one_at_a_time();
     let test = "never_obeys";
     let dir = scratch(test);
-    let s = model::scenario::Scenario::load(&paper()).unwrap();
+    let s = scenario::Scenario::load(&paper()).unwrap();
     let mut fake = FakePlant::new(test, &paper_description());
     fake.state.q[..7].copy_from_slice(&s.initial.q);
     fake.state.status = StatusFlags::SAFE_STATE | StatusFlags::SAFE_HOLD | StatusFlags::SIMULATED;
@@ -425,7 +537,7 @@ fn a_silent_plant_is_noticed() {
     let _one = one_at_a_time();
     let test = "silent";
     let dir = scratch(test);
-    let s = model::scenario::Scenario::load(&paper()).unwrap();
+    let s = scenario::Scenario::load(&paper()).unwrap();
     let mut fake = FakePlant::new(test, &paper_description());
     fake.state.q[..7].copy_from_slice(&s.initial.q);
     let mut c = paper_controller(&prefix(test), &dir, &["--duration", "10"]);

@@ -6,19 +6,19 @@
 
 use core::time::Duration;
 use model::ArmState;
-use model::record::Row;
 use nalgebra::SVector;
 use protocol::controller_to_plant::Mode;
 use protocol::plant_to_controller::{JointState, StatusFlags};
+use record::Row;
+use scenario::Scenario;
 use std::time::Instant;
 use test_support::fake::FakeController;
 use test_support::{Proc, bin, prefix, repo, scratch};
-use tools::closed_loop::InProcess;
 
 const N: usize = 7;
 
-fn paper() -> InProcess {
-    InProcess::load(&repo("configs/scenarios/paper.toml")).unwrap()
+fn paper() -> Scenario {
+    Scenario::load(&repo("configs/scenarios/paper.toml")).unwrap()
 }
 
 fn measured(s: &JointState) -> ArmState<N> {
@@ -57,10 +57,10 @@ fn lockstep_run(test: &str, duration: f64) -> (Vec<JointState>, Vec<Row>) {
     let mut ctl = FakeController::new(test);
     let d = ctl.description(Duration::from_secs(10));
     let s = paper();
-    let chain = s.scenario.chain::<N>().unwrap();
-    let settings = s.controller.settings(&s.scenario, &chain).unwrap();
+    let chain = s.chain::<N>().unwrap();
+    let settings = controller::scenario::settings(&s, &chain).unwrap();
     let mut controller = controller::step::Controller::new(chain, settings);
-    let period = s.scenario.control_period();
+    let period = s.control_period();
     let ticks = (duration / period).round() as u64 + 1;
     let mut states = Vec::new();
     while (states.len() as u64) < ticks {
@@ -82,8 +82,8 @@ fn lockstep_run(test: &str, duration: f64) -> (Vec<JointState>, Vec<Row>) {
     }
     let status = plant.wait(Duration::from_secs(30));
     assert!(status.success(), "plant: {status}; log:\n{}", plant.log());
-    let (header, rows) = model::record::read_csv(&record).unwrap();
-    assert_eq!(header.joints, s.scenario.chain.joint_names);
+    let (header, rows) = record::read_csv(&record).unwrap();
+    assert_eq!(header.joints, s.chain.joint_names);
     (states, rows)
 }
 
@@ -91,11 +91,11 @@ fn lockstep_run(test: &str, duration: f64) -> (Vec<JointState>, Vec<Row>) {
 /// `tools::closed_loop` (measure, step, advance for T), bit for bit.
 fn assert_matches_the_closed_loop(states: &[JointState], rows: &[Row]) {
     let s = paper();
-    let chain = s.scenario.chain::<N>().unwrap();
-    let settings = s.controller.settings(&s.scenario, &chain).unwrap();
+    let chain = s.chain::<N>().unwrap();
+    let settings = controller::scenario::settings(&s, &chain).unwrap();
     let mut controller = controller::step::Controller::new(chain, settings);
-    let mut arm = plant::sim::SimulatedArm::<N>::from_scenario(&s.scenario, &s.plant).unwrap();
-    let period = s.scenario.control_period();
+    let mut arm = plant::sim::SimulatedArm::<N>::from_scenario(&s).unwrap();
+    let period = s.control_period();
     assert_eq!(rows.len(), states.len(), "one record row per state");
     for (k, (state, row)) in states.iter().zip(rows).enumerate() {
         let t = k as f64 * period;

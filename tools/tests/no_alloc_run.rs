@@ -5,23 +5,24 @@
 use controller::metrics::TrackingStats;
 use controller::step::Controller;
 use plant::sim::SimulatedArm;
-use tools::closed_loop::{self, InProcess, RunLog};
+use scenario::Scenario;
+use tools::closed_loop::{self, RunLog};
 
 #[global_allocator]
 static GLOBAL: test_support::alloc::Counting = test_support::alloc::Counting;
 
 /// The paper scenario with noise and delay (the sensor's noise path too), its controller,
 /// arm, control period and ticks.
-fn paper() -> (InProcess, Controller<7>, SimulatedArm<7>, f64, usize) {
-    let mut s = InProcess::load(&test_support::repo("configs/scenarios/paper.toml")).unwrap();
+fn paper() -> (Scenario, Controller<7>, SimulatedArm<7>, f64, usize) {
+    let mut s = Scenario::load(&test_support::repo("configs/scenarios/paper.toml")).unwrap();
     s.plant.mismatch.noise_q_std = 1e-4;
     s.plant.mismatch.delay_ticks = 1;
     s.plant.mismatch.joint_losses = true;
-    let chain = s.scenario.chain::<7>().unwrap();
-    let settings = s.controller.settings(&s.scenario, &chain).unwrap();
+    let chain = s.chain::<7>().unwrap();
+    let settings = controller::scenario::settings(&s, &chain).unwrap();
     let controller = Controller::new(chain, settings);
-    let arm = SimulatedArm::<7>::from_scenario(&s.scenario, &s.plant).unwrap();
-    let period = s.scenario.control_period();
+    let arm = SimulatedArm::<7>::from_scenario(&s).unwrap();
+    let period = s.control_period();
     let ticks = (s.duration() / period).round() as usize + 1;
     (s, controller, arm, period, ticks)
 }
@@ -30,7 +31,7 @@ fn paper() -> (InProcess, Controller<7>, SimulatedArm<7>, f64, usize) {
 fn a_full_paper_run_allocates_nothing_in_the_loop() {
     let (s, mut controller, mut arm, period, ticks) = paper();
     let mut log = RunLog {
-        joints: s.scenario.chain.joint_names.clone(),
+        joints: s.chain.joint_names.clone(),
         limits: controller.chain().limits().to_vec(),
         period,
         rows: Vec::with_capacity(ticks),

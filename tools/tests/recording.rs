@@ -188,7 +188,7 @@ fn check_with_python(r: &Run, test: &str) {
     assert_eq!(joints.len(), 7);
 
     // Torques: what the controller recorded is what the plant applied, bit for bit.
-    let (_, plant_rows) = model::record::read_csv(&r.plant_csv).unwrap();
+    let (_, plant_rows) = record::read_csv(&r.plant_csv).unwrap();
     let py_ticks = py["ticks"].as_array().unwrap();
     let mut compared = 0;
     for (k, tick) in py_ticks.iter().enumerate() {
@@ -436,7 +436,7 @@ fn a_real_time_recording_replays_exactly() {
     let test = "mcap_real_time";
     let r = run(test, &paper(), false, "3");
     check_report_and_replay(&r);
-    let rec = model::record::mcap::read(&r.mcap).unwrap();
+    let rec = record::mcap::read(&r.mcap).unwrap();
     assert!(
         rec.rows.iter().all(|row| row.times_ns[1] > 0),
         "every tick's compute time"
@@ -458,7 +458,7 @@ fn a_recording_cut_off_by_sigkill_reads_up_to_its_last_whole_chunk() {
     c.kill9();
     let ran = started.elapsed().as_secs_f64();
     pl.terminate();
-    let rec = model::record::mcap::read(&mcap).unwrap();
+    let rec = record::mcap::read(&mcap).unwrap();
     assert!(rec.truncated.is_some(), "no summary: the file was cut off");
     let kept = rec.rows.len();
     let expected = ran * 200.0;
@@ -523,8 +523,8 @@ fn a_missing_folder_and_a_plant_recording_are_refused_clearly() {
         &[],
     );
     assert!(pl.wait(Duration::from_secs(20)).success(), "{}", pl.log());
-    let rec = model::record::mcap::read(&plant).unwrap();
-    assert_eq!(rec.header.columns, model::record::Columns::Joints);
+    let rec = record::mcap::read(&plant).unwrap();
+    assert_eq!(rec.header.columns, record::Columns::Joints);
     assert!(
         rec.rows.len() >= 30,
         "0.2 s of states at the sensor rate (200 Hz): {}",

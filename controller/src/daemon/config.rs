@@ -2,9 +2,9 @@
 //! checked before anything starts; a refusal names the flag or the file's key.
 
 use clap::{Args, ValueEnum};
-use model::check::{Invalid, Origin, Range};
 use protocol::service::ServiceNames;
 use rt::{LogFormat, RtArgs, RtOptions};
+use scenario::check::{Invalid, Origin, Range};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -63,7 +63,7 @@ pub struct DaemonArgs {
     #[arg(long)]
     pub spin_us: Option<f64>,
     /// Record the run here: MCAP if the name ends in `.mcap` (every channel, the URDF and
-    /// the scenario; `model::record::mcap`), else CSV (the tracking time series).
+    /// the scenario; `record::mcap`), else CSV (the tracking time series).
     #[arg(long)]
     pub record: Option<PathBuf>,
     /// Print the run's summary (tracking and latency) as one JSON line at exit.
@@ -249,6 +249,6 @@ impl DaemonConfig {
 
 fn read_file(path: &Path) -> Result<DaemonFile, Invalid> {
     let origin = Origin::key(path, "file");
-    let text = model::check::read_text(path).map_err(|e| origin.invalid(e.to_string()))?;
+    let text = model::file::read_text(path).map_err(|e| origin.invalid(e.to_string()))?;
     toml::from_str(&text).map_err(|e| origin.invalid(e.to_string()))
 }

@@ -12,7 +12,6 @@ use crate::law::Law;
 use crate::metrics::{TickFigures, TrackingStats, beyond_limits};
 use crate::step::{Command, Controller};
 use model::ArmState;
-use model::record::{Event, EventKind, Recording};
 use nalgebra::SVector;
 use protocol::controller_to_monitor::{
     ControlLaw, HistogramSnapshot, Metric, Telemetry, TimingMode,
@@ -20,6 +19,7 @@ use protocol::controller_to_monitor::{
 use protocol::controller_to_plant::{CommandFlags, Mode, TorqueCommand};
 use protocol::ipc::{ControllerPorts, PortError};
 use protocol::plant_to_controller::{self as wire, StatusFlags};
+use record::{Event, EventKind, Recording};
 use rt::{ExitStatus, monotonic_ns};
 
 /// How long the controller may take to claim the plant's session [s of control, counted
@@ -204,6 +204,9 @@ pub struct Loop<'a, const N: usize> {
     pub(super) command_sequence: u64,
     /// The session token we claim the plant with and command in (0: none offered yet).
     session: u64,
+    /// Our `torque_command` publisher's iceoryx2 id: the session is ours only while the
+    /// plant echoes it as the session's holder.
+    publisher: u128,
     /// `sequence` of the newest state accepted.
     last_state_sequence: u64,
     /// The fault bits of the newest state ([`wire::JointState::faults`]).
@@ -281,6 +284,7 @@ impl<'a, const N: usize> Loop<'a, N> {
             freshness: Freshness::new(plant.sensor_rate_hz * period),
             command_sequence: 0,
             session: 0,
+            publisher: ports.command_publisher_id(),
             last_state_sequence: 0,
             plant_faults: 0,
             plant_foreign_commands: 0,
@@ -454,9 +458,16 @@ impl<'a, const N: usize> Loop<'a, N> {
         let foreign = Fault::ForeignSession {
             session: state.session,
         };
+        let ours = state.session_holder() == self.publisher;
         match self.lifecycle {
             Lifecycle::WaitingForPlant | Lifecycle::TakingOver => {
                 if self.session != 0 && state.session == self.session {
+                    if !ours {
+                        // Another publisher's claim of the offer we claimed was admitted.
+                        return Some(Fault::ClaimLost {
+                            session: state.session,
+                        });
+                    }
                     self.lifecycle = Lifecycle::Active;
                     return None;
                 }
@@ -475,6 +486,7 @@ impl<'a, const N: usize> Loop<'a, N> {
             Lifecycle::Active if state.session != self.session => {
                 Some(if state.session == 0 { refused } else { foreign })
             }
+            Lifecycle::Active if !ours => Some(foreign),
             // The plant applied a command we never sent.
             Lifecycle::Active if state.last_command_sequence > self.command_sequence => {
                 Some(foreign)
@@ -621,7 +633,7 @@ impl<'a, const N: usize> Loop<'a, N> {
         t.skipped_states = self.freshness.skipped;
         t.fault_count = self.faults;
         if let Some(f) = fault.or(self.controller.fault()) {
-            t.fault_code = f.code();
+            t.fault_code = f.code().into();
             t.faulted = 1;
         }
         t.wake_lateness = self.times.stats(Metric::WakeLateness);

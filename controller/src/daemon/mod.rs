@@ -14,21 +14,18 @@ pub mod handshake;
 pub mod stats;
 pub mod timing;
 
-use crate::scenario::ControlSections;
 use crate::step::Controller;
 use config::{DaemonArgs, DaemonConfig, Timing};
 use control_loop::{Freshness, Loop, Stop};
 use core::time::Duration;
 use handshake::{Mismatch, Wait};
-use model::check::Invalid;
-use model::record::{
-    self, Attachment, Columns, EventKind, Header, RecordError, RecordSummary, Recording,
-};
-use model::scenario::{ConfigError, Scenario};
 use protocol::controller_to_monitor::Metric;
 use protocol::controller_to_plant::Mode;
 use protocol::ipc::{ControllerPorts, Namespace, NamespaceError, OpenError, PortError};
+use record::{self, Attachment, Columns, EventKind, Header, RecordError, RecordSummary, Recording};
 use rt::{ExitStatus, HasExitStatus, RtRequired};
+use scenario::check::Invalid;
+use scenario::{ConfigError, Scenario};
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 use tracing::{error, info, warn};
@@ -114,7 +111,6 @@ pub fn run(args: &DaemonArgs) -> Result<(), DaemonError> {
     let cfg = DaemonConfig::resolve(args)?;
     rt::init_logging(cfg.log_format);
     let scenario = Scenario::load(&cfg.scenario)?;
-    let sections = ControlSections::load(&scenario)?;
     let namespace = Namespace::open(cfg.ipc_root.as_deref())?;
     if cfg.check_config {
         info!(scenario = %cfg.scenario.display(), "configuration is valid");
@@ -122,7 +118,7 @@ pub fn run(args: &DaemonArgs) -> Result<(), DaemonError> {
     }
     let stop = rt::signal::stop_flag().map_err(DaemonError::Signals)?;
     let joints = scenario.chain.dof();
-    model::with_dof!(joints, run_n(&cfg, &scenario, &sections, &namespace, &stop), otherwise {
+    model::with_dof!(joints, run_n(&cfg, &scenario, &namespace, &stop), otherwise {
         Err(DaemonError::Joints { joints })
     })
 }
@@ -130,26 +126,25 @@ pub fn run(args: &DaemonArgs) -> Result<(), DaemonError> {
 fn run_n<const N: usize>(
     cfg: &DaemonConfig,
     scenario: &Scenario,
-    sections: &ControlSections,
     namespace: &Namespace,
     stop: &Arc<AtomicBool>,
 ) -> Result<(), DaemonError> {
     let chain = scenario.chain::<N>()?;
-    let controller = Controller::new(chain.clone(), sections.settings(scenario, &chain)?);
+    let controller = Controller::new(chain.clone(), crate::scenario::settings(scenario, &chain)?);
     // The record's writer thread starts here, before the control thread takes on its
     // real-time settings (a thread inherits them).
     let recording = match &cfg.record {
         Some(file) => Some(record::start(
             file,
             record_header(cfg, scenario, controller.settings().law.name())?,
-            record_capacity(scenario.control_rate_hz),
+            record_capacity(scenario.control.rate_hz),
         )?),
         None => None,
     };
     let (recording, writer) = recording.unzip();
     let (thread_cfg, control_hz, names) = (
         cfg.clone(),
-        scenario.control_rate_hz,
+        scenario.control.rate_hz,
         scenario.chain.joint_names.clone(),
     );
     let thread_stop = Arc::clone(stop);
@@ -205,7 +200,7 @@ fn record_header(
     m.insert("timing".into(), format!("{:?}", cfg.timing).to_lowercase());
     m.insert(
         "control_rate_hz".into(),
-        format!("{:e}", scenario.control_rate_hz),
+        format!("{:e}", scenario.control.rate_hz),
     );
     if record::is_mcap(cfg.record.as_deref().unwrap_or(std::path::Path::new(""))) {
         header.attachments = vec![

@@ -7,8 +7,6 @@
 use crate::config::BridgeFile;
 use crate::driver::{BaxterDriver, BridgeError, Latency};
 use clap::Args;
-use model::check::Origin;
-use model::scenario::Scenario;
 use nalgebra::SVector;
 use plant::driver::{Driver, SafeMode};
 use plant::endpoint::{Endpoint, EndpointConfig, Pacing, RunReport};
@@ -16,6 +14,8 @@ use plant::process::{ProcessArgs, ProcessError};
 use protocol::ipc::Namespace;
 use ros1::{NodeOptions, RosError};
 use rt::{ExitStatus, HasExitStatus};
+use scenario::Scenario;
+use scenario::check::Origin;
 use std::path::PathBuf;
 
 /// Joints of one Baxter arm (the driver is generic; the bridge is built for Baxter).

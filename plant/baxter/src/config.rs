@@ -1,7 +1,7 @@
 //! The bridge's settings file (`configs/bridges/baxter*.toml`): which limb, how gravity
 //! is handled, the ROS topics and the rates, the start-up checks.
 
-use model::check::{Invalid, Origin, Range};
+use scenario::check::{Invalid, Origin, Range};
 use serde::Deserialize;
 use std::path::Path;
 
@@ -114,7 +114,7 @@ impl BridgeFile {
     /// [`Invalid`] naming the file and key.
     pub fn load(file: &Path) -> Result<Self, Invalid> {
         let key = |k: &str| Origin::key(file, k);
-        let text = model::check::read_text(file).map_err(|e| key("file").invalid(e.to_string()))?;
+        let text = model::file::read_text(file).map_err(|e| key("file").invalid(e.to_string()))?;
         let c: Self = toml::from_str(&text).map_err(|e| key("file").invalid(e.to_string()))?;
         if c.side != "right" && c.side != "left" {
             return Err(

@@ -16,12 +16,11 @@
 //! The physics runs at the scenario's rate (1 kHz) on its own thread, in real time.
 
 use crate::msg::{JointCommand, mode};
-use model::scenario::{ConfigError, Scenario};
 use nalgebra::SVector;
 use plant::safe::{EffortLimits, SafeGains};
-use plant::scenario::PlantConfig;
 use plant::sim::arm::SimulatedArm;
 use ros1::msg::JointState as RosJointState;
+use scenario::{ConfigError, Scenario};
 
 /// Every joint in Baxter's `/robot/joint_states`, in the order the robot sends them.
 pub const BAXTER_JOINTS: [&str; 17] = [
@@ -117,23 +116,18 @@ pub struct FakeBaxter<const N: usize> {
 }
 
 impl<const N: usize> FakeBaxter<N> {
-    /// The arm of `scenario` (with its `[plant]` section `plant`) at q₀ (+ the start
-    /// offset), enabled and holding in position mode.
+    /// The arm of `scenario` (with its `[plant]` section) at q₀ (+ the start offset),
+    /// enabled and holding in position mode.
     ///
     /// # Errors
     /// [`ConfigError`] if the scenario's arm cannot be built.
-    pub fn new(
-        scenario: &Scenario,
-        plant: &PlantConfig,
-        settings: FakeSettings,
-    ) -> Result<Self, ConfigError> {
+    pub fn new(scenario: &Scenario, settings: FakeSettings) -> Result<Self, ConfigError> {
         let mut s = scenario.clone();
         for q in &mut s.initial.q {
             *q += settings.start_offset;
         }
-        let mut plant = plant.clone();
-        plant.mismatch.joint_losses |= settings.joint_losses;
-        let arm = SimulatedArm::<N>::from_scenario(&s, &plant)?;
+        s.plant.mismatch.joint_losses |= settings.joint_losses;
+        let arm = SimulatedArm::<N>::from_scenario(&s)?;
         let gains = SafeGains::scaled(arm.plant_chain(), &arm.truth().q, settings.stiffness, 1.0);
         let effort = EffortLimits::from_limits(&arm.plant_chain().limits());
         let arm_names = scenario.chain.joint_names.clone();
@@ -351,8 +345,7 @@ mod tests {
             &Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/scenarios/paper.toml"),
         )
         .unwrap();
-        let plant = PlantConfig::load(&s).unwrap();
-        FakeBaxter::new(&s, &plant, settings).unwrap()
+        FakeBaxter::new(&s, settings).unwrap()
     }
 
     fn run(f: &mut FakeBaxter<N>, seconds: f64) -> Vec<FakeEvent> {

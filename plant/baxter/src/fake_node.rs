@@ -4,14 +4,13 @@
 use crate::fake::{FakeBaxter, FakeEvent, FakeSettings};
 use crate::msg::JointCommand;
 use clap::Args;
-use model::check::{Invalid, Origin, Range};
-use model::scenario::{ConfigError, Scenario};
-use plant::scenario::PlantConfig;
 use plant::sim::integrator::SimError;
 use ros1::msg::{Empty, JointState};
 use ros1::{NodeOptions, RosError, RosNode};
 use rt::clock::sleep_until_ns_or_stop;
 use rt::{ExitStatus, HasExitStatus, monotonic_ns};
+use scenario::check::{Invalid, Origin, Range};
+use scenario::{ConfigError, Scenario};
 use std::path::PathBuf;
 use std::sync::atomic::Ordering;
 use std::sync::{Arc, Mutex, PoisonError};
@@ -118,7 +117,6 @@ fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
 pub fn run(cli: &FakeArgs) -> Result<(), FakeError> {
     rt::init_logging(rt::LogFormat::Human);
     let scenario = Scenario::load(&cli.scenario)?;
-    let plant = PlantConfig::load(&scenario)?;
     Origin::flag("--rate-hz").check(cli.rate_hz, RATE)?;
     Origin::flag("--omit-after").check(cli.omit_after, OMIT_AFTER)?;
     Origin::flag("--command-timeout").check(cli.command_timeout, TIMEOUT)?;
@@ -130,14 +128,10 @@ pub fn run(cli: &FakeArgs) -> Result<(), FakeError> {
             joints,
         });
     }
-    run_arm::<ARM_JOINTS>(cli, &scenario, &plant)
+    run_arm::<ARM_JOINTS>(cli, &scenario)
 }
 
-fn run_arm<const N: usize>(
-    cli: &FakeArgs,
-    scenario: &Scenario,
-    plant: &PlantConfig,
-) -> Result<(), FakeError> {
+fn run_arm<const N: usize>(cli: &FakeArgs, scenario: &Scenario) -> Result<(), FakeError> {
     let settings = FakeSettings {
         omit: cli.omit.clone(),
         omit_after: cli.omit_after,
@@ -147,7 +141,7 @@ fn run_arm<const N: usize>(
         joint_losses: cli.joint_losses,
         ..FakeSettings::default()
     };
-    let fake = Arc::new(Mutex::new(FakeBaxter::<N>::new(scenario, plant, settings)?));
+    let fake = Arc::new(Mutex::new(FakeBaxter::<N>::new(scenario, settings)?));
     let stop = rt::signal::stop_flag().map_err(FakeError::Signals)?;
     let node = RosNode::new(NodeOptions::from_env(
         &cli.node_name,
@@ -193,7 +187,13 @@ fn run_arm<const N: usize>(
         "fake Baxter up: enabled, holding in position mode"
     );
 
-    firmware_loop(cli, &fake, &states, 1.0 / plant.physics_rate_hz, &stop)?;
+    firmware_loop(
+        cli,
+        &fake,
+        &states,
+        1.0 / scenario.plant.physics_rate_hz,
+        &stop,
+    )?;
     let f = lock(&fake);
     tracing::info!(
         commands = f.commands(),

@@ -15,10 +15,10 @@
 use baxter::BaxterDriver;
 use baxter::config::BridgeFile;
 use baxter::msg::{JointCommand, mode};
-use model::scenario::Scenario;
 use plant::driver::{Driver, SafeMode};
 use ros1::msg::JointState;
 use ros1::{NodeOptions, RosNode};
+use scenario::Scenario;
 use std::net::{IpAddr, Ipv4Addr};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};

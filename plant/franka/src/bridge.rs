@@ -9,12 +9,12 @@ use crate::config::{BridgeFile, JOINTS};
 use crate::driver::{BridgeError, FciStats, FrankaDriver, Options};
 use clap::Args;
 use franka::RealtimeConfig;
-use model::check::Origin;
-use model::scenario::Scenario;
 use plant::driver::{Driver, SafeMode};
 use plant::endpoint::{Endpoint, EndpointConfig, Pacing, RunReport};
 use plant::process::{ProcessArgs, ProcessError};
 use rt::{ExitStatus, HasExitStatus};
+use scenario::Scenario;
+use scenario::check::Origin;
 use std::path::PathBuf;
 use std::sync::Arc;
 

@@ -2,7 +2,7 @@
 //! real-time policy, the watchdog, the torque shaping libfranka applies (rate limiter,
 //! low-pass filter), the collision thresholds set at start, and the start-up checks.
 
-use model::check::{Invalid, Origin, Range};
+use scenario::check::{Invalid, Origin, Range};
 use serde::Deserialize;
 use std::path::Path;
 
@@ -125,7 +125,7 @@ impl BridgeFile {
     /// [`Invalid`] naming the file and key.
     pub fn load(file: &Path) -> Result<Self, Invalid> {
         let key = |k: &str| Origin::key(file, k);
-        let text = model::check::read_text(file).map_err(|e| key("file").invalid(e.to_string()))?;
+        let text = model::file::read_text(file).map_err(|e| key("file").invalid(e.to_string()))?;
         let c: Self = toml::from_str(&text).map_err(|e| key("file").invalid(e.to_string()))?;
         c.check(file)?;
         Ok(c)

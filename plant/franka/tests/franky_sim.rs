@@ -19,10 +19,10 @@
 //! printed (`--nocapture`), not asserted; `measure_a_minute_of_the_screw_scenario` (ignored)
 //! measures the latency over 60 s.
 
-use model::scenario::Scenario;
 use nalgebra::SVector;
 use protocol::controller_to_plant::Mode;
 use protocol::plant_to_controller::{FaultFlags, StatusFlags};
+use scenario::Scenario;
 use std::net::UdpSocket;
 use std::path::{Path, PathBuf};
 use std::sync::{Mutex, MutexGuard, PoisonError};

@@ -6,14 +6,13 @@
 //! `cargo bench -p mujoco-plant --features mujoco --bench physics`
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use model::scenario::Scenario;
-use mujoco_plant::config::{Integrator, MujocoConfig};
 use mujoco_plant::driver::MujocoDriver;
 use mujoco_plant::robot::Robot;
 use nalgebra::SVector;
 use plant::driver::Driver;
-use plant::scenario::PlantConfig;
 use plant::sim::SimDriver;
+use scenario::Scenario;
+use scenario::mujoco::{Integrator, MujocoConfig};
 use std::hint::black_box;
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -21,13 +20,11 @@ use std::time::{Duration, Instant};
 const N: usize = 7;
 const PERIOD: f64 = 0.005;
 
-fn scenario(name: &str) -> (Scenario, PlantConfig) {
+fn scenario(name: &str) -> Scenario {
     let file = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../../configs/scenarios")
         .join(name);
-    let s = Scenario::load(&file).unwrap();
-    let plant = PlantConfig::load(&s).unwrap();
-    (s, plant)
+    Scenario::load(&file).unwrap()
 }
 
 /// G(q₀) on the scenario's chain: the arm stays near q₀.
@@ -72,18 +69,18 @@ fn mujoco<'a>(s: &'a Scenario, config: &MujocoConfig) -> impl Fn() -> MujocoDriv
 }
 
 fn physics_per_tick(c: &mut Criterion) {
-    let (s, plant) = scenario("paper.toml");
+    let s = scenario("paper.toml");
     let tau = hold_torque(&s);
-    let sim = || SimDriver::<N>::from_scenario(&s, &plant, 1.0, 1.0).unwrap();
+    let sim = || SimDriver::<N>::from_scenario(&s, 1.0, 1.0).unwrap();
     tick(c, "tick_5ms/simulator_rk4_1ms", sim, tau);
     for integrator in [Integrator::Rk4, Integrator::Euler, Integrator::Implicitfast] {
-        let mut config = MujocoConfig::load(&s, &plant).unwrap();
+        let mut config = MujocoConfig::resolve(&s).unwrap();
         config.integrator = integrator;
         let name = format!("tick_5ms/mujoco_{integrator:?}_1ms").to_lowercase();
         tick(c, &name, mujoco(&s, &config), tau);
     }
-    let (s, plant) = scenario("paper_mujoco.toml");
-    let config = MujocoConfig::load(&s, &plant).unwrap();
+    let s = scenario("paper_mujoco.toml");
+    let config = MujocoConfig::resolve(&s).unwrap();
     tick(
         c,
         "tick_5ms/mujoco_rk4_1ms_stops_contact",

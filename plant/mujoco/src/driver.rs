@@ -26,13 +26,13 @@
 //! [`MujocoDriver::events`] gives them after the run.
 
 use crate::robot::{JointIndex, Robot};
-use model::scenario::Scenario;
 use model::{ArmState, Chain, Limits};
 use mujoco_rs::prelude::*;
 use nalgebra::SVector;
 use plant::driver::{Clocking, Driver, DriverFault, DriverInfo, DriverKind, Reading, SafeMode};
 use plant::safe::{EffortLimits, SafeBehaviour, SafeGains};
 use plant::sim::integrator::SimError;
+use scenario::Scenario;
 
 /// One joint's stop entries.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]

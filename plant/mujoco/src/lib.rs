@@ -2,7 +2,6 @@
 //! same driver boundary and protocol side as the project's simulator, so the controller
 //! runs against it in real time, plant-clocked or lockstep without knowing the difference.
 //!
-//! - [`config`]: the scenario's `[mujoco]` section (always built);
 //! - [`robot`] (feature `mujoco`): the scenario's URDF (or an MJCF) as a MuJoCo model,
 //!   off-chain joints welded as the controller's model holds them, meshes dropped,
 //!   the scene's boxes added, `[mujoco]`'s options applied;
@@ -13,12 +12,12 @@
 //! - [`process`] (feature `mujoco`): `rac-mujoco-plant`, from its flags to its exit status;
 //! - [`render`] (feature `render`): offscreen pictures of a recorded run.
 //!
+//! The scenario's `[mujoco]` section is the `scenario` crate's (`scenario::mujoco`).
 //! `MUJOCO.md` beside this crate says how to run any arm on it and what it adds.
 #![warn(missing_docs)]
 
 #[cfg(feature = "mujoco")]
 pub mod check;
-pub mod config;
 #[cfg(feature = "mujoco")]
 pub mod driver;
 #[cfg(feature = "mujoco")]

@@ -7,17 +7,16 @@
 //! - `check`: MuJoCo against the project's model at random states ([`crate::check`]).
 
 use crate::check::{Agreement, compare};
-use crate::config::MujocoConfig;
 use crate::driver::{Events, MujocoDriver};
 use crate::robot::{Robot, RobotError};
 use clap::Args;
 use model::Chain;
-use model::check::{Origin, Range};
-use model::scenario::Scenario;
 use mujoco_rs::prelude::MjtObjBase;
 use plant::process::{PlantArgs, ProcessError};
-use plant::scenario::PlantConfig;
 use rt::{ExitStatus, HasExitStatus};
+use scenario::Scenario;
+use scenario::check::{Origin, Range};
+use scenario::mujoco::MujocoConfig;
 use std::path::PathBuf;
 
 /// `rac-mujoco-plant check`'s flags.
@@ -49,7 +48,7 @@ pub enum MujocoError {
     Process(#[from] ProcessError),
     /// A record that cannot be read (2).
     #[error("--from: {0}")]
-    Record(#[from] model::record::RecordError),
+    Record(#[from] record::RecordError),
     /// Rendering failed (1).
     #[error("{what}: {message}")]
     Render {
@@ -86,8 +85,8 @@ pub(crate) struct Loaded {
 
 pub(crate) fn load(file: &std::path::Path) -> Result<Loaded, MujocoError> {
     let scenario = Scenario::load(file)?;
-    let plant = PlantConfig::load(&scenario)?;
-    let config = MujocoConfig::load(&scenario, &plant)?;
+    MujocoConfig::refuse_mismatch(&scenario)?;
+    let config = MujocoConfig::resolve(&scenario)?;
     let robot = Robot::build(&scenario, &config)?;
     Ok(Loaded {
         scenario,

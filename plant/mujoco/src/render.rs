@@ -3,17 +3,17 @@
 //! ships no meshes) and the scene's boxes are drawn at the joint positions of the record's
 //! rows nearest the chosen times, one PNG per time, `<out>/frame_<t>s.png`.
 //!
-//! The record is any `model::record` recording of the scenario's chain, MCAP or CSV
+//! The record is any `record` recording of the scenario's chain, MCAP or CSV
 //! (`rac-controller --record` or `rac-plant`/`rac-mujoco-plant --record`). On Linux MuJoCo renders through
 //! EGL; without a GPU Mesa's software device (llvmpipe) works headless.
 
 use crate::process::{Loaded, MujocoError, load};
 use crate::robot::body_pose;
 use clap::Args;
-use model::check::Origin;
-use model::record::{Row, read};
 use mujoco_rs::prelude::*;
 use mujoco_rs::renderer::MjRenderer;
+use record::{Row, read};
+use scenario::check::Origin;
 use std::path::PathBuf;
 
 /// `rac-mujoco-plant render`'s flags.

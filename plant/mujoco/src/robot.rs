@@ -18,11 +18,11 @@
 //! - Options: integrator, time step, joint range limits and contact (MuJoCo's disable
 //!   flags), and the model's joint damping, friction loss and armature (zeroed when off).
 
-use crate::config::{Integrator, MujocoConfig};
 use model::JointKind;
-use model::scenario::Scenario;
 use mujoco_rs::prelude::*;
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
+use scenario::Scenario;
+use scenario::mujoco::{Integrator, MujocoConfig};
 use std::path::PathBuf;
 
 /// Contact bit of the arm's geoms (`contype`); the scene's boxes have it as `conaffinity`.

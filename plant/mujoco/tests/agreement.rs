@@ -18,17 +18,15 @@ fn skipped_without_the_mujoco_feature() {
 
 #[cfg(feature = "mujoco")]
 mod with_mujoco {
-    use model::scenario::Scenario;
     use mujoco_plant::check::{Agreement, compare};
-    use mujoco_plant::config::MujocoConfig;
     use mujoco_plant::robot::Robot;
-    use plant::scenario::PlantConfig;
+    use scenario::Scenario;
+    use scenario::mujoco::MujocoConfig;
     use test_support::repo;
 
     fn agreement(scenario: &str) -> (Robot, Agreement) {
         let s = Scenario::load(&repo(scenario)).unwrap();
-        let plant = PlantConfig::load(&s).unwrap();
-        let config = MujocoConfig::load(&s, &plant).unwrap();
+        let config = MujocoConfig::resolve(&s).unwrap();
         let robot = Robot::build(&s, &config).unwrap();
         let chain = s.chain::<7>().unwrap();
         let a = compare(&robot, &chain, 500, 2.0, 7);
@@ -76,8 +74,7 @@ mod with_mujoco {
     #[test]
     fn a_changed_mass_is_seen() {
         let s = Scenario::load(&repo("configs/scenarios/paper.toml")).unwrap();
-        let plant = PlantConfig::load(&s).unwrap();
-        let config = MujocoConfig::load(&s, &plant).unwrap();
+        let config = MujocoConfig::resolve(&s).unwrap();
         let mut robot = Robot::build(&s, &config).unwrap();
         let b = robot.model.body("right_lower_elbow").unwrap().id;
         robot.model.body_mass_mut()[b] *= 1.01;
@@ -116,8 +113,7 @@ mod with_mujoco {
         let file = dir.join("mjcf.toml");
         std::fs::write(&file, format!("{text}\n[mujoco]\nmjcf = \"baxter.xml\"\n")).unwrap();
         let s = Scenario::load(&file).unwrap();
-        let plant = PlantConfig::load(&s).unwrap();
-        let config = MujocoConfig::load(&s, &plant).unwrap();
+        let config = MujocoConfig::resolve(&s).unwrap();
         assert_eq!(config.mjcf.as_deref(), Some(mjcf.as_path()));
         let robot = Robot::build(&s, &config).unwrap();
         assert_eq!(robot.file, mjcf);

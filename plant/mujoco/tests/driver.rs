@@ -22,14 +22,13 @@ static GLOBAL: test_support::alloc::Counting = test_support::alloc::Counting;
 
 #[cfg(feature = "mujoco")]
 mod with_mujoco {
-    use model::scenario::Scenario;
-    use mujoco_plant::config::MujocoConfig;
     use mujoco_plant::driver::MujocoDriver;
     use mujoco_plant::robot::Robot;
     use nalgebra::SVector;
     use plant::driver::{Driver, DriverFault, SafeMode};
-    use plant::scenario::PlantConfig;
     use plant::sim::integrator::SimError;
+    use scenario::Scenario;
+    use scenario::mujoco::MujocoConfig;
     use test_support::paper;
 
     fn driver() -> MujocoDriver<7> {
@@ -38,8 +37,7 @@ mod with_mujoco {
 
     fn driver_of(file: &std::path::Path) -> MujocoDriver<7> {
         let s = Scenario::load(file).unwrap();
-        let plant = PlantConfig::load(&s).unwrap();
-        let config = MujocoConfig::load(&s, &plant).unwrap();
+        let config = MujocoConfig::resolve(&s).unwrap();
         let robot = Robot::build(&s, &config).unwrap();
         MujocoDriver::new(robot, &s, s.chain().unwrap(), 1.0, 1.0)
     }

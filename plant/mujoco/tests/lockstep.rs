@@ -23,8 +23,8 @@ fn skipped_without_the_mujoco_feature() {
 
 #[cfg(feature = "mujoco")]
 mod with_mujoco {
-    use model::record::Row;
-    use model::scenario::Scenario;
+    use record::Row;
+    use scenario::Scenario;
     use std::path::{Path, PathBuf};
     use std::time::{Duration, Instant};
     use test_support::{Proc, STALL_TOLERANT, bin, paper, prefix, repo, scratch};
@@ -98,8 +98,8 @@ mod with_mujoco {
         );
         let wall = start.elapsed().as_secs_f64();
         Run {
-            controller: model::record::read_csv(&ctl_csv).unwrap().1,
-            plant: model::record::read_csv(&plant_csv).unwrap().1,
+            controller: record::read_csv(&ctl_csv).unwrap().1,
+            plant: record::read_csv(&plant_csv).unwrap().1,
             wall,
             log: pl.log(),
         }

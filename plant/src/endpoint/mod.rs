@@ -58,7 +58,6 @@ use crate::driver::{Clocking, Driver, DriverFault, DriverInfo, DriverKind, Readi
 use crate::supervisor::{Outcome, Phase, Supervisor};
 use core::sync::atomic::AtomicBool;
 use core::time::Duration;
-use model::record::{Recording, Row};
 use protocol::MAX_JOINTS;
 use protocol::controller_to_plant::TorqueCommand;
 use protocol::ipc::{Namespace, OpenError, PlantPorts, PortError};
@@ -67,6 +66,7 @@ use protocol::plant_to_controller::{
     StatusFlags,
 };
 use protocol::service::ServiceNames;
+use record::{Recording, Row};
 use rt::monotonic_ns;
 
 /// How often lockstep re-sends an unanswered state.
@@ -500,21 +500,24 @@ impl<'a, const N: usize, D: Driver<N>> Endpoint<'a, N, D> {
         s.session = self.supervisor.session();
         s.session_offer = self.supervisor.offer();
         s.foreign_commands = self.supervisor.foreign();
+        s.set_session_holder(self.supervisor.holder());
         s.timestamp_ns = monotonic_ns();
         self.ports.send_state(s)
     }
 
-    /// The newest command received since the last call, if any.
     /// The newest command since the last call that the supervisor admits (the session's,
     /// or a claim of it), with its publisher; every other one is ignored and counted, and
-    /// the first of them logged.
+    /// the first of them logged. Of two publishers whose commands are admitted in one call
+    /// (two claims of one offer), the first read is the only one: the other's are foreign
+    /// (`protocol/RUNTIME.md` §5, the claim rule).
     fn receive(&mut self) -> Result<Option<(TorqueCommand, u128)>, PortError> {
-        let mut newest = None;
+        let mut newest: Option<(TorqueCommand, u128)> = None;
         let (supervisor, report) = (&mut self.supervisor, &mut self.report);
         let mut foreign = None;
         self.ports.receive_commands(|command, publisher| {
             report.commands_received += 1;
-            if supervisor.admits(command, publisher) {
+            let first = newest.is_none_or(|(_, p)| p == publisher);
+            if first && supervisor.admits(command, publisher) {
                 newest = Some((*command, publisher));
             } else {
                 supervisor.ignore();

@@ -1,13 +1,13 @@
 //! The simulated arm of a scenario: the plant model with its declared mismatch, the
 //! integrator and the sensor, as the in-process simulation and the plant process use it.
 
-use crate::scenario::{IntegratorKind, PlantConfig};
 use crate::sim::integrator::{Integrator, JointLosses, SimError, Simulator};
 use crate::sim::mismatch::{BodyMismatch, Payload};
 use crate::sim::sensor::{Noise, Sensor};
-use model::scenario::{ConfigError, Scenario};
 use model::{ArmState, Chain};
 use nalgebra::{SVector, Vector3};
+use scenario::IntegratorKind;
+use scenario::{ConfigError, Scenario};
 
 /// A simulated arm with sensors.
 #[derive(Clone, Debug)]
@@ -19,11 +19,12 @@ pub struct SimulatedArm<const N: usize> {
 }
 
 impl<const N: usize> SimulatedArm<N> {
-    /// The arm of `scenario` with its `[plant]` section `p`, at the initial state.
+    /// The arm of scenario `s` (its `[plant]` section), at the initial state.
     ///
     /// # Errors
     /// [`ConfigError`] if the chain or the mismatch cannot be built.
-    pub fn from_scenario(s: &Scenario, p: &PlantConfig) -> Result<Self, ConfigError> {
+    pub fn from_scenario(s: &Scenario) -> Result<Self, ConfigError> {
+        let p = &s.plant;
         let model = s.chain::<N>()?;
         let m = &p.mismatch;
         let bodies = BodyMismatch {

@@ -11,11 +11,10 @@
 
 use crate::driver::{Clocking, Driver, DriverFault, DriverInfo, DriverKind, Reading, SafeMode};
 use crate::safe::{EffortLimits, SafeBehaviour, SafeGains};
-use crate::scenario::PlantConfig;
 use crate::sim::arm::SimulatedArm;
 use model::ArmState;
-use model::scenario::{ConfigError, Scenario};
 use nalgebra::SVector;
+use scenario::{ConfigError, Scenario};
 
 /// The simulated arm as a [`Driver`] ([`Clocking::Stepped`]).
 #[derive(Clone, Debug)]
@@ -36,16 +35,15 @@ impl<const N: usize> SimDriver<N> {
     /// [`ConfigError`] if the scenario's chain or mismatch cannot be built.
     pub fn from_scenario(
         scenario: &Scenario,
-        plant: &PlantConfig,
         stiffness: f64,
         damping_ratio: f64,
     ) -> Result<Self, ConfigError> {
-        let arm = SimulatedArm::<N>::from_scenario(scenario, plant)?;
+        let arm = SimulatedArm::<N>::from_scenario(scenario)?;
         let gains = SafeGains::scaled(arm.plant_chain(), &arm.truth().q, stiffness, damping_ratio);
         let info = DriverInfo {
             kind: DriverKind::Simulator,
             clocking: Clocking::Stepped {
-                physics_rate_hz: plant.physics_rate_hz,
+                physics_rate_hz: scenario.plant.physics_rate_hz,
             },
             joint_names: scenario.chain.joint_names.clone(),
             limits: arm.plant_chain().limits(),

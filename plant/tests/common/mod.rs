@@ -2,12 +2,11 @@
 //! script, small conversions.
 #![allow(dead_code, unused_imports)] // each test binary uses a part
 
-use model::scenario::Scenario;
 use model::{ArmState, Chain};
 use nalgebra::SVector;
-use plant::scenario::PlantConfig;
 use protocol::controller_to_plant::Mode;
 use protocol::plant_to_controller::JointState;
+use scenario::Scenario;
 use std::path::PathBuf;
 use std::sync::OnceLock;
 pub use test_support::fake::FakeController;
@@ -29,10 +28,6 @@ pub fn scenario_path() -> PathBuf {
 
 pub fn scenario() -> Scenario {
     Scenario::load(&scenario_path()).unwrap()
-}
-
-pub fn plant_config() -> PlantConfig {
-    PlantConfig::load(&scenario()).unwrap()
 }
 
 /// Answers the next `count` states with `command(state)`; returns them.

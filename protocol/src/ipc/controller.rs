@@ -225,6 +225,14 @@ impl ControllerPorts {
         let _ = self.node.try_cleanup_dead_nodes();
     }
 
+    /// The 128-bit id of this controller's `torque_command` publisher: what the plant
+    /// echoes in `JointState::session_holder` once this controller's claim opened its
+    /// session.
+    #[must_use]
+    pub fn command_publisher_id(&self) -> u128 {
+        self.command.id().value()
+    }
+
     /// Publishes a torque command and wakes the plant.
     ///
     /// # Errors

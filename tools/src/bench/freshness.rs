@@ -112,7 +112,7 @@ pub fn freshness_config(
     rt: RtSettings,
     stall_tolerance_ms: f64,
     out: &Path,
-) -> Result<(FreshnessConfig, InProcess), BenchError> {
+) -> Result<(FreshnessConfig, Scenario), BenchError> {
     let (path, s) = load_scenario(scenario)?;
     let core = core.unwrap_or(machine.cores().0);
     Ok((
@@ -138,11 +138,11 @@ pub fn freshness_config(
 pub fn freshness(
     machine: Machine,
     config: FreshnessConfig,
-    scenario: &InProcess,
+    scenario: &Scenario,
     stop: &Arc<AtomicBool>,
 ) -> Result<FreshnessReport, BenchError> {
     let bins = (sibling("rac-plant")?, sibling("rac-controller")?);
-    let period = 1.0 / scenario.scenario.control_rate_hz;
+    let period = 1.0 / scenario.control.rate_hz;
     let modes = config.modes(&machine);
     let mut rows = Vec::new();
     for run in 1..=config.runs {

@@ -44,8 +44,8 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 use std::time::{Duration, Instant};
 
-use crate::closed_loop::InProcess;
 use crate::cmd::monitor::stats::{HistogramConfig, record_sparse};
+use scenario::Scenario;
 
 /// Why a benchmark could not give its numbers.
 #[derive(Debug, thiserror::Error)]
@@ -373,10 +373,10 @@ fn pin_helper(core: Option<usize>) -> Option<rt::RtGuard> {
     })
 }
 
-fn load_scenario(path: &Path) -> Result<(PathBuf, InProcess), BenchError> {
+fn load_scenario(path: &Path) -> Result<(PathBuf, Scenario), BenchError> {
     let abs = std::fs::canonicalize(path)
         .map_err(|e| BenchError::Setup(format!("{}: {e}", path.display())))?;
-    let s = InProcess::load(&abs).map_err(|e| BenchError::Setup(e.to_string()))?;
+    let s = Scenario::load(&abs).map_err(|e| BenchError::Setup(e.to_string()))?;
     Ok((abs, s))
 }
 
@@ -384,11 +384,11 @@ fn load_scenario(path: &Path) -> Result<(PathBuf, InProcess), BenchError> {
 /// absolute) under `out`, or `src` itself if it already has that rate.
 fn scenario_at_rate(
     src: &Path,
-    s: &InProcess,
+    s: &Scenario,
     rate: f64,
     out: &Path,
 ) -> Result<PathBuf, BenchError> {
-    if (s.scenario.control_rate_hz - rate).abs() < 1e-9 {
+    if (s.control.rate_hz - rate).abs() < 1e-9 {
         return Ok(src.to_owned());
     }
     let bad = |e: String| BenchError::Setup(format!("{}: {e}", src.display()));
@@ -397,7 +397,7 @@ fn scenario_at_rate(
         .parse()
         .map_err(|e: toml::de::Error| bad(e.to_string()))?;
     let dir = src.parent().unwrap_or(Path::new("."));
-    let urdf = dir.join(&s.scenario.robot.urdf);
+    let urdf = dir.join(&s.robot.urdf);
     let set = |doc: &mut toml::Table, table: &str, key: &str, v: toml::Value| {
         doc.get_mut(table)
             .and_then(toml::Value::as_table_mut)
@@ -423,7 +423,7 @@ fn scenario_at_rate(
     );
     std::fs::write(&path, header + &body)
         .map_err(|e| BenchError::Setup(format!("{}: {e}", path.display())))?;
-    InProcess::load(&path).map_err(|e| BenchError::Setup(e.to_string()))?;
+    Scenario::load(&path).map_err(|e| BenchError::Setup(e.to_string()))?;
     Ok(path)
 }
 
@@ -584,7 +584,7 @@ pub use wakeup::*;
 #[cfg(test)]
 mod tests {
     use super::*;
-    use model::scenario::Scenario;
+    use scenario::Scenario;
 
     #[test]
     fn core_pairs_and_rates_parse_and_bad_ones_are_refused() {
@@ -610,8 +610,8 @@ mod tests {
         std::fs::create_dir_all(&out).unwrap();
         let copy = scenario_at_rate(&src, &s, 1000.0, &out).expect("copy");
         let loaded = Scenario::load(&copy).expect("the copy loads");
-        assert_eq!(loaded.control_rate_hz, 1000.0);
-        assert_eq!(loaded.chain.joint_names, s.scenario.chain.joint_names);
+        assert_eq!(loaded.control.rate_hz, 1000.0);
+        assert_eq!(loaded.chain.joint_names, s.chain.joint_names);
         assert_eq!(scenario_at_rate(&src, &s, 200.0, &out).unwrap(), src);
         let _ = std::fs::remove_dir_all(&out);
     }

@@ -8,7 +8,7 @@
 
 use super::*;
 use ::model::chain::Chain;
-use ::model::scenario::Scenario;
+use ::scenario::Scenario;
 use nalgebra::SVector;
 use plant::sim::aba::ArticulatedBodies;
 use std::f64::consts::PI;
@@ -223,7 +223,7 @@ fn measure<const N: usize>(
     scenario: &Scenario,
     c: &ModelConfig,
 ) -> Result<(Check, Vec<Quantity>), BenchError> {
-    let setup = |e: ::model::scenario::ConfigError| BenchError::Setup(e.to_string());
+    let setup = |e: ::scenario::ConfigError| BenchError::Setup(e.to_string());
     let chain = scenario.chain::<N>().map_err(setup)?;
     let aba = ArticulatedBodies::new(&chain);
     let states = states(&chain, c.states.max(1), c.seed);

@@ -66,7 +66,7 @@ pub fn roundtrip_config(
     rt: RtSettings,
     stall_tolerance_ms: f64,
     out: &Path,
-) -> Result<(RoundtripConfig, InProcess), BenchError> {
+) -> Result<(RoundtripConfig, Scenario), BenchError> {
     let (path, s) = load_scenario(scenario)?;
     Ok((
         RoundtripConfig {
@@ -75,10 +75,7 @@ pub fn roundtrip_config(
             warmup,
             placements: Placement::choose(machine, same_core, cores),
             rt,
-            max_state_age_periods: tolerance_periods(
-                stall_tolerance_ms,
-                s.scenario.control_period(),
-            ),
+            max_state_age_periods: tolerance_periods(stall_tolerance_ms, s.control_period()),
             out: out_dir(out)?,
         },
         s,
@@ -93,7 +90,7 @@ pub fn roundtrip_config(
 pub fn roundtrip(
     machine: Machine,
     config: RoundtripConfig,
-    scenario: &InProcess,
+    scenario: &Scenario,
     stop: &Arc<AtomicBool>,
 ) -> Result<RoundtripReport, BenchError> {
     let controller_bin = sibling("rac-controller")?;
@@ -123,7 +120,7 @@ pub fn roundtrip(
 
 fn roundtrip_run(
     config: &RoundtripConfig,
-    scenario: &InProcess,
+    scenario: &Scenario,
     placement: Placement,
     controller_bin: &Path,
     stop: &Arc<AtomicBool>,
@@ -220,7 +217,7 @@ fn roundtrip_run(
 }
 
 struct PingPong<'a> {
-    scenario: &'a InProcess,
+    scenario: &'a Scenario,
     prefix: &'a str,
     iterations: u64,
     warmup: u64,
@@ -239,7 +236,7 @@ fn ping_pong(
     release: &AtomicBool,
 ) {
     let mut ports = None;
-    let dof = ctx.scenario.scenario.chain.dof();
+    let dof = ctx.scenario.chain.dof();
     let result = model::with_dof!(
         dof,
         ping_pong_n(ctx, &mut ports),
@@ -258,17 +255,12 @@ fn ping_pong_n<const N: usize>(
     slot: &mut Option<PlantPorts>,
 ) -> PingPongResult {
     let s = ctx.scenario;
-    let driver = SimDriver::<N>::from_scenario(
-        &s.scenario,
-        &s.plant,
-        DEFAULT_STIFFNESS,
-        DEFAULT_DAMPING_RATIO,
-    )
-    .map_err(|e| BenchError::Setup(e.to_string()))?;
+    let driver = SimDriver::<N>::from_scenario(s, DEFAULT_STIFFNESS, DEFAULT_DAMPING_RATIO)
+        .map_err(|e| BenchError::Setup(e.to_string()))?;
     let instance = (monotonic_ns() ^ (u64::from(std::process::id()) << 40)).max(1);
     let description = plant::endpoint::describe(
         plant::driver::Driver::info(&driver),
-        s.scenario.control_rate_hz,
+        s.control.rate_hz,
         instance,
     )
     .map_err(|e| BenchError::Setup(e.to_string()))?;
@@ -276,11 +268,11 @@ fn ping_pong_n<const N: usize>(
     let ports = slot.insert(PlantPorts::open(&names, &namespace()?)?);
     ports.publish_description(&description)?;
 
-    let period_ns = (s.scenario.control_period() * 1e9).round() as u64;
+    let period_ns = (s.control_period() * 1e9).round() as u64;
     let mut state = JointState::zeroed();
     state.plant_instance = instance;
     state.joint_count = N as u32;
-    state.q[..N].copy_from_slice(&s.scenario.initial.q[..N]);
+    state.q[..N].copy_from_slice(&s.initial.q[..N]);
     state.status = StatusFlags::SIMULATED | StatusFlags::LOCKSTEP;
     // The session protocol (RUNTIME.md, section 5) as an honest plant plays it: the first
     // command claiming the offered token opens the session in the next state.

@@ -120,7 +120,7 @@ pub fn throughput_config(
     rt: RtSettings,
     stall_tolerance_ms: f64,
     out: &Path,
-) -> Result<(ThroughputConfig, InProcess), BenchError> {
+) -> Result<(ThroughputConfig, Scenario), BenchError> {
     let (path, s) = load_scenario(scenario)?;
     let mut placements = Placement::choose(machine, same_core, cores);
     // The spinning placement: each cross-core one again, both sides spinning.
@@ -137,10 +137,7 @@ pub fn throughput_config(
             runs: runs.max(1),
             placements,
             rt,
-            max_state_age_periods: tolerance_periods(
-                stall_tolerance_ms,
-                s.scenario.control_period(),
-            ),
+            max_state_age_periods: tolerance_periods(stall_tolerance_ms, s.control_period()),
             out: out_dir(out)?,
         },
         s,
@@ -154,11 +151,11 @@ pub fn throughput_config(
 pub fn throughput(
     machine: Machine,
     config: ThroughputConfig,
-    scenario: &InProcess,
+    scenario: &Scenario,
     stop: &Arc<AtomicBool>,
 ) -> Result<ThroughputReport, BenchError> {
     let bins = (sibling("rac-plant")?, sibling("rac-controller")?);
-    let period = scenario.scenario.control_period();
+    let period = scenario.control_period();
     let helper = machine.cores().1;
     let mut placements = Vec::new();
     for &placement in &config.placements {
@@ -376,21 +373,21 @@ fn telemetry_span(prefix: &str, done: &AtomicBool) -> Result<Span, BenchError> {
 }
 
 /// `runs` runs of `tools::closed_loop::run` (median speed), then `runs` timed loops.
-fn in_process(s: &InProcess, duration: f64, runs: u32) -> Result<InProcessSpeed, BenchError> {
+fn in_process(s: &Scenario, duration: f64, runs: u32) -> Result<InProcessSpeed, BenchError> {
     let mut scenario = s.clone();
-    scenario.scenario.run.duration = Some(duration);
+    scenario.run.duration = Some(duration);
     let mut speeds = Vec::new();
     for _ in 0..runs.max(1) {
         let t0 = Instant::now();
         let log =
             crate::closed_loop::run(&scenario).map_err(|e| BenchError::Setup(e.to_string()))?;
         let wall = t0.elapsed().as_secs_f64();
-        speeds.push(log.rows.len() as f64 * scenario.scenario.control_period() / wall);
+        speeds.push(log.rows.len() as f64 * scenario.control_period() / wall);
     }
     speeds.sort_by(f64::total_cmp);
     let closed_loop_sim_per_wall = speeds[speeds.len() / 2];
     model::with_dof!(
-        scenario.scenario.chain.dof(),
+        scenario.chain.dof(),
         timed_loop(&scenario, duration, runs.max(1), closed_loop_sim_per_wall),
         otherwise Err(BenchError::Setup("joint count".into()))
     )
@@ -398,20 +395,20 @@ fn in_process(s: &InProcess, duration: f64, runs: u32) -> Result<InProcessSpeed,
 
 /// The closed loop with each phase timed: step, advance, measure.
 fn timed_loop<const N: usize>(
-    s: &InProcess,
+    s: &Scenario,
     duration: f64,
     runs: u32,
     closed_loop_sim_per_wall: f64,
 ) -> Result<InProcessSpeed, BenchError> {
-    let period = s.scenario.control_period();
+    let period = s.control_period();
     let ticks = (duration / period).round() as u64 + 1;
     let (mut step, mut advance, mut measure) = (histogram(), histogram(), histogram());
     let mut total_ns = 0u64;
-    let setup = |e: model::scenario::ConfigError| BenchError::Setup(e.to_string());
+    let setup = |e: scenario::ConfigError| BenchError::Setup(e.to_string());
     for _ in 0..runs {
-        let chain = s.scenario.chain::<N>().map_err(setup)?;
-        let settings = s.controller.settings(&s.scenario, &chain).map_err(setup)?;
-        let mut arm = SimulatedArm::<N>::from_scenario(&s.scenario, &s.plant).map_err(setup)?;
+        let chain = s.chain::<N>().map_err(setup)?;
+        let settings = controller::scenario::settings(&s, &chain).map_err(setup)?;
+        let mut arm = SimulatedArm::<N>::from_scenario(&s).map_err(setup)?;
         let mut ctl = Controller::new(chain, settings);
         timed_run(
             &mut ctl,

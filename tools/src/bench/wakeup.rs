@@ -71,7 +71,7 @@ pub fn wakeup_config(
     stall_tolerance_ms: f64,
     bare_beside_plant: bool,
     out: &Path,
-) -> Result<(WakeupConfig, InProcess), BenchError> {
+) -> Result<(WakeupConfig, Scenario), BenchError> {
     let (path, s) = load_scenario(scenario)?;
     let core = core.unwrap_or(machine.cores().0);
     Ok((
@@ -98,7 +98,7 @@ pub fn wakeup_config(
 pub fn wakeup(
     machine: Machine,
     config: WakeupConfig,
-    scenario: &InProcess,
+    scenario: &Scenario,
     stop: &Arc<AtomicBool>,
 ) -> Result<WakeupReport, BenchError> {
     let bins = (sibling("rac-plant")?, sibling("rac-controller")?);

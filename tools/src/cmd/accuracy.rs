@@ -3,9 +3,10 @@
 //! largest tip deviation (`crate::accuracy`).
 
 use crate::accuracy::{self, Choice};
-use crate::closed_loop::{InProcess, RunError};
-use model::scenario::ConfigError;
+use crate::closed_loop::RunError;
 use rt::{ExitStatus, HasExitStatus};
+use scenario::ConfigError;
+use scenario::Scenario;
 use std::path::PathBuf;
 
 /// `rac accuracy` options.
@@ -55,7 +56,7 @@ impl HasExitStatus for AccuracyError {
 /// # Errors
 /// [`AccuracyError`].
 pub fn run(args: &AccuracyArgs) -> Result<(), AccuracyError> {
-    let base = InProcess::load(&args.scenario)?;
+    let base = Scenario::load(&args.scenario)?;
     let measured = accuracy::measure(&base, &args.choices, args.from, args.repeats)?;
     if args.json {
         println!("{}", serde_json::json!({ "choices": measured }));

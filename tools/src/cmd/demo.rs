@@ -3,12 +3,13 @@
 //! with the tracking table (beside the in-process simulation of the same scenario and, for
 //! the paper scenario, the paper's figures) and the latency summary.
 
-use crate::closed_loop::{self, InProcess};
+use crate::closed_loop;
 use crate::cmd::monitor::{self, MonitorArgs};
 use controller::metrics::TrackingSummary;
-use controller::scenario::LawKind;
 use rt::ExitStatus;
 use rt::child::{Proc, sibling};
+use scenario::LawKind;
+use scenario::Scenario;
 use serde::Deserialize;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -124,7 +125,7 @@ fn child_args(args: &DemoArgs, prefix: &str, core: usize, priority: u8) -> Vec<S
 }
 
 fn run(args: &DemoArgs) -> Result<ExitCode, String> {
-    let scenario = InProcess::load(&args.scenario).map_err(|e| e.to_string())?;
+    let scenario = Scenario::load(&args.scenario).map_err(|e| e.to_string())?;
     let duration = args.duration.unwrap_or_else(|| scenario.duration());
     let (plant_bin, controller_bin) = (
         sibling("rac-plant").map_err(|e| e.to_string())?,
@@ -308,14 +309,14 @@ fn watch(
 }
 
 /// Tracking: this run beside the in-process simulation and, for the paper, Table 1.
-fn tracking_table(scenario: &InProcess, s: &ControllerSummary, duration: f64) -> String {
+fn tracking_table(scenario: &Scenario, s: &ControllerSummary, duration: f64) -> String {
     let mut in_process = scenario.clone();
-    in_process.scenario.run.duration = Some(duration);
+    in_process.run.duration = Some(duration);
     let sim: Option<TrackingSummary> = closed_loop::run(&in_process)
         .ok()
         .map(|log| log.summary((2.0, duration)));
-    let paper = (scenario.scenario.name.as_deref() == Some("paper"))
-        .then_some([0.0089, 0.0026, 0.1852, 0.0718]);
+    let paper =
+        (scenario.name.as_deref() == Some("paper")).then_some([0.0089, 0.0026, 0.1852, 0.0718]);
     let t = &s.tracking;
     // (figure, this run, in-process simulation, paper)
     type Row<'a> = (&'a str, Option<f64>, Option<f64>, Option<f64>);
@@ -367,7 +368,7 @@ fn tracking_table(scenario: &InProcess, s: &ControllerSummary, duration: f64) ->
         v.filter(|v| v.is_finite())
             .map_or_else(|| "—".to_owned(), |v| format!("{v:.4e}"))
     };
-    let law = match scenario.controller.control.law {
+    let law = match scenario.control.law {
         LawKind::Coupled => "coupled",
         LawKind::Decoupled => "decoupled",
     };

@@ -144,7 +144,7 @@ pub enum ModelError {
 
 /// Reads a states file.
 pub fn read_states(file: &std::path::Path) -> Result<StatesIn, ModelError> {
-    let text = model::check::read_text(file).map_err(|e| ModelError::States {
+    let text = model::file::read_text(file).map_err(|e| ModelError::States {
         file: file.to_owned(),
         reason: e.to_string(),
     })?;

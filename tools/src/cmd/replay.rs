@@ -3,7 +3,7 @@
 //! bit, else the first difference (tick, joint, values) and a non-zero status.
 
 use crate::replay::{self, ReplayError};
-use model::record::RecordError;
+use record::RecordError;
 use rt::{ExitStatus, HasExitStatus};
 use std::path::PathBuf;
 

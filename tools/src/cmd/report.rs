@@ -7,8 +7,8 @@
 use crate::closed_loop::{self, RunLog};
 use crate::plots;
 use crate::table1::{self, ReportConfig, ReportError};
-use model::record::{self, RecordError};
 use model::urdf::ChainDescription;
+use record::{self, RecordError};
 use rt::{ExitStatus, HasExitStatus};
 use std::path::{Path, PathBuf};
 

@@ -1,10 +1,11 @@
 //! `rac sim`: one scenario in-process (plant and controller, no IPC); its figures as JSON.
 
-use crate::closed_loop::{self, InProcess, RunError};
-use model::record::{self, RecordError};
-use model::scenario::ConfigError;
-use plant::scenario::IntegratorKind;
+use crate::closed_loop::{self, RunError};
+use record::{self, RecordError};
 use rt::{ExitStatus, HasExitStatus};
+use scenario::ConfigError;
+use scenario::IntegratorKind;
+use scenario::Scenario;
 use std::path::PathBuf;
 
 /// `rac sim` options.
@@ -16,7 +17,7 @@ pub struct SimArgs {
     /// Start of the measuring window [s]; it ends with the run.
     #[arg(long, default_value_t = 2.0)]
     pub from: f64,
-    /// Write the time series here (CSV, `model::record`).
+    /// Write the time series here (CSV, `record`).
     #[arg(long)]
     pub csv: Option<PathBuf>,
     /// Override `plant.physics_rate_hz` [Hz].
@@ -59,7 +60,7 @@ impl HasExitStatus for SimError {
 /// # Errors
 /// [`SimError`].
 pub fn run(args: &SimArgs) -> Result<(), SimError> {
-    let mut s = InProcess::load(&args.scenario)?;
+    let mut s = Scenario::load(&args.scenario)?;
     if let Some(rate) = args.physics_rate_hz {
         s.plant.physics_rate_hz = rate;
     }

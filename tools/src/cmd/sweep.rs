@@ -5,8 +5,8 @@
 use crate::sweep::config::SweepConfig;
 use crate::sweep::runner::Sweep;
 use crate::sweep::{pareto, report};
-use model::scenario::ConfigError;
 use rt::{ExitStatus, HasExitStatus};
+use scenario::ConfigError;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 

@@ -2,11 +2,13 @@
 //! grid, the declared mismatch distributions, the draws and their seed, and the criterion.
 //! Unknown keys are refused; every error names the file and the key.
 
-use crate::closed_loop::InProcess;
-use controller::scenario::{GAIN, LawKind};
-use model::check::{Origin, Range};
-use model::scenario::ConfigError;
-use plant::scenario::{self as ps, IntegratorKind};
+use scenario::ConfigError;
+use scenario::IntegratorKind;
+use scenario::LawKind;
+use scenario::Scenario;
+use scenario::check::{Origin, Range};
+use scenario::control::GAIN;
+use scenario::plant as ps;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
@@ -199,10 +201,10 @@ impl SweepConfig {
     ///
     /// # Errors
     /// [`ConfigError`] naming the file and the key.
-    pub fn load(file: &Path) -> Result<(Self, InProcess), ConfigError> {
-        let config: Self = model::scenario::read_toml(file)?;
+    pub fn load(file: &Path) -> Result<(Self, Scenario), ConfigError> {
+        let config: Self = scenario::read_toml(file)?;
         config.check(file)?;
-        let scenario = InProcess::load(
+        let scenario = Scenario::load(
             &file
                 .parent()
                 .unwrap_or(Path::new("."))

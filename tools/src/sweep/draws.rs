@@ -3,9 +3,9 @@
 //! law and gain point faces the identical draws.
 
 use crate::sweep::config::{MismatchDistributions, Spread, WholeSpread};
-use plant::scenario::MismatchConfig;
 use rand_pcg::Pcg64Mcg;
 use rand_pcg::rand_core::{Rng, SeedableRng};
+use scenario::MismatchConfig;
 
 /// SplitMix64's finaliser: spreads (seed, index) over the generator's seed space.
 fn mix(mut z: u64) -> u64 {

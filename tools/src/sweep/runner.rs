@@ -3,12 +3,13 @@
 //! into its own slot. A run's result depends on its index alone, so the results are the
 //! same for any thread count.
 
-use crate::closed_loop::{self, InProcess, RunError, RunFigures};
+use crate::closed_loop::{self, RunError, RunFigures};
 use crate::sweep::config::SweepConfig;
 use crate::sweep::draws;
-use controller::scenario::{Gain, LawKind};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use plant::scenario::MismatchConfig;
+use scenario::MismatchConfig;
+use scenario::Scenario;
+use scenario::{Gain, LawKind};
 use std::sync::OnceLock;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -44,7 +45,7 @@ pub struct Sweep {
     /// The settings.
     pub config: SweepConfig,
     /// The scenario with the sweep's integrator, rate and duration.
-    pub base: InProcess,
+    pub base: Scenario,
     /// Every law's grid, law by law, K_p-major.
     pub points: Vec<Point>,
     /// The mismatch of each draw.
@@ -54,10 +55,10 @@ pub struct Sweep {
 impl Sweep {
     /// The points and draws of `config` on `base`.
     #[must_use]
-    pub fn new(config: SweepConfig, mut base: InProcess) -> Self {
+    pub fn new(config: SweepConfig, mut base: Scenario) -> Self {
         base.plant.integrator = config.plant.integrator;
         base.plant.physics_rate_hz = config.plant.physics_rate_hz;
-        base.scenario.run.duration = Some(config.duration);
+        base.run.duration = Some(config.duration);
         let (kps, kvs) = (config.grid.kp.values(), config.grid.kv.values());
         let mut points = Vec::with_capacity(config.laws.len() * kps.len() * kvs.len());
         for &law in &config.laws {
@@ -96,9 +97,9 @@ impl Sweep {
         let (point, draw) = (index / self.draws.len(), index % self.draws.len());
         let p = self.points[point];
         let mut s = self.base.clone();
-        s.controller.control.law = p.law;
-        s.controller.control.kp = Gain::Uniform(p.kp);
-        s.controller.control.kv = Gain::Uniform(p.kv);
+        s.control.law = p.law;
+        s.control.kp = Gain::Uniform(p.kp);
+        s.control.kv = Gain::Uniform(p.kv);
         s.plant.mismatch = self.draws[draw].clone();
         let window = (self.config.window_from, self.config.duration);
         let outcome = s

@@ -224,7 +224,7 @@ impl FakePlant {
 /// If the paper scenario does not load.
 #[must_use]
 pub fn paper_description() -> RobotDescription {
-    let s = model::scenario::Scenario::load(&crate::paper()).expect("the paper scenario");
+    let s = scenario::Scenario::load(&crate::paper()).expect("the paper scenario");
     let mut d = RobotDescription::new();
     let names: Vec<&str> = s.chain.joint_names.iter().map(String::as_str).collect();
     d.set_joint_names(&names).expect("the paper's joint names");

@@ -3,27 +3,21 @@
 use std::fmt::Write;
 
 use hdrhistogram::Histogram;
-use protocol::controller_to_monitor::{ControlLaw, LatencyStats, Metric, Telemetry, TimingMode};
+use protocol::controller_to_monitor::{
+    ControlLaw, FaultCode, LatencyStats, Metric, Telemetry, TimingMode,
+};
 
 use super::stats::{MonitorState, Percentiles};
 
 /// ANSI: cursor home, clear screen.
 pub const CLEAR: &str = "\x1b[H\x1b[2J";
 
-/// The name of a controller fault code (`Telemetry::fault_code`, the `controller` crate's
-/// `Fault::code`).
+/// The name of a controller fault code (`Telemetry::fault_code`).
 #[must_use]
-pub const fn fault_name(code: u32) -> &'static str {
+pub fn fault_name(code: u32) -> &'static str {
     match code {
         0 => "none",
-        1 => "NonFiniteState",
-        2 => "NonFinite",
-        3 => "JointVelocityLimit",
-        4 => "JointPositionLimit",
-        5 => "StaleState",
-        6 => "PlantLost",
-        7 => "PlantFault",
-        _ => "unknown",
+        _ => FaultCode::try_from(code).map_or("unknown", FaultCode::name),
     }
 }
 
@@ -207,7 +201,7 @@ mod tests {
         let mut t = Telemetry::zeroed();
         t.ticks = 1234;
         t.fault_count = 1;
-        t.fault_code = 6;
+        t.fault_code = 12;
         t.faulted = 1;
         t.timing_mode = 1;
         t.law = 1;
@@ -217,7 +211,7 @@ mod tests {
         let view = render("rac", &state, Some(2.0), "tcp/10.0.0.1:7447");
         for part in [
             "ticks    1234",
-            "code 6 PlantLost",
+            "code 12 ClaimLost",
             "LATCHED",
             "controller-clocked",
             "law coupled",

@@ -273,8 +273,12 @@ fn iso_is_finite(iso: &Isometry3<f64>) -> bool {
         && iso.rotation.coords.iter().all(|x| x.is_finite())
 }
 
+/// The most joints a chain may have: what a wire sample carries (`protocol::MAX_JOINTS`,
+/// held equal by this crate's tests) and [`with_dof!`](crate::with_dof) dispatches.
+pub const MAX_DOF: usize = 12;
+
 /// Calls `$f::<N>($args…)` with the const `N` equal to the run-time joint count `$n`
-/// (1 to [`protocol::MAX_JOINTS`], the most a wire sample carries), or evaluates
+/// (1 to [`MAX_DOF`]), or evaluates
 /// `$otherwise` for any other count.
 ///
 /// ```
@@ -334,13 +338,11 @@ mod tests {
 
     #[test]
     fn with_dof_dispatches_every_count_the_wire_carries_and_no_other() {
-        for n in 1..=protocol::MAX_JOINTS {
+        assert_eq!(super::MAX_DOF, protocol::MAX_JOINTS);
+        for n in 1..=super::MAX_DOF {
             assert_eq!(crate::with_dof!(n, dof(), otherwise 0), n);
         }
         assert_eq!(crate::with_dof!(0, dof(), otherwise 0), 0);
-        assert_eq!(
-            crate::with_dof!(protocol::MAX_JOINTS + 1, dof(), otherwise 0),
-            0
-        );
+        assert_eq!(crate::with_dof!(super::MAX_DOF + 1, dof(), otherwise 0), 0);
     }
 }

@@ -11,7 +11,7 @@
 //! once (`/tf_static`), the moving ones every tick; per tick nothing is allocated (the
 //! frame ids are escaped once, the numbers written into the sink's reused buffer).
 
-use super::mcap::{number, stamp};
+use crate::json::{number, stamp};
 use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector3};
 use serde_json::Value;
 use std::fmt::Write as _;
@@ -83,7 +83,7 @@ impl LinkFrames {
             if !xyz.iter().chain(&rpy).all(|x| x.is_finite()) {
                 return Err(format!("joint '{}': <origin> is not finite", j.name));
             }
-            let origin = crate::urdf::pose(xyz, rpy);
+            let origin = model::urdf::pose(xyz, rpy);
             let Some(index) = joints.iter().position(|n| *n == j.name) else {
                 fixed.push((Frames::new(j), origin));
                 continue;

@@ -1,9 +1,8 @@
-//! The scenario's `[mujoco]` section (no MuJoCo needed): its defaults follow `[plant]`,
-//! and every bad value is refused with the file, the key and what was expected.
+//! The scenario's `[mujoco]` section: its defaults follow `[plant]`, and every bad value is
+//! refused with the file, the key and what was expected.
 
-use model::scenario::Scenario;
-use mujoco_plant::config::{Integrator, MujocoConfig};
-use plant::scenario::PlantConfig;
+use scenario::Scenario;
+use scenario::mujoco::{Integrator, MujocoConfig};
 use test_support::{repo, scratch};
 
 /// The paper scenario with `extra` appended, written to a scratch file.
@@ -14,8 +13,8 @@ fn scenario(test: &str, extra: &str) -> Result<MujocoConfig, String> {
     let file = scratch("mujoco_config").join(format!("{test}.toml"));
     std::fs::write(&file, format!("{text}\n{extra}\n")).unwrap();
     let s = Scenario::load(&file).map_err(|e| e.to_string())?;
-    let plant = PlantConfig::load(&s).map_err(|e| e.to_string())?;
-    MujocoConfig::load(&s, &plant).map_err(|e| e.to_string())
+    MujocoConfig::refuse_mismatch(&s).map_err(|e| e.to_string())?;
+    MujocoConfig::resolve(&s).map_err(|e| e.to_string())
 }
 
 fn refused(test: &str, extra: &str, expect: &[&str]) {

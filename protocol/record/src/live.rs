@@ -2,9 +2,11 @@
 //! that encodes what it pops ([`RecordWriter`]), in the format the file's extension
 //! names (`super::is_mcap`).
 
-use super::{Header, RecordError, Row};
+use crate::csv::CsvSink;
+use crate::entry::{Entry, Event, Sink};
+use crate::{Header, RecordError, Row};
 use protocol::controller_to_monitor::Telemetry;
-use std::io::{BufWriter, Write};
+use std::io::BufWriter;
 use std::path::Path;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -13,129 +15,6 @@ use std::time::Duration;
 
 /// How long the writer thread sleeps when the queue is empty.
 const WRITER_PERIOD: Duration = Duration::from_millis(10);
-
-/// Bytes of an [`Event`]'s text (longer texts are cut at a character boundary).
-pub const EVENT_TEXT: usize = 120;
-
-/// What an [`Event`] is about.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum EventKind {
-    /// The controller's lifecycle with its plant changed (or the plant's safe state).
-    Lifecycle,
-    /// A fault latched.
-    Fault,
-    /// The run ended (why).
-    Stop,
-}
-
-impl EventKind {
-    /// Its name in a recording.
-    #[must_use]
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Lifecycle => "lifecycle",
-            Self::Fault => "fault",
-            Self::Stop => "stop",
-        }
-    }
-}
-
-/// A fault or lifecycle event: fixed size, its text formatted without allocating.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Event {
-    /// Time [s] on the rows' clock.
-    pub t: f64,
-    /// What it is about.
-    pub kind: EventKind,
-    text: [u8; EVENT_TEXT],
-    len: usize,
-}
-
-impl Event {
-    /// An event at `t` [s] with the text `args` (cut at [`EVENT_TEXT`] bytes).
-    #[must_use]
-    pub fn new(t: f64, kind: EventKind, args: core::fmt::Arguments<'_>) -> Self {
-        let mut e = Self {
-            t,
-            kind,
-            text: [0; EVENT_TEXT],
-            len: 0,
-        };
-        let _ = core::fmt::write(&mut e, args);
-        e
-    }
-
-    /// Its text.
-    #[must_use]
-    pub fn text(&self) -> &str {
-        // Only whole characters are ever copied in.
-        core::str::from_utf8(&self.text[..self.len]).unwrap_or("")
-    }
-}
-
-impl core::fmt::Write for Event {
-    fn write_str(&mut self, s: &str) -> core::fmt::Result {
-        for c in s.chars() {
-            let n = c.len_utf8();
-            if self.len + n > EVENT_TEXT {
-                return Err(core::fmt::Error);
-            }
-            c.encode_utf8(&mut self.text[self.len..self.len + n]);
-            self.len += n;
-        }
-        Ok(())
-    }
-}
-
-/// One thing the loop records.
-#[derive(Clone, Copy, Debug)]
-// Fixed size by design: boxing the row would allocate in the loop.
-#[allow(clippy::large_enum_variant)]
-pub(crate) enum Entry {
-    /// A tick (or a plant's published state).
-    Tick(Row),
-    /// A fault or lifecycle event.
-    Event(Event),
-    /// The telemetry sample just published.
-    Telemetry(Telemetry),
-}
-
-/// An encoder of entries into a file.
-pub(crate) trait Sink: Send {
-    /// Encodes one entry.
-    fn put(&mut self, entry: &Entry) -> std::io::Result<()>;
-    /// A batch of entries ended: what the format can make durable now goes to the file.
-    fn batch(&mut self) -> std::io::Result<()>;
-    /// Completes the file (MCAP: its summary) and syncs it.
-    fn finish(self: Box<Self>) -> std::io::Result<()>;
-}
-
-/// CSV: the rows, one line each; events and telemetry have no column and are left out.
-struct CsvSink {
-    out: BufWriter<std::fs::File>,
-    header: Header,
-    line: String,
-}
-
-impl Sink for CsvSink {
-    fn put(&mut self, entry: &Entry) -> std::io::Result<()> {
-        if let Entry::Tick(row) = entry {
-            self.line.clear();
-            self.header.encode(row, &mut self.line);
-            self.out.write_all(self.line.as_bytes())?;
-        }
-        Ok(())
-    }
-
-    fn batch(&mut self) -> std::io::Result<()> {
-        self.out.flush()
-    }
-
-    fn finish(mut self: Box<Self>) -> std::io::Result<()> {
-        self.out.flush()?;
-        self.out.get_ref().sync_data()
-    }
-}
 
 struct Shared {
     done: AtomicBool,
@@ -227,13 +106,7 @@ pub fn start(
     let sink: Box<dyn Sink> = if super::is_mcap(file) {
         Box::new(super::mcap::McapSink::new(out, header).map_err(io)?)
     } else {
-        let mut out = out;
-        writeln!(out, "{}", header.line()).map_err(io)?;
-        Box::new(CsvSink {
-            out,
-            header,
-            line: String::with_capacity(4096),
-        })
+        Box::new(CsvSink::new(out, header).map_err(io)?)
     };
     let (producer, consumer) = rtrb::RingBuffer::new(capacity.max(1));
     let shared = Arc::new(Shared {
@@ -310,25 +183,5 @@ impl RecordWriter {
             rows,
             dropped: self.shared.dropped.load(Ordering::Relaxed),
         })
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn an_event_text_is_cut_at_a_character_boundary_not_lost() {
-        let e = Event::new(
-            1.5,
-            EventKind::Fault,
-            format_args!("joint {} {}", 3, "é".repeat(200)),
-        );
-        assert!(e.text().starts_with("joint 3 é"));
-        assert!(e.text().len() <= EVENT_TEXT && e.text().len() >= EVENT_TEXT - 1);
-        assert_eq!(
-            e.text().chars().filter(|c| *c == 'é').count(),
-            (e.text().len() - 8) / 2
-        );
     }
 }

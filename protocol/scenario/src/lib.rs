@@ -1,9 +1,10 @@
-//! Scenario files (TOML, std): one file describes one run, and every process reads the
-//! same file. This module owns the sections all of them share — the robot and its chain,
-//! the initial state, the run and the control rate — and each process parses and checks
-//! its own sections itself (`[control]` and `[trajectory]` in the controller crate,
-//! `[plant]` in the plant crate) through [`Scenario::view`]. Unknown keys are refused, and
-//! every error names the file and the key.
+//! Scenario files (TOML): one file describes one run, and every process reads the same
+//! file. This crate owns the whole file format — every section's keys, defaults and
+//! accepted ranges — and [`Scenario::load`] parses and checks all of it, so every binary
+//! (the controller, each plant, the tools) judges a file the same way, whichever sections
+//! it uses. Unknown keys are refused, and every error names the file, the key, the value
+//! and what was expected. What a section means to a process (the control law's settings,
+//! the simulator's arm) is built by that process's crate from these plain values.
 //!
 //! ```toml
 //! name = "paper"                 # optional, for reports
@@ -14,22 +15,36 @@
 //! gravity = [0.0, 0.0, -9.81]    # optional, base frame [m/s²]
 //! [initial]                      # shared: the joint state at t = 0
 //! q = [0.0, -0.55, 0.0, 0.75, 0.0, 1.26, 0.0]
-//! [control]                      # the controller's, except rate_hz, which both sides use
+//! [control]                      # the law (`control`); rate_hz both sides use
+//! law = "coupled"
+//! kp = 190.0
+//! kv = 6.0
 //! rate_hz = 200.0
-//! [trajectory]                   # the controller's
-//! [plant]                        # the plant's
-//! [mujoco]                       # the MuJoCo plant's, optional
-//! [run]                          # shared, optional
+//! [trajectory]                   # the desired tip motion (`trajectory`)
+//! kind = "hold"
+//! [plant]                        # the simulator's (`plant`), optional
+//! [mujoco]                       # the MuJoCo plant's (`mujoco`), optional
+//! [run]                          # optional
 //! duration = 20.0
 //! ```
 
-use crate::ArmState;
-use crate::chain::Chain;
-use crate::check::{Invalid, Origin, Range};
-use crate::urdf::{ChainDescription, UrdfError};
+pub mod check;
+pub mod control;
+pub mod mujoco;
+pub mod plant;
+pub mod trajectory;
+
+pub use control::{ControlConfig, Gain, LawKind, LimitsConfig, NullSpaceConfig};
+pub use mujoco::{MujocoConfig, MujocoSection};
+pub use plant::{IntegratorKind, MismatchConfig, PlantConfig};
+pub use trajectory::TrajectoryConfig;
+
+use check::{Invalid, Origin, Range};
+use model::urdf::{ChainDescription, UrdfError};
+use model::{ArmState, Chain};
 use nalgebra::{SVector, Vector3};
 use serde::Deserialize;
-use serde::de::{DeserializeOwned, IgnoredAny};
+use serde::de::DeserializeOwned;
 use std::path::{Path, PathBuf};
 
 /// A scenario file that cannot be used.
@@ -59,47 +74,27 @@ pub enum ConfigError {
     Urdf(#[from] UrdfError),
 }
 
-/// The control rate when `[control]` gives none [Hz] (the paper's).
-pub const DEFAULT_CONTROL_RATE_HZ: f64 = 200.0;
-
-/// `control.rate_hz`: the rate both the controller and a lockstep plant tick at.
-pub const CONTROL_RATE: Range = Range::closed(1.0, 10_000.0, "Hz");
 /// `run.duration` [s].
 pub const RUN_DURATION: Range = Range::above(0.0, 3600.0, "s");
 /// The length of `robot.gravity` [m/s²].
 pub const GRAVITY: Range = Range::closed(0.0, 100.0, "m/s²");
 
-/// The shared sections of a scenario file, as written.
+/// Every section of a scenario file, as written.
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct SharedSections {
+struct Sections {
     #[serde(default)]
     name: Option<String>,
     robot: RobotConfig,
     initial: InitialConfig,
     #[serde(default)]
     run: RunConfig,
-    control: ControlRate,
-    // Required (the controller's) and allowed (the plant's): their contents are read by
-    // the processes that own them.
-    #[serde(rename = "trajectory")]
-    _trajectory: IgnoredAny,
-    #[serde(default, rename = "plant")]
-    _plant: Option<IgnoredAny>,
-    // The MuJoCo plant's (`plant/mujoco`), read by it alone.
-    #[serde(default, rename = "mujoco")]
-    _mujoco: Option<IgnoredAny>,
-}
-
-/// The one key of `[control]` that is not the controller's alone.
-#[derive(Clone, Copy, Debug, Deserialize)]
-struct ControlRate {
-    #[serde(default = "default_rate")]
-    rate_hz: f64,
-}
-
-fn default_rate() -> f64 {
-    DEFAULT_CONTROL_RATE_HZ
+    control: ControlConfig,
+    trajectory: TrajectoryConfig,
+    #[serde(default)]
+    plant: PlantConfig,
+    #[serde(default)]
+    mujoco: Option<MujocoSection>,
 }
 
 /// `[robot]`: the chain between two links of a URDF file.
@@ -141,7 +136,7 @@ pub struct RunConfig {
     pub duration: Option<f64>,
 }
 
-/// A scenario file read and its shared sections checked, with the robot's chain.
+/// A scenario file read and every section checked, with the robot's chain.
 #[derive(Clone, Debug)]
 pub struct Scenario {
     /// The file it came from.
@@ -154,8 +149,14 @@ pub struct Scenario {
     pub initial: InitialConfig,
     /// `[run]`.
     pub run: RunConfig,
-    /// `control.rate_hz` [Hz].
-    pub control_rate_hz: f64,
+    /// `[control]`.
+    pub control: ControlConfig,
+    /// `[trajectory]`.
+    pub trajectory: TrajectoryConfig,
+    /// `[plant]` (its defaults when absent).
+    pub plant: PlantConfig,
+    /// `[mujoco]`, if given.
+    pub mujoco: Option<MujocoSection>,
     /// The robot's chain.
     pub chain: ChainDescription,
     text: String,
@@ -181,14 +182,14 @@ pub fn from_toml<T: DeserializeOwned>(text: &str, file: &Path) -> Result<T, Conf
 }
 
 fn read_file(file: &Path) -> Result<String, ConfigError> {
-    crate::check::read_text(file).map_err(|e| ConfigError::Read {
+    model::file::read_text(file).map_err(|e| ConfigError::Read {
         file: file.to_owned(),
         reason: e.to_string(),
     })
 }
 
 impl Scenario {
-    /// Reads and checks the shared sections of a scenario file and loads its chain.
+    /// Reads and checks every section of a scenario file and loads its chain.
     ///
     /// # Errors
     /// [`ConfigError`] naming the file and the key.
@@ -201,19 +202,22 @@ impl Scenario {
     /// # Errors
     /// [`ConfigError`] naming the file and the key.
     pub fn parse(text: String, file: &Path) -> Result<Self, ConfigError> {
-        let shared: SharedSections = from_toml(&text, file)?;
+        let sections: Sections = from_toml(&text, file)?;
         let urdf = file
             .parent()
             .unwrap_or(Path::new("."))
-            .join(&shared.robot.urdf);
-        let chain = ChainDescription::from_file(&urdf, &shared.robot.base, &shared.robot.tip)?;
+            .join(&sections.robot.urdf);
+        let chain = ChainDescription::from_file(&urdf, &sections.robot.base, &sections.robot.tip)?;
         let scenario = Self {
             file: file.to_owned(),
-            name: shared.name,
-            robot: shared.robot,
-            initial: shared.initial,
-            run: shared.run,
-            control_rate_hz: shared.control.rate_hz,
+            name: sections.name,
+            robot: sections.robot,
+            initial: sections.initial,
+            run: sections.run,
+            control: sections.control,
+            trajectory: sections.trajectory,
+            plant: sections.plant,
+            mujoco: sections.mujoco,
             chain,
             text,
         };
@@ -221,14 +225,10 @@ impl Scenario {
         Ok(scenario)
     }
 
-    /// Parses the sections a process owns: `T` names them as fields (and is not
-    /// `deny_unknown_fields` itself: the other sections are someone else's), each section
-    /// type refuses unknown keys.
-    ///
-    /// # Errors
-    /// [`ConfigError::Parse`] with the parser's line, column and key.
-    pub fn view<T: DeserializeOwned>(&self) -> Result<T, ConfigError> {
-        from_toml(&self.text, &self.file)
+    /// The file's text, as read (a recording attaches it).
+    #[must_use]
+    pub fn text(&self) -> &str {
+        &self.text
     }
 
     /// Where `key` of this file is, for errors.
@@ -285,7 +285,7 @@ impl Scenario {
         }
     }
 
-    /// Checks every shared value (after a change, too).
+    /// Checks every value of every section (after a change, too).
     ///
     /// # Errors
     /// [`ConfigError::Invalid`] for the first value out of range.
@@ -301,9 +301,14 @@ impl Scenario {
         if !self.initial.allow_outside_limits {
             self.within_limits()?;
         }
-        self.range("control.rate_hz", self.control_rate_hz, CONTROL_RATE)?;
         if let Some(d) = self.run.duration {
             self.range("run.duration", d, RUN_DURATION)?;
+        }
+        self.control.check(self)?;
+        self.trajectory.check(self)?;
+        self.plant.check(self)?;
+        if self.mujoco.is_some() {
+            MujocoConfig::resolve(self)?;
         }
         Ok(())
     }
@@ -368,6 +373,14 @@ impl Scenario {
     /// Control period T [s].
     #[must_use]
     pub fn control_period(&self) -> f64 {
-        1.0 / self.control_rate_hz
+        1.0 / self.control.rate_hz
+    }
+
+    /// Simulated duration of a run [s]: `run.duration`, else the trajectory's.
+    #[must_use]
+    pub fn duration(&self) -> f64 {
+        self.run
+            .duration
+            .unwrap_or_else(|| self.trajectory.duration())
     }
 }

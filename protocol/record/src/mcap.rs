@@ -29,11 +29,12 @@
 //! library to build) and closed at least every [`CHUNK_PERIOD`], so a process killed
 //! mid-run leaves a file readable up to its last closed chunk.
 
-use super::live::{Entry, Event, EventKind, Sink};
-use super::tf::LinkFrames;
-use super::{Attachment, Columns, Header, RecordError, Row};
+use crate::entry::{Entry, Event, EventKind, Sink};
+use crate::json::{array, latency, names, number, stamp, twist, wxyz, xyz};
+use crate::tf::LinkFrames;
+use crate::{Attachment, Columns, Header, RecordError, Row};
 use mcap::records::{MessageHeader, Metadata, Record};
-use protocol::controller_to_monitor::{LatencyStats, Telemetry};
+use protocol::controller_to_monitor::Telemetry;
 use serde_json::Value;
 use std::borrow::Cow;
 use std::collections::BTreeMap;
@@ -534,81 +535,6 @@ fn time_ns(t: f64) -> u64 {
     } else {
         0
     }
-}
-
-pub(super) fn stamp(b: &mut String, ns: u64) {
-    let _ = write!(
-        b,
-        r#"{{"sec":{},"nsec":{}}}"#,
-        ns / 1_000_000_000,
-        ns % 1_000_000_000
-    );
-}
-
-pub(super) fn number(b: &mut String, v: f64) {
-    if v.is_finite() {
-        let _ = write!(b, "{v:e}");
-    } else {
-        b.push_str("null");
-    }
-}
-
-fn array(b: &mut String, values: &[f64]) {
-    b.push('[');
-    for (i, v) in values.iter().enumerate() {
-        if i > 0 {
-            b.push(',');
-        }
-        number(b, *v);
-    }
-    b.push(']');
-}
-
-fn names<'a>(b: &mut String, names: impl Iterator<Item = &'a String>) {
-    b.push('[');
-    for (i, n) in names.enumerate() {
-        if i > 0 {
-            b.push(',');
-        }
-        let _ = write!(b, "{}", Value::from(n.as_str()));
-    }
-    b.push(']');
-}
-
-fn xyz(b: &mut String, v: &[f64]) {
-    for (i, (k, x)) in ["x", "y", "z"].iter().zip(v).enumerate() {
-        b.push_str(if i == 0 { "{" } else { "," });
-        let _ = write!(b, r#""{k}":"#);
-        number(b, *x);
-    }
-    b.push('}');
-}
-
-/// A quaternion stored (w, x, y, z) as Foxglove's (x, y, z, w) object.
-fn wxyz(b: &mut String, q: &[f64]) {
-    let [w, x, y, z] = [q[0], q[1], q[2], q[3]];
-    for (i, (k, v)) in [("x", x), ("y", y), ("z", z), ("w", w)].iter().enumerate() {
-        b.push_str(if i == 0 { "{" } else { "," });
-        let _ = write!(b, r#""{k}":"#);
-        number(b, *v);
-    }
-    b.push('}');
-}
-
-fn twist(b: &mut String, t: &[f64; 6]) {
-    b.push_str(r#"{"angular":"#);
-    xyz(b, &t[..3]);
-    b.push_str(r#","linear":"#);
-    xyz(b, &t[3..]);
-    b.push('}');
-}
-
-fn latency(b: &mut String, s: &LatencyStats) {
-    let _ = write!(
-        b,
-        r#"{{"count":{},"p50_ns":{},"p99_ns":{},"p999_ns":{},"max_ns":{}}}"#,
-        s.count, s.p50_ns, s.p99_ns, s.p999_ns, s.max_ns
-    );
 }
 
 /// What [`read`] found in a recording.

@@ -1,7 +1,7 @@
 //! Fuzzing the URDF loader: mutated robot descriptions never panic or hang, and every
 //! chain the loader accepts has finite kinematics and dynamics (the bounds of
 //! `model::urdf::bounds` are what make that true). Seeds: the shipped Baxter and Panda
-//! URDFs and the corpus in `controller/model/fuzz/urdf/` (`test_support::fuzz`).
+//! URDFs and the corpus in `protocol/model/fuzz/urdf/` (`test_support::fuzz`).
 
 use model::Chain;
 use model::urdf::ChainDescription;
@@ -54,22 +54,17 @@ fn the_urdf_loader_survives_mutated_input_and_accepts_only_finite_models() {
     .map(|f| std::fs::read(repo(f)).unwrap())
     .collect();
     let file = Path::new("fuzz.urdf");
-    fuzz::run(
-        "urdf",
-        &repo("controller/model/fuzz/urdf"),
-        &seeds,
-        |bytes| {
-            let Ok(robot) = urdf_rs::read_from_string(&String::from_utf8_lossy(bytes)) else {
-                return false;
-            };
-            let mut accepted = false;
-            for (base, tip) in CHAINS {
-                if let Ok(d) = ChainDescription::from_robot(&robot, file, base, tip) {
-                    accepted = true;
-                    model::with_dof!(d.dof(), finite(&d), otherwise true);
-                }
+    fuzz::run("urdf", &repo("protocol/model/fuzz/urdf"), &seeds, |bytes| {
+        let Ok(robot) = urdf_rs::read_from_string(&String::from_utf8_lossy(bytes)) else {
+            return false;
+        };
+        let mut accepted = false;
+        for (base, tip) in CHAINS {
+            if let Ok(d) = ChainDescription::from_robot(&robot, file, base, tip) {
+                accepted = true;
+                model::with_dof!(d.dof(), finite(&d), otherwise true);
             }
-            accepted
-        },
-    );
+        }
+        accepted
+    });
 }

@@ -22,16 +22,19 @@
 //! | [`Columns::Tracking`] | `desired_px…pz` [m], `desired_qw…qz`, `actual_…` likewise, `pos_err_x…z` [m], `orient_err_x…z` [rad, rotation vector], `vel_err_wx…wz` [rad/s], `vel_err_vx…vz` [m/s] |
 //! | always | `q_<joint>`…, `qd_<joint>`…, `tau_<joint>`… (rad or m, rad/s or m/s, N·m or N), `saturated` (bit i: joint i's torque clamped) |
 
+mod csv;
+mod entry;
+mod json;
 mod live;
 pub mod mcap;
 mod tf;
 
-pub use live::{Event, EventKind, RecordSummary, RecordWriter, Recording, start};
+pub use csv::{read_csv, write_csv};
+pub use entry::{EVENT_TEXT, Event, EventKind};
+pub use live::{RecordSummary, RecordWriter, Recording, start};
 
 use protocol::MAX_JOINTS;
 use std::collections::BTreeMap;
-use std::fmt::Write as _;
-use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
 /// One tick of a run. Joint arrays hold `joint_count` valid entries (then 0).
@@ -194,17 +197,6 @@ pub enum RecordError {
     Thread,
 }
 
-const POSE: [&str; 7] = ["px", "py", "pz", "qw", "qx", "qy", "qz"];
-const POSE_ERROR: [&str; 6] = [
-    "pos_err_x",
-    "pos_err_y",
-    "pos_err_z",
-    "orient_err_x",
-    "orient_err_y",
-    "orient_err_z",
-];
-const VELOCITY_ERROR: [&str; 6] = ["wx", "wy", "wz", "vx", "vy", "vz"];
-
 impl Header {
     /// A header without metadata or attachments.
     #[must_use]
@@ -217,45 +209,6 @@ impl Header {
         }
     }
 
-    /// The CSV header line (without the newline).
-    #[must_use]
-    pub fn line(&self) -> String {
-        let mut names = vec!["t".to_owned(), "state_sequence".to_owned()];
-        if self.columns == Columns::Tracking {
-            for pose in ["desired", "actual"] {
-                names.extend(POSE.iter().map(|c| format!("{pose}_{c}")));
-            }
-            names.extend(POSE_ERROR.iter().map(|c| (*c).to_owned()));
-            names.extend(VELOCITY_ERROR.iter().map(|c| format!("vel_err_{c}")));
-        }
-        for prefix in ["q", "qd", "tau"] {
-            names.extend(self.joints.iter().map(|j| format!("{prefix}_{j}")));
-        }
-        names.push("saturated".into());
-        names.join(",")
-    }
-
-    /// Appends one row as a CSV line (with the newline) to `out`.
-    pub fn encode(&self, row: &Row, out: &mut String) {
-        let n = self.joints.len();
-        let _ = write!(out, "{:e},{}", row.t, row.state_sequence);
-        let mut put = |values: &[f64]| {
-            for v in values {
-                let _ = write!(out, ",{v:e}");
-            }
-        };
-        if self.columns == Columns::Tracking {
-            put(&row.desired);
-            put(&row.actual);
-            put(&row.pose_error);
-            put(&row.velocity_error);
-        }
-        put(&row.q[..n]);
-        put(&row.qd[..n]);
-        put(&row.tau[..n]);
-        let _ = writeln!(out, ",{}", row.saturated);
-    }
-
     pub(crate) fn check(&self) -> Result<(), RecordError> {
         if self.joints.len() > MAX_JOINTS {
             return Err(RecordError::TooManyJoints {
@@ -264,28 +217,6 @@ impl Header {
         }
         Ok(())
     }
-}
-
-/// Writes `rows` to `file` at once (an in-process run's series).
-///
-/// # Errors
-/// [`RecordError::Io`] naming the file.
-pub fn write_csv(file: &Path, header: &Header, rows: &[Row]) -> Result<(), RecordError> {
-    header.check()?;
-    let io = |e: std::io::Error| RecordError::Io {
-        file: file.to_owned(),
-        reason: e.to_string(),
-    };
-    let mut out = BufWriter::new(std::fs::File::create(file).map_err(io)?);
-    let mut line = header.line();
-    line.push('\n');
-    for row in rows {
-        out.write_all(line.as_bytes()).map_err(io)?;
-        line.clear();
-        header.encode(row, &mut line);
-    }
-    out.write_all(line.as_bytes()).map_err(io)?;
-    out.flush().map_err(io)
 }
 
 /// True if `file` names an MCAP recording (its extension is `mcap`), else CSV.
@@ -306,89 +237,6 @@ pub fn read(file: &Path) -> Result<(Header, Vec<Row>), RecordError> {
     } else {
         read_csv(file)
     }
-}
-
-/// Reads a CSV time series this module wrote.
-///
-/// # Errors
-/// [`RecordError`] naming the file and the line.
-pub fn read_csv(file: &Path) -> Result<(Header, Vec<Row>), RecordError> {
-    let text = crate::check::read_text(file).map_err(|e| RecordError::Io {
-        file: file.to_owned(),
-        reason: e.to_string(),
-    })?;
-    let bad = |line: usize, reason: String| RecordError::Format {
-        file: file.to_owned(),
-        line,
-        reason,
-    };
-    let mut lines = text.lines();
-    let first = lines
-        .next()
-        .ok_or_else(|| bad(1, "empty file, expected a header".into()))?;
-    let names: Vec<&str> = first.split(',').collect();
-    let columns = if names.contains(&"desired_px") {
-        Columns::Tracking
-    } else {
-        Columns::Joints
-    };
-    let joints: Vec<String> = names
-        .iter()
-        .filter_map(|n| n.strip_prefix("q_"))
-        .map(str::to_owned)
-        .collect();
-    let header = Header::new(joints, columns);
-    if header.line() != first {
-        return Err(bad(1, format!("expected the header {:?}", header.line())));
-    }
-    header.check().map_err(|e| bad(1, e.to_string()))?;
-    let n = header.joints.len();
-    let mut rows = Vec::new();
-    for (i, line) in lines.enumerate() {
-        let number = i + 2;
-        let fields: Vec<&str> = line.split(',').collect();
-        if fields.len() != names.len() {
-            return Err(bad(
-                number,
-                format!("expected {} fields, got {}", names.len(), fields.len()),
-            ));
-        }
-        let float = |k: usize| {
-            fields[k].parse::<f64>().map_err(|_| {
-                bad(
-                    number,
-                    format!("{}: not a number: {:?}", names[k], fields[k]),
-                )
-            })
-        };
-        let mut row = Row::ZERO;
-        row.t = float(0)?;
-        row.state_sequence = fields[1]
-            .parse()
-            .map_err(|_| bad(number, format!("state_sequence: {:?}", fields[1])))?;
-        let mut k = 2;
-        let mut take = |dst: &mut [f64]| -> Result<(), RecordError> {
-            for v in dst {
-                *v = float(k)?;
-                k += 1;
-            }
-            Ok(())
-        };
-        if columns == Columns::Tracking {
-            take(&mut row.desired)?;
-            take(&mut row.actual)?;
-            take(&mut row.pose_error)?;
-            take(&mut row.velocity_error)?;
-        }
-        take(&mut row.q[..n])?;
-        take(&mut row.qd[..n])?;
-        take(&mut row.tau[..n])?;
-        row.saturated = fields[fields.len() - 1]
-            .parse()
-            .map_err(|_| bad(number, format!("saturated: {:?}", fields[fields.len() - 1])))?;
-        rows.push(row);
-    }
-    Ok((header, rows))
 }
 
 #[cfg(test)]

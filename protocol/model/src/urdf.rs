@@ -189,7 +189,7 @@ pub struct ChainDescription {
 impl ChainDescription {
     /// Reads the chain `base` → `tip` of a URDF file.
     pub fn from_file(path: &Path, base: &str, tip: &str) -> Result<Self, UrdfError> {
-        let text = crate::check::read_text(path).map_err(|source| UrdfError::Read {
+        let text = crate::file::read_text(path).map_err(|source| UrdfError::Read {
             file: path.to_owned(),
             source,
         })?;
@@ -580,7 +580,7 @@ fn origin_ok(xyz: [f64; 3], rpy: [f64; 3]) -> bool {
 }
 
 /// The pose of a URDF `<origin xyz rpy>`: R = Rz(yaw)·Ry(pitch)·Rx(roll).
-pub(crate) fn pose(xyz: [f64; 3], rpy: [f64; 3]) -> Isometry3<f64> {
+pub fn pose(xyz: [f64; 3], rpy: [f64; 3]) -> Isometry3<f64> {
     Isometry3::from_parts(
         Translation3::new(xyz[0], xyz[1], xyz[2]),
         UnitQuaternion::from_euler_angles(rpy[0], rpy[1], rpy[2]),

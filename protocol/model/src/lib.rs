@@ -10,23 +10,20 @@
 //!   rigid-body inertia;
 //! - [`chain`], [`kinematics`], [`dynamics`], [`terms`]: the chain and what is evaluated on
 //!   it, [`ArmState`] the joint state it is evaluated at;
-//! - with `std`: [`urdf`] (the chain between two links of a URDF file), [`scenario`]
-//!   (the sections of a scenario file every process shares), [`check`] (range checks that
-//!   name the flag or file key), [`record`] (the time series of a run: one row type, one
-//!   writer, one reader).
+//! - with `std`: [`urdf`] (the chain between two links of a URDF file) and [`file`] (the
+//!   bounded read of a text file).
+//!
+//! The scenario file is the `scenario` crate's, the recording of a run the `record`
+//! crate's; both stand on this one.
 #![cfg_attr(not(feature = "std"), no_std)]
 #![warn(missing_docs)]
 
 pub mod chain;
-#[cfg(feature = "std")]
-pub mod check;
 pub mod dynamics;
+#[cfg(feature = "std")]
+pub mod file;
 pub mod inertia;
 pub mod kinematics;
-#[cfg(feature = "std")]
-pub mod record;
-#[cfg(feature = "std")]
-pub mod scenario;
 pub mod screw;
 mod state;
 pub mod terms;
@@ -34,5 +31,5 @@ pub mod udq;
 #[cfg(feature = "std")]
 pub mod urdf;
 
-pub use chain::{Chain, Joint, JointKind, Limits, ModelError};
+pub use chain::{Chain, Joint, JointKind, Limits, MAX_DOF, ModelError};
 pub use state::ArmState;

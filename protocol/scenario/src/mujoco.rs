@@ -1,4 +1,4 @@
-//! The scenario's `[mujoco]` section: what the MuJoCo plant adds to the scenario's robot
+//! `[mujoco]`: what the MuJoCo plant adds to the scenario's robot
 //! and how it integrates. Every key is optional; without the section the MuJoCo plant runs
 //! the same rigid bodies as the simulator (`[plant]`'s integrator and rate), with no stops,
 //! no contact and no joint losses. Unknown keys are refused, and every error names the
@@ -20,9 +20,9 @@
 //! half_size = [0.4, 0.4, 0.02]   # [m]
 //! ```
 
-use model::check::Range;
-use model::scenario::{ConfigError, Scenario};
-use plant::scenario::{IntegratorKind, MismatchConfig, PlantConfig};
+use crate::check::Range;
+use crate::plant::{IntegratorKind, MismatchConfig};
+use crate::{ConfigError, Scenario};
 use serde::Deserialize;
 use std::path::PathBuf;
 
@@ -68,32 +68,34 @@ pub struct SceneBox {
     pub half_size: [f64; 3],
 }
 
-/// `[mujoco]` as written.
+/// `[mujoco]` as written (every key optional).
 #[derive(Clone, Debug, Default, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
-struct Section {
-    mjcf: Option<PathBuf>,
-    integrator: Option<Integrator>,
-    timestep: Option<f64>,
+pub struct MujocoSection {
+    /// An MJCF instead of the scenario's URDF, relative to the scenario file.
+    pub mjcf: Option<PathBuf>,
+    /// MuJoCo's integrator; the one closest to `plant.integrator` when absent.
+    pub integrator: Option<Integrator>,
+    /// MuJoCo's time step [s]; 1 / `plant.physics_rate_hz` when absent.
+    pub timestep: Option<f64>,
+    /// Joint range stops.
     #[serde(default)]
-    limits: bool,
+    pub limits: bool,
+    /// Contact between the arm and the scene's boxes.
     #[serde(default)]
-    contact: bool,
+    pub contact: bool,
+    /// The model's joint damping.
     #[serde(default)]
-    damping: bool,
+    pub damping: bool,
+    /// The model's friction loss.
     #[serde(default)]
-    frictionloss: bool,
+    pub frictionloss: bool,
+    /// The model's armature.
     #[serde(default)]
-    armature: bool,
+    pub armature: bool,
+    /// Boxes fixed in the world.
     #[serde(default, rename = "box")]
-    boxes: Vec<SceneBox>,
-}
-
-/// The sections of the file this crate reads.
-#[derive(Deserialize)]
-struct View {
-    #[serde(default)]
-    mujoco: Section,
+    pub boxes: Vec<SceneBox>,
 }
 
 /// `[mujoco]`, checked, with its defaults filled in from `[plant]`.
@@ -127,19 +129,14 @@ pub const BOX_POS: Range = Range::closed(-100.0, 100.0, "m");
 pub const BOX_HALF_SIZE: Range = Range::closed(1e-4, 100.0, "m");
 
 impl MujocoConfig {
-    /// Reads and checks `[mujoco]` of `scenario`, with `plant` (its `[plant]`) for the
-    /// defaults. `[plant.mismatch]` must be off: the MuJoCo plant does not apply it.
+    /// `[mujoco]` of `scenario` (every default if absent), with the defaults that come from
+    /// `[plant]` filled in, checked.
     ///
     /// # Errors
     /// [`ConfigError`] naming the file and the key.
-    pub fn load(scenario: &Scenario, plant: &PlantConfig) -> Result<Self, ConfigError> {
-        let view: View = scenario.view()?;
-        let s = view.mujoco;
-        if plant.mismatch != MismatchConfig::default() {
-            return Err(scenario.key("plant.mismatch").invalid(
-                "the MuJoCo plant applies no declared mismatch; expected none, got one (its joint losses are mujoco.damping and mujoco.frictionloss)",
-            ))?;
-        }
+    pub fn resolve(scenario: &Scenario) -> Result<Self, ConfigError> {
+        let s = scenario.mujoco.clone().unwrap_or_default();
+        let plant = &scenario.plant;
         let dir = scenario
             .file
             .parent()
@@ -200,6 +197,20 @@ impl MujocoConfig {
                 &b.half_size,
                 BOX_HALF_SIZE,
             )?;
+        }
+        Ok(())
+    }
+
+    /// Refuses a declared `[plant.mismatch]`: the MuJoCo plant applies none (its joint
+    /// losses are its own keys), so a file that declares one cannot mean the same run there.
+    ///
+    /// # Errors
+    /// [`ConfigError::Invalid`] naming `plant.mismatch`.
+    pub fn refuse_mismatch(s: &Scenario) -> Result<(), ConfigError> {
+        if s.plant.mismatch != MismatchConfig::default() {
+            return Err(s.key("plant.mismatch").invalid(
+                "the MuJoCo plant applies no declared mismatch; expected none, got one (its joint losses are mujoco.damping and mujoco.frictionloss)",
+            ))?;
         }
         Ok(())
     }

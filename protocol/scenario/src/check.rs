@@ -3,7 +3,7 @@
 //! the command line, or a key of a file) and what was expected.
 //!
 //! ```
-//! use model::check::{Origin, Range};
+//! use scenario::check::{Origin, Range};
 //! const RATE: Range = Range::above(0.0, 100_000.0, "Hz");
 //! let err = Origin::flag("--sensor-rate-hz").check(-1.0, RATE).unwrap_err();
 //! assert_eq!(
@@ -13,7 +13,7 @@
 //! ```
 
 use core::fmt;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// Where a value was given.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -158,21 +158,6 @@ impl fmt::Display for Range {
         }
         Ok(())
     }
-}
-
-/// The text of a configuration file: a regular file only (never a FIFO, device or
-/// directory, which could block or never end).
-///
-/// # Errors
-/// The operating system's error, or `InvalidInput` for a file that is not regular.
-pub fn read_text(file: &Path) -> std::io::Result<String> {
-    if !std::fs::metadata(file)?.is_file() {
-        return Err(std::io::Error::new(
-            std::io::ErrorKind::InvalidInput,
-            "not a regular file",
-        ));
-    }
-    std::fs::read_to_string(file)
 }
 
 #[cfg(test)]

@@ -1,9 +1,8 @@
-//! The scenario's `[plant]` section: how the simulated arm integrates and how it differs
-//! from the controller's model (`model::scenario` reads the shared sections; this crate
-//! owns this one). Unknown keys are refused, and every error names the file and the key.
+//! `[plant]`: how the simulated arm integrates and how it differs from the controller's
+//! model (the declared mismatch).
 
-use model::check::Range;
-use model::scenario::{ConfigError, Scenario};
+use crate::check::Range;
+use crate::{ConfigError, Scenario};
 use serde::Deserialize;
 
 /// How the simulated plant integrates.
@@ -87,13 +86,6 @@ impl Default for MismatchConfig {
     }
 }
 
-/// The sections of the file this crate reads (the others are someone else's).
-#[derive(Deserialize)]
-struct PlantView {
-    #[serde(default)]
-    plant: PlantConfig,
-}
-
 /// `plant.physics_rate_hz` [Hz].
 pub const PHYSICS_RATE: Range = Range::closed(1.0, 20_000.0, "Hz");
 /// `plant.mismatch.mass_scale` and `inertia_scale`.
@@ -110,26 +102,16 @@ pub const NOISE_QD: Range = Range::closed(0.0, 1.0, "rad/s or m/s");
 pub const MAX_DELAY_TICKS: usize = 16;
 
 impl PlantConfig {
-    /// Reads and checks `[plant]` of `scenario`.
-    ///
-    /// # Errors
-    /// [`ConfigError`] naming the file and the key.
-    pub fn load(scenario: &Scenario) -> Result<Self, ConfigError> {
-        let view: PlantView = scenario.view()?;
-        view.plant.check(scenario)?;
-        Ok(view.plant)
-    }
-
-    /// Checks every value's range (after a change, too).
+    /// Checks every value's range.
     ///
     /// # Errors
     /// [`ConfigError::Invalid`] for the first value out of range.
     pub fn check(&self, s: &Scenario) -> Result<(), ConfigError> {
         s.range("plant.physics_rate_hz", self.physics_rate_hz, PHYSICS_RATE)?;
-        if self.physics_rate_hz < s.control_rate_hz {
+        if self.physics_rate_hz < s.control.rate_hz {
             return Err(s.key("plant.physics_rate_hz").invalid(format!(
                 "expected at least control.rate_hz = {} Hz (one physics step or more per control period), got {}",
-                s.control_rate_hz, self.physics_rate_hz
+                s.control.rate_hz, self.physics_rate_hz
             )))?;
         }
         let m = &self.mismatch;
