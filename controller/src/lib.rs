@@ -5,7 +5,11 @@
 //! `model::Chain`. Frames and units are stated on every item; the base frame B and SI units
 //! throughout.
 //!
-//! - [`trajectory`]: the desired tip motion (the paper's screw motion, or a hold);
+//! - [`trajectory`]: the desired tip motion (the paper's screw motion, a hold, a planned
+//!   motion or a streamed reference);
+//! - [`plan`]: the screw-motion planner for goals given at run time (screw interpolation,
+//!   jerk-limited time-optimal profiles from rsruckig, stop and preemption, waypoints,
+//!   streamed setpoints, refusals before the arm moves);
 //! - [`law`]: the coupled law (eq 35) and the decoupled law (eq 39), task-space
 //!   accelerations from pose and twist errors;
 //! - [`torque`]: the torque law (eq 2) with damped least squares, a null-space posture task
@@ -25,6 +29,7 @@ pub mod daemon;
 pub mod fault;
 pub mod law;
 pub mod metrics;
+pub mod plan;
 #[cfg(feature = "std")]
 pub mod record;
 #[cfg(feature = "std")]

@@ -3,6 +3,7 @@
 //! Everything is in the base frame B: poses as unit dual quaternions, screw velocity
 //! ω_d and spatial acceleration ω̇_d as motion vectors [ω; v₀] about B's origin.
 
+use crate::plan::Plan;
 use model::screw::Motion;
 use model::udq::{self, Pose};
 use nalgebra::{UnitQuaternion, Vector3};
@@ -152,12 +153,20 @@ impl ScrewMotion {
 }
 
 /// What the tip should do.
+// The plan is inline (about 11 kB) so that the step reads it without indirection and
+// without `alloc`; settings are built once, not copied per tick.
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Trajectory {
     /// Move along a screw motion.
     Screw(ScrewMotion),
     /// Hold a pose.
     Hold(Pose),
+    /// Follow a planned motion: goals as screw segments ([`crate::plan::Plan`]).
+    Planned(Plan),
+    /// A reference set before each step (by [`crate::plan::stream::Follower`], for
+    /// streamed setpoints): the same at every t.
+    Stream(Reference),
 }
 
 impl Trajectory {
@@ -171,6 +180,8 @@ impl Trajectory {
                 twist: Motion::ZERO,
                 accel: Motion::ZERO,
             },
+            Self::Planned(plan) => plan.sample(t),
+            Self::Stream(reference) => *reference,
         }
     }
 }

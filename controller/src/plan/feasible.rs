@@ -1,0 +1,143 @@
+//! Feasibility before the arm moves: the planned path followed in joint space with
+//! closed-loop differential IK, q̇ = J⁺(q)·(ω_d + k·2ln(x_d ⊗ x_c*)), J⁺ the same damped
+//! least-squares inverse as the torque law ([`crate::torque::DampedInverse`]) on the
+//! chain's screw Jacobian, from a given joint state. A path is refused when a joint would
+//! leave its position limits or exceed its velocity limit, or when the tip cannot follow.
+
+use super::queue::Plan;
+use super::refusal::Refusal;
+use crate::torque::DampedInverse;
+use model::Chain;
+use model::udq;
+use nalgebra::SVector;
+
+/// How to follow and what to accept.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Follow {
+    /// μ of the damped least-squares inverse (the law's `damping`).
+    pub damping: f64,
+    /// Integration step [s] (the control period is a good choice).
+    pub step: f64,
+    /// Gain k of the pose-error feedback [1/s] (keeps the integration on the path).
+    pub gain: f64,
+    /// Largest tip error while following: position [m], orientation [rad].
+    pub path_tolerance: (f64, f64),
+    /// Largest tip error at the end, after at most `settle` [s] more: [m], [rad].
+    pub end_tolerance: (f64, f64),
+    /// Time allowed after the plan's end to settle on its end pose [s].
+    pub settle: f64,
+    /// Fraction of each joint's velocity limit allowed (1 = the URDF's limit).
+    pub velocity_scale: f64,
+}
+
+impl Default for Follow {
+    fn default() -> Self {
+        Self {
+            damping: 1e-3,
+            step: 5e-3,
+            gain: 20.0,
+            path_tolerance: (0.01, 0.05),
+            end_tolerance: (1e-4, 1e-3),
+            settle: 0.5,
+            velocity_scale: 1.0,
+        }
+    }
+}
+
+/// What following a path found.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Followed<const N: usize> {
+    /// The joint state at the end [rad or m].
+    pub q: SVector<f64, N>,
+    /// Largest tip position error on the way [m].
+    pub position_error: f64,
+    /// Largest tip orientation error on the way [rad].
+    pub orientation_error: f64,
+    /// The largest |q̇ᵢ| over the velocity limit, over all joints with a limit.
+    pub velocity_ratio: f64,
+}
+
+/// Follows `plan` from time `from` [s] to its end from joint positions `q0`.
+///
+/// # Errors
+/// [`Refusal::JointPositionLimit`] and [`Refusal::JointVelocityLimit`] name the first
+/// joint (1-based) and value found; [`Refusal::Unreachable`] when the tip is further than
+/// the tolerances from the path, or when the damped inverse fails.
+pub fn follow<const N: usize>(
+    chain: &Chain<N>,
+    q0: &SVector<f64, N>,
+    plan: &Plan,
+    from: f64,
+    how: &Follow,
+) -> Result<Followed<N>, Refusal> {
+    let end = plan.end_time();
+    let steps = libm::ceil((end - from).max(0.0) / how.step) as usize;
+    let settle = libm::ceil(how.settle / how.step) as usize;
+    let mut out = Followed {
+        q: *q0,
+        position_error: 0.0,
+        orientation_error: 0.0,
+        velocity_ratio: 0.0,
+    };
+    let mut k = 0;
+    loop {
+        let t = (from + k as f64 * how.step).min(end);
+        let time = from + k as f64 * how.step;
+        let desired = plan.sample(t);
+        let kin = chain.kinematics(&out.q);
+        let error = udq::log(&(desired.pose * kin.pose().conjugate()));
+        let (pe, oe) = (
+            (udq::position(&desired.pose) - kin.position()).norm(),
+            error.ang.norm(),
+        );
+        let off = |tol: (f64, f64)| pe > tol.0 || oe > tol.1;
+        let unreachable = Refusal::Unreachable {
+            position_error: pe,
+            orientation_error: oe,
+            time,
+        };
+        if k <= steps {
+            out.position_error = out.position_error.max(pe);
+            out.orientation_error = out.orientation_error.max(oe);
+            if off(how.path_tolerance) {
+                return Err(unreachable);
+            }
+        }
+        if k >= steps && !off(how.end_tolerance) {
+            return Ok(out);
+        }
+        if k >= steps + settle {
+            return Err(unreachable);
+        }
+        let inverse = DampedInverse::new(&kin.jacobian(), how.damping).ok_or(unreachable)?;
+        let qd = inverse.solve(&(desired.twist + error * how.gain).to_vector());
+        out.q += qd * how.step;
+        for (i, j) in chain.joints().iter().enumerate() {
+            let joint = (i + 1) as u8;
+            let l = &j.limits;
+            if l.velocity > 0.0 {
+                let ratio = qd[i].abs() / l.velocity;
+                out.velocity_ratio = out.velocity_ratio.max(ratio);
+                if ratio > how.velocity_scale {
+                    return Err(Refusal::JointVelocityLimit {
+                        joint,
+                        value: qd[i],
+                        limit: l.velocity * how.velocity_scale,
+                        time,
+                    });
+                }
+            }
+            let q = out.q[i];
+            if !(q.is_finite() && q >= l.lower && q <= l.upper) {
+                return Err(Refusal::JointPositionLimit {
+                    joint,
+                    value: q,
+                    lower: l.lower,
+                    upper: l.upper,
+                    time,
+                });
+            }
+        }
+        k += 1;
+    }
+}

@@ -1,0 +1,318 @@
+//! A planned motion: a fixed-capacity queue of screw segments, each timed by a
+//! jerk-limited profile, with stop, preemption, append, replace and cancel. `Copy`,
+//! evaluated without allocation at any time from its last change on.
+//!
+//! The segments are layers composed on the right: x_d(t) = base ⊗ D₁(t) ⊗ D₂(t) ⊗ …, with
+//! Dᵢ(t) = exp(σᵢ(t)·ηᵢ/2), ηᵢ = 2·ln(Eᵢ₋₁* ⊗ goalᵢ) the screw from the pose Eᵢ₋₁ the earlier
+//! segments end at to segment i's goal, and σᵢ(t) its profile from 0 to 1
+//! ([`super::compose`] gives the twist and acceleration of the product). While a segment
+//! moves alone its tip-frame twist is σ̇ᵢ·ηᵢ, so [`MotionLimits`] bound it as they define.
+//!
+//! - **Sequential** (the default): a segment starts when every earlier one has come to
+//!   rest; at each waypoint the tip stops. Every limit holds throughout.
+//! - **Blended** waypoints: each blended segment is planned at half of its limits, and the
+//!   next blended segment starts when the one before it begins its final deceleration;
+//!   during the overlap the tip-frame twist is Ad(Dᵢ₊₁*)·σ̇ᵢ·ηᵢ + σ̇ᵢ₊₁·ηᵢ₊₁. The two halves
+//!   bound the rotational parts of velocity and acceleration, and all parts when the
+//!   segments do not rotate; the lever arm of a rotating segment (Dᵢ₊₁'s displacement times
+//!   σ̇ᵢ·|ηᵢ,ang|) and the bracket term of the acceleration are not covered by the split.
+//! - **Stop** (and hold, cancel): every moving segment continues along its own screw with
+//!   a time-optimal stop profile from its current σ, σ̇, σ̈ to rest (rsruckig's velocity
+//!   interface, within the limits it was planned with); segments not yet started are
+//!   dropped. Pose, twist and acceleration are continuous at the switch, and the limits
+//!   hold, since a stop starts from within them.
+//! - **Preemption** (a new goal mid-motion): a stop, then a sequential segment from the
+//!   stop's end pose to the new goal, starting when the stop ends (so the limits hold:
+//!   starting the new segment during the stop would need the budget split above, with its
+//!   uncovered lever term). The switch happens at the request's time, on the next tick.
+
+use super::compose::compose;
+use super::limits::{MotionLimits, PathLimits};
+use super::profile::Profiler;
+use super::refusal::{Field, Refusal};
+use super::scaling::{PathState, Scaling};
+use super::screw::ScrewPath;
+use crate::trajectory::Reference;
+use model::screw::Motion;
+use model::udq::Pose;
+
+/// Most segments a plan holds (running, stopping and queued).
+pub const CAPACITY: usize = 16;
+
+/// Where to go and how fast.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Goal {
+    /// The tip pose to reach, in B.
+    pub pose: Pose,
+    /// The limits of the motion (tip frame, see [`MotionLimits`]).
+    pub limits: MotionLimits,
+    /// Take exactly this long [s] (the profile stretched, still within the limits), or
+    /// `None` for the shortest time the limits allow.
+    pub duration: Option<f64>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Layer {
+    /// ηᵢ as a path from the identity.
+    path: ScrewPath,
+    scaling: Scaling,
+    /// The limits on σ it was planned with (its stop keeps to them).
+    limits: PathLimits,
+    /// Planned at half its limits, so that the next blended segment may overlap it.
+    blended: bool,
+}
+
+impl Layer {
+    fn idle() -> Self {
+        Self {
+            path: ScrewPath::between(&Pose::identity(), &Pose::identity()),
+            scaling: Scaling::rest(0.0, 0.0),
+            limits: PathLimits {
+                velocity: 0.0,
+                acceleration: 0.0,
+                jerk: 0.0,
+            },
+            blended: false,
+        }
+    }
+
+    fn local(&self, t: f64) -> Reference {
+        let st = self.scaling.at(t);
+        self.path.reference(st.s, st.rate, st.accel)
+    }
+}
+
+/// A planned motion (see the module's documentation). Times are on the controller's run
+/// clock [s], poses and motions in B.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Plan {
+    base: Pose,
+    layers: [Layer; CAPACITY],
+    len: usize,
+    /// ends[i]: base ⊗ D₁(end) ⊗ … ⊗ Dᵢ₊₁(end).
+    ends: [Pose; CAPACITY],
+    changed: f64,
+}
+
+impl Plan {
+    /// Holding `pose` from time `t` [s] on.
+    #[must_use]
+    pub fn hold(pose: Pose, t: f64) -> Self {
+        Self {
+            base: pose,
+            layers: [Layer::idle(); CAPACITY],
+            len: 0,
+            ends: [pose; CAPACITY],
+            changed: t,
+        }
+    }
+
+    /// The desired motion at time `t` [s] (meaningful from the last change on).
+    #[must_use]
+    pub fn sample(&self, t: f64) -> Reference {
+        let layers = &self.layers[..self.len];
+        let first = layers
+            .iter()
+            .take_while(|l| l.scaling.end_time() <= t)
+            .count();
+        let mut r = Reference {
+            pose: if first == 0 {
+                self.base
+            } else {
+                self.ends[first - 1]
+            },
+            twist: Motion::ZERO,
+            accel: Motion::ZERO,
+        };
+        for layer in &layers[first..] {
+            if t < layer.scaling.start_time() {
+                break;
+            }
+            r = compose(&r, &layer.local(t));
+        }
+        r
+    }
+
+    /// When the last segment comes to rest [s] (the last change for a plan at rest).
+    #[must_use]
+    pub fn end_time(&self) -> f64 {
+        self.layers[..self.len]
+            .iter()
+            .fold(self.changed, |m, l| m.max(l.scaling.end_time()))
+    }
+
+    /// The pose the plan ends at.
+    #[must_use]
+    pub fn end_pose(&self) -> Pose {
+        self.len.checked_sub(1).map_or(self.base, |i| self.ends[i])
+    }
+
+    /// Segments not yet at rest at time `t` [s] (running, stopping or queued).
+    #[must_use]
+    pub fn pending(&self, t: f64) -> usize {
+        self.layers[..self.len]
+            .iter()
+            .filter(|l| l.scaling.end_time() > t)
+            .count()
+    }
+
+    /// The time of the last change [s].
+    #[must_use]
+    pub fn changed(&self) -> f64 {
+        self.changed
+    }
+
+    /// Queues a segment to `goal` at time `t` [s]: sequential, or `blend`ed (see the
+    /// module). A goal equal to the end pose adds nothing.
+    ///
+    /// # Errors
+    /// [`Refusal::QueueFull`], [`Refusal::DurationTooShort`], [`Refusal::TimeBackwards`],
+    /// [`Refusal::ProfileFailed`]; the plan is unchanged then.
+    pub fn append(
+        &mut self,
+        t: f64,
+        goal: &Goal,
+        blend: bool,
+        profiler: &mut Profiler,
+    ) -> Result<(), Refusal> {
+        self.check_time(t)?;
+        let mut next = *self;
+        next.fold(t);
+        next.push(t, goal, blend, profiler)?;
+        *self = next;
+        Ok(())
+    }
+
+    /// Stops smoothly at time `t` [s]: every moving segment comes to rest along its own
+    /// screw, queued segments are dropped. `hold` and `cancel` are this.
+    ///
+    /// # Errors
+    /// [`Refusal::TimeBackwards`], [`Refusal::ProfileFailed`]; the plan is unchanged then.
+    pub fn stop(&mut self, t: f64, profiler: &mut Profiler) -> Result<(), Refusal> {
+        self.check_time(t)?;
+        let mut next = *self;
+        next.halt(t, profiler)?;
+        *self = next;
+        Ok(())
+    }
+
+    /// A new goal at time `t` [s]: the current motion stops along its screw, then moves to
+    /// `goal` (see the module).
+    ///
+    /// # Errors
+    /// As [`Plan::append`]; the plan is unchanged then.
+    pub fn preempt(&mut self, t: f64, goal: &Goal, profiler: &mut Profiler) -> Result<(), Refusal> {
+        self.replace(t, core::slice::from_ref(goal), false, profiler)
+    }
+
+    /// Replaces whatever remains with `goals` at time `t` [s]: a stop, then the goals in
+    /// order, sequential or `blend`ed.
+    ///
+    /// # Errors
+    /// As [`Plan::append`]; the plan is unchanged then.
+    pub fn replace(
+        &mut self,
+        t: f64,
+        goals: &[Goal],
+        blend: bool,
+        profiler: &mut Profiler,
+    ) -> Result<(), Refusal> {
+        self.check_time(t)?;
+        let mut next = *self;
+        next.halt(t, profiler)?;
+        for goal in goals {
+            next.push(t, goal, blend, profiler)?;
+        }
+        *self = next;
+        Ok(())
+    }
+
+    fn check_time(&self, t: f64) -> Result<(), Refusal> {
+        if !t.is_finite() {
+            return Err(Refusal::NotFinite { field: Field::Time });
+        }
+        if t < self.changed {
+            return Err(Refusal::TimeBackwards {
+                time: t,
+                since: self.changed,
+            });
+        }
+        Ok(())
+    }
+
+    /// Folds the leading segments at rest by `t` into the base pose.
+    fn fold(&mut self, t: f64) {
+        let done = self.layers[..self.len]
+            .iter()
+            .take_while(|l| l.scaling.end_time() <= t)
+            .count();
+        if done == 0 {
+            return;
+        }
+        self.base = self.ends[done - 1];
+        self.layers.copy_within(done..self.len, 0);
+        self.ends.copy_within(done..self.len, 0);
+        self.len -= done;
+    }
+
+    fn halt(&mut self, t: f64, profiler: &mut Profiler) -> Result<(), Refusal> {
+        self.fold(t);
+        self.len = self.layers[..self.len]
+            .iter()
+            .take_while(|l| l.scaling.start_time() <= t)
+            .count();
+        for l in &mut self.layers[..self.len] {
+            if l.scaling.end_time() > t {
+                l.scaling = profiler.to_rest(t, &l.scaling.at(t), &l.limits)?;
+            }
+        }
+        let mut end = self.base;
+        for (l, e) in self.layers[..self.len].iter().zip(&mut self.ends) {
+            end *= l.path.pose(l.scaling.final_value());
+            *e = end;
+        }
+        self.changed = t;
+        Ok(())
+    }
+
+    fn push(
+        &mut self,
+        t: f64,
+        goal: &Goal,
+        blend: bool,
+        profiler: &mut Profiler,
+    ) -> Result<(), Refusal> {
+        let from = self.end_pose();
+        let path = ScrewPath::between(&Pose::identity(), &(from.conjugate() * goal.pose));
+        let eta = path.body();
+        let limits = if blend {
+            goal.limits.scaled(0.5)
+        } else {
+            goal.limits
+        };
+        self.changed = t;
+        let Some(limits) = limits.on_path(eta.lin.norm(), eta.ang.norm()) else {
+            return Ok(());
+        };
+        if self.len == CAPACITY {
+            return Err(Refusal::QueueFull {
+                capacity: CAPACITY as u8,
+            });
+        }
+        let start = match self.len.checked_sub(1).map(|i| &self.layers[i]) {
+            Some(prev) if blend && prev.blended => prev.scaling.deceleration_time(),
+            _ => self.end_time(),
+        }
+        .max(t);
+        let scaling = profiler.to_position(start, &PathState::default(), 1.0, &limits, goal.duration)?;
+        self.layers[self.len] = Layer {
+            path,
+            scaling,
+            limits,
+            blended: blend,
+        };
+        self.ends[self.len] = from * path.pose(scaling.final_value());
+        self.len += 1;
+        Ok(())
+    }
+}
