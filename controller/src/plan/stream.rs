@@ -1,27 +1,38 @@
-//! Streamed setpoints (teleoperation): a jerk-limited tracking filter in screw
-//! coordinates that follows setpoints arriving at up to the control rate, and holds when
-//! they stop.
+//! Streamed setpoints (teleoperation): the reference follows setpoints arriving at up to
+//! the control rate, through a jerk-limited correction in screw coordinates, and holds
+//! when they stop.
 //!
-//! Each tick the filter re-anchors at the reference pose x_r of the tick before: the
-//! current state there is c = 0, ċ = V (the tip-frame twist x_r*·ω_r·x_r), c̈ = V̇; the
-//! target is the newest setpoint y predicted to that tick, c_y = 2·ln(x_r* ⊗ y), with its
-//! twist and acceleration re-expressed in x_r's frame. rsruckig plans each of the six
-//! coordinates time-optimally to its target (no synchronisation) within per-axis limits
-//! of 1/√3 of the translational and rotational [`MotionLimits`] (so their magnitudes stay
-//! within the limits), and the filter steps one tick along it: x_r ← x_r ⊗ exp(c/2). Once
-//! locked on a setpoint stream that carries its twist, the reference is the stream,
-//! predicted (no lag); a stream of poses alone gets its twist from the last two
-//! setpoints' poses and arrival times. The twist returned is first-order consistent with
-//! the pose over a tick (V = ċ − ½·c ×ₘ ċ).
+//! The reference is the newest setpoint y, predicted to the tick (its twist constant plus
+//! its acceleration times the time since it arrived), composed with a correction:
+//! x_r = y(t) ⊗ exp(c/2), with c ∈ ℝ⁶ (rotation; translation) in y's frame. Each tick the
+//! correction's state (c, ċ, c̈) is read off the reference of the tick before against the
+//! target at that time, and rsruckig brings each of its six coordinates to rest at zero,
+//! time-optimally (no synchronisation) within per-axis limits of 1/√3 of the translational
+//! and rotational [`MotionLimits`] (so the correction's magnitudes stay within the limits);
+//! the filter steps one tick along that. So a jump between setpoints (a new one where the
+//! prediction did not go) is smoothed with a continuous twist and acceleration, and once
+//! the correction is zero the reference is the predicted stream: a stream that carries its
+//! twist is followed with no lag beyond the setpoints' own delay. A stream of poses alone
+//! gets its twist from the last two setpoints' poses, over the difference of their
+//! senders' stamps when both carry one (else of their arrival times, which jitter). The correction's
+//! twist is first-order consistent with c (ċ ± ½·c ×ₘ ċ); the reference's twist and
+//! acceleration then come exactly from [`super::compose`].
 //!
-//! A setpoint is predicted at most `horizon` past its arrival, then held (the target at
-//! rest at that pose); after `timeout` without a setpoint the filter holds the last
-//! setpoint's pose at rest. Calculating allocates nothing (`tests/plan_alloc.rs`): the
-//! target is clamped beforehand to what rsruckig accepts, so its error path (which
-//! formats a message) is not taken for finite inputs.
+//! The limits: a setpoint whose own tip-frame twist or acceleration exceeds them is
+//! refused ([`Refusal::LimitAboveMaximum`]); the reference's magnitudes are at most the
+//! setpoint's plus the correction's, each within the limits (so within twice the limits
+//! while a jump is being smoothed; the tests measure it).
+//!
+//! A setpoint is predicted at most `horizon` past its arrival; after that the target is at
+//! rest at that predicted pose, so a stream that stops comes to a jerk-limited rest there
+//! and holds it. [`Follower::timed_out`] tells when no setpoint came for `timeout` (the
+//! stream is over: a status for whoever sends it). Stepping allocates nothing
+//! (`tests/plan_alloc.rs`): rsruckig's error path (which formats a message) is not taken,
+//! since its target is rest at zero and its limits are positive.
 
+use super::compose::compose;
 use super::limits::MotionLimits;
-use super::refusal::{Field, Refusal};
+use super::refusal::{Field, Limit, Refusal};
 use crate::trajectory::Reference;
 use model::screw::Motion;
 use model::udq::{self, Pose};
@@ -39,6 +50,9 @@ pub struct Setpoint {
     pub twist: Option<Motion>,
     /// Its acceleration ω̇ [rad/s²; m/s²], if the sender knows it.
     pub accel: Option<Motion>,
+    /// When the sender sampled it, on the sender's own clock [s]: only differences are
+    /// used (to estimate the twist of setpoints that carry none).
+    pub stamp: Option<f64>,
 }
 
 /// How the stream is followed.
@@ -48,7 +62,8 @@ pub struct StreamSettings {
     pub limits: MotionLimits,
     /// Longest prediction of a setpoint past its arrival [s] (covers sender jitter).
     pub horizon: f64,
-    /// After this long without a setpoint the stream is over [s]: hold the last pose.
+    /// After this long without a setpoint the stream is over [s] (the arm holds already
+    /// from `horizon` on).
     pub timeout: f64,
 }
 
@@ -59,10 +74,13 @@ pub struct Follower {
     input: InputParameter<6>,
     trajectory: RuckigTrajectory<6>,
     settings: StreamSettings,
+    /// Held until the first setpoint.
+    initial: Pose,
     reference: Reference,
     time: f64,
     /// The newest setpoint, its twist and acceleration resolved, and its arrival time.
     last: Option<(Setpoint, f64)>,
+
 }
 
 /// Per-axis bound that keeps a 3-vector's magnitude within `magnitude`.
@@ -88,6 +106,7 @@ impl Follower {
             input,
             trajectory: RuckigTrajectory::new(None),
             settings,
+            initial: pose,
             reference: Reference {
                 pose,
                 twist: Motion::ZERO,
@@ -114,9 +133,10 @@ impl Follower {
     /// Takes `setpoint` (if one arrived this tick) and steps the reference to time `t` [s].
     ///
     /// # Errors
-    /// [`Refusal::NotFinite`] for a setpoint with a non-finite value (it is ignored, the
-    /// reference still steps); [`Refusal::TimeBackwards`] when `t` is before the last
-    /// update (nothing changes).
+    /// [`Refusal::NotFinite`] for a setpoint with a non-finite value and
+    /// [`Refusal::LimitAboveMaximum`] for one whose tip-frame twist or acceleration is
+    /// beyond the limits (it is ignored, the reference still steps);
+    /// [`Refusal::TimeBackwards`] when `t` is before the last update (nothing changes).
     pub fn update(&mut self, t: f64, setpoint: Option<&Setpoint>) -> Result<Reference, Refusal> {
         if !(t >= self.time) {
             return Err(Refusal::TimeBackwards {
@@ -147,17 +167,42 @@ impl Follower {
                 field: Field::Acceleration,
             });
         }
+        let l = &self.settings.limits;
+        let over = |m: &Option<Motion>, b: &super::Bound, names: [Limit; 2]| {
+            let m = udq::adjoint_inv(&s.pose, &m.unwrap_or_default());
+            let (lin, ang) = (m.lin.norm(), m.ang.norm());
+            if lin > b.translation {
+                Some(Refusal::LimitAboveMaximum { limit: names[0], value: lin, max: b.translation })
+            } else if ang > b.rotation {
+                Some(Refusal::LimitAboveMaximum { limit: names[1], value: ang, max: b.rotation })
+            } else {
+                None
+            }
+        };
+        let velocity = [Limit::VelocityTranslation, Limit::VelocityRotation];
+        let acceleration = [Limit::AccelerationTranslation, Limit::AccelerationRotation];
+        if let Some(r) = over(&s.twist, &l.velocity, velocity).or(over(&s.accel, &l.acceleration, acceleration)) {
+            return Err(r);
+        }
         let twist = s.twist.unwrap_or_else(|| match self.last {
-            Some((prev, at)) if t > at && t - at <= self.settings.timeout => {
-                udq::adjoint(&prev.pose, &udq::log(&(prev.pose.conjugate() * s.pose))) * (1.0 / (t - at))
+            Some((prev, at)) if t - at <= self.settings.timeout => {
+                let dt = match (prev.stamp, s.stamp) {
+                    (Some(a), Some(b)) => b - a,
+                    _ => t - at,
+                };
+                if dt > 0.0 {
+                    udq::adjoint(&prev.pose, &udq::log(&(prev.pose.conjugate() * s.pose))) * (1.0 / dt)
+                } else {
+                    prev.twist.unwrap_or_default()
+                }
             }
             _ => Motion::ZERO,
         });
         self.last = Some((
             Setpoint {
-                pose: s.pose,
                 twist: Some(twist),
                 accel: Some(s.accel.unwrap_or(Motion::ZERO)),
+                ..*s
             },
             t,
         ));
@@ -165,24 +210,17 @@ impl Follower {
     }
 
     /// The target at time `t` [s]: the newest setpoint predicted (ω constant plus ω̇·τ)
-    /// up to the horizon, at rest after it or after the timeout.
+    /// up to the horizon, at rest after it.
     fn target(&self, t: f64) -> Reference {
         let Some((s, at)) = self.last else {
             return Reference {
+                pose: self.initial,
                 twist: Motion::ZERO,
                 accel: Motion::ZERO,
-                ..self.reference
             };
         };
         let (twist, accel) = (s.twist.unwrap_or_default(), s.accel.unwrap_or_default());
         let tau = t - at;
-        if tau > self.settings.timeout {
-            return Reference {
-                pose: s.pose,
-                twist: Motion::ZERO,
-                accel: Motion::ZERO,
-            };
-        }
         let moving = tau <= self.settings.horizon;
         let tau = tau.min(self.settings.horizon);
         let pose = udq::exp(&(twist * tau + accel * (0.5 * tau * tau))) * s.pose;
@@ -203,66 +241,195 @@ impl Follower {
 
     /// One step of `dt` [s] from the last reference toward the target.
     fn step(&mut self, dt: f64) -> Result<(), Refusal> {
-        let x = self.reference.pose;
-        let target = self.target(self.time);
-        let to_local = |m: &Motion| udq::adjoint_inv(&x, m).to_vector();
-        let (v0, a0) = (to_local(&self.reference.twist), to_local(&self.reference.accel));
-        let cf = udq::log(&(x.conjugate() * target.pose)).to_vector();
-        let (vf, af) = (to_local(&target.twist), to_local(&target.accel));
+        let before = self.target(self.time);
+        let r = &self.reference;
+        // The correction D = y* ⊗ x_r with its own twist w and acceleration α (x_r = y ⊗ D,
+        // inverting [`compose`]), then c and its rates to first order in c.
+        let d = before.pose.conjugate() * r.pose;
+        let w_b = r.twist - before.twist;
+        let w = udq::adjoint_inv(&before.pose, &w_b);
+        let alpha = udq::adjoint_inv(&before.pose, &(r.accel - before.accel - before.twist.cross(&w_b)));
+        let c = udq::log(&d);
+        let (cd, cdd) = (w - c.cross(&w) * 0.5, alpha - c.cross(&alpha) * 0.5);
+        let (c, cd, cdd) = (c.to_vector(), cd.to_vector(), cdd.to_vector());
         for axis in 0..6 {
-            let (v_max, a_max, j_max) = (
-                self.input.max_velocity[axis],
-                self.input.max_acceleration[axis],
-                self.input.max_jerk[axis],
-            );
-            self.input.current_position[axis] = 0.0;
-            self.input.current_velocity[axis] = v0[axis];
-            self.input.current_acceleration[axis] = a0[axis];
-            self.input.target_position[axis] = cf[axis];
-            // What rsruckig accepts as a target: |a_f| ≤ a_max and |v_f| + a_f²/(2·j_max)
-            // ≤ v_max (the velocity it reaches while the acceleration ramps to zero).
-            let a = af[axis].clamp(-a_max, a_max);
-            let v = vf[axis].clamp(-v_max, v_max);
-            let (v, a) = if v.abs() + a * a / (2.0 * j_max) <= v_max * (1.0 - 1e-9) {
-                (v, a)
-            } else {
-                (v * (1.0 - 1e-9), 0.0)
-            };
-            self.input.target_velocity[axis] = v;
-            self.input.target_acceleration[axis] = a;
+            self.input.current_position[axis] = c[axis];
+            self.input.current_velocity[axis] = cd[axis];
+            self.input.current_acceleration[axis] = cdd[axis];
+            self.input.target_position[axis] = 0.0;
+            self.input.target_velocity[axis] = 0.0;
+            self.input.target_acceleration[axis] = 0.0;
         }
         match self.otg.calculate(&self.input, &mut self.trajectory) {
             Ok(RuckigResult::Working) => {}
             _ => return Err(Refusal::ProfileFailed),
         }
-        let (mut c, mut cd, mut cdd) = ([0.0; 6], [0.0; 6], [0.0; 6]);
-        let (mut pc, mut pcd, mut pcdd) = (
-            rsruckig::util::DataArrayOrVec::Stack(c),
-            rsruckig::util::DataArrayOrVec::Stack(cd),
-            rsruckig::util::DataArrayOrVec::Stack(cdd),
-        );
-        self.trajectory.at_time(
-            dt,
-            &mut Some(&mut pc),
-            &mut Some(&mut pcd),
-            &mut Some(&mut pcdd),
-            &mut None,
-            &mut None,
-        );
-        for i in 0..6 {
-            (c[i], cd[i], cdd[i]) = (pc[i], pcd[i], pcdd[i]);
-        }
-        let motion = |v: [f64; 6]| Motion::new(Vector3::new(v[0], v[1], v[2]), Vector3::new(v[3], v[4], v[5]));
-        let (c, cd, cdd) = (motion(c), motion(cd), motion(cdd));
-        let pose = x * udq::exp(&c);
-        // Tip-frame twist and acceleration at c, to first order in c.
-        let body_twist = cd - c.cross(&cd) * 0.5;
-        let body_accel = cdd - c.cross(&cdd) * 0.5;
-        self.reference = Reference {
-            pose,
-            twist: udq::adjoint(&pose, &body_twist),
-            accel: udq::adjoint(&pose, &body_accel),
+        let zero = || rsruckig::util::DataArrayOrVec::Stack([0.0; 6]);
+        let (p, v, a) = (&mut zero(), &mut zero(), &mut zero());
+        self.trajectory
+            .at_time(dt, &mut Some(p), &mut Some(v), &mut Some(a), &mut None, &mut None);
+        let motion = |m: &rsruckig::util::DataArrayOrVec<f64, 6>| {
+            Motion::new(Vector3::new(m[0], m[1], m[2]), Vector3::new(m[3], m[4], m[5]))
         };
+        let (c, cd, cdd) = (motion(p), motion(v), motion(a));
+        let correction = Reference {
+            pose: udq::exp(&c),
+            twist: cd + c.cross(&cd) * 0.5,
+            accel: cdd + c.cross(&cdd) * 0.5,
+        };
+        self.reference = compose(&self.target(self.time + dt), &correction);
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::plan::limits::Bound;
+    use nalgebra::UnitQuaternion;
+
+    const T: f64 = 0.005;
+
+    fn settings() -> StreamSettings {
+        StreamSettings {
+            limits: MotionLimits {
+                velocity: Bound::new(0.5, 1.0),
+                acceleration: Bound::new(2.0, 4.0),
+                jerk: Bound::new(40.0, 80.0),
+            },
+            horizon: 2.0 * T,
+            timeout: 0.25,
+        }
+    }
+
+    /// A teleoperated motion: the tip on a Lissajous curve, turning about z; its twist and
+    /// acceleration in B (v₀ = ṗ − ω × p, v̇₀ = p̈ − ω̇ × p − ω × ṗ).
+    fn stream(t: f64) -> Reference {
+        let c = Vector3::new(0.6, -0.4, 0.3);
+        let p = c + Vector3::new(0.1 * t.sin(), 0.05 * (2.0 * t).sin(), 0.0);
+        let pd = Vector3::new(0.1 * t.cos(), 0.1 * (2.0 * t).cos(), 0.0);
+        let pdd = Vector3::new(-0.1 * t.sin(), -0.2 * (2.0 * t).sin(), 0.0);
+        let w = Vector3::z() * (0.3 * t.cos());
+        let wd = Vector3::z() * (-0.3 * t.sin());
+        let r = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 0.3 * t.sin())
+            * UnitQuaternion::from_euler_angles(3.1, 0.0, 0.2);
+        Reference {
+            pose: udq::from_position_rotation(p, r),
+            twist: Motion::new(w, pd - w.cross(&p)),
+            accel: Motion::new(wd, pdd - wd.cross(&p) - w.cross(&pd)),
+        }
+    }
+
+    /// Runs the follower over a stream sent every T with a jitter in [0, 1 ms] and a phase
+    /// that makes some setpoints arrive a tick late; `full` setpoints carry their twist and
+    /// acceleration. Setpoints stop at `stop` [s]. Returns the largest lag [ticks] after
+    /// 1 s (position error over speed), and the follower at the end.
+    fn run(full: bool, stop: f64, end: f64) -> (f64, Follower, Vec<(f64, Reference)>) {
+        let mut f = Follower::new(stream(0.0).pose, 0.0, settings());
+        let mut seed = 12345u64;
+        let mut jitter = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 * 1e-3
+        };
+        let mut sent = 0usize;
+        let mut pending: Option<Setpoint> = None;
+        let mut lag: f64 = 0.0;
+        let mut out = Vec::new();
+        let ticks = (end / T).round() as usize;
+        for n in 0..=ticks {
+            let t = n as f64 * T;
+            // Setpoints sampled at k·T + 4.5 ms arrive 0-1 ms later; the newest is taken.
+            loop {
+                let ts = sent as f64 * T + 4.5e-3;
+                if ts > stop {
+                    break;
+                }
+                let arrives = ts + jitter();
+                if arrives > t {
+                    break;
+                }
+                let y = stream(ts);
+                pending = Some(Setpoint {
+                    pose: y.pose,
+                    twist: full.then_some(y.twist),
+                    accel: full.then_some(y.accel),
+                    stamp: Some(ts),
+                });
+                sent += 1;
+            }
+            let r = f.update(t, pending.take().as_ref()).unwrap();
+            out.push((t, r));
+            if t > 1.0 && t < stop {
+                let y = stream(t);
+                let speed = y.point().velocity.norm();
+                let e = (r.point().position - y.point().position).norm();
+                lag = lag.max(e / (speed * T));
+            }
+        }
+        (lag, f, out)
+    }
+
+    #[test]
+    fn a_stream_with_its_twist_is_followed_within_two_ticks() {
+        let (lag, _, out) = run(true, 10.0, 4.0);
+        std::println!("stream with twist and acceleration: largest lag {lag:.2} ticks");
+        assert!(lag <= 2.0, "{lag}");
+        // The reference keeps to its limits: tip-frame twist magnitudes per tick.
+        let l = settings().limits;
+        for (_, r) in &out {
+            let v = udq::adjoint_inv(&r.pose, &r.twist);
+            assert!(v.lin.norm() <= l.velocity.translation * (1.0 + 1e-9));
+            assert!(v.ang.norm() <= l.velocity.rotation * (1.0 + 1e-9));
+        }
+    }
+
+    #[test]
+    fn a_stream_of_poses_alone_is_followed_with_little_lag() {
+        let (lag, _, _) = run(false, 10.0, 4.0);
+        std::println!("stream of poses alone: largest lag {lag:.2} ticks");
+        assert!(lag <= 3.0, "{lag}");
+    }
+
+    #[test]
+    fn a_stream_that_stops_holds_the_last_pose() {
+        let stop = 2.0;
+        let (_, f, out) = run(true, stop, 3.0);
+        assert!(!f.timed_out(stop + 0.2) && f.timed_out(3.0));
+        let (_, last) = out.last().unwrap();
+        // At rest, within the predicted horizon of the last setpoint (sampled ≤ 2.0 s).
+        assert!(last.twist.to_vector().norm() < 1e-9);
+        let predicted = stream(stop + settings().horizon).point().position;
+        let held = (last.point().position - predicted).norm();
+        assert!(held < 0.2e-3, "{held}");
+        // At rest well within the timeout after the stream stopped.
+        let rest = out
+            .iter()
+            .find(|(t, r)| *t > stop && r.twist.to_vector().norm() < 1e-9)
+            .unwrap()
+            .0;
+        std::println!("a stream that stops: at rest {:.3} s later", rest - stop);
+        assert!(rest - stop < settings().timeout, "{rest}");
+    }
+
+    #[test]
+    fn bad_setpoints_are_refused_and_time_must_not_go_back() {
+        let mut f = Follower::new(stream(0.0).pose, 0.0, settings());
+        let mut bad = Setpoint {
+            pose: stream(0.0).pose,
+            twist: Some(Motion::new(Vector3::new(f64::NAN, 0.0, 0.0), Vector3::zeros())),
+            accel: None,
+            stamp: None,
+        };
+        assert_eq!(f.update(T, Some(&bad)), Err(Refusal::NotFinite { field: Field::Twist }));
+        bad.twist = None;
+        bad.accel = Some(Motion::new(Vector3::zeros(), Vector3::repeat(f64::INFINITY)));
+        assert_eq!(
+            f.update(2.0 * T, Some(&bad)),
+            Err(Refusal::NotFinite { field: Field::Acceleration })
+        );
+        assert_eq!(f.update(T, None).unwrap_err().code(), 13);
+        assert!(f.timed_out(2.0 * T), "nothing was taken");
+        let d = f.reference().pose.conjugate() * stream(0.0).pose;
+        assert!(udq::log(&d).to_vector().norm() < 1e-15, "it holds where it started");
     }
 }
