@@ -113,7 +113,10 @@ impl Scaling {
             };
         }
         if tau <= 0.0 {
-            return integrate(&self.phases[0].start, 0.0);
+            return PathState {
+                jerk: 0.0,
+                ..self.phases[0].start
+            };
         }
         for p in &self.phases[..self.count] {
             if tau < p.duration {
