@@ -141,3 +141,100 @@ pub fn follow<const N: usize>(
         k += 1;
     }
 }
+
+#[cfg(all(test, feature = "std"))]
+mod tests {
+    use super::*;
+    use crate::plan::limits::{Bound, MotionLimits};
+    use crate::plan::profile::Profiler;
+    use crate::plan::queue::Goal;
+    use model::udq::Pose;
+    use nalgebra::{UnitQuaternion, Vector3};
+
+    fn baxter() -> Chain<7> {
+        let urdf = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/robots/baxter/baxter.urdf");
+        model::urdf::ChainDescription::from_file(&urdf, "base", "right_hand")
+            .unwrap()
+            .chain()
+            .unwrap()
+    }
+
+    /// The paper scenario's initial joint positions.
+    fn q0() -> SVector<f64, 7> {
+        SVector::from_column_slice(&[-0.332, -0.732, -0.536, 1.130, 0.291, 1.068, -1.646])
+    }
+
+    fn limits(k: f64) -> MotionLimits {
+        MotionLimits {
+            velocity: Bound::new(0.2, 0.6),
+            acceleration: Bound::new(1.0, 2.0),
+            jerk: Bound::new(10.0, 20.0),
+        }
+        .scaled(k)
+    }
+
+    fn plan_to(chain: &Chain<7>, goal: impl Fn(&Pose) -> Pose, k: f64) -> Plan {
+        let start = chain.forward_kinematics(&q0());
+        let mut plan = Plan::hold(start, 0.0);
+        let g = Goal {
+            pose: goal(&start),
+            limits: limits(k),
+            duration: None,
+        };
+        plan.append(0.0, &g, false, &mut Profiler::new()).unwrap();
+        plan
+    }
+
+    #[test]
+    fn a_reachable_goal_is_followed_to_its_end() {
+        let chain = baxter();
+        let shift = |x: &Pose| {
+            udq::from_position_rotation(
+                udq::position(x) + Vector3::new(0.1, 0.05, -0.1),
+                UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 0.3) * x.rotation(),
+            )
+        };
+        let plan = plan_to(&chain, shift, 1.0);
+        let out = follow(&chain, &q0(), &plan, 0.0, &Follow::default()).unwrap();
+        let end = chain.forward_kinematics(&out.q);
+        assert!((udq::position(&end) - udq::position(&plan.end_pose())).norm() < 1e-4);
+        assert!(out.position_error < 1e-3 && out.velocity_ratio < 1.0, "{out:?}");
+    }
+
+    #[test]
+    fn a_wrist_turn_past_its_limit_names_the_joint_and_value() {
+        let chain = baxter();
+        // Turning the hand −1.6 rad about its own z needs w2 (at −1.646) beyond −3.059.
+        let turn = |x: &Pose| *x * udq::from_position_rotation(Vector3::zeros(), UnitQuaternion::from_axis_angle(&Vector3::z_axis(), -1.6));
+        let plan = plan_to(&chain, turn, 1.0);
+        match follow(&chain, &q0(), &plan, 0.0, &Follow::default()) {
+            Err(Refusal::JointPositionLimit { joint, value, lower, .. }) => {
+                assert_eq!(joint, 7, "right_w2, the 7th joint");
+                assert!(value < lower && lower == -3.059, "{value} {lower}");
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn too_fast_a_motion_exceeds_a_joint_velocity_limit() {
+        let chain = baxter();
+        let far = |x: &Pose| udq::from_position_rotation(udq::position(x) + Vector3::new(0.0, 0.3, 0.0), x.rotation());
+        let plan = plan_to(&chain, far, 10.0);
+        let err = follow(&chain, &q0(), &plan, 0.0, &Follow::default()).unwrap_err();
+        assert_eq!(err.code(), 9, "{err}");
+        // The same path at the ordinary limits passes.
+        let plan = plan_to(&chain, far, 1.0);
+        assert!(follow(&chain, &q0(), &plan, 0.0, &Follow::default()).is_ok());
+    }
+
+    #[test]
+    fn a_goal_out_of_reach_is_refused() {
+        let chain = baxter();
+        let away = |x: &Pose| udq::from_position_rotation(udq::position(x) + Vector3::new(1.5, 0.0, 0.0), x.rotation());
+        let plan = plan_to(&chain, away, 1.0);
+        let err = follow(&chain, &q0(), &plan, 0.0, &Follow::default()).unwrap_err();
+        // Near full stretch the elbow speeds up before the tip falls behind: either reason.
+        assert!(matches!(err.code(), 8..=10), "{err}");
+    }
+}
