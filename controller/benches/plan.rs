@@ -39,13 +39,17 @@ fn goal(start: &Pose, shift: [f64; 3], angle: f64) -> Goal {
 }
 
 fn planner(c: &mut Criterion) {
-    let urdf = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/robots/baxter/baxter.urdf");
+    let urdf = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../configs/robots/baxter/baxter.urdf");
     let chain = ChainDescription::from_file(&urdf, "base", "right_hand")
         .unwrap()
         .chain::<7>()
         .unwrap();
     let start = chain.forward_kinematics(&q0());
-    let (g1, g2) = (goal(&start, [0.1, 0.08, 0.05], 0.3), goal(&start, [0.05, -0.05, 0.1], -0.25));
+    let (g1, g2) = (
+        goal(&start, [0.1, 0.08, 0.05], 0.3),
+        goal(&start, [0.05, -0.05, 0.1], -0.25),
+    );
     let mut profiler = Profiler::new();
     let hold = Plan::hold(start, 0.0);
     let mut moving = hold;
@@ -54,7 +58,9 @@ fn planner(c: &mut Criterion) {
     let mut blended = hold;
     blended.append(0.0, &g1, true, &mut profiler).unwrap();
     blended.append(0.0, &g2, true, &mut profiler).unwrap();
-    let overlap = 0.5 * (blended.end_time() + 0.0) * 0.6;
+    // Inside the overlap: the second segment starts at the first one's deceleration.
+    let times: Vec<_> = blended.segments().collect();
+    let overlap = 0.5 * (times[1].start + times[0].end);
 
     let mut g = c.benchmark_group("plan_baxter");
     g.bench_function("append_goal_from_rest", |b| {
@@ -71,15 +77,19 @@ fn planner(c: &mut Criterion) {
             p
         })
     });
-    g.bench_function("sample_one_segment", |b| b.iter(|| moving.sample(black_box(mid))));
-    g.bench_function("sample_blend_two_segments", |b| b.iter(|| blended.sample(black_box(overlap))));
+    g.bench_function("sample_one_segment", |b| {
+        b.iter(|| moving.sample(black_box(mid)))
+    });
+    g.bench_function("sample_blend_two_segments", |b| {
+        b.iter(|| blended.sample(black_box(overlap)))
+    });
     let settings = StreamSettings {
         limits: limits(),
         horizon: 0.01,
         timeout: 0.25,
     };
     let mut follower = Follower::new(start, 0.0, settings);
-    let mut t = 0.0;
+    let mut t = 0.0_f64;
     g.bench_function("stream_follower_tick", |b| {
         b.iter(|| {
             t += 0.005;

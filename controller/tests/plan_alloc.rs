@@ -48,8 +48,17 @@ fn goals(start: &Pose) -> Vec<Goal> {
             let k = i as f64;
             Goal {
                 pose: udq::from_position_rotation(
-                    udq::position(start) + Vector3::new(0.05 * (k * 1.3).sin(), 0.04 * (k * 0.7).cos(), 0.03 * (k * 2.1).sin()),
-                    UnitQuaternion::from_euler_angles(0.2 * (k * 0.9).sin(), 0.1 * k.cos(), 0.3 * (k * 1.7).sin()) * start.rotation(),
+                    udq::position(start)
+                        + Vector3::new(
+                            0.05 * (k * 1.3).sin(),
+                            0.04 * (k * 0.7).cos(),
+                            0.03 * (k * 2.1).sin(),
+                        ),
+                    UnitQuaternion::from_euler_angles(
+                        0.2 * (k * 0.9).sin(),
+                        0.1 * k.cos(),
+                        0.3 * (k * 1.7).sin(),
+                    ) * start.rotation(),
                 ),
                 limits: limits(),
                 duration: (i % 3 == 0).then_some(3.0),
@@ -153,7 +162,8 @@ fn following_a_stream_allocates_nothing() {
         for k in 1..4000 {
             let t = k as f64 * 0.005;
             // A pose swinging about the start along a fixed screw; its twist estimated.
-            let swing = model::screw::Motion::new(Vector3::z() * 0.2, Vector3::x() * 0.05) * t.sin();
+            let swing =
+                model::screw::Motion::new(Vector3::z() * 0.2, Vector3::x() * 0.05) * t.sin();
             let setpoint = Setpoint {
                 pose: start * udq::exp(&swing),
                 twist: None,

@@ -94,7 +94,8 @@ impl Run {
         let goal = Goal {
             pose: udq::from_position_rotation(
                 udq::position(&start) + Vector3::from(shift),
-                UnitQuaternion::from_axis_angle(&nalgebra::Unit::new_normalize(axis), angle) * start.rotation(),
+                UnitQuaternion::from_axis_angle(&nalgebra::Unit::new_normalize(axis), angle)
+                    * start.rotation(),
             ),
             limits: limits(),
             duration: None,
@@ -103,7 +104,8 @@ impl Run {
         if preempt {
             next.preempt(self.t, &goal, &mut self.profiler).unwrap();
         } else {
-            next.append(self.t, &goal, false, &mut self.profiler).unwrap();
+            next.append(self.t, &goal, false, &mut self.profiler)
+                .unwrap();
         }
         let q = self.arm.truth().q;
         let checked = follow(&self.chain, &q, &next, self.t, &Follow::default());
@@ -120,7 +122,8 @@ impl Run {
         let l = limits();
         let body = |m: &Motion| udq::adjoint_inv(&r.pose, m);
         let (v, a) = (body(&r.twist), body(&r.accel));
-        let ratio = |m: &Motion, b: &Bound| (m.lin.norm() / b.translation).max(m.ang.norm() / b.rotation);
+        let ratio =
+            |m: &Motion, b: &Bound| (m.lin.norm() / b.translation).max(m.ang.norm() / b.rotation);
         self.peaks[0] = self.peaks[0].max(ratio(&v, &l.velocity));
         self.peaks[1] = self.peaks[1].max(ratio(&a, &l.acceleration));
         if let Some(p) = self.last {
@@ -130,9 +133,21 @@ impl Run {
             let dv = v - pb(&p.twist);
             let da = a - pb(&p.accel);
             let steps = [
-                ratio(&e, &Bound::new(l.velocity.translation * dt, l.velocity.rotation * dt)),
-                ratio(&dv, &Bound::new(l.acceleration.translation * dt, l.acceleration.rotation * dt)),
-                ratio(&da, &Bound::new(l.jerk.translation * dt, l.jerk.rotation * dt)),
+                ratio(
+                    &e,
+                    &Bound::new(l.velocity.translation * dt, l.velocity.rotation * dt),
+                ),
+                ratio(
+                    &dv,
+                    &Bound::new(
+                        l.acceleration.translation * dt,
+                        l.acceleration.rotation * dt,
+                    ),
+                ),
+                ratio(
+                    &da,
+                    &Bound::new(l.jerk.translation * dt, l.jerk.rotation * dt),
+                ),
             ];
             for (s, x) in self.steps.iter_mut().zip(steps) {
                 *s = s.max(x);
@@ -153,13 +168,20 @@ impl Run {
     fn off(&self, pose: &Pose) -> (f64, f64) {
         let tip = self.chain.forward_kinematics(&self.arm.truth().q);
         let e = udq::log(&(tip.conjugate() * pose));
-        ((udq::position(&tip) - udq::position(pose)).norm(), e.ang.norm())
+        (
+            (udq::position(&tip) - udq::position(pose)).norm(),
+            e.ang.norm(),
+        )
     }
 
     fn assert_reached(&self, goal: &Pose, what: &str) {
         let (p, o) = self.off(goal);
         println!("{what}: {p:.2e} m, {o:.2e} rad off at t = {:.3} s", self.t);
-        assert!(p < 1e-3 && o < 0.01, "{what}: {p} m, {o} rad off at t = {} s", self.t);
+        assert!(
+            p < 1e-3 && o < 0.01,
+            "{what}: {p} m, {o} rad off at t = {} s",
+            self.t
+        );
     }
 }
 
@@ -200,10 +222,24 @@ fn goals_at_run_time_are_reached_preempted_and_stopped_in_closed_loop() {
         assert!(run.off(&g4.pose).0 > 0.02, "stopped short of goal 4");
         assert_eq!(run.last.unwrap().twist, Motion::ZERO);
 
-        println!("{law:?}: per-tick change over its bound [pose, twist, accel] {:?}, peaks over the limits [v, a] {:?}", run.steps, run.peaks);
+        println!(
+            "{law:?}: per-tick change over its bound [pose, twist, accel] {:?}, peaks over the limits [v, a] {:?}",
+            run.steps, run.peaks
+        );
         // No step anywhere, the switches included; within the limits throughout.
-        assert!(run.steps.iter().all(|s| *s <= 1.0 + 1e-6), "{law:?}: {:?}", run.steps);
-        assert!(run.peaks.iter().all(|p| *p <= 1.0 + 1e-9), "{law:?}: {:?}", run.peaks);
-        assert!(run.peaks[0] > 0.99, "time-optimal: some velocity limit reached");
+        assert!(
+            run.steps.iter().all(|s| *s <= 1.0 + 1e-6),
+            "{law:?}: {:?}",
+            run.steps
+        );
+        assert!(
+            run.peaks.iter().all(|p| *p <= 1.0 + 1e-9),
+            "{law:?}: {:?}",
+            run.peaks
+        );
+        assert!(
+            run.peaks[0] > 0.99,
+            "time-optimal: some velocity limit reached"
+        );
     }
 }

@@ -64,16 +64,33 @@ pub fn pose(position: &[f64; 3], quaternion: &[f64; 4]) -> Result<Pose, Refusal>
 /// [`Refusal::NotFinite`], [`Refusal::LimitNotPositive`], [`Refusal::LimitAboveMaximum`].
 pub fn limits(limits: &MotionLimits, max: &MotionLimits) -> Result<(), Refusal> {
     let pairs = |b: &Bound, m: &Bound, names: [Limit; 2]| {
-        [(b.translation, m.translation, names[0]), (b.rotation, m.rotation, names[1])]
+        [
+            (b.translation, m.translation, names[0]),
+            (b.rotation, m.rotation, names[1]),
+        ]
     };
     let all = [
-        pairs(&limits.velocity, &max.velocity, [Limit::VelocityTranslation, Limit::VelocityRotation]),
-        pairs(&limits.acceleration, &max.acceleration, [Limit::AccelerationTranslation, Limit::AccelerationRotation]),
-        pairs(&limits.jerk, &max.jerk, [Limit::JerkTranslation, Limit::JerkRotation]),
+        pairs(
+            &limits.velocity,
+            &max.velocity,
+            [Limit::VelocityTranslation, Limit::VelocityRotation],
+        ),
+        pairs(
+            &limits.acceleration,
+            &max.acceleration,
+            [Limit::AccelerationTranslation, Limit::AccelerationRotation],
+        ),
+        pairs(
+            &limits.jerk,
+            &max.jerk,
+            [Limit::JerkTranslation, Limit::JerkRotation],
+        ),
     ];
     for (value, max, limit) in all.into_iter().flatten() {
         if !value.is_finite() {
-            return Err(Refusal::NotFinite { field: Field::Limit });
+            return Err(Refusal::NotFinite {
+                field: Field::Limit,
+            });
         }
         if value <= 0.0 {
             return Err(Refusal::LimitNotPositive { limit, value });
@@ -176,27 +193,68 @@ mod tests {
             goal(&p, &q, &l, d, &b).unwrap_err()
         };
         let p = [0.5, -0.5, 0.2];
-        assert_eq!(refuse([f64::NAN, 0.0, 0.0], Q, l, None), Refusal::NotFinite { field: Field::Position });
-        assert_eq!(refuse(p, [f64::INFINITY, 0.0, 0.0, 0.0], l, None), Refusal::NotFinite { field: Field::Orientation });
+        assert_eq!(
+            refuse([f64::NAN, 0.0, 0.0], Q, l, None),
+            Refusal::NotFinite {
+                field: Field::Position
+            }
+        );
+        assert_eq!(
+            refuse(p, [f64::INFINITY, 0.0, 0.0, 0.0], l, None),
+            Refusal::NotFinite {
+                field: Field::Orientation
+            }
+        );
         assert_eq!(refuse(p, [0.0, 1.01, 0.0, 0.0], l, None).code(), 2);
-        assert_eq!(refuse(p, [0.0; 4], l, None), Refusal::NotUnitQuaternion { norm: 0.0 });
+        assert_eq!(
+            refuse(p, [0.0; 4], l, None),
+            Refusal::NotUnitQuaternion { norm: 0.0 }
+        );
         assert_eq!(
             refuse([0.5, -0.5, 1.2], Q, l, None),
-            Refusal::OutsideWorkspace { axis: 2, value: 1.2, min: -0.5, max: 1.0 }
+            Refusal::OutsideWorkspace {
+                axis: 2,
+                value: 1.2,
+                min: -0.5,
+                max: 1.0
+            }
         );
         let mut fast = l;
         fast.acceleration.rotation = 11.0;
         assert_eq!(
             refuse(p, Q, fast, None),
-            Refusal::LimitAboveMaximum { limit: Limit::AccelerationRotation, value: 11.0, max: 10.0 }
+            Refusal::LimitAboveMaximum {
+                limit: Limit::AccelerationRotation,
+                value: 11.0,
+                max: 10.0
+            }
         );
         let mut zero = l;
         zero.jerk.translation = 0.0;
-        assert_eq!(refuse(p, Q, zero, None), Refusal::LimitNotPositive { limit: Limit::JerkTranslation, value: 0.0 });
+        assert_eq!(
+            refuse(p, Q, zero, None),
+            Refusal::LimitNotPositive {
+                limit: Limit::JerkTranslation,
+                value: 0.0
+            }
+        );
         let mut nan = l;
         nan.velocity.translation = f64::NAN;
-        assert_eq!(refuse(p, Q, nan, None), Refusal::NotFinite { field: Field::Limit });
-        assert_eq!(refuse(p, Q, l, Some(0.0)), Refusal::DurationNotPositive { value: 0.0 });
-        assert_eq!(refuse(p, Q, l, Some(f64::NAN)), Refusal::NotFinite { field: Field::Duration });
+        assert_eq!(
+            refuse(p, Q, nan, None),
+            Refusal::NotFinite {
+                field: Field::Limit
+            }
+        );
+        assert_eq!(
+            refuse(p, Q, l, Some(0.0)),
+            Refusal::DurationNotPositive { value: 0.0 }
+        );
+        assert_eq!(
+            refuse(p, Q, l, Some(f64::NAN)),
+            Refusal::NotFinite {
+                field: Field::Duration
+            }
+        );
     }
 }

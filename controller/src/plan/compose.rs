@@ -28,8 +28,14 @@ mod tests {
     #[test]
     fn the_composition_s_twist_and_acceleration_are_derivatives_of_its_pose() {
         // P moves along one screw with s(t) = t², D along another with σ(t) = sin t.
-        let p = ScrewPath::between(&pose([0.5, 0.1, 0.3], [0.0, 0.3, 1.0], 0.4), &pose([0.2, -0.3, 0.6], [1.0, 0.0, 0.2], 1.9));
-        let d = ScrewPath::between(&Pose::identity(), &pose([0.1, 0.3, -0.2], [0.3, -1.0, 0.5], 1.2));
+        let p = ScrewPath::between(
+            &pose([0.5, 0.1, 0.3], [0.0, 0.3, 1.0], 0.4),
+            &pose([0.2, -0.3, 0.6], [1.0, 0.0, 0.2], 1.9),
+        );
+        let d = ScrewPath::between(
+            &Pose::identity(),
+            &pose([0.1, 0.3, -0.2], [0.3, -1.0, 0.5], 1.2),
+        );
         let at = |t: f64| {
             compose(
                 &p.reference(t * t, 2.0 * t, 2.0),
@@ -42,7 +48,11 @@ mod tests {
             assert!((fd.to_vector() - r.twist.to_vector()).norm() < 1e-9, "{t}");
             let h = 1e-5;
             let fd_acc = (at(t + h).twist.to_vector() - at(t - h).twist.to_vector()) / (2.0 * h);
-            assert!((fd_acc - r.accel.to_vector()).norm() < 1e-8, "{t}: {fd_acc} {:?}", r.accel);
+            assert!(
+                (fd_acc - r.accel.to_vector()).norm() < 1e-8,
+                "{t}: {fd_acc} {:?}",
+                r.accel
+            );
         }
     }
 }

@@ -152,7 +152,8 @@ mod tests {
     use nalgebra::{UnitQuaternion, Vector3};
 
     fn baxter() -> Chain<7> {
-        let urdf = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/robots/baxter/baxter.urdf");
+        let urdf = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../configs/robots/baxter/baxter.urdf");
         model::urdf::ChainDescription::from_file(&urdf, "base", "right_hand")
             .unwrap()
             .chain()
@@ -198,17 +199,30 @@ mod tests {
         let out = follow(&chain, &q0(), &plan, 0.0, &Follow::default()).unwrap();
         let end = chain.forward_kinematics(&out.q);
         assert!((udq::position(&end) - udq::position(&plan.end_pose())).norm() < 1e-4);
-        assert!(out.position_error < 1e-3 && out.velocity_ratio < 1.0, "{out:?}");
+        assert!(
+            out.position_error < 1e-3 && out.velocity_ratio < 1.0,
+            "{out:?}"
+        );
     }
 
     #[test]
     fn a_wrist_turn_past_its_limit_names_the_joint_and_value() {
         let chain = baxter();
         // Turning the hand −1.6 rad about its own z needs w2 (at −1.646) beyond −3.059.
-        let turn = |x: &Pose| *x * udq::from_position_rotation(Vector3::zeros(), UnitQuaternion::from_axis_angle(&Vector3::z_axis(), -1.6));
+        let turn = |x: &Pose| {
+            *x * udq::from_position_rotation(
+                Vector3::zeros(),
+                UnitQuaternion::from_axis_angle(&Vector3::z_axis(), -1.6),
+            )
+        };
         let plan = plan_to(&chain, turn, 1.0);
         match follow(&chain, &q0(), &plan, 0.0, &Follow::default()) {
-            Err(Refusal::JointPositionLimit { joint, value, lower, .. }) => {
+            Err(Refusal::JointPositionLimit {
+                joint,
+                value,
+                lower,
+                ..
+            }) => {
                 assert_eq!(joint, 7, "right_w2, the 7th joint");
                 assert!(value < lower && lower == -3.059, "{value} {lower}");
             }
@@ -219,7 +233,12 @@ mod tests {
     #[test]
     fn too_fast_a_motion_exceeds_a_joint_velocity_limit() {
         let chain = baxter();
-        let far = |x: &Pose| udq::from_position_rotation(udq::position(x) + Vector3::new(0.0, 0.3, 0.0), x.rotation());
+        let far = |x: &Pose| {
+            udq::from_position_rotation(
+                udq::position(x) + Vector3::new(0.0, 0.3, 0.0),
+                x.rotation(),
+            )
+        };
         let plan = plan_to(&chain, far, 10.0);
         let err = follow(&chain, &q0(), &plan, 0.0, &Follow::default()).unwrap_err();
         assert_eq!(err.code(), 9, "{err}");
@@ -231,7 +250,12 @@ mod tests {
     #[test]
     fn a_goal_out_of_reach_is_refused() {
         let chain = baxter();
-        let away = |x: &Pose| udq::from_position_rotation(udq::position(x) + Vector3::new(1.5, 0.0, 0.0), x.rotation());
+        let away = |x: &Pose| {
+            udq::from_position_rotation(
+                udq::position(x) + Vector3::new(1.5, 0.0, 0.0),
+                x.rotation(),
+            )
+        };
         let plan = plan_to(&chain, away, 1.0);
         let err = follow(&chain, &q0(), &plan, 0.0, &Follow::default()).unwrap_err();
         // Near full stretch the elbow speeds up before the tip falls behind: either reason.

@@ -32,6 +32,6 @@ pub mod stream;
 
 pub use limits::{Bound, MotionLimits, PathLimits};
 pub use profile::Profiler;
-pub use queue::{CAPACITY, Goal, Plan};
+pub use queue::{CAPACITY, Goal, Plan, SegmentTimes};
 pub use refusal::Refusal;
 pub use screw::ScrewPath;

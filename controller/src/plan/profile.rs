@@ -11,8 +11,10 @@
 
 use super::limits::PathLimits;
 use super::refusal::Refusal;
-use super::scaling::{MAX_PHASES, Phase, PathState, Scaling};
-use rsruckig::prelude::{ControlInterface, InputParameter, Ruckig, RuckigResult, ThrowErrorHandler};
+use super::scaling::{MAX_PHASES, PathState, Phase, Scaling};
+use rsruckig::prelude::{
+    ControlInterface, InputParameter, Ruckig, RuckigResult, ThrowErrorHandler,
+};
 use rsruckig::profile::Profile;
 use rsruckig::trajectory::Trajectory as RuckigTrajectory;
 
@@ -120,7 +122,11 @@ impl Profiler {
     fn scaling(&self, t0: f64, decel: usize) -> Scaling {
         let p: &Profile = &self.trajectory.profiles[0][0];
         let brake = (0..2).map(|i| Phase {
-            duration: if p.brake.duration > 0.0 { p.brake.t[i] } else { 0.0 },
+            duration: if p.brake.duration > 0.0 {
+                p.brake.t[i]
+            } else {
+                0.0
+            },
             start: PathState {
                 s: p.brake.p[i],
                 rate: p.brake.v[i],
@@ -170,7 +176,10 @@ mod tests {
             // by at most j·dt² (a kink of s̈), far below any step.
             let tol = 2.0 * l.jerk * dt * dt;
             assert!((now.s - prev.s - mid.rate * dt).abs() < tol, "s at {t}");
-            assert!((now.rate - prev.rate - mid.accel * dt).abs() < tol, "ṡ at {t}");
+            assert!(
+                (now.rate - prev.rate - mid.accel * dt).abs() < tol,
+                "ṡ at {t}"
+            );
             prev = now;
             t += dt;
         }
@@ -186,7 +195,11 @@ mod tests {
         let end = sc.at(sc.end_time());
         assert!((end.s - 1.0).abs() < 1e-8 && end.rate.abs() < 1e-12 && end.accel.abs() < 1e-12);
         // Cruise at v_max: T = 1/v + v/a + a/j (reached v and a limits): 1.25 + 0.4 + 0.2.
-        assert!((sc.end_time() - 1.0 - 1.85).abs() < 1e-9, "{}", sc.end_time());
+        assert!(
+            (sc.end_time() - 1.0 - 1.85).abs() < 1e-9,
+            "{}",
+            sc.end_time()
+        );
         assert!(sc.deceleration_time() > 1.0 && sc.deceleration_time() < sc.end_time());
         assert!(sc.at(sc.deceleration_time() + 1e-6).accel < 0.0);
         assert!(sc.at(sc.deceleration_time() - 1e-6).accel.abs() < 1e-5);

@@ -28,18 +28,30 @@
 //!   starting the new segment during the stop would need the budget split above, with its
 //!   uncovered lever term). The switch happens at the request's time, on the next tick.
 
+use super::check;
 use super::compose::compose;
-use super::limits::{MotionLimits, PathLimits};
+use super::limits::{Bound, MotionLimits, PathLimits};
 use super::profile::Profiler;
 use super::refusal::{Field, Refusal};
 use super::scaling::{PathState, Scaling};
 use super::screw::ScrewPath;
 use crate::trajectory::Reference;
 use model::screw::Motion;
-use model::udq::Pose;
+use model::udq::{self, Pose};
 
 /// Most segments a plan holds (running, stopping and queued).
 pub const CAPACITY: usize = 16;
+
+/// A goal closer than this to where the plan ends, in translation [m] and rotation [rad]
+/// (the lengths of the screw's parts), adds no segment.
+pub const ALREADY_THERE: f64 = 1e-9;
+
+/// Limits with no maximum, for the validity check of a goal's own limits.
+const UNBOUNDED: MotionLimits = MotionLimits {
+    velocity: Bound::new(f64::INFINITY, f64::INFINITY),
+    acceleration: Bound::new(f64::INFINITY, f64::INFINITY),
+    jerk: Bound::new(f64::INFINITY, f64::INFINITY),
+};
 
 /// Where to go and how fast.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -51,6 +63,17 @@ pub struct Goal {
     /// Take exactly this long [s] (the profile stretched, still within the limits), or
     /// `None` for the shortest time the limits allow.
     pub duration: Option<f64>,
+}
+
+/// When a segment starts, begins its final deceleration and comes to rest [s].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SegmentTimes {
+    /// Start [s].
+    pub start: f64,
+    /// Start of the final deceleration [s].
+    pub deceleration: f64,
+    /// At rest [s].
+    pub end: f64,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -158,6 +181,16 @@ impl Plan {
             .count()
     }
 
+    /// The segments' timing, in order: when each starts, begins its final deceleration and
+    /// comes to rest [s].
+    pub fn segments(&self) -> impl Iterator<Item = SegmentTimes> + '_ {
+        self.layers[..self.len].iter().map(|l| SegmentTimes {
+            start: l.scaling.start_time(),
+            deceleration: l.scaling.deceleration_time(),
+            end: l.scaling.end_time(),
+        })
+    }
+
     /// The time of the last change [s].
     #[must_use]
     pub fn changed(&self) -> f64 {
@@ -165,10 +198,14 @@ impl Plan {
     }
 
     /// Queues a segment to `goal` at time `t` [s]: sequential, or `blend`ed (see the
-    /// module). A goal equal to the end pose adds nothing.
+    /// module). A goal within [`ALREADY_THERE`] of the end pose adds nothing. The goal's
+    /// workspace, maxima and feasibility are the caller's checks ([`super::check`],
+    /// [`super::feasible`]); its values' validity is checked here.
     ///
     /// # Errors
-    /// [`Refusal::QueueFull`], [`Refusal::DurationTooShort`], [`Refusal::TimeBackwards`],
+    /// [`Refusal::NotFinite`], [`Refusal::LimitNotPositive`],
+    /// [`Refusal::DurationNotPositive`], [`Refusal::QueueFull`],
+    /// [`Refusal::DurationTooShort`], [`Refusal::TimeBackwards`],
     /// [`Refusal::ProfileFailed`]; the plan is unchanged then.
     pub fn append(
         &mut self,
@@ -284,6 +321,18 @@ impl Plan {
         blend: bool,
         profiler: &mut Profiler,
     ) -> Result<(), Refusal> {
+        // What rsruckig would fail on (and format a message for): refused here instead.
+        if !udq::is_finite(&goal.pose) {
+            return Err(Refusal::NotFinite {
+                field: Field::Position,
+            });
+        }
+        check::limits(&goal.limits, &UNBOUNDED)?;
+        if let Some(value) = goal.duration
+            && !(value > 0.0 && value.is_finite())
+        {
+            return Err(Refusal::DurationNotPositive { value });
+        }
         let from = self.end_pose();
         let path = ScrewPath::between(&Pose::identity(), &(from.conjugate() * goal.pose));
         let eta = path.body();
@@ -293,7 +342,11 @@ impl Plan {
             goal.limits
         };
         self.changed = t;
-        let Some(limits) = limits.on_path(eta.lin.norm(), eta.ang.norm()) else {
+        let (lin, ang) = (eta.lin.norm(), eta.ang.norm());
+        if lin < ALREADY_THERE && ang < ALREADY_THERE {
+            return Ok(());
+        }
+        let Some(limits) = limits.on_path(lin, ang) else {
             return Ok(());
         };
         if self.len == CAPACITY {
@@ -306,7 +359,8 @@ impl Plan {
             _ => self.end_time(),
         }
         .max(t);
-        let scaling = profiler.to_position(start, &PathState::default(), 1.0, &limits, goal.duration)?;
+        let scaling =
+            profiler.to_position(start, &PathState::default(), 1.0, &limits, goal.duration)?;
         self.layers[self.len] = Layer {
             path,
             scaling,
@@ -322,9 +376,7 @@ impl Plan {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use crate::plan::limits::Bound;
     use crate::plan::screw::tests::{fd_twist, pose};
-    use model::udq;
 
     pub(crate) fn limits() -> MotionLimits {
         MotionLimits {
@@ -360,9 +412,13 @@ pub(crate) mod tests {
     pub(crate) fn ratios(plan: &Plan, (t0, t1): (f64, f64), l: &MotionLimits) -> [[f64; 2]; 3] {
         let body = |t: f64| {
             let r = plan.sample(t);
-            (udq::adjoint_inv(&r.pose, &r.twist), udq::adjoint_inv(&r.pose, &r.accel))
+            (
+                udq::adjoint_inv(&r.pose, &r.twist),
+                udq::adjoint_inv(&r.pose, &r.accel),
+            )
         };
-        let ratio = |m: &Motion, b: &Bound| [m.lin.norm() / b.translation, m.ang.norm() / b.rotation];
+        let ratio =
+            |m: &Motion, b: &Bound| [m.lin.norm() / b.translation, m.ang.norm() / b.rotation];
         let mut out = [[0.0f64; 2]; 3];
         let mut t = t0 + 1e-4;
         let h = 1e-6;
@@ -379,10 +435,18 @@ pub(crate) mod tests {
             }
             let r = plan.sample(t);
             let fd = fd_twist(|t| plan.sample(t).pose, t, 1e-5);
-            assert!((fd.to_vector() - r.twist.to_vector()).norm() < 1e-8, "twist at {t}: {fd:?} {:?}", r.twist);
+            assert!(
+                (fd.to_vector() - r.twist.to_vector()).norm() < 1e-8,
+                "twist at {t}: {fd:?} {:?}",
+                r.twist
+            );
             let fd_acc = (plan.sample(t + 1e-5).twist - plan.sample(t - 1e-5).twist) * 5e4;
             // A jerk step within ±h puts the difference off by up to |j|·h/4 (2.5e-5 here).
-            assert!((fd_acc.to_vector() - r.accel.to_vector()).norm() < 3e-5, "accel at {t}: {fd_acc:?} {:?}", r.accel);
+            assert!(
+                (fd_acc.to_vector() - r.accel.to_vector()).norm() < 3e-5,
+                "accel at {t}: {fd_acc:?} {:?}",
+                r.accel
+            );
             t += 2.5e-3;
         }
         out
@@ -414,6 +478,58 @@ pub(crate) mod tests {
     }
 
     #[test]
+    fn invalid_goal_values_are_refused_without_planning() {
+        let mut profiler = Profiler::new();
+        let mut plan = Plan::hold(start(), 0.0);
+        let g = goal([0.4, -0.7, 0.35], [0.3, 1.0, 0.2], 2.2);
+        let mut bad = g;
+        bad.limits.jerk.rotation = 0.0;
+        assert_eq!(
+            plan.append(0.0, &bad, false, &mut profiler)
+                .unwrap_err()
+                .code(),
+            3
+        );
+        bad = Goal {
+            duration: Some(-1.0),
+            ..g
+        };
+        assert_eq!(
+            plan.append(0.0, &bad, false, &mut profiler)
+                .unwrap_err()
+                .code(),
+            6
+        );
+        bad = Goal {
+            pose: Pose::new_unchecked(g.pose.into_inner() * f64::NAN),
+            ..g
+        };
+        assert_eq!(
+            plan.append(0.0, &bad, false, &mut profiler)
+                .unwrap_err()
+                .code(),
+            1
+        );
+        assert_eq!(
+            plan.append(f64::NAN, &g, false, &mut profiler)
+                .unwrap_err()
+                .code(),
+            1
+        );
+        assert_eq!(plan, Plan::hold(start(), 0.0));
+        // A nanometre away is already there.
+        let near = Goal {
+            pose: udq::from_position_rotation(
+                udq::position(&start()) + nalgebra::Vector3::x() * 1e-10,
+                start().rotation(),
+            ),
+            ..g
+        };
+        plan.append(0.0, &near, false, &mut profiler).unwrap();
+        assert_eq!(plan.pending(0.0), 0);
+    }
+
+    #[test]
     fn a_duration_is_kept() {
         let mut profiler = Profiler::new();
         let mut plan = Plan::hold(start(), 0.0);
@@ -437,8 +553,13 @@ pub(crate) mod tests {
     fn preemption_mid_motion_is_continuous_and_within_the_limits() {
         let mut profiler = Profiler::new();
         let mut plan = Plan::hold(start(), 0.0);
-        plan.append(0.0, &goal([0.3, -0.8, 0.4], [0.0, 1.0, 0.3], 2.4), false, &mut profiler)
-            .unwrap();
+        plan.append(
+            0.0,
+            &goal([0.3, -0.8, 0.4], [0.0, 1.0, 0.3], 2.4),
+            false,
+            &mut profiler,
+        )
+        .unwrap();
         let tp = plan.end_time() * 0.4;
         let old = plan;
         let g = goal([0.7, -0.3, 0.1], [1.0, 0.2, 0.0], 2.8);
@@ -455,7 +576,9 @@ pub(crate) mod tests {
         assert!(dp < 1e-8 && da < 1e-8, "{dp} {da}");
         // The stop went on along the first screw: its end pose is on the first path.
         let path = ScrewPath::between(&start(), &old.end_pose());
-        let stop_end = plan.layers[0].path.pose(plan.layers[0].scaling.final_value());
+        let stop_end = plan.layers[0]
+            .path
+            .pose(plan.layers[0].scaling.final_value());
         let s = plan.layers[0].scaling.final_value();
         assert!(s > 0.4 && s < 1.0 + 1e-9, "{s}");
         assert!(off(&(plan.base * stop_end), &path.pose(s)).0 < 1e-12);
@@ -467,8 +590,13 @@ pub(crate) mod tests {
         let mut plan = Plan::hold(start(), 0.0);
         let g = goal([0.3, -0.8, 0.4], [0.0, 1.0, 0.3], 2.4);
         plan.append(0.0, &g, false, &mut profiler).unwrap();
-        plan.append(0.0, &goal([0.5, -0.5, 0.5], [0.0, 0.0, 1.0], 0.5), false, &mut profiler)
-            .unwrap();
+        plan.append(
+            0.0,
+            &goal([0.5, -0.5, 0.5], [0.0, 0.0, 1.0], 0.5),
+            false,
+            &mut profiler,
+        )
+        .unwrap();
         let ts = plan.end_time() * 0.2;
         let old = plan;
         plan.stop(ts, &mut profiler).unwrap();
@@ -517,14 +645,23 @@ pub(crate) mod tests {
         assert!(within(&rb), "{rb:?}");
         // Blended: the next segment starts at the previous one's deceleration, the tip
         // never stops on the way, and it ends on the last waypoint.
-        assert_eq!(
-            blend.layers[1].scaling.start_time(),
-            blend.layers[0].scaling.deceleration_time()
+        let times: Vec<SegmentTimes> = blend.segments().collect();
+        assert_eq!(times.len(), 3);
+        assert_eq!(times[1].start, times[0].deceleration);
+        assert!(times[1].start < times[0].end && times[0].start < times[0].deceleration);
+        let (t0, t1) = (
+            blend.layers[0].scaling.start_time() + 0.3,
+            blend.layers[2].scaling.end_time() - 0.3,
         );
-        let (t0, t1) = (blend.layers[0].scaling.start_time() + 0.3, blend.layers[2].scaling.end_time() - 0.3);
         let mut t = t0;
         while t < t1 {
-            assert!(udq::adjoint_inv(&blend.sample(t).pose, &blend.sample(t).twist).lin.norm() > 1e-3, "{t}");
+            assert!(
+                udq::adjoint_inv(&blend.sample(t).pose, &blend.sample(t).twist)
+                    .lin
+                    .norm()
+                    > 1e-3,
+                "{t}"
+            );
             t += 0.01;
         }
         let (dp, _) = off(&blend.sample(blend.end_time()).pose, &at(points[2]).pose);
@@ -548,7 +685,9 @@ pub(crate) mod tests {
         assert!(r[0][1] <= 1.0 + 1e-9, "{r:?}");
         // What the split does not bound, measured (0.99 of the limits when written).
         assert!(r.iter().flatten().all(|x| *x <= 1.15), "{r:?}");
-        std::println!("blended rotating segments, ratios to the limits [v, a, j] × [lin, ang]: {r:?}");
+        std::println!(
+            "blended rotating segments, ratios to the limits [v, a, j] × [lin, ang]: {r:?}"
+        );
     }
 
     #[test]
@@ -558,29 +697,59 @@ pub(crate) mod tests {
         let mut x = 0.3;
         for _ in 0..CAPACITY {
             x += 0.01;
-            plan.append(0.0, &goal([x, -0.5, 0.2], [0.0, 1.0, 0.0], 3.0), false, &mut profiler)
-                .unwrap();
+            plan.append(
+                0.0,
+                &goal([x, -0.5, 0.2], [0.0, 1.0, 0.0], 3.0),
+                false,
+                &mut profiler,
+            )
+            .unwrap();
         }
         let full = plan;
-        let err = plan.append(0.0, &goal([0.1, -0.5, 0.2], [0.0, 1.0, 0.0], 3.0), false, &mut profiler);
-        assert_eq!(err, Err(Refusal::QueueFull { capacity: CAPACITY as u8 }));
+        let err = plan.append(
+            0.0,
+            &goal([0.1, -0.5, 0.2], [0.0, 1.0, 0.0], 3.0),
+            false,
+            &mut profiler,
+        );
+        assert_eq!(
+            err,
+            Err(Refusal::QueueFull {
+                capacity: CAPACITY as u8
+            })
+        );
         assert_eq!(plan, full);
         // Once the first segments are done, they are folded away and there is room again.
         let t = plan.layers[1].scaling.end_time();
-        plan.append(t, &goal([0.1, -0.5, 0.2], [0.0, 1.0, 0.0], 3.0), false, &mut profiler)
-            .unwrap();
+        plan.append(
+            t,
+            &goal([0.1, -0.5, 0.2], [0.0, 1.0, 0.0], 3.0),
+            false,
+            &mut profiler,
+        )
+        .unwrap();
         assert_eq!(plan.pending(t), CAPACITY - 1);
         // Replace: two new goals after a stop; cancel: a stop.
         let tr = t + 0.05;
-        let new = [goal([0.5, -0.6, 0.3], [0.0, 1.0, 0.0], 2.9), goal([0.5, -0.6, 0.4], [0.0, 1.0, 0.0], 2.9)];
+        let new = [
+            goal([0.5, -0.6, 0.3], [0.0, 1.0, 0.0], 2.9),
+            goal([0.5, -0.6, 0.4], [0.0, 1.0, 0.0], 2.9),
+        ];
         plan.replace(tr, &new, false, &mut profiler).unwrap();
-        assert_eq!(plan.pending(tr), 3, "the stopping segment and the two new ones");
+        assert_eq!(
+            plan.pending(tr),
+            3,
+            "the stopping segment and the two new ones"
+        );
         assert!(off(&plan.end_pose(), &new[1].pose).0 < 1e-8);
         let tc = tr + 0.05;
         plan.stop(tc, &mut profiler).unwrap();
         assert!(plan.pending(tc) <= 1);
         // The same goal as the end pose adds no segment.
-        let here = Goal { pose: plan.end_pose(), ..new[0] };
+        let here = Goal {
+            pose: plan.end_pose(),
+            ..new[0]
+        };
         let n = plan.pending(tc);
         plan.append(tc, &here, false, &mut profiler).unwrap();
         assert_eq!(plan.pending(tc), n);

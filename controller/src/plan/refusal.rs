@@ -128,7 +128,9 @@ pub enum Refusal {
         shortest: f64,
     },
     /// Code 8: following the path, a joint would leave its position limits.
-    #[error("joint {joint} would reach {value} at t = {time} s, outside its limits [{lower}, {upper}]")]
+    #[error(
+        "joint {joint} would reach {value} at t = {time} s, outside its limits [{lower}, {upper}]"
+    )]
     JointPositionLimit {
         /// 1-based joint number, base → tip.
         joint: u8,
@@ -142,7 +144,9 @@ pub enum Refusal {
         time: f64,
     },
     /// Code 9: following the path, a joint would exceed its velocity limit.
-    #[error("joint {joint} would move at {value} at t = {time} s, above its velocity limit {limit}")]
+    #[error(
+        "joint {joint} would move at {value} at t = {time} s, above its velocity limit {limit}"
+    )]
     JointVelocityLimit {
         /// 1-based joint number, base → tip.
         joint: u8,
@@ -154,7 +158,9 @@ pub enum Refusal {
         time: f64,
     },
     /// Code 10: differential IK does not reach the path (beyond reach, or a singularity).
-    #[error("the arm cannot follow the path: {position_error} m and {orientation_error} rad off at t = {time} s")]
+    #[error(
+        "the arm cannot follow the path: {position_error} m and {orientation_error} rad off at t = {time} s"
+    )]
     Unreachable {
         /// Tip position error [m].
         position_error: f64,
@@ -219,7 +225,10 @@ impl Refusal {
 #[cfg(feature = "std")]
 #[must_use]
 pub fn describe(refusal: &Refusal, names: &[String]) -> String {
-    match refusal.joint().and_then(|j| names.get(usize::from(j).wrapping_sub(1))) {
+    match refusal
+        .joint()
+        .and_then(|j| names.get(usize::from(j).wrapping_sub(1)))
+    {
         Some(name) => format!("{refusal} ('{name}')"),
         None => refusal.to_string(),
     }
@@ -232,19 +241,54 @@ mod tests {
     #[test]
     fn codes_are_distinct_and_messages_name_the_value() {
         let all = [
-            Refusal::NotFinite { field: Field::Position },
+            Refusal::NotFinite {
+                field: Field::Position,
+            },
             Refusal::NotUnitQuaternion { norm: 1.1 },
-            Refusal::LimitNotPositive { limit: Limit::JerkRotation, value: 0.0 },
-            Refusal::LimitAboveMaximum { limit: Limit::VelocityTranslation, value: 2.0, max: 1.0 },
-            Refusal::OutsideWorkspace { axis: 2, value: -0.5, min: -0.2, max: 1.0 },
+            Refusal::LimitNotPositive {
+                limit: Limit::JerkRotation,
+                value: 0.0,
+            },
+            Refusal::LimitAboveMaximum {
+                limit: Limit::VelocityTranslation,
+                value: 2.0,
+                max: 1.0,
+            },
+            Refusal::OutsideWorkspace {
+                axis: 2,
+                value: -0.5,
+                min: -0.2,
+                max: 1.0,
+            },
             Refusal::DurationNotPositive { value: -1.0 },
-            Refusal::DurationTooShort { asked: 0.1, shortest: 0.8 },
-            Refusal::JointPositionLimit { joint: 4, value: 2.7, lower: -0.05, upper: 2.618, time: 1.5 },
-            Refusal::JointVelocityLimit { joint: 1, value: 3.0, limit: 2.0, time: 0.5 },
-            Refusal::Unreachable { position_error: 0.1, orientation_error: 0.0, time: 2.0 },
+            Refusal::DurationTooShort {
+                asked: 0.1,
+                shortest: 0.8,
+            },
+            Refusal::JointPositionLimit {
+                joint: 4,
+                value: 2.7,
+                lower: -0.05,
+                upper: 2.618,
+                time: 1.5,
+            },
+            Refusal::JointVelocityLimit {
+                joint: 1,
+                value: 3.0,
+                limit: 2.0,
+                time: 0.5,
+            },
+            Refusal::Unreachable {
+                position_error: 0.1,
+                orientation_error: 0.0,
+                time: 2.0,
+            },
             Refusal::QueueFull { capacity: 16 },
             Refusal::ProfileFailed,
-            Refusal::TimeBackwards { time: 1.0, since: 2.0 },
+            Refusal::TimeBackwards {
+                time: 1.0,
+                since: 2.0,
+            },
         ];
         let codes: Vec<u16> = all.iter().map(Refusal::code).collect();
         assert_eq!(codes, (1..=13).collect::<Vec<u16>>());
@@ -252,7 +296,10 @@ mod tests {
             all[4].to_string(),
             "position z = -0.5 m is outside the workspace [-0.2, 1] m"
         );
-        assert_eq!(all[2].to_string(), "jerk.rotation [rad/s³] is 0, expected > 0");
+        assert_eq!(
+            all[2].to_string(),
+            "jerk.rotation [rad/s³] is 0, expected > 0"
+        );
         let names: Vec<String> = ["s0", "s1", "e0", "e1"].map(String::from).to_vec();
         assert_eq!(
             describe(&all[7], &names),

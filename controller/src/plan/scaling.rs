@@ -163,13 +163,24 @@ mod tests {
         assert_eq!((end.s, end.rate, end.accel), (1.0 / 6.0, 0.5, 1.0));
         let b = phase(1.0, end.s, end.rate, end.accel, -1.0);
         let done = integrate(&b.start, 1.0);
-        let sc = Scaling::from_phases(2.0, [a, phase(0.0, 9.0, 9.0, 9.0, 9.0), b].into_iter(), 2, done.s);
+        let sc = Scaling::from_phases(
+            2.0,
+            [a, phase(0.0, 9.0, 9.0, 9.0, 9.0), b].into_iter(),
+            2,
+            done.s,
+        );
         assert_eq!(sc.end_time(), 4.0);
         assert_eq!(sc.deceleration_time(), 3.0);
         assert_eq!(sc.at(1.0), PathState::default());
         assert_eq!(sc.at(3.0).accel, 1.0);
         assert!((sc.at(3.5).s - integrate(&b.start, 0.5).s).abs() < 1e-15);
-        assert_eq!(sc.at(9.0), PathState { s: done.s, ..PathState::default() });
+        assert_eq!(
+            sc.at(9.0),
+            PathState {
+                s: done.s,
+                ..PathState::default()
+            }
+        );
         assert_eq!(Scaling::rest(0.0, 0.3).at(5.0).s, 0.3);
     }
 }

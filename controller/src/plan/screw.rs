@@ -107,7 +107,10 @@ pub(crate) mod tests {
     }
 
     fn close(a: &Pose, b: &Pose) -> f64 {
-        let (a, b) = (udq::canonical(a).into_inner(), udq::canonical(b).into_inner());
+        let (a, b) = (
+            udq::canonical(a).into_inner(),
+            udq::canonical(b).into_inner(),
+        );
         (a.real.coords - b.real.coords).norm() + (a.dual.coords - b.dual.coords).norm()
     }
 
@@ -138,7 +141,13 @@ pub(crate) mod tests {
             &pose([0.3, -0.9, 0.5], [-1.0, 0.1, 0.4], 0.7),
         );
         // s(t) = sin(t) + t²/3: rate and acceleration both vary.
-        let s = |t: f64| (t.sin() + t * t / 3.0, t.cos() + 2.0 * t / 3.0, -t.sin() + 2.0 / 3.0);
+        let s = |t: f64| {
+            (
+                t.sin() + t * t / 3.0,
+                t.cos() + 2.0 * t / 3.0,
+                -t.sin() + 2.0 / 3.0,
+            )
+        };
         let at = |t: f64| {
             let (p, v, a) = s(t);
             path.reference(p, v, a)

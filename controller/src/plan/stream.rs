@@ -80,7 +80,6 @@ pub struct Follower {
     time: f64,
     /// The newest setpoint, its twist and acceleration resolved, and its arrival time.
     last: Option<(Setpoint, f64)>,
-
 }
 
 /// Per-axis bound that keeps a 3-vector's magnitude within `magnitude`.
@@ -96,7 +95,8 @@ impl Follower {
         input.synchronization = Synchronization::None;
         let l = &settings.limits;
         for axis in 0..6 {
-            let pick = |b: &super::Bound| per_axis(if axis < 3 { b.rotation } else { b.translation });
+            let pick =
+                |b: &super::Bound| per_axis(if axis < 3 { b.rotation } else { b.translation });
             input.max_velocity[axis] = pick(&l.velocity);
             input.max_acceleration[axis] = pick(&l.acceleration);
             input.max_jerk[axis] = pick(&l.jerk);
@@ -160,7 +160,9 @@ impl Follower {
             });
         }
         if !s.twist.is_none_or(|m| m.is_finite()) {
-            return Err(Refusal::NotFinite { field: Field::Twist });
+            return Err(Refusal::NotFinite {
+                field: Field::Twist,
+            });
         }
         if !s.accel.is_none_or(|m| m.is_finite()) {
             return Err(Refusal::NotFinite {
@@ -172,16 +174,26 @@ impl Follower {
             let m = udq::adjoint_inv(&s.pose, &m.unwrap_or_default());
             let (lin, ang) = (m.lin.norm(), m.ang.norm());
             if lin > b.translation {
-                Some(Refusal::LimitAboveMaximum { limit: names[0], value: lin, max: b.translation })
+                Some(Refusal::LimitAboveMaximum {
+                    limit: names[0],
+                    value: lin,
+                    max: b.translation,
+                })
             } else if ang > b.rotation {
-                Some(Refusal::LimitAboveMaximum { limit: names[1], value: ang, max: b.rotation })
+                Some(Refusal::LimitAboveMaximum {
+                    limit: names[1],
+                    value: ang,
+                    max: b.rotation,
+                })
             } else {
                 None
             }
         };
         let velocity = [Limit::VelocityTranslation, Limit::VelocityRotation];
         let acceleration = [Limit::AccelerationTranslation, Limit::AccelerationRotation];
-        if let Some(r) = over(&s.twist, &l.velocity, velocity).or(over(&s.accel, &l.acceleration, acceleration)) {
+        if let Some(r) =
+            over(&s.twist, &l.velocity, velocity).or(over(&s.accel, &l.acceleration, acceleration))
+        {
             return Err(r);
         }
         let twist = s.twist.unwrap_or_else(|| match self.last {
@@ -191,7 +203,8 @@ impl Follower {
                     _ => t - at,
                 };
                 if dt > 0.0 {
-                    udq::adjoint(&prev.pose, &udq::log(&(prev.pose.conjugate() * s.pose))) * (1.0 / dt)
+                    udq::adjoint(&prev.pose, &udq::log(&(prev.pose.conjugate() * s.pose)))
+                        * (1.0 / dt)
                 } else {
                     prev.twist.unwrap_or_default()
                 }
@@ -248,7 +261,10 @@ impl Follower {
         let d = before.pose.conjugate() * r.pose;
         let w_b = r.twist - before.twist;
         let w = udq::adjoint_inv(&before.pose, &w_b);
-        let alpha = udq::adjoint_inv(&before.pose, &(r.accel - before.accel - before.twist.cross(&w_b)));
+        let alpha = udq::adjoint_inv(
+            &before.pose,
+            &(r.accel - before.accel - before.twist.cross(&w_b)),
+        );
         let c = udq::log(&d);
         let (cd, cdd) = (w - c.cross(&w) * 0.5, alpha - c.cross(&alpha) * 0.5);
         let (c, cd, cdd) = (c.to_vector(), cd.to_vector(), cdd.to_vector());
@@ -266,10 +282,19 @@ impl Follower {
         }
         let zero = || rsruckig::util::DataArrayOrVec::Stack([0.0; 6]);
         let (p, v, a) = (&mut zero(), &mut zero(), &mut zero());
-        self.trajectory
-            .at_time(dt, &mut Some(p), &mut Some(v), &mut Some(a), &mut None, &mut None);
+        self.trajectory.at_time(
+            dt,
+            &mut Some(p),
+            &mut Some(v),
+            &mut Some(a),
+            &mut None,
+            &mut None,
+        );
         let motion = |m: &rsruckig::util::DataArrayOrVec<f64, 6>| {
-            Motion::new(Vector3::new(m[0], m[1], m[2]), Vector3::new(m[3], m[4], m[5]))
+            Motion::new(
+                Vector3::new(m[0], m[1], m[2]),
+                Vector3::new(m[3], m[4], m[5]),
+            )
         };
         let (c, cd, cdd) = (motion(p), motion(v), motion(a));
         let correction = Reference {
@@ -328,7 +353,9 @@ mod tests {
         let mut f = Follower::new(stream(0.0).pose, 0.0, settings());
         let mut seed = 12345u64;
         let mut jitter = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             (seed >> 11) as f64 / (1u64 << 53) as f64 * 1e-3
         };
         let mut sent = 0usize;
@@ -416,20 +443,36 @@ mod tests {
         let mut f = Follower::new(stream(0.0).pose, 0.0, settings());
         let mut bad = Setpoint {
             pose: stream(0.0).pose,
-            twist: Some(Motion::new(Vector3::new(f64::NAN, 0.0, 0.0), Vector3::zeros())),
+            twist: Some(Motion::new(
+                Vector3::new(f64::NAN, 0.0, 0.0),
+                Vector3::zeros(),
+            )),
             accel: None,
             stamp: None,
         };
-        assert_eq!(f.update(T, Some(&bad)), Err(Refusal::NotFinite { field: Field::Twist }));
+        assert_eq!(
+            f.update(T, Some(&bad)),
+            Err(Refusal::NotFinite {
+                field: Field::Twist
+            })
+        );
         bad.twist = None;
-        bad.accel = Some(Motion::new(Vector3::zeros(), Vector3::repeat(f64::INFINITY)));
+        bad.accel = Some(Motion::new(
+            Vector3::zeros(),
+            Vector3::repeat(f64::INFINITY),
+        ));
         assert_eq!(
             f.update(2.0 * T, Some(&bad)),
-            Err(Refusal::NotFinite { field: Field::Acceleration })
+            Err(Refusal::NotFinite {
+                field: Field::Acceleration
+            })
         );
         assert_eq!(f.update(T, None).unwrap_err().code(), 13);
         assert!(f.timed_out(2.0 * T), "nothing was taken");
         let d = f.reference().pose.conjugate() * stream(0.0).pose;
-        assert!(udq::log(&d).to_vector().norm() < 1e-15, "it holds where it started");
+        assert!(
+            udq::log(&d).to_vector().norm() < 1e-15,
+            "it holds where it started"
+        );
     }
 }
