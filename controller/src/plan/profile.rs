@@ -20,6 +20,7 @@ use rsruckig::trajectory::Trajectory as RuckigTrajectory;
 
 /// Index of the first deceleration phase among a brake's two and a profile's seven.
 const DECELERATION_PHASE: usize = 2 + 4;
+const _: () = assert!(MAX_PHASES == 2 + 7, "a scaling holds a brake and a profile");
 
 /// A prepared rsruckig calculator for one path parameter (allocates once, in [`Self::new`]).
 #[derive(Debug, Clone)]
@@ -143,7 +144,6 @@ impl Profiler {
                 jerk: p.j[i],
             },
         });
-        debug_assert!(MAX_PHASES == 2 + 7);
         Scaling::from_phases(t0, brake.chain(main), decel, p.p[7])
     }
 }

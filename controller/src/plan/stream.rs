@@ -136,9 +136,13 @@ impl Follower {
     /// [`Refusal::NotFinite`] for a setpoint with a non-finite value and
     /// [`Refusal::LimitAboveMaximum`] for one whose tip-frame twist or acceleration is
     /// beyond the limits (it is ignored, the reference still steps);
-    /// [`Refusal::TimeBackwards`] when `t` is before the last update (nothing changes).
+    /// [`Refusal::NotFinite`] or [`Refusal::TimeBackwards`] when `t` is not finite or
+    /// before the last update (nothing changes).
     pub fn update(&mut self, t: f64, setpoint: Option<&Setpoint>) -> Result<Reference, Refusal> {
-        if !(t >= self.time) {
+        if !t.is_finite() {
+            return Err(Refusal::NotFinite { field: Field::Time });
+        }
+        if t < self.time {
             return Err(Refusal::TimeBackwards {
                 time: t,
                 since: self.time,
@@ -401,13 +405,22 @@ mod tests {
         let (lag, _, out) = run(true, 10.0, 4.0);
         std::println!("stream with twist and acceleration: largest lag {lag:.2} ticks");
         assert!(lag <= 2.0, "{lag}");
-        // The reference keeps to its limits: tip-frame twist magnitudes per tick.
+        // The reference keeps to its velocity limits (tip-frame twist magnitudes per tick);
+        // its acceleration is the stream's plus the correction's (the start-up jump here).
         let l = settings().limits;
+        let mut peak = [0.0f64; 2];
         for (_, r) in &out {
             let v = udq::adjoint_inv(&r.pose, &r.twist);
-            assert!(v.lin.norm() <= l.velocity.translation * (1.0 + 1e-9));
-            assert!(v.ang.norm() <= l.velocity.rotation * (1.0 + 1e-9));
+            let a = udq::adjoint_inv(&r.pose, &r.accel);
+            peak[0] = peak[0]
+                .max(v.lin.norm() / l.velocity.translation)
+                .max(v.ang.norm() / l.velocity.rotation);
+            peak[1] = peak[1]
+                .max(a.lin.norm() / l.acceleration.translation)
+                .max(a.ang.norm() / l.acceleration.rotation);
         }
+        std::println!("stream: peak velocity and acceleration over the limits {peak:?}");
+        assert!(peak[0] <= 1.0 + 1e-9 && peak[1] <= 2.0, "{peak:?}");
     }
 
     #[test]
