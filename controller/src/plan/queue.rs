@@ -691,6 +691,46 @@ pub(crate) mod tests {
     }
 
     #[test]
+    fn preempting_during_a_blend_stops_both_segments_continuously() {
+        let mut profiler = Profiler::new();
+        let mut plan = Plan::hold(start(), 0.0);
+        for g in [
+            goal([0.45, -0.6, 0.3], [0.0, 1.0, 0.3], 2.4),
+            goal([0.35, -0.4, 0.4], [1.0, 0.0, 0.2], 2.9),
+        ] {
+            plan.append(0.0, &g, true, &mut profiler).unwrap();
+        }
+        let times: Vec<SegmentTimes> = plan.segments().collect();
+        let tp = 0.5 * (times[1].start + times[0].end);
+        let old = plan;
+        let g = goal([0.6, -0.4, 0.2], [0.0, 1.0, 0.0], 2.8);
+        plan.preempt(tp, &g, &mut profiler).unwrap();
+        let (a, b) = (old.sample(tp), plan.sample(tp));
+        assert!(off(&a.pose, &b.pose).0 < 1e-12 && off(&a.pose, &b.pose).1 < 1e-12);
+        assert!((a.twist.to_vector() - b.twist.to_vector()).norm() < 1e-9);
+        assert!((a.accel.to_vector() - b.accel.to_vector()).norm() < 1e-7);
+        let stops: Vec<SegmentTimes> = plan.segments().collect();
+        assert_eq!(
+            stops.len(),
+            3,
+            "both blended segments stop, then the new goal"
+        );
+        assert!(stops[2].start >= stops[0].end.max(stops[1].end));
+        let r = ratios(&plan, (tp, plan.end_time() + 0.1), &limits());
+        std::println!("stopping a rotating blend, ratios to the limits: {r:?}");
+        assert!(r.iter().flatten().all(|x| *x <= 1.15), "{r:?}");
+        assert!(off(&plan.sample(plan.end_time()).pose, &g.pose).0 < 1e-8);
+    }
+
+    #[test]
+    fn a_plan_is_plain_data_of_bounded_size() {
+        // Inline in `Trajectory` (and so in the controller's settings).
+        let size = core::mem::size_of::<Plan>();
+        std::println!("size of a plan: {size} bytes");
+        assert!(size <= 16 * 1024, "{size}");
+    }
+
+    #[test]
     fn replace_cancel_and_a_full_queue() {
         let mut profiler = Profiler::new();
         let mut plan = Plan::hold(start(), 0.0);
