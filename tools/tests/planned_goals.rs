@@ -16,7 +16,7 @@ use model::udq::{self, Pose};
 use model::{Chain, screw::Motion};
 use nalgebra::{UnitQuaternion, Vector3};
 use plant::sim::SimulatedArm;
-use tools::closed_loop::InProcess;
+use scenario::Scenario;
 
 fn limits() -> MotionLimits {
     MotionLimits {
@@ -48,15 +48,15 @@ struct Run {
 
 impl Run {
     fn new(law: Law) -> Self {
-        let s = InProcess::load(&test_support::repo("configs/scenarios/paper.toml")).unwrap();
-        let chain = s.scenario.chain::<7>().unwrap();
-        let arm = SimulatedArm::<7>::from_scenario(&s.scenario, &s.plant).unwrap();
+        let s = Scenario::load(&test_support::repo("configs/scenarios/paper.toml")).unwrap();
+        let chain = s.chain::<7>().unwrap();
+        let arm = SimulatedArm::<7>::from_scenario(&s).unwrap();
         let start = chain.forward_kinematics(&arm.truth().q);
         let plan = Plan::hold(start, 0.0);
         let settings = Settings {
             law,
             trajectory: Trajectory::Planned(plan),
-            ..s.controller.settings(&s.scenario, &chain).unwrap()
+            ..controller::scenario::settings(&s, &chain).unwrap()
         };
         Self {
             controller: Controller::new(chain.clone(), settings),
@@ -66,7 +66,7 @@ impl Run {
             start,
             plan,
             profiler: Profiler::new(),
-            period: s.scenario.control_period(),
+            period: s.control_period(),
             t: 0.0,
             last: None,
             steps: [0.0; 3],
