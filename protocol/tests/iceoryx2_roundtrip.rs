@@ -290,7 +290,7 @@ fn another_protocol_version_cannot_open_the_service() {
     #[derive(Debug, ZeroCopySend)]
     #[type_name("rac::protocol::v0::JointState")]
     struct OldJointState {
-        words: [u64; 46],
+        words: [u64; 49],
     }
     assert_eq!(size_of::<OldJointState>(), size_of::<JointState>());
 
