@@ -7,6 +7,7 @@
 
 use crate::config::BridgeFile;
 use crate::driver::Ros2Driver;
+use crate::gains::Gains;
 use crate::link::{Counts, Latency, LinkError};
 use clap::Args;
 use model::scenario::Scenario;
@@ -88,7 +89,7 @@ impl HasExitStatus for RunError {
 /// # Errors
 /// [`RunError`], whose exit status the process exits with.
 pub fn run(args: &BridgeArgs) -> Result<(), RunError> {
-    rt::init_logging(args.process.log_format);
+    init_logging(args.process.log_format);
     let scenario = Scenario::load(&args.scenario)?;
     let mut bridge = BridgeFile::load(&args.config)?;
     if let Some(d) = args.domain_id {
@@ -105,7 +106,6 @@ pub fn run(args: &BridgeArgs) -> Result<(), RunError> {
     args.process.check_duration()?;
     let namespace = args.process.namespace()?;
     let joints = scenario.chain.dof();
-    bridge.check_joints(&args.config, joints)?;
     match joints {
         1 => run_arm::<1>(args, &scenario, &bridge, namespace),
         2 => run_arm::<2>(args, &scenario, &bridge, namespace),
@@ -135,7 +135,7 @@ fn run_arm<const N: usize>(
     let joint_names = scenario.chain.joint_names.clone();
     if args.process.check_config {
         println!(
-            "{} with {}: ok: {N} joints ({}), domain {}, joint states {} at {} Hz, efforts to {}, gravity {:?}, safe {:?}, watchdog {} × {} s, lost after {} s, start tolerance {} rad",
+            "{} with {}: ok: {N} joints ({}), domain {}, joint states {} at {} Hz, efforts to {}, gravity {:?}, safe {:?}, watchdog {} × {} s, safe state after {} s and lost after {} s of silence, start tolerance {} rad",
             args.scenario.display(),
             args.config.display(),
             joint_names.join(", "),
@@ -147,13 +147,14 @@ fn run_arm<const N: usize>(
             bridge.safe.behaviour,
             bridge.command_timeout_periods,
             bridge.control_period(),
+            bridge.state_timeout(),
             bridge.lost_timeout_s,
             bridge.start_tolerance_rad,
         );
         return Ok(());
     }
     let stop = rt::signal::stop_flag().map_err(ProcessError::Signals)?;
-    let mut driver = Ros2Driver::<N>::connect(bridge, chain, &joint_names, q0)?;
+    let mut driver = Ros2Driver::<N>::connect(bridge, chain, &joint_names, q0, Gains::of(bridge))?;
     driver.stop_when_lost(Arc::clone(&stop));
     let config = EndpointConfig {
         names,
@@ -184,6 +185,29 @@ fn run_arm<const N: usize>(
         });
     }
     Ok(())
+}
+
+/// `rt::init_logging`, with the DDS stack (RustDDS, `ros2-client`: every discovery and
+/// locator change at info) at warn unless `RUST_LOG` names it.
+fn init_logging(format: rt::LogFormat) {
+    let env = std::env::var("RUST_LOG").unwrap_or_else(|_| "info".into());
+    let mut filter = tracing_subscriber::EnvFilter::try_new(&env)
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    for quiet in ["rustdds=warn", "ros2_client=warn"] {
+        if !env.contains(quiet.split('=').next().unwrap_or(quiet))
+            && let Ok(d) = quiet.parse()
+        {
+            filter = filter.add_directive(d);
+        }
+    }
+    let builder = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
+        .with_writer(std::io::stderr);
+    match format {
+        rt::LogFormat::Human => builder.init(),
+        rt::LogFormat::Json => builder.json().init(),
+    }
 }
 
 fn log_report(r: &RunReport, l: &Latency, c: &Counts) {

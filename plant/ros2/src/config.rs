@@ -29,15 +29,16 @@ pub enum Gravity {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum SafeKind {
-    /// τ = G(q) − D·q̇: gravity compensated, each joint damped to rest ([`Safe::damping`]).
+    /// τ = G(q) − D(q)·q̇ with D(q) = (a/T)·H(q): gravity compensated, every direction of
+    /// motion damped to rest alike ([`Safe::decay_per_period`], [`crate::gains`]).
     /// Reported as `SAFE_DAMP`.
     Damp,
     /// Zero effort on the topic: the robot's own gravity compensation holds the arm up.
     /// Only with [`Gravity::Robot`] (with the controller's gravity the arm would fall).
     /// Reported as `SAFE_DAMP` with D = 0.
     Zero,
-    /// τ = K_p·(q_entry − q) − K_d·q̇ + G(q): hold the pose of entry ([`Hold`]'s gains).
-    /// Reported as `SAFE_HOLD`.
+    /// τ = G(q) + H(q)·(ω²·(q_entry − q) − 2ζω·q̇): hold the pose of entry ([`Hold`]'s
+    /// gains). Reported as `SAFE_HOLD`.
     Hold,
 }
 
@@ -47,21 +48,21 @@ pub enum SafeKind {
 pub struct Safe {
     /// Which behaviour.
     pub behaviour: SafeKind,
-    /// D per joint in chain order [N·m·s/rad or N·s/m] for `damp`; default the plant's
-    /// critical damping of each joint at q₀ (`plant::safe`, K_d of the hold gains).
-    #[serde(default)]
-    pub damping: Option<Vec<f64>>,
+    /// `damp`: the fraction a of each mode's velocity removed per joint-state period,
+    /// D(q) = (a/T)·H(q) [N·m·s/rad].
+    #[serde(default = "default_decay")]
+    pub decay_per_period: f64,
 }
 
-/// `[hold]`: the gains of the hold (a controller's `Hold` at the end of a run, and the
-/// `hold` safe behaviour), as `rac-plant`'s (`plant::safe::SafeGains::scaled`).
+/// `[hold]`: the hold (a controller's `Hold` at the end of a run, and the `hold` safe
+/// behaviour), τ = G + H(q)·(ω²·(q_entry − q) − 2ζω·q̇) ([`crate::gains`]).
 #[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Hold {
-    /// K_p = stiffness × the joint's effort limit [1/rad].
-    #[serde(default = "default_stiffness")]
-    pub stiffness: f64,
-    /// K_d = 2 ζ √(K_p H_ii(q₀)): ζ.
+    /// ω·T, T the joint-state period.
+    #[serde(default = "default_omega")]
+    pub omega_per_period: f64,
+    /// ζ.
     #[serde(default = "default_damping_ratio")]
     pub damping_ratio: f64,
 }
@@ -80,7 +81,7 @@ impl Safe {
 impl Default for Hold {
     fn default() -> Self {
         Self {
-            stiffness: default_stiffness(),
+            omega_per_period: default_omega(),
             damping_ratio: default_damping_ratio(),
         }
     }
@@ -125,8 +126,14 @@ pub struct BridgeFile {
     /// topic's subscriber [s].
     #[serde(default = "default_robot_timeout")]
     pub robot_timeout_s: f64,
+    /// Joint states silent this long: a fault, the safe state (with the stateless
+    /// effort) [s]; default ten sensor periods, the shared robot-clocked loop's rule, and
+    /// never less. A DDS link over a network (or a loaded host) can pause longer than ten
+    /// periods of a fast robot without the robot being gone.
+    #[serde(default)]
+    pub state_timeout_s: Option<f64>,
     /// Joint states silent this long: the robot is lost and the bridge exits (status 4)
-    /// [s]. (Ten sensor periods of silence already put it in its safe state.)
+    /// [s].
     #[serde(default = "default_lost_timeout")]
     pub lost_timeout_s: f64,
     /// Torque mode is refused unless every joint is within this of the scenario's q₀
@@ -167,11 +174,14 @@ fn default_lost_timeout() -> f64 {
 fn default_start_tolerance() -> f64 {
     0.1
 }
-fn default_stiffness() -> f64 {
-    plant::safe::DEFAULT_STIFFNESS
+fn default_decay() -> f64 {
+    0.25
+}
+fn default_omega() -> f64 {
+    0.1
 }
 fn default_damping_ratio() -> f64 {
-    plant::safe::DEFAULT_DAMPING_RATIO
+    1.0
 }
 
 /// The largest ROS 2 domain id (RTPS's port arithmetic: 7400 + 250 × domain stays below
@@ -193,16 +203,15 @@ pub const ROBOT_TIMEOUT: Range = Range::above(0.0, 600.0, "s");
 pub const LOST_TIMEOUT: Range = Range::above(0.0, 60.0, "s");
 /// `start_tolerance_rad` [rad]; 0 switches the check off.
 pub const START_TOLERANCE: Range = Range::closed(0.0, core::f64::consts::PI, "rad");
-/// One joint's `safe.damping` [N·m·s/rad or N·s/m].
-pub const DAMPING: Range = Range::closed(0.0, 10_000.0, "N·m·s/rad");
-/// `hold.stiffness` [1/rad].
-pub const STIFFNESS: Range = Range::above(0.0, 100.0, "1/rad");
+/// `safe.decay_per_period`: beyond 0.5 the damp is not stable with two periods of delay.
+pub const DECAY_PER_PERIOD: Range = Range::above(0.0, 0.5, "");
+/// `hold.omega_per_period`: beyond 0.2 the hold is not stable with three periods of delay.
+pub const OMEGA_PER_PERIOD: Range = Range::above(0.0, 0.2, "");
 /// `hold.damping_ratio`.
-pub const DAMPING_RATIO: Range = Range::closed(0.0, 10.0, "");
+pub const DAMPING_RATIO: Range = Range::closed(0.1, 1.0, "");
 
 impl BridgeFile {
-    /// Reads and checks `file` (everything that does not depend on the scenario's chain;
-    /// [`check_joints`](Self::check_joints) does the rest).
+    /// Reads and checks `file`.
     ///
     /// # Errors
     /// [`Invalid`] naming the file and key.
@@ -253,10 +262,18 @@ impl BridgeFile {
         }
         key("robot_timeout_s").check(c.robot_timeout_s, ROBOT_TIMEOUT)?;
         key("lost_timeout_s").check(c.lost_timeout_s, LOST_TIMEOUT)?;
-        let no_sample_s = 10.0 / c.sensor_rate_hz;
-        if c.lost_timeout_s <= no_sample_s {
+        let ten_periods = 10.0 / c.sensor_rate_hz;
+        if let Some(t) = c.state_timeout_s
+            && !(t.is_finite() && t >= ten_periods && t <= 1.0)
+        {
+            return Err(key("state_timeout_s").invalid(format!(
+                "expected at least ten sensor periods ({ten_periods} s) and at most 1 s, got {t}"
+            )));
+        }
+        if c.lost_timeout_s <= c.state_timeout() {
             return Err(key("lost_timeout_s").invalid(format!(
-                "expected more than ten sensor periods ({no_sample_s} s: the safe state comes first), got {}",
+                "expected more than the state timeout ({} s: the safe state comes first), got {}",
+                c.state_timeout(),
                 c.lost_timeout_s
             )));
         }
@@ -266,40 +283,23 @@ impl BridgeFile {
                 "zero effort drops an arm whose gravity the controller compensates (gravity = \"controller\"): expected \"damp\" or \"hold\", or gravity = \"robot\" for a robot that compensates its own",
             ));
         }
-        if let Some(d) = &c.safe.damping {
-            if c.safe.behaviour != SafeKind::Damp {
-                return Err(key("safe.damping")
-                    .invalid("only for behaviour = \"damp\" (the hold has [hold]'s gains)"));
-            }
-            for (j, v) in d.iter().enumerate() {
-                key(&format!("safe.damping[{j}]")).check(*v, DAMPING)?;
-            }
-        }
-        key("hold.stiffness").check(c.hold.stiffness, STIFFNESS)?;
+        key("safe.decay_per_period").check(c.safe.decay_per_period, DECAY_PER_PERIOD)?;
+        key("hold.omega_per_period").check(c.hold.omega_per_period, OMEGA_PER_PERIOD)?;
         key("hold.damping_ratio").check(c.hold.damping_ratio, DAMPING_RATIO)?;
         Ok(c)
-    }
-
-    /// The checks that need the chain: one `safe.damping` value per joint.
-    ///
-    /// # Errors
-    /// [`Invalid`] naming `safe.damping`.
-    pub fn check_joints(&self, file: &Path, joints: usize) -> Result<(), Invalid> {
-        match &self.safe.damping {
-            Some(d) if d.len() != joints => Err(Origin::key(file, "safe.damping").invalid(
-                format!(
-                    "expected one value per joint of the scenario's chain ({joints}), got {}",
-                    d.len()
-                ),
-            )),
-            _ => Ok(()),
-        }
     }
 
     /// The controller's period [s]: `control_period_s`, or the sensor period.
     #[must_use]
     pub fn control_period(&self) -> f64 {
         self.control_period_s.unwrap_or(1.0 / self.sensor_rate_hz)
+    }
+
+    /// Joint-state silence before the safe state [s]: `state_timeout_s`, or ten sensor
+    /// periods.
+    #[must_use]
+    pub fn state_timeout(&self) -> f64 {
+        self.state_timeout_s.unwrap_or(10.0 / self.sensor_rate_hz)
     }
 
     /// The watchdog [s].
@@ -324,7 +324,8 @@ pub fn topic_name(topic: &str) -> Result<Name, String> {
 mod tests {
     use super::*;
 
-    const MINIMAL: &str = "sensor_rate_hz = 500.0\ngravity = \"controller\"\n[safe]\nbehaviour = \"damp\"\n";
+    const MINIMAL: &str =
+        "sensor_rate_hz = 500.0\ngravity = \"controller\"\n[safe]\nbehaviour = \"damp\"\n";
 
     /// MINIMAL with `extra` at the top level (before `[safe]`).
     fn with(extra: &str) -> String {
@@ -367,7 +368,10 @@ mod tests {
     fn bad_values_are_refused_naming_their_key() {
         for (extra, field) in [
             ("domain_id = 233", "domain_id"),
-            ("joint_states_topic = \"joint_states\"", "joint_states_topic"),
+            (
+                "joint_states_topic = \"joint_states\"",
+                "joint_states_topic",
+            ),
             ("command_topic = \"/a b\"", "command_topic"),
             ("command_topic = \"/joint_states\"", "command_topic"),
             ("node_name = \"9lives\"", "node_name"),
@@ -376,9 +380,15 @@ mod tests {
             ("command_timeout_periods = 400", "command_timeout_periods"),
             ("control_period_s = -1.0", "control_period_s"),
             ("lost_timeout_s = 0.01", "lost_timeout_s"),
+            ("state_timeout_s = 0.01", "state_timeout_s"),
+            (
+                "state_timeout_s = 0.5\nlost_timeout_s = 0.4",
+                "lost_timeout_s",
+            ),
             ("robot_timeout_s = inf", "robot_timeout_s"),
             ("start_tolerance_rad = 4.0", "start_tolerance_rad"),
-            ("[hold]\nstiffness = 0.0", "hold.stiffness"),
+            ("[hold]\nomega_per_period = 0.3", "hold.omega_per_period"),
+            ("[hold]\ndamping_ratio = 2.0", "hold.damping_ratio"),
         ] {
             assert_eq!(key_of(&with(extra)), field, "{extra}");
         }
@@ -388,18 +398,10 @@ mod tests {
         assert!(load(&zero).unwrap_err().reason.contains("drops an arm"));
         let robot = zero.replace("\"controller\"", "\"robot\"");
         assert_eq!(load(&robot).unwrap().safe.behaviour, SafeKind::Zero);
-        let d = format!("{MINIMAL}damping = [1.0, -2.0]\n");
-        assert_eq!(key_of(&d), "safe.damping[1]");
-        let unknown = format!("{MINIMAL}dampng = [1.0]\n");
-        assert!(load(&unknown).unwrap_err().reason.contains("dampng"));
+        let d = format!("{MINIMAL}decay_per_period = 0.6\n");
+        assert_eq!(key_of(&d), "safe.decay_per_period");
+        let unknown = format!("{MINIMAL}damping = [1.0]\n");
+        assert!(load(&unknown).unwrap_err().reason.contains("damping"));
         assert!(load("gravity = \"controller\"\n").is_err(), "required keys");
-    }
-
-    #[test]
-    fn damping_must_have_one_value_per_joint() {
-        let c = load(&format!("{MINIMAL}damping = [1.0, 2.0]\n")).unwrap();
-        assert!(c.check_joints(Path::new("f.toml"), 2).is_ok());
-        let e = c.check_joints(Path::new("f.toml"), 7).unwrap_err();
-        assert!(e.reason.contains("(7), got 2"), "{e}");
     }
 }

@@ -26,10 +26,12 @@
 //!   sample (the robot silent) the bridge sends the effort that needs no state: zero with
 //!   [`Gravity::Robot`], G(q) at the last pose with [`Gravity::Controller`] (never a
 //!   damping term on a stale velocity).
-//! - **Robot lost**: joint states silent for ten sensor periods is a fault (the protocol
-//!   side's [`DriverFault::NoSample`]: the safe state, published to the controller);
-//!   silent for `lost_timeout_s`, the driver sets the stop flag and the bridge exits
-//!   (status 4, `PeerLost`).
+//! - **Robot lost**: joint states silent for `state_timeout_s` (default ten sensor
+//!   periods, the shared loop's rule) is a fault (the protocol side's
+//!   [`DriverFault::NoSample`]: the safe state, published to the controller); silent for
+//!   `lost_timeout_s`, the driver sets the stop flag and the bridge exits (status 4,
+//!   `PeerLost`). [`Driver::wait_sample`] therefore waits up to the larger of the loop's
+//!   timeout and `state_timeout_s`.
 //! - **At exit** (drop) the last effort sent is the stateless one above, so the
 //!   forward_command_controller, which holds it, does not keep a controller torque.
 //!
@@ -38,12 +40,14 @@
 //! on the two threads.
 
 use crate::config::{BridgeFile, Gravity, SafeKind};
+use crate::gains::{Gains, finite};
 use crate::link::{Command, Link, LinkError, Sample, code};
 use core::time::Duration;
 use model::{ArmState, Chain};
+use nalgebra::SMatrix;
 use nalgebra::SVector;
 use plant::driver::{Clocking, Driver, DriverFault, DriverInfo, DriverKind, Reading, SafeMode};
-use plant::safe::{EffortLimits, SafeGains};
+use plant::safe::EffortLimits;
 use rt::monotonic_ns;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -63,10 +67,7 @@ enum Behaviour<const N: usize> {
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct SafeParams<const N: usize> {
     kind: SafeKind,
-    /// D of `damp` [N·m·s/rad or N·s/m].
-    damping: SVector<f64, N>,
-    /// The hold's gains.
-    hold: SafeGains<N>,
+    gains: Gains,
     effort: EffortLimits<N>,
 }
 
@@ -84,6 +85,8 @@ pub struct Ros2Driver<const N: usize> {
     read_ns: u64,
     /// G_model(q) at `last` [N·m or N].
     g: SVector<f64, N>,
+    /// H_model(q) at `last` (in the safe modes) [kg·m² or kg].
+    h: SMatrix<f64, N, N>,
     /// The controller's last τ.
     tau: SVector<f64, N>,
     /// The total safe effort last computed (for [`Driver::applied_torque`]).
@@ -94,7 +97,11 @@ pub struct Ros2Driver<const N: usize> {
     stale: bool,
     q0: SVector<f64, N>,
     start_tolerance: f64,
+    /// Silence before the safe state, and before the robot is lost [ns].
+    state_timeout_ns: u64,
     lost_after_ns: u64,
+    /// When the newest sample (good or faulty) came [ns].
+    heard_ns: u64,
     lost: bool,
     stop_on_loss: Option<Arc<AtomicBool>>,
     refusals: u64,
@@ -105,8 +112,8 @@ impl<const N: usize> Ros2Driver<N> {
     /// `joint_names` at the configured rate, a subscriber on the command topic: see
     /// [`Link::start`]) and starts in the configured safe behaviour.
     ///
-    /// `chain` is the controller's model (limits, G(q), the hold's gains at `q0`);
-    /// `q0` the scenario's start configuration.
+    /// `chain` is the controller's model (limits, G(q)); `q0` the scenario's start
+    /// configuration; `gains` those of the safe behaviours ([`Gains::of`]).
     ///
     /// # Errors
     /// [`LinkError`]: ROS 2 could not be joined, no robot, missing joints, another rate,
@@ -116,16 +123,11 @@ impl<const N: usize> Ros2Driver<N> {
         chain: Chain<N>,
         joint_names: &[String],
         q0: SVector<f64, N>,
+        gains: Gains,
     ) -> Result<Self, LinkError> {
         let link = Link::start(cfg, joint_names)?;
         let limits = chain.limits();
         let effort = EffortLimits::from_limits(&limits);
-        let hold = SafeGains::scaled(&chain, &q0, cfg.hold.stiffness, cfg.hold.damping_ratio);
-        let damping = match (cfg.safe.behaviour, &cfg.safe.damping) {
-            (SafeKind::Zero, _) => SVector::zeros(),
-            (_, Some(d)) => SVector::from_iterator(d.iter().copied()),
-            (_, None) => hold.kd,
-        };
         let info = DriverInfo {
             kind: DriverKind::HardwareBridge,
             clocking: Clocking::Robot {
@@ -145,26 +147,28 @@ impl<const N: usize> Ros2Driver<N> {
             gravity: cfg.gravity,
             safe: SafeParams {
                 kind: cfg.safe.behaviour,
-                damping,
-                hold,
+                gains,
                 effort,
             },
             behaviour: Behaviour::Damp,
             last,
             read_ns: 0,
             g: SVector::zeros(),
+            h: SMatrix::zeros(),
             tau: SVector::zeros(),
             safe_tau: SVector::zeros(),
             safe_seq: 0,
             stale: false,
             q0,
             start_tolerance: cfg.start_tolerance_rad,
+            state_timeout_ns: (cfg.state_timeout() * 1e9) as u64,
             lost_after_ns: (cfg.lost_timeout_s * 1e9) as u64,
+            heard_ns: last.rx_ns,
             lost: false,
             stop_on_loss: None,
             refusals: 0,
         };
-        driver.g = driver.gravity_at(&driver.last);
+        driver.model_at(&last);
         driver.enter(cfg.safe.mode());
         Ok(driver)
     }
@@ -186,12 +190,14 @@ impl<const N: usize> Ros2Driver<N> {
         &self.link
     }
 
-    /// G_model(q) at `s` [N·m or N].
-    fn gravity_at(&self, s: &Sample<N>) -> SVector<f64, N> {
-        let q = SVector::from(s.q);
-        self.chain
-            .dynamics(&self.chain.kinematics(&q))
-            .gravity_torques()
+    /// G_model(q) at `s`, and H_model(q) outside torque mode (the safe behaviours').
+    fn model_at(&mut self, s: &Sample<N>) {
+        let kin = self.chain.kinematics(&SVector::from(s.q));
+        let dynamics = self.chain.dynamics(&kin);
+        self.g = dynamics.gravity_torques();
+        if self.behaviour != Behaviour::Torque {
+            self.h = dynamics.mass_matrix();
+        }
     }
 
     /// The robot's own part of the joint's effort, which is not sent: G_model(q) with
@@ -211,7 +217,8 @@ impl<const N: usize> Ros2Driver<N> {
         } else {
             out
         };
-        self.link.post(kind, out.into(), self.last.rx_ns, self.read_ns);
+        self.link
+            .post(kind, out.into(), self.last.rx_ns, self.read_ns);
     }
 
     /// The safe behaviour's total effort from the newest sample, sent once per sample;
@@ -231,11 +238,11 @@ impl<const N: usize> Ros2Driver<N> {
         }
         self.safe_seq = self.last.seq;
         let (q, qd) = (SVector::from(self.last.q), SVector::from(self.last.qd));
-        let g = finite(&self.g);
+        let gains = &self.safe.gains;
         self.safe_tau = match self.behaviour {
             Behaviour::Torque => return,
-            Behaviour::Hold { target } => self.safe.hold.pd(&target, &q, &qd) + g,
-            Behaviour::Damp => g - finite(&self.safe.damping.component_mul(&qd)),
+            Behaviour::Hold { target } => gains.hold(&target, &q, &qd, &self.g, &self.h),
+            Behaviour::Damp => gains.damp(&qd, &self.g, &self.h),
         };
         let tau = self.safe_tau;
         let kind = if self.safe.kind == SafeKind::Zero && self.behaviour == Behaviour::Damp {
@@ -247,6 +254,11 @@ impl<const N: usize> Ros2Driver<N> {
     }
 
     fn enter(&mut self, mode: SafeMode) {
+        if self.behaviour == Behaviour::Torque {
+            let last = self.last;
+            self.behaviour = Behaviour::Damp;
+            self.model_at(&last);
+        }
         self.behaviour = match mode {
             SafeMode::Hold => Behaviour::Hold {
                 target: SVector::from(self.last.q),
@@ -263,11 +275,6 @@ impl<const N: usize> Ros2Driver<N> {
         self.refusals += 1;
         self.refusals % 1000 == 1
     }
-}
-
-/// Each entry of `v`, 0 where it is not finite.
-fn finite<const N: usize>(v: &SVector<f64, N>) -> SVector<f64, N> {
-    v.map(|x| if x.is_finite() { x } else { 0.0 })
 }
 
 impl<const N: usize> Drop for Ros2Driver<N> {
@@ -294,7 +301,7 @@ impl<const N: usize> Driver<N> for Ros2Driver<N> {
         {
             self.last = s;
             self.stale = false;
-            self.g = self.gravity_at(&s);
+            self.model_at(&s);
         }
         self.read_ns = monotonic_ns();
         if self.behaviour != Behaviour::Torque {
@@ -358,21 +365,27 @@ impl<const N: usize> Driver<N> for Ros2Driver<N> {
         })
     }
 
+    /// Waits up to the larger of `timeout` (the loop's ten sensor periods) and the
+    /// configured `state_timeout_s` (module docs).
     fn wait_sample(&mut self, timeout: Duration) -> Result<bool, DriverFault> {
-        let deadline = monotonic_ns().saturating_add(timeout.as_nanos() as u64);
+        let wait = (timeout.as_nanos() as u64).max(self.state_timeout_ns);
+        let deadline = monotonic_ns().saturating_add(wait);
         loop {
             if let Some(s) = self.link.newest()
                 && s.seq > self.last.seq
             {
+                self.heard_ns = s.rx_ns;
                 if s.fault != 0 {
-                    // Reported once; the pose stays the last good one.
+                    // Reported once; the pose stays the last good one, too old for a
+                    // damping term.
                     self.last.seq = s.seq;
+                    self.stale = true;
                     return Err(DriverFault::Hardware { code: s.fault });
                 }
                 return Ok(true);
             }
             let now = monotonic_ns();
-            if now.saturating_sub(self.last.rx_ns) >= self.lost_after_ns {
+            if now.saturating_sub(self.heard_ns) >= self.lost_after_ns {
                 self.stale = true;
                 if !self.lost {
                     self.lost = true;

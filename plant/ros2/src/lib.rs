@@ -7,6 +7,7 @@
 //! - [`msg`]: the ROS 2 message types (serde, XCDR1), for any crate that talks ROS 2;
 //! - [`qos`]: the QoS of each topic and why;
 //! - [`config`]: the bridge's settings file;
+//! - [`gains`]: the safe behaviours' gains, stable at the joint-state rate;
 //! - [`link`]: the ROS 2 node, its receiver and writer threads, the joint-name mapping;
 //! - [`driver`]: [`Ros2Driver`], the [`plant::driver::Driver`] over them;
 //! - [`bridge`]: `rac-ros2-bridge`, from its flags to its exit status.
@@ -15,6 +16,7 @@
 pub mod bridge;
 pub mod config;
 pub mod driver;
+pub mod gains;
 pub mod link;
 pub mod msg;
 pub mod qos;

@@ -342,12 +342,11 @@ impl<const N: usize> Link<N> {
     pub fn start(cfg: &BridgeFile, joint_names: &[String]) -> Result<Self, LinkError> {
         let context = Context::with_options(ContextOptions::new().domain_id(cfg.domain_id))
             .map_err(ros("join the DDS domain"))?;
-        let name = NodeName::new(&cfg.node_namespace, &cfg.node_name).map_err(|e| {
-            LinkError::Ros {
+        let name =
+            NodeName::new(&cfg.node_namespace, &cfg.node_name).map_err(|e| LinkError::Ros {
                 what: "name the node",
                 reason: e.to_string(),
-            }
-        })?;
+            })?;
         let mut node = context
             .new_node(
                 name,
@@ -359,7 +358,12 @@ impl<const N: usize> Link<N> {
                 what: "create the node",
                 reason: format!("{e:?}"),
             })?;
-        let topic = |t: &str| topic_name(t).map_err(|reason| LinkError::Ros { what: "topic", reason });
+        let topic = |t: &str| {
+            topic_name(t).map_err(|reason| LinkError::Ros {
+                what: "topic",
+                reason,
+            })
+        };
         let states_topic = node
             .create_topic(
                 &topic(&cfg.joint_states_topic)?,
@@ -433,10 +437,18 @@ impl<const N: usize> Link<N> {
             _context: context,
         };
         let timeout = Duration::from_secs_f64(cfg.robot_timeout_s);
-        link.wait_for_robot(cfg, timeout)?;
-        link.wait_heard(&publisher, &cfg.command_topic, timeout)?;
+        let ready = link
+            .wait_for_robot(cfg, timeout)
+            .and_then(|()| link.wait_heard(&publisher, &cfg.command_topic, timeout));
+        if let Err(e) = ready {
+            // The publisher goes before the node (RustDDS logs an error otherwise).
+            drop(publisher);
+            return Err(e);
+        }
         let tx = Arc::clone(&shared);
-        let writer = spawn("ros2-writer", move || writer_loop(command_out, &publisher, &tx))?;
+        let writer = spawn("ros2-writer", move || {
+            writer_loop(command_out, &publisher, &tx)
+        })?;
         link.writer_thread = writer.thread().clone();
         link.threads.push(writer);
         tracing::info!(
@@ -493,7 +505,10 @@ impl<const N: usize> Link<N> {
                 .load(Ordering::Acquire)
                 .saturating_sub(s.first_good_ns.load(Ordering::Acquire));
             if span >= window_ns || monotonic_ns() >= rate_deadline {
-                break ((good.saturating_sub(1)) as f64 * 1e9 / span.max(1) as f64, good);
+                break (
+                    (good.saturating_sub(1)) as f64 * 1e9 / span.max(1) as f64,
+                    good,
+                );
             }
             std::thread::sleep(Duration::from_millis(5));
         };
@@ -596,8 +611,7 @@ impl<const N: usize> Link<N> {
     /// Waits up to `timeout` until the writer has published everything posted.
     pub fn flush(&self, timeout: Duration) {
         let deadline = monotonic_ns() + timeout.as_nanos() as u64;
-        while self.shared.sent_seq.load(Ordering::Acquire) < self.seq && monotonic_ns() < deadline
-        {
+        while self.shared.sent_seq.load(Ordering::Acquire) < self.seq && monotonic_ns() < deadline {
             std::thread::sleep(Duration::from_millis(1));
         }
     }
@@ -644,7 +658,10 @@ impl<const N: usize> Drop for Link<N> {
     }
 }
 
-fn spawn(name: &'static str, f: impl FnOnce() + Send + 'static) -> Result<JoinHandle<()>, LinkError> {
+fn spawn(
+    name: &'static str,
+    f: impl FnOnce() + Send + 'static,
+) -> Result<JoinHandle<()>, LinkError> {
     std::thread::Builder::new()
         .name(name.into())
         .spawn(f)
@@ -673,7 +690,10 @@ fn receiver_loop<const N: usize>(
     let mut seq = 0u64;
     let mut warned = false;
     while !shared.stop.load(Ordering::Acquire) {
-        if poll.poll(&mut events, Some(Duration::from_millis(100))).is_err() {
+        if poll
+            .poll(&mut events, Some(Duration::from_millis(100)))
+            .is_err()
+        {
             continue;
         }
         // Edge-triggered: take everything that came; hand over each message's sample
@@ -827,7 +847,9 @@ mod tests {
     fn another_publishers_joints_are_not_ours_and_partial_ones_are_faults() {
         let mut m = Mapper::<2>::new(&names(&["a", "b"]));
         assert_eq!(m.map(&msg(&["x"], &[0.0], &[0.0]), 1, 1), None);
-        let s = m.map(&msg(&["x", "b"], &[0.0; 2], &[0.0; 2]), 1, 1).unwrap();
+        let s = m
+            .map(&msg(&["x", "b"], &[0.0; 2], &[0.0; 2]), 1, 1)
+            .unwrap();
         assert_eq!(s.fault, code::MISSING_JOINTS);
         assert_eq!(m.missing(), names(&["a"]));
         let s = m.map(&msg(&["a", "b"], &[0.0; 2], &[]), 2, 2).unwrap();

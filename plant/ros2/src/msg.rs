@@ -172,10 +172,7 @@ mod tests {
     fn joint_state_encodes_as_xcdr1_little_endian() {
         let msg = JointState {
             header: Header {
-                stamp: Time {
-                    sec: 2,
-                    nanosec: 5,
-                },
+                stamp: Time { sec: 2, nanosec: 5 },
                 frame_id: String::new(),
             },
             name: vec!["a".into()],
@@ -217,14 +214,15 @@ mod tests {
     #[test]
     fn time_converts_to_and_from_ns() {
         let t = Time::from_ns(3_000_000_007);
-        assert_eq!(
-            t,
-            Time {
-                sec: 3,
-                nanosec: 7
-            }
-        );
+        assert_eq!(t, Time { sec: 3, nanosec: 7 });
         assert_eq!(t.as_ns(), 3_000_000_007);
-        assert_eq!(Time { sec: -1, nanosec: 9 }.as_ns(), 9);
+        assert_eq!(
+            Time {
+                sec: -1,
+                nanosec: 9
+            }
+            .as_ns(),
+            9
+        );
     }
 }
