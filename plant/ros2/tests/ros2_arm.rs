@@ -23,6 +23,9 @@ use test_support::{Proc, bin, number, on_ci, repo, scratch, summary};
 
 static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
 
+#[global_allocator]
+static GLOBAL: test_support::alloc::Counting = test_support::alloc::Counting;
+
 fn serial() -> MutexGuard<'static, ()> {
     ONE_AT_A_TIME.lock().unwrap_or_else(PoisonError::into_inner)
 }
@@ -88,6 +91,20 @@ impl Netns {
             run(&args);
         }
         Some(ns)
+    }
+
+    /// Moves the calling thread into the namespace (threads it starts afterwards inherit
+    /// it): for the driver in this process.
+    fn enter_this_thread(&self) {
+        let file = std::fs::File::open(format!("/var/run/netns/{}", self.name)).expect("netns");
+        // SAFETY: setns(2) on an open namespace file; it affects this thread only.
+        let r = unsafe {
+            libc::setns(
+                std::os::fd::AsRawFd::as_raw_fd(&file),
+                libc::CLONE_NEWNET,
+            )
+        };
+        assert_eq!(r, 0, "setns: {}", std::io::Error::last_os_error());
     }
 
     /// `program args` inside the namespace.
@@ -536,4 +553,68 @@ impl TerminateSummary for Proc {
         assert_eq!(self.terminate().code(), Some(0), "{}", self.log());
         summary(&self.stdout(), "the fake arm")
     }
+}
+
+/// The driver in this process, as the protocol side calls it, against the fake arm:
+/// commanding τ = G_model(q) (the controller's gravity term alone) makes the arm float, so
+/// gravity is compensated once; and `wait_sample`, `read`, `write`, `enter_safe_mode`,
+/// `leave_safe_mode` allocate nothing (counted on this thread; decoding and publishing
+/// run on the driver's own threads).
+#[test]
+fn the_drivers_loop_side_does_not_allocate_and_gravity_is_compensated_once() {
+    use plant::driver::{Driver, SafeMode};
+    let _one = serial();
+    let Some(rig) = Rig::start("driver") else {
+        return;
+    };
+    let settings = settings(&rig.dir, "driver", "controller", "behaviour = \"damp\"", "");
+    let mut fake = rig.fake(&[]);
+    rig.ns.enter_this_thread();
+    let scenario = model::scenario::Scenario::load(&repo("configs/scenarios/paper.toml"))
+        .expect("the paper scenario");
+    let chain = scenario.chain::<7>().expect("its chain");
+    let q0 = scenario.initial_state::<7>().q;
+    let cfg = ros2_bridge::config::BridgeFile::load(&settings).expect("the settings");
+    let mut d = ros2_bridge::Ros2Driver::<7>::connect(
+        &cfg,
+        chain.clone(),
+        &scenario.chain.joint_names,
+        q0,
+        ros2_bridge::gains::Gains::of(&cfg),
+    )
+    .expect("the driver");
+    let second = Duration::from_secs(1);
+    d.enter_safe_mode(SafeMode::Damp).unwrap();
+    assert!(d.wait_sample(second).unwrap());
+    let _ = d.read();
+    let (q, allocations) = test_support::alloc::count(|| {
+        let mut q = q0;
+        for k in 0..300 {
+            assert!(d.wait_sample(second).unwrap(), "sample {k}");
+            q = d.read().measured.q;
+            if k == 0 {
+                d.leave_safe_mode().unwrap();
+            }
+            let g = chain.dynamics(&chain.kinematics(&q)).gravity_torques();
+            d.write(&g).unwrap();
+        }
+        d.enter_safe_mode(SafeMode::Hold).unwrap();
+        for _ in 0..50 {
+            assert!(d.wait_sample(second).unwrap());
+            let _ = d.read();
+        }
+        q
+    });
+    let drift = (q - q0).amax();
+    let l = d.link().latency();
+    println!("driver: drift {drift:.2e} rad after 300 states of τ = G(q), {allocations} allocations, {l:?}");
+    assert_eq!(allocations, 0, "the loop side allocated");
+    assert!(drift < 0.02, "the arm drifted {drift} rad under τ = G(q)");
+    // Newest wins: a torque can be overtaken by the next before the writer sends it.
+    assert!((200..=300).contains(&l.ros_in_to_ros_out.count), "{l:?}");
+    drop(d);
+    let f = fake.stdout_after_terminate();
+    println!("driver: fake arm {f}");
+    // The arm was released (its brakes let go at the first effort) and took them all.
+    assert!(number(&f, &["efforts"]) >= 250.0, "{f}");
 }
