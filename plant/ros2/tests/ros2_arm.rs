@@ -98,12 +98,7 @@ impl Netns {
     fn enter_this_thread(&self) {
         let file = std::fs::File::open(format!("/var/run/netns/{}", self.name)).expect("netns");
         // SAFETY: setns(2) on an open namespace file; it affects this thread only.
-        let r = unsafe {
-            libc::setns(
-                std::os::fd::AsRawFd::as_raw_fd(&file),
-                libc::CLONE_NEWNET,
-            )
-        };
+        let r = unsafe { libc::setns(std::os::fd::AsRawFd::as_raw_fd(&file), libc::CLONE_NEWNET) };
         assert_eq!(r, 0, "setns: {}", std::io::Error::last_os_error());
     }
 
@@ -607,7 +602,9 @@ fn the_drivers_loop_side_does_not_allocate_and_gravity_is_compensated_once() {
     });
     let drift = (q - q0).amax();
     let l = d.link().latency();
-    println!("driver: drift {drift:.2e} rad after 300 states of τ = G(q), {allocations} allocations, {l:?}");
+    println!(
+        "driver: drift {drift:.2e} rad after 300 states of τ = G(q), {allocations} allocations, {l:?}"
+    );
     assert_eq!(allocations, 0, "the loop side allocated");
     assert!(drift < 0.02, "the arm drifted {drift} rad under τ = G(q)");
     // Newest wins: a torque can be overtaken by the next before the writer sends it.
