@@ -520,7 +520,9 @@ fn a_killed_controller_leaves_the_configured_safe_effort() {
     ctl.kill9();
     let killed_at = Instant::now();
     bridge.wait_log("COMMAND_TIMEOUT", Duration::from_secs(5));
-    std::thread::sleep(Duration::from_secs(1));
+    std::thread::sleep(Duration::from_secs(2));
+    // The bridge's last effort (at its exit) is about this long after the kill.
+    let since_kill = killed_at.elapsed().as_secs_f64();
     assert_eq!(bridge.terminate().code(), Some(0), "{}", bridge.log());
     let f = fake.stdout_after_terminate();
     println!("killed, zero: fake arm {f}");
@@ -528,9 +530,9 @@ fn a_killed_controller_leaves_the_configured_safe_effort() {
     let end = rows.last().expect("efforts").0;
     let after: Vec<_> = rows
         .iter()
-        .filter(|r| r.0 > end - killed_at.elapsed().as_secs_f64() + 0.5)
+        .filter(|r| r.0 > end - since_kill + 0.5)
         .collect();
-    assert!(after.len() > 100, "{} efforts after the kill", after.len());
+    assert!(after.len() > 100, "{} efforts from 0.5 s after the kill", after.len());
     assert!(
         after.iter().all(|r| r.3 == [0.0; 7]),
         "nonzero safe effort: {:?}",
