@@ -168,7 +168,7 @@ impl<const N: usize> Ros2Driver<N> {
             stop_on_loss: None,
             refusals: 0,
         };
-        driver.model_at(&last);
+        driver.model_at_last(true);
         driver.enter(cfg.safe.mode());
         Ok(driver)
     }
@@ -190,12 +190,13 @@ impl<const N: usize> Ros2Driver<N> {
         &self.link
     }
 
-    /// G_model(q) at `s`, and H_model(q) outside torque mode (the safe behaviours').
-    fn model_at(&mut self, s: &Sample<N>) {
-        let kin = self.chain.kinematics(&SVector::from(s.q));
+    /// G_model(q) at the newest sample, and H_model(q) if `inertia` (the safe behaviours
+    /// need it, torque mode does not).
+    fn model_at_last(&mut self, inertia: bool) {
+        let kin = self.chain.kinematics(&SVector::from(self.last.q));
         let dynamics = self.chain.dynamics(&kin);
         self.g = dynamics.gravity_torques();
-        if self.behaviour != Behaviour::Torque {
+        if inertia {
             self.h = dynamics.mass_matrix();
         }
     }
@@ -255,9 +256,7 @@ impl<const N: usize> Ros2Driver<N> {
 
     fn enter(&mut self, mode: SafeMode) {
         if self.behaviour == Behaviour::Torque {
-            let last = self.last;
-            self.behaviour = Behaviour::Damp;
-            self.model_at(&last);
+            self.model_at_last(true);
         }
         self.behaviour = match mode {
             SafeMode::Hold => Behaviour::Hold {
@@ -301,7 +300,7 @@ impl<const N: usize> Driver<N> for Ros2Driver<N> {
         {
             self.last = s;
             self.stale = false;
-            self.model_at(&s);
+            self.model_at_last(self.behaviour != Behaviour::Torque);
         }
         self.read_ns = monotonic_ns();
         if self.behaviour != Behaviour::Torque {
