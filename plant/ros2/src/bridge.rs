@@ -187,13 +187,21 @@ fn run_arm<const N: usize>(
     Ok(())
 }
 
-/// `rt::init_logging`, with the DDS stack (RustDDS, `ros2-client`: every discovery and
-/// locator change at info) at warn unless `RUST_LOG` names it.
+/// `rt::init_logging`, with the DDS stack quieter unless `RUST_LOG` names it: RustDDS logs
+/// every discovery and locator change at info and, without multicast, a warning per
+/// remote reader every second (kept: the one saying that no multicast join succeeded);
+/// `ros2-client` warns at every start that `ROS_DISTRO` is not set, which it never is
+/// without a ROS installation.
 fn init_logging(format: rt::LogFormat) {
     let env = std::env::var("RUST_LOG").unwrap_or_else(|_| "info".into());
     let mut filter = tracing_subscriber::EnvFilter::try_new(&env)
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
-    for quiet in ["rustdds=warn", "ros2_client=warn"] {
+    for quiet in [
+        "rustdds=warn",
+        "rustdds::rtps::writer=error",
+        "ros2_client=warn",
+        "ros2_client::distributions=error",
+    ] {
         if !env.contains(quiet.split('=').next().unwrap_or(quiet))
             && let Ok(d) = quiet.parse()
         {

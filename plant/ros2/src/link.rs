@@ -438,7 +438,7 @@ impl<const N: usize> Link<N> {
         };
         let timeout = Duration::from_secs_f64(cfg.robot_timeout_s);
         let ready = link
-            .wait_for_robot(cfg, timeout)
+            .wait_for_robot(cfg, joint_names, timeout)
             .and_then(|()| link.wait_heard(&publisher, &cfg.command_topic, timeout));
         if let Err(e) = ready {
             // The publisher goes before the node (RustDDS logs an error otherwise).
@@ -462,7 +462,12 @@ impl<const N: usize> Link<N> {
     }
 
     /// Waits for a good sample, refuses missing joints and another rate.
-    fn wait_for_robot(&mut self, cfg: &BridgeFile, timeout: Duration) -> Result<(), LinkError> {
+    fn wait_for_robot(
+        &mut self,
+        cfg: &BridgeFile,
+        joint_names: &[String],
+        timeout: Duration,
+    ) -> Result<(), LinkError> {
         /// Joint states without all of our joints for this long after the first: refuse.
         const GRACE_NS: u64 = 1_000_000_000;
         let topic = cfg.joint_states_topic.clone();
@@ -490,7 +495,7 @@ impl<const N: usize> Link<N> {
             let refuse_at = (first + GRACE_NS).min(deadline);
             while s.good.load(Ordering::Acquire) == 0 {
                 if monotonic_ns() >= refuse_at {
-                    return Err(self.refusal(topic));
+                    return Err(self.refusal(topic, joint_names));
                 }
                 std::thread::sleep(Duration::from_millis(2));
             }
@@ -529,8 +534,8 @@ impl<const N: usize> Link<N> {
         Ok(())
     }
 
-    /// The start-up error for joint states that never had every joint.
-    fn refusal(&self, topic: String) -> LinkError {
+    /// The start-up error for joint states that never had every joint of `joint_names`.
+    fn refusal(&self, topic: String, joint_names: &[String]) -> LinkError {
         let fault = self.shared.first_fault.load(Ordering::Acquire) as u32;
         if fault == code::BAD_MESSAGE {
             return LinkError::BadStates {
@@ -544,9 +549,15 @@ impl<const N: usize> Link<N> {
                 reason: "carry non-finite positions or velocities",
             };
         }
+        // Only messages naming none of the chain's joints: all of them are missing.
+        let missing = lock(&self.shared.missing).clone();
         LinkError::MissingJoints {
             topic,
-            missing: lock(&self.shared.missing).clone(),
+            missing: if missing.is_empty() {
+                joint_names.to_vec()
+            } else {
+                missing
+            },
             seen: lock(&self.shared.seen).iter().cloned().collect(),
         }
     }
