@@ -10,7 +10,7 @@
 //! `SystemDefaultsQoS` is `rmw_qos_profile_system_default`: every policy "system default",
 //! which each rmw turns into its DDS's own: rmw_cyclonedds_cpp into RELIABLE, KEEP_LAST 1,
 //! VOLATILE for readers and writers alike (`create_readwrite_qos` in `rmw_node.cpp`);
-//! rmw_fastrtps_cpp leaves Fast DDS's defaults (RELIABLE writers, BEST_EFFORT readers,
+//! rmw_fastrtps_cpp leaves Fast DDS's defaults (documented: RELIABLE writers, BEST_EFFORT readers,
 //! KEEP_LAST 1). The bridge's ends are chosen to match either:
 //!
 //! - [`JOINT_STATES`], the reader: BEST_EFFORT (matches a RELIABLE or BEST_EFFORT writer;
