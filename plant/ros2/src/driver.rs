@@ -41,7 +41,8 @@
 
 use crate::config::{BridgeFile, Gravity, SafeKind};
 use crate::gains::{Gains, finite};
-use crate::link::{Command, Link, LinkError, Sample, code};
+use crate::joints::{Sample, code};
+use crate::link::{Command, Link, LinkError};
 use core::time::Duration;
 use model::{ArmState, Chain};
 use nalgebra::SMatrix;

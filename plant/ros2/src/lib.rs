@@ -8,7 +8,8 @@
 //! - [`qos`]: the QoS of each topic and why;
 //! - [`config`]: the bridge's settings file;
 //! - [`gains`]: the safe behaviours' gains, stable at the joint-state rate;
-//! - [`link`]: the ROS 2 node, its receiver and writer threads, the joint-name mapping;
+//! - [`joints`]: the chain's joints picked by name out of a robot's joint states;
+//! - [`link`]: the ROS 2 node, its receiver and writer threads;
 //! - [`driver`]: [`Ros2Driver`], the [`plant::driver::Driver`] over them;
 //! - [`bridge`]: `rac-ros2-bridge`, from its flags to its exit status.
 #![warn(missing_docs)]
@@ -17,6 +18,7 @@ pub mod bridge;
 pub mod config;
 pub mod driver;
 pub mod gains;
+pub mod joints;
 pub mod link;
 pub mod msg;
 pub mod qos;
