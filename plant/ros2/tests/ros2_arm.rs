@@ -2,9 +2,10 @@
 //! (`tests/fake_arm.py`: MuJoCo physics on the scenario's URDF behind Cyclone DDS, joint
 //! states at 500 Hz, efforts as a `forward_command_controller` takes them) and the real,
 //! unchanged `rac-controller --timing plant`: the paper scenario to the end, the joint
-//! names mapped by name (shuffled, extra joints) and a missing one refused, silent joint
-//! states (fault, then exit status 4), and a killed controller (the configured safe effort:
-//! damping to rest, or zero on a robot that compensates its own gravity).
+//! names mapped by name (shuffled, extra joints) and a missing one refused, a controller
+//! slower than the robot (held efforts flagged), silent joint states (fault, then exit
+//! status 4), a killed controller (the configured safe effort: damping to rest, or zero on
+//! a robot that compensates its own gravity), and the driver's loop side allocation-free.
 //!
 //! Each test makes its own network namespace (`ip netns`, root) with only a loopback
 //! interface, multicast routed to it, so DDS discovery never leaves the machine, and runs
@@ -374,6 +375,60 @@ fn joint_names_are_mapped_by_name_and_a_missing_joint_is_refused() {
     let status = alone.wait(Duration::from_secs(30));
     assert_eq!(status.code(), Some(4), "{}", alone.log());
     assert!(alone.log().contains("no joint states on /joint_states"));
+}
+
+/// A robot faster than the controller: the controller on its own 200 Hz clock, the arm's
+/// joint states at 500 Hz. Each state is still one state; those after a period that ran on
+/// the previous effort are flagged `COMMAND_HELD` (about three in five), and the arm tracks.
+#[test]
+fn a_robot_faster_than_the_controller_gets_held_efforts_flagged() {
+    let _one = serial();
+    let Some(rig) = Rig::start("held") else {
+        return;
+    };
+    let settings = settings(
+        &rig.dir,
+        "held",
+        "controller",
+        "behaviour = \"damp\"",
+        "control_period_s = 0.005",
+    );
+    let mut fake = rig.fake(&[]);
+    let mut bridge = rig.bridge(&settings, &[]);
+    bridge.wait_log("plant started", Duration::from_secs(60));
+    let scenario = repo("configs/scenarios/paper.toml").display().to_string();
+    let args = [
+        "--scenario",
+        scenario.as_str(),
+        "--prefix",
+        &rig.prefix,
+        "--max-state-age-periods",
+        "50",
+        "--duration",
+        "4",
+        "--summary-json",
+    ];
+    let mut ctl = Proc::spawn(rig.ns.command(&bin("rac-controller"), &args), &rig.dir);
+    assert_eq!(
+        ctl.wait(Duration::from_secs(60)).code(),
+        Some(0),
+        "{}",
+        ctl.log()
+    );
+    let c = summary(&ctl.stdout(), "the controller");
+    assert_eq!(bridge.terminate().code(), Some(0), "{}", bridge.log());
+    let b = summary(&bridge.stdout(), "the bridge");
+    let _ = fake.terminate();
+    println!("held: controller {c}\nbridge {b}");
+    assert_eq!(number(&c, &["rate_hz"]), 200.0, "{c}");
+    assert!(number(&c, &["tracking", "final_pos_err_m"]) < 5e-3, "{c}");
+    assert!(
+        number(&c, &["tracking", "final_orient_err_rad"]) < 0.05,
+        "{c}"
+    );
+    let held = number(&b, &["held_states"]) / number(&b, &["states"]);
+    assert!((0.3..0.9).contains(&held), "held {held}: {b}");
+    assert!(number(&c, &["held_states"]) > 0.0, "{c}");
 }
 
 /// Joint states that stop mid-run: the bridge's safe state within the state timeout, the
