@@ -1,9 +1,12 @@
 //! `rac sweep`: tune and compare both laws fairly (`crate::sweep`): a gain grid per law,
 //! every point under the same mismatch draws, in parallel; the best gains, Table 1 there,
-//! `runs.csv`, `summary.json` and `pareto.png` under `--out`, the report on stdout.
+//! `runs.csv`, `summary.json` and `pareto.png` under `--out`, the report on stdout. With
+//! `--shard K/N` only that shard's runs, into `--out`/`shard-K-of-N.csv`; with `--merge`
+//! the shards' files, into the same three files as one run (`crate::sweep::shard`).
 
 use crate::sweep::config::SweepConfig;
-use crate::sweep::runner::Sweep;
+use crate::sweep::runner::{RunRecord, Sweep};
+use crate::sweep::shard::{self, ShardError, ShardSpec};
 use crate::sweep::{pareto, report};
 use model::scenario::ConfigError;
 use rt::{ExitStatus, HasExitStatus};
@@ -37,6 +40,14 @@ pub struct SweepArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Run only shard K of N (from 0: runs K·R/N up to (K+1)·R/N of the R runs) and write
+    /// its runs to `--out`/shard-K-of-N.csv, for `--merge`.
+    #[arg(long, value_name = "K/N", conflicts_with = "merge")]
+    pub shard: Option<ShardSpec>,
+    /// Merge shard files (of this sweep: the same config and overrides) into the files
+    /// one run writes, byte for byte; nothing is run.
+    #[arg(long, value_name = "SHARD_CSV", num_args = 1..)]
+    pub merge: Vec<PathBuf>,
 }
 
 /// Why the sweep gave no results.
@@ -48,12 +59,15 @@ pub enum SweepError {
     /// An output file (1).
     #[error("{0}")]
     Write(String),
+    /// Shard files that do not make up this sweep (2).
+    #[error(transparent)]
+    Shard(#[from] ShardError),
 }
 
 impl HasExitStatus for SweepError {
     fn exit_status(&self) -> ExitStatus {
         match self {
-            Self::Config(_) => ExitStatus::Config,
+            Self::Config(_) | Self::Shard(_) => ExitStatus::Config,
             Self::Write(_) => ExitStatus::Runtime,
         }
     }
@@ -63,11 +77,11 @@ fn write(file: &Path, bytes: &[u8]) -> Result<(), SweepError> {
     std::fs::write(file, bytes).map_err(|e| SweepError::Write(format!("{}: {e}", file.display())))
 }
 
-/// Runs the sweep, writes its files and prints the report.
+/// The sweep of `args`: its file with the command line's overrides, checked.
 ///
 /// # Errors
-/// [`SweepError`].
-pub fn run(args: &SweepArgs) -> Result<(), SweepError> {
+/// [`SweepError::Config`] naming the file and the key.
+pub fn sweep(args: &SweepArgs) -> Result<Sweep, SweepError> {
     let (mut config, base) = SweepConfig::load(&args.config)?;
     config.draws = args.draws.unwrap_or(config.draws);
     config.duration = args.duration.unwrap_or(config.duration);
@@ -77,40 +91,100 @@ pub fn run(args: &SweepArgs) -> Result<(), SweepError> {
         config.grid.kv.points = n;
     }
     config.check(&args.config)?;
+    Ok(Sweep::new(config, base))
+}
+
+/// Writes `runs.csv`, `summary.json` and `pareto.png` of `runs` (every run, in index order)
+/// under `out` and returns the human report.
+///
+/// # Errors
+/// [`SweepError::Write`] naming the file.
+pub fn write_results(sweep: &Sweep, runs: &[RunRecord], out: &Path) -> Result<String, SweepError> {
+    let summary = report::report(sweep, runs);
+    std::fs::create_dir_all(out)
+        .map_err(|e| SweepError::Write(format!("{}: {e}", out.display())))?;
+    let csv = report::to_csv(sweep, runs)
+        .map_err(|e| SweepError::Write(format!("{}: {e}", out.join("runs.csv").display())))?;
+    write(&out.join("runs.csv"), &csv)?;
+    write(
+        &out.join("summary.json"),
+        report::to_json(sweep, &summary).as_bytes(),
+    )?;
+    pareto::write(&summary, &out.join("pareto.png")).map_err(SweepError::Write)?;
+    Ok(report::to_text(sweep, &summary))
+}
+
+/// Runs the sweep (or a shard of it, or merges shards), writes its files and prints the
+/// report.
+///
+/// # Errors
+/// [`SweepError`].
+pub fn run(args: &SweepArgs) -> Result<(), SweepError> {
+    let sweep = sweep(args)?;
+    if !args.merge.is_empty() {
+        let mut shards = Vec::with_capacity(args.merge.len());
+        for file in &args.merge {
+            let bytes = std::fs::read(file).map_err(|e| {
+                SweepError::Config(ConfigError::Read {
+                    file: file.clone(),
+                    reason: e.to_string(),
+                })
+            })?;
+            shards.push((file.display().to_string(), bytes));
+        }
+        let runs = shard::merge(&sweep, &shards)?;
+        print!("{}", write_results(&sweep, &runs, &args.out)?);
+        println!(
+            "\n{} runs merged from {} shards; files in {}",
+            runs.len(),
+            shards.len(),
+            args.out.display()
+        );
+        return Ok(());
+    }
     let threads = args.threads.map_or_else(
         || std::thread::available_parallelism().map_or(1, |n| n.get()),
         usize::from,
     );
-    let sweep = Sweep::new(config, base);
+    let range = args
+        .shard
+        .map_or(0..sweep.runs(), |spec| spec.range(sweep.runs()));
     eprintln!(
-        "rac sweep: {} runs ({} laws × {}×{} gains × {} draws, {} s each) on {threads} threads, {}",
-        sweep.runs(),
+        "rac sweep: {} runs ({} laws × {}×{} gains × {} draws, {} s each){} on {threads} threads, {}",
+        range.len(),
         sweep.config.laws.len(),
         sweep.config.grid.kp.points,
         sweep.config.grid.kv.points,
         sweep.draws.len(),
         sweep.config.duration,
+        args.shard
+            .map(|s| format!(", shard {s}: runs {range:?} of {}", sweep.runs()))
+            .unwrap_or_default(),
         crate::accuracy::Choice {
             integrator: sweep.config.plant.integrator,
             physics_rate_hz: sweep.config.plant.physics_rate_hz
         }
     );
     let t0 = Instant::now();
-    let runs = sweep.run_all(threads, !args.quiet);
+    let runs = sweep.run_range(range.clone(), threads, !args.quiet);
     let wall = t0.elapsed().as_secs_f64();
-    let summary = report::report(&sweep, &runs);
-    std::fs::create_dir_all(&args.out)
-        .map_err(|e| SweepError::Write(format!("{}: {e}", args.out.display())))?;
-    let csv = report::to_csv(&sweep, &runs)
-        .map_err(|e| SweepError::Write(format!("{}: {e}", args.out.join("runs.csv").display())))?;
-    write(&args.out.join("runs.csv"), &csv)?;
-    write(
-        &args.out.join("summary.json"),
-        report::to_json(&sweep, &summary).as_bytes(),
-    )?;
-    pareto::write(&summary, &args.out.join("pareto.png")).map_err(SweepError::Write)?;
-    print!("{}", report::to_text(&sweep, &summary));
-    let simulated = sweep.runs() as f64 * sweep.config.duration;
+    let simulated = runs.len() as f64 * sweep.config.duration;
+    if let Some(spec) = args.shard {
+        let file = args.out.join(spec.file_name());
+        std::fs::create_dir_all(&args.out)
+            .map_err(|e| SweepError::Write(format!("{}: {e}", args.out.display())))?;
+        let bytes = shard::to_csv(&sweep, spec, &runs)
+            .map_err(|e| SweepError::Write(format!("{}: {e}", file.display())))?;
+        write(&file, &bytes)?;
+        println!(
+            "shard {spec}: {} runs in {wall:.1} s wall on {threads} threads ({:.0} simulated s per wall s); {}",
+            runs.len(),
+            simulated / wall,
+            file.display()
+        );
+        return Ok(());
+    }
+    print!("{}", write_results(&sweep, &runs, &args.out)?);
     println!(
         "\n{} runs in {wall:.1} s wall on {threads} threads ({:.0} simulated s per wall s); files in {}",
         sweep.runs(),

@@ -117,7 +117,19 @@ impl Sweep {
     /// its ETA on stderr when `progress` (and stderr is a terminal).
     #[must_use]
     pub fn run_all(&self, threads: usize, progress: bool) -> Vec<RunRecord> {
-        let n = self.runs();
+        self.run_range(0..self.runs(), threads, progress)
+    }
+
+    /// The runs of `range` (a shard of the sweep, [`crate::sweep::shard`]) likewise, in
+    /// index order.
+    #[must_use]
+    pub fn run_range(
+        &self,
+        range: std::ops::Range<usize>,
+        threads: usize,
+        progress: bool,
+    ) -> Vec<RunRecord> {
+        let (first, n) = (range.start, range.len());
         let bar = if progress {
             ProgressBar::with_draw_target(Some(n as u64), ProgressDrawTarget::stderr())
         } else {
@@ -138,7 +150,7 @@ impl Sweep {
                         if i >= n {
                             break;
                         }
-                        let _ = slots[i].set(self.run_one(i));
+                        let _ = slots[i].set(self.run_one(first + i));
                         bar.inc(1);
                     }
                 });
