@@ -20,18 +20,54 @@ pub struct States<'a> {
     pub batch: Option<usize>,
 }
 
+/// A shape as Python writes it: `(3,)`, `(2, 3)`.
+#[must_use]
+pub fn tuple(shape: &[usize]) -> String {
+    match shape {
+        [one] => format!("({one},)"),
+        _ => format!(
+            "({})",
+            shape
+                .iter()
+                .map(ToString::to_string)
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    }
+}
+
 /// Reads `arg` (named `name` in errors) as states of width `n`: (n,) or (N, n), finite.
 ///
 /// # Errors
 /// `ValueError` naming the argument, the shape expected and what was given.
 pub fn states<'a>(name: &str, arg: &'a Input<'_>, n: usize) -> PyResult<States<'a>> {
+    let s = shaped_states(name, arg, n)?;
+    if let Some(k) = s.data.iter().position(|x| !x.is_finite()) {
+        let at = s
+            .batch
+            .map_or(format!("[{k}]"), |_| format!("[{}, {}]", k / n, k % n));
+        return Err(PyValueError::new_err(format!(
+            "{name}{at}: expected a finite number, got {}",
+            s.data[k]
+        )));
+    }
+    Ok(s)
+}
+
+/// [`states`] without the finiteness check (a measured state, which the controller's own
+/// reflexes judge).
+///
+/// # Errors
+/// `ValueError` naming the argument, the shape expected and what was given.
+pub fn shaped_states<'a>(name: &str, arg: &'a Input<'_>, n: usize) -> PyResult<States<'a>> {
     let shape = arg.shape();
     let batch = match shape {
         [w] if *w == n => None,
         [b, w] if *w == n => Some(*b),
         _ => {
             return Err(PyValueError::new_err(format!(
-                "{name}: expected shape ({n},) or (N, {n}), got {shape:?}"
+                "{name}: expected shape ({n},) or (N, {n}), got {}",
+                tuple(shape)
             )));
         }
     };
@@ -40,13 +76,6 @@ pub fn states<'a>(name: &str, arg: &'a Input<'_>, n: usize) -> PyResult<States<'
         Some(s) => Cow::Borrowed(s),
         None => Cow::Owned(view.iter().copied().collect()),
     };
-    if let Some(k) = data.iter().position(|x| !x.is_finite()) {
-        let at = batch.map_or(format!("[{k}]"), |_| format!("[{}, {}]", k / n, k % n));
-        return Err(PyValueError::new_err(format!(
-            "{name}{at}: expected a finite number, got {}",
-            data[k]
-        )));
-    }
     Ok(States { data, batch })
 }
 

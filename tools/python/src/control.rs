@@ -3,7 +3,7 @@
 //! (`tools::closed_loop`), returning its time series as arrays and its figures as `rac sim`
 //! prints them.
 
-use crate::array::{Input, states};
+use crate::array::{Input, shaped_states};
 use crate::errors::{self, FaultError};
 use crate::recording;
 use controller::fault::Fault;
@@ -173,7 +173,10 @@ impl Controller {
         qd: Input<'py>,
         t: f64,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let (qs, qds) = (states("q", &q, self.n)?, states("qd", &qd, self.n)?);
+        let (qs, qds) = (
+            shaped_states("q", &q, self.n)?,
+            shaped_states("qd", &qd, self.n)?,
+        );
         if qs.batch.is_some() || qds.batch.is_some() {
             return Err(PyTypeError::new_err(format!(
                 "q, qd: one state of shape ({},) per step",

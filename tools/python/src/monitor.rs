@@ -27,7 +27,14 @@ pub struct Monitor {
     state: MonitorState,
     joint_state: Option<JointState>,
     states_received: u64,
+    /// Whether to read the plant's joint states.
+    states: bool,
+    /// When to try again to open services not open yet.
+    next_try: Instant,
 }
+
+/// How often a service that could not be opened yet is tried again (as `rac monitor`).
+const RETRY_PERIOD: Duration = Duration::from_millis(100);
 
 fn latency<'py>(py: Python<'py>, s: &LatencyStats) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
@@ -102,8 +109,15 @@ fn metric(name: &str) -> PyResult<Metric> {
 impl Monitor {
     /// Takes every sample waiting; the number taken.
     fn drain(&mut self) -> PyResult<usize> {
-        // Opening is cheap when everything is open; a missing service is not an error here.
-        let _ = self.ports.open_missing();
+        let now = Instant::now();
+        if now >= self.next_try {
+            self.next_try = now + RETRY_PERIOD;
+            // A service that does not exist yet is not an error: it is tried again.
+            let _ = self.ports.open_missing();
+            if self.states {
+                let _ = self.ports.watch_states();
+            }
+        }
         let mut taken = 0;
         while let Some(t) = self.ports.telemetry().map_err(errors::run)? {
             self.state.on_telemetry(&t);
@@ -141,26 +155,20 @@ impl Monitor {
             ServiceNames::new(&prefix).map_err(|e| errors::config(format!("prefix: {e}")))?;
         let namespace = Namespace::open(ipc_root.as_deref()).map_err(errors::config)?;
         let ports = MonitorPorts::new(&names, &namespace).map_err(errors::run)?;
-        let mut m = Self {
+        Ok(Self {
             prefix,
             ports,
             state: MonitorState::default(),
             joint_state: None,
             states_received: 0,
-        };
-        if states {
-            // Retried by every poll while no plant runs.
-            let _ = m.ports.watch_states();
-        }
-        Ok(m)
+            states,
+            next_try: Instant::now(),
+        })
     }
 
     /// Takes every sample waiting (telemetry, histogram snapshots, joint states) and
     /// returns how many; never blocks.
     fn poll(&mut self) -> PyResult<usize> {
-        if !self.ports.has_telemetry() {
-            let _ = self.ports.open_missing();
-        }
         self.drain()
     }
 

@@ -190,7 +190,8 @@ impl Udq {
             [n, 4, 4] => Some(n),
             _ => {
                 return Err(PyValueError::new_err(format!(
-                    "matrix: expected shape (4, 4) or (N, 4, 4), got {shape:?}"
+                    "matrix: expected shape (4, 4) or (N, 4, 4), got {}",
+                    crate::array::tuple(&shape)
                 )));
             }
         };
