@@ -1,0 +1,176 @@
+"""Type stubs of udq_rac's extension module (tools/python/src). Frames: the chain's base
+frame B; SI units; 6-vectors [angular; linear] unless stated ("local_world_aligned":
+pinocchio's [linear; angular])."""
+
+import os
+from typing import Any, Dict, List, Literal, Optional, Sequence, Tuple, TypedDict, Union
+
+import numpy as np
+import numpy.typing as npt
+
+ArrayLike = npt.ArrayLike
+Array = npt.NDArray[np.float64]
+PathLike = Union[str, os.PathLike[str]]
+Frame = Literal["screw", "local_world_aligned"]
+Metric = Literal["wake_lateness", "compute_time", "state_age", "state_to_torque"]
+
+class UdqRacError(Exception): ...
+class ConfigError(UdqRacError): ...
+class RunError(UdqRacError): ...
+class FaultError(UdqRacError): ...
+class MonitorError(UdqRacError): ...
+
+class Limits(TypedDict):
+    lower: Array
+    upper: Array
+    velocity: Array
+    effort: Array
+
+class Chain:
+    """A serial chain of n joints; every method takes q of shape (n,) or (N, n)."""
+
+    @staticmethod
+    def from_urdf(urdf: PathLike, base: str, tip: str, gravity: Tuple[float, float, float] = ...) -> Chain: ...
+    @staticmethod
+    def from_scenario(scenario: PathLike) -> Chain: ...
+    @property
+    def dof(self) -> int: ...
+    @property
+    def joint_names(self) -> List[str]: ...
+    @property
+    def gravity_vector(self) -> List[float]: ...
+    @property
+    def urdf(self) -> str: ...
+    @property
+    def limits(self) -> Limits: ...
+    def fk(self, q: ArrayLike) -> Array:
+        """Pose of the tip frame E in B: (4, 4) or (N, 4, 4) [m]."""
+    def fk_udq(self, q: ArrayLike) -> UDQ:
+        """Pose of E in B as a unit dual quaternion (eq 18), one or a batch."""
+    def jacobian(self, q: ArrayLike, frame: Frame = "screw") -> Array:
+        """(6, n) or (N, 6, n): screw [ω; v₀] (eq 19-20), or pinocchio's
+        LOCAL_WORLD_ALIGNED [ṗ; ω] of E's origin with B's axes."""
+    def jdot_qdot(self, q: ArrayLike, qd: ArrayLike, frame: Frame = "screw") -> Array:
+        """J̇·q̇ at q̈ = 0: (6,) or (N, 6), laid out as `frame`."""
+    def mass_matrix(self, q: ArrayLike) -> Array:
+        """H(q): (n, n) or (N, n, n)."""
+    def coriolis(self, q: ArrayLike, qd: ArrayLike) -> Array:
+        """C(q, q̇)·q̇ [N·m or N]."""
+    def gravity(self, q: ArrayLike) -> Array:
+        """G(q) [N·m or N]."""
+    def rnea(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike) -> Array:
+        """τ = H·q̈ + C·q̇ + G [N·m or N]."""
+    def aba(self, q: ArrayLike, qd: ArrayLike, tau: ArrayLike) -> Array:
+        """q̈ under τ by the articulated-body algorithm [rad/s² or m/s²]."""
+
+class UDQ:
+    """Unit dual quaternion(s) x = r + ε·½·t·r; components (r_w, r_x, r_y, r_z, d_w, d_x, d_y, d_z)."""
+
+    def __init__(self, components: ArrayLike) -> None: ...
+    @staticmethod
+    def identity() -> UDQ: ...
+    @staticmethod
+    def from_position_rotation(p: ArrayLike, rotation: ArrayLike) -> UDQ: ...
+    @staticmethod
+    def from_matrix(matrix: ArrayLike) -> UDQ: ...
+    @staticmethod
+    def exp(xi: ArrayLike) -> UDQ:
+        """exp(ξ/2) of ξ = [θ·l; θ·m + d·l] (eq 13-15): pinocchio's exp6."""
+    def log(self) -> Array:
+        """2·ln x = [θ·l; θ·m + d·l] (eq 37), θ ∈ [0, π]: (6,) or (N, 6)."""
+    def conjugate(self) -> UDQ: ...
+    def __mul__(self, other: UDQ) -> UDQ: ...
+    def sclerp(self, other: UDQ, t: ArrayLike) -> UDQ:
+        """self·exp(t·log(self*·other)): pinocchio's SE3.Interpolate."""
+    @property
+    def position(self) -> Array: ...
+    @property
+    def rotation(self) -> Array: ...
+    def matrix(self) -> Array: ...
+    def to_array(self) -> Array: ...
+    def __array__(self, dtype: Any = None, copy: Optional[bool] = None) -> Array: ...
+    @property
+    def is_batch(self) -> bool: ...
+    def __len__(self) -> int: ...
+    def __getitem__(self, index: int) -> UDQ: ...
+
+class Command(TypedDict):
+    tau: Array
+    saturated: int
+    desired: Array
+    actual: Array
+    pose_error: Array
+    velocity_error: Array
+    desired_twist: Array
+    actual_twist: Array
+
+class Controller:
+    @staticmethod
+    def from_scenario(scenario: PathLike, *, law: str = ..., kp: float = ..., kv: float = ...) -> Controller: ...
+    @property
+    def dof(self) -> int: ...
+    def step(self, q: ArrayLike, qd: ArrayLike, t: float) -> Command: ...
+    @property
+    def fault(self) -> Optional[str]: ...
+    def clear_fault(self) -> None: ...
+
+class Run(TypedDict, total=False):
+    joints: List[str]
+    period: float
+    t: Array
+    state_sequence: npt.NDArray[np.uint64]
+    desired: Array
+    actual: Array
+    pose_error: Array
+    velocity_error: Array
+    desired_twist: Array
+    actual_twist: Array
+    q: Array
+    qd: Array
+    tau: Array
+    saturated: npt.NDArray[np.uint32]
+    summary: Dict[str, Any]
+    fault: Optional[str]
+    json: str
+
+def simulate(
+    scenario: PathLike,
+    window_from: float = 2.0,
+    *,
+    physics_rate_hz: float = ...,
+    integrator: str = ...,
+    law: str = ...,
+    kp: float = ...,
+    kv: float = ...,
+    duration: float = ...,
+) -> Run: ...
+
+class Recording(Run, total=False):
+    columns: Literal["tracking", "joints"]
+    metadata: Dict[str, str]
+    times_ns: npt.NDArray[np.uint64]
+    events: List[Tuple[float, str, str]]
+    telemetry: int
+    truncated: Optional[str]
+
+def read_recording(path: PathLike) -> Recording: ...
+
+class Monitor:
+    def __init__(self, prefix: str = "rac", ipc_root: Optional[PathLike] = None, states: bool = False) -> None: ...
+    def poll(self) -> int: ...
+    def wait(self, timeout: float = 3.0) -> None: ...
+    @property
+    def telemetry(self) -> Optional[Dict[str, Any]]: ...
+    @property
+    def telemetry_received(self) -> int: ...
+    def summary(self) -> Optional[Dict[str, Any]]: ...
+    def histogram(self, metric: Metric) -> Optional[Tuple[npt.NDArray[np.uint64], npt.NDArray[np.uint64]]]: ...
+    @property
+    def state(self) -> Optional[Dict[str, Any]]: ...
+    @property
+    def states_received(self) -> int: ...
+
+def sweep_runs(config: PathLike, **overrides: Any) -> int: ...
+def sweep_local(config: PathLike, out: PathLike, threads: Optional[int] = None, **overrides: Any) -> str: ...
+def sweep_shard(config: PathLike, index: int, count: int, threads: int = 1, **overrides: Any) -> bytes: ...
+def sweep_merge(config: PathLike, shards: Sequence[Tuple[str, bytes]], out: PathLike, **overrides: Any) -> str: ...
