@@ -1,24 +1,18 @@
 //! numpy in and out: states of one configuration, shape (n,), or a batch, shape (N, n),
-//! read as contiguous f64 (lists and integer arrays are converted); results as new arrays,
-//! shape `item` or (N, *item).
+//! read as f64 (lists and integer arrays are converted); results written straight into new
+//! arrays, shape `item` or (N, *item).
+//!
+//! One state is read in place, with the GIL held throughout (no Python code runs while the
+//! values are read, so nothing can change them); a batch is copied first, so that the GIL
+//! can be released while it is evaluated.
 
-use numpy::ndarray::{ArrayD, IxDyn};
-use numpy::{AllowTypeChange, IntoPyArray, PyArrayLikeDyn, PyUntypedArrayMethods};
+use numpy::{AllowTypeChange, PyArrayDyn, PyArrayLikeDyn, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use std::borrow::Cow;
 
-/// An array argument: one state or a batch.
-pub type Input<'py> = PyArrayLikeDyn<'py, f64, AllowTypeChange>;
-
-/// A states argument read: its values, row after row, and the batch size (`None` for a
-/// single state).
-pub struct States<'a> {
-    /// The values, C order.
-    pub data: Cow<'a, [f64]>,
-    /// N of an (N, n) batch.
-    pub batch: Option<usize>,
-}
+/// An array argument: one state or a batch, anything numpy converts to f64.
+pub type Input<'py> = Bound<'py, PyAny>;
 
 /// A shape as Python writes it: `(3,)`, `(2, 3)`.
 #[must_use]
@@ -36,12 +30,53 @@ pub fn tuple(shape: &[usize]) -> String {
     }
 }
 
-/// Reads `arg` (named `name` in errors) as states of width `n`: (n,) or (N, n), finite.
+/// `arg` as an f64 ndarray (itself, or numpy's conversion of it).
 ///
 /// # Errors
-/// `ValueError` naming the argument, the shape expected and what was given.
-pub fn states<'a>(name: &str, arg: &'a Input<'_>, n: usize) -> PyResult<States<'a>> {
-    let s = shaped_states(name, arg, n)?;
+/// numpy's, when it cannot be converted.
+pub fn ndarray<'py>(name: &str, arg: &Input<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+    if let Ok(a) = arg.cast::<PyArrayDyn<f64>>() {
+        return Ok(a.clone());
+    }
+    let converted: PyArrayLikeDyn<'py, f64, AllowTypeChange> = arg
+        .extract()
+        .map_err(|e| PyValueError::new_err(format!("{name}: expected an array of numbers: {e}")))?;
+    Ok((**converted).clone())
+}
+
+/// A states argument read: its values, row after row, and the batch size (`None` for a
+/// single state).
+pub struct States<'a> {
+    /// The values, C order.
+    pub data: Cow<'a, [f64]>,
+    /// N of an (N, n) batch.
+    pub batch: Option<usize>,
+}
+
+/// The values of `a`: borrowed when `borrow` and C-contiguous, else copied.
+fn values<'a>(a: &'a Bound<'_, PyArrayDyn<f64>>, borrow: bool) -> Cow<'a, [f64]> {
+    // SAFETY: read with the GIL held, by the caller's contract (a borrowed slice is used
+    // only while the GIL is held; a copy is taken otherwise), so no Python code mutates
+    // the array meanwhile.
+    // (`as_slice` also takes a Fortran-ordered array, in its memory order: only C order
+    // is read as it lies.)
+    unsafe {
+        match a.as_slice() {
+            Ok(s) if borrow && a.is_c_contiguous() => Cow::Borrowed(s),
+            Ok(s) if a.is_c_contiguous() => Cow::Owned(s.to_vec()),
+            _ => Cow::Owned(a.as_array().iter().copied().collect()),
+        }
+    }
+}
+
+/// Reads `a` (named `name` in errors) as states of width `n`: (n,) or (N, n), finite. One
+/// state is borrowed (use it with the GIL held), a batch copied.
+///
+/// # Errors
+/// `ValueError` naming the argument, the shape expected and what was given, or the first
+/// value that is not finite.
+pub fn states<'a>(name: &str, a: &'a Bound<'_, PyArrayDyn<f64>>, n: usize) -> PyResult<States<'a>> {
+    let s = shaped_states(name, a, n)?;
     if let Some(k) = s.data.iter().position(|x| !x.is_finite()) {
         let at = s
             .batch
@@ -59,24 +94,25 @@ pub fn states<'a>(name: &str, arg: &'a Input<'_>, n: usize) -> PyResult<States<'
 ///
 /// # Errors
 /// `ValueError` naming the argument, the shape expected and what was given.
-pub fn shaped_states<'a>(name: &str, arg: &'a Input<'_>, n: usize) -> PyResult<States<'a>> {
-    let shape = arg.shape();
-    let batch = match shape {
+pub fn shaped_states<'a>(
+    name: &str,
+    a: &'a Bound<'_, PyArrayDyn<f64>>,
+    n: usize,
+) -> PyResult<States<'a>> {
+    let batch = match a.shape() {
         [w] if *w == n => None,
         [b, w] if *w == n => Some(*b),
-        _ => {
+        shape => {
             return Err(PyValueError::new_err(format!(
                 "{name}: expected shape ({n},) or (N, {n}), got {}",
                 tuple(shape)
             )));
         }
     };
-    let view = arg.as_array();
-    let data = match view.to_slice() {
-        Some(s) => Cow::Borrowed(s),
-        None => Cow::Owned(view.iter().copied().collect()),
-    };
-    Ok(States { data, batch })
+    Ok(States {
+        data: values(a, batch.is_none()),
+        batch,
+    })
 }
 
 /// The batch size shared by several states arguments.
@@ -99,6 +135,37 @@ pub fn same_batch(args: &[(&str, &States<'_>)]) -> PyResult<Option<usize>> {
     Ok(a.batch)
 }
 
+/// A new array of shape `shape`, filled by `fill` (C order).
+pub fn filled<'py, T: numpy::Element, E>(
+    py: Python<'py>,
+    shape: &[usize],
+    fill: impl FnOnce(&mut [T]) -> Result<(), E>,
+) -> Result<Bound<'py, PyAny>, E> {
+    // SAFETY: a new C-ordered array that no one else holds yet; every element is written
+    // by `fill`, or the array is dropped unread.
+    unsafe {
+        let a = PyArrayDyn::<T>::new(py, shape, false);
+        let s = a
+            .as_slice_mut()
+            .unwrap_or_else(|e| unreachable!("a new array is contiguous: {e}"));
+        fill(s)?;
+        Ok(a.into_any())
+    }
+}
+
+/// A new array of shape `shape` from `data` in C order (of any element type).
+pub fn shaped<'py, T: numpy::Element + Copy>(
+    py: Python<'py>,
+    shape: &[usize],
+    data: Vec<T>,
+) -> Bound<'py, PyAny> {
+    filled::<T, std::convert::Infallible>(py, shape, |s| {
+        s.copy_from_slice(&data);
+        Ok(())
+    })
+    .unwrap_or_else(|e| match e {})
+}
+
 /// A new array of shape `item` (no batch) or (N, *item) from `data` in C order.
 pub fn output<'py>(
     py: Python<'py>,
@@ -108,27 +175,12 @@ pub fn output<'py>(
 ) -> Bound<'py, PyAny> {
     let mut shape: Vec<usize> = batch.into_iter().collect();
     shape.extend_from_slice(item);
-    ArrayD::from_shape_vec(IxDyn(&shape), data)
-        .unwrap_or_else(|e| unreachable!("the output holds its shape's values: {e}"))
-        .into_pyarray(py)
-        .into_any()
-}
-
-/// A new array of shape `shape` from `data` in C order (of any element type).
-pub fn shaped<'py, T: numpy::Element>(
-    py: Python<'py>,
-    shape: &[usize],
-    data: Vec<T>,
-) -> Bound<'py, PyAny> {
-    ArrayD::from_shape_vec(IxDyn(shape), data)
-        .unwrap_or_else(|e| unreachable!("the output holds its shape's values: {e}"))
-        .into_pyarray(py)
-        .into_any()
+    shaped(py, &shape, data)
 }
 
 /// Evaluates `f` on each state of `inputs` (each of width `n`), writing `item`'s values per
-/// state, the GIL released for a batch. `f` gets the state's rows and its output slice; an
-/// error stops the loop and is raised with the state's index.
+/// state into the result, the GIL released for a batch. `f` gets the state's rows and its
+/// output slice; an error stops the loop and is raised with the state's index.
 ///
 /// # Errors
 /// `ValueError` for a bad argument; `on_error`'s exception for `f`'s first error.
@@ -143,32 +195,79 @@ pub fn map_states<'py, F>(
 where
     F: Fn(&[&[f64]], &mut [f64]) -> Result<(), String> + Sync,
 {
+    let [out] = map_states_into(py, n, inputs, [item], |a, [o]| f(a, o), on_error)?;
+    Ok(out)
+}
+
+/// [`map_states`] with `K` results per state, each of its own shape.
+///
+/// # Errors
+/// As [`map_states`].
+pub fn map_states_into<'py, const K: usize, F>(
+    py: Python<'py>,
+    n: usize,
+    inputs: &[(&str, &Input<'py>)],
+    items: [&[usize]; K],
+    f: F,
+    on_error: fn(String) -> PyErr,
+) -> PyResult<[Bound<'py, PyAny>; K]>
+where
+    F: Fn(&[&[f64]], [&mut [f64]; K]) -> Result<(), String> + Sync,
+{
+    let arrays = inputs
+        .iter()
+        .map(|(name, arg)| ndarray(name, arg))
+        .collect::<PyResult<Vec<_>>>()?;
     let read = inputs
         .iter()
-        .map(|(name, arg)| states(name, arg, n))
+        .zip(&arrays)
+        .map(|((name, _), a)| states(name, a, n))
         .collect::<PyResult<Vec<_>>>()?;
-    let named: Vec<(&str, &States<'_>)> = inputs.iter().map(|(n, _)| *n).zip(&read).collect();
-    let batch = same_batch(&named)?;
-    let width: usize = item.iter().product();
+    let batch = if read.len() == 1 {
+        read[0].batch
+    } else {
+        let named: Vec<(&str, &States<'_>)> = inputs.iter().map(|(n, _)| *n).zip(&read).collect();
+        same_batch(&named)?
+    };
+    let widths: [usize; K] = items.map(|item| item.iter().product());
+    // SAFETY: new C-ordered arrays that no one else holds yet; `run` writes every element
+    // (or fails, and they are dropped unread).
+    let outputs: [Bound<'py, PyArrayDyn<f64>>; K] = items.map(|item| {
+        let mut shape: Vec<usize> = batch.into_iter().collect();
+        shape.extend_from_slice(item);
+        unsafe { PyArrayDyn::<f64>::new(py, shape, false) }
+    });
+    let mut slices: [&mut [f64]; K] = core::array::from_fn(|i| unsafe {
+        outputs[i]
+            .as_slice_mut()
+            .unwrap_or_else(|e| unreachable!("a new array is contiguous: {e}"))
+    });
     let rows = batch.unwrap_or(1);
-    let mut out = vec![0.0; rows * width];
-    let run = |out: &mut [f64]| -> Result<(), String> {
-        let mut args: Vec<&[f64]> = Vec::with_capacity(read.len());
-        for (k, chunk) in out.chunks_exact_mut(width.max(1)).enumerate().take(rows) {
-            args.clear();
-            args.extend(read.iter().map(|s| &s.data[k * n..(k + 1) * n]));
-            f(&args, chunk).map_err(|e| match batch {
+    let run = |slices: &mut [&mut [f64]; K]| -> Result<(), String> {
+        let mut args: [&[f64]; 4] = [&[]; 4];
+        for k in 0..rows {
+            for (arg, s) in args.iter_mut().zip(&read) {
+                *arg = &s.data[k * n..(k + 1) * n];
+            }
+            let chunks: [&mut [f64]; K] = {
+                let mut it = slices.iter_mut().zip(widths);
+                core::array::from_fn(|_| {
+                    let (s, w) = it.next().unwrap_or_else(|| unreachable!("K slices"));
+                    &mut s[k * w..(k + 1) * w]
+                })
+            };
+            f(&args[..read.len()], chunks).map_err(|e| match batch {
                 Some(_) => format!("state {k}: {e}"),
                 None => e,
             })?;
         }
         Ok(())
     };
-    let result = if batch.is_some() {
-        py.detach(|| run(&mut out))
+    if batch.is_some() {
+        py.detach(|| run(&mut slices))
     } else {
-        run(&mut out)
-    };
-    result.map_err(on_error)?;
-    Ok(output(py, batch, item, out))
+        run(&mut slices)
+    }
+    .map_err(on_error)?;
+    Ok(outputs.map(Bound::into_any))
 }

@@ -3,10 +3,11 @@
 //! Everything is in the chain's base frame B: poses of the tip frame E in B, Jacobians
 //! with B's axes, SI units (q in rad or m).
 
-use crate::array::{Input, map_states};
+use crate::array::{Input, map_states, map_states_into};
 use crate::errors;
 use crate::udq::Udq;
 use model::Chain as ModelChain;
+use model::kinematics::Kinematics;
 use model::scenario::Scenario;
 use model::udq;
 use model::urdf::ChainDescription;
@@ -41,9 +42,13 @@ impl Frame {
 
 /// The model's quantities on slices, for any joint count (one implementation per N).
 pub trait Model: Send + Sync {
-    /// The 4×4 pose of E in B (row-major) and the unit dual quaternion (real w x y z, dual
-    /// w x y z, canonical: real w ≥ 0).
-    fn fk(&self, q: &[f64], matrix: &mut [f64], dq: &mut [f64]);
+    /// The 4×4 pose of E in B, row-major.
+    fn fk(&self, q: &[f64], matrix: &mut [f64]);
+    /// The pose of E in B as a unit dual quaternion (real w x y z, dual w x y z,
+    /// canonical: real w ≥ 0).
+    fn fk_udq(&self, q: &[f64], dq: &mut [f64]);
+    /// [`Model::fk`] and [`Model::jacobian`] from one evaluation of the kinematics.
+    fn fk_jacobian(&self, q: &[f64], frame: Frame, matrix: &mut [f64], jacobian: &mut [f64]);
     /// 6×n, row-major.
     fn jacobian(&self, q: &[f64], frame: Frame, out: &mut [f64]);
     /// J̇·q̇ at q̈ = 0, laid out as `frame`'s rows.
@@ -83,23 +88,36 @@ fn swap_halves(x: &mut [f64]) {
     a.swap_with_slice(b);
 }
 
+/// The Jacobian of `k` laid out as `frame`, 6×N row-major.
+fn jacobian_of<const N: usize>(k: &Kinematics<N>, frame: Frame, out: &mut [f64]) {
+    match frame {
+        Frame::Screw => put_rows(&k.jacobian(), out),
+        Frame::LocalWorldAligned => {
+            let j = k.point_jacobian();
+            put_rows(&j.fixed_rows::<3>(3).into_owned(), &mut out[..3 * N]);
+            put_rows(&j.fixed_rows::<3>(0).into_owned(), &mut out[3 * N..]);
+        }
+    }
+}
+
 impl<const N: usize> Model for Fixed<N> {
-    fn fk(&self, q: &[f64], matrix: &mut [f64], dq: &mut [f64]) {
+    fn fk(&self, q: &[f64], matrix: &mut [f64]) {
+        put_rows(&self.chain.kinematics(&v(q)).tip.to_homogeneous(), matrix);
+    }
+
+    fn fk_udq(&self, q: &[f64], dq: &mut [f64]) {
         let k = self.chain.kinematics(&v(q));
-        put_rows(&k.tip.to_homogeneous(), matrix);
         dq.copy_from_slice(&crate::udq::components(&udq::canonical(&k.pose())));
     }
 
-    fn jacobian(&self, q: &[f64], frame: Frame, out: &mut [f64]) {
+    fn fk_jacobian(&self, q: &[f64], frame: Frame, matrix: &mut [f64], jacobian: &mut [f64]) {
         let k = self.chain.kinematics(&v(q));
-        match frame {
-            Frame::Screw => put_rows(&k.jacobian(), out),
-            Frame::LocalWorldAligned => {
-                let j = k.point_jacobian();
-                put_rows(&j.fixed_rows::<3>(3).into_owned(), &mut out[..3 * N]);
-                put_rows(&j.fixed_rows::<3>(0).into_owned(), &mut out[3 * N..]);
-            }
-        }
+        put_rows(&k.tip.to_homogeneous(), matrix);
+        jacobian_of(&k, frame, jacobian);
+    }
+
+    fn jacobian(&self, q: &[f64], frame: Frame, out: &mut [f64]) {
+        jacobian_of(&self.chain.kinematics(&v(q)), frame, out);
     }
 
     fn jdot_qd(&self, q: &[f64], qd: &[f64], frame: Frame, out: &mut [f64]) {
@@ -271,7 +289,7 @@ impl Chain {
     /// (N, 4, 4) [m].
     fn fk<'py>(&self, py: Python<'py>, q: Input<'py>) -> PyResult<Bound<'py, PyAny>> {
         let each = |a: &[&[f64]], out: &mut [f64]| {
-            self.model.fk(a[0], out, &mut [0.0; 8]);
+            self.model.fk(a[0], out);
             Ok(())
         };
         map_states(py, self.n(), &[("q", &q)], &[4, 4], each, errors::run)
@@ -281,7 +299,7 @@ impl Chain {
     /// (real w ≥ 0): a UDQ of one pose, or of N.
     fn fk_udq(&self, py: Python<'_>, q: Input<'_>) -> PyResult<Udq> {
         let each = |a: &[&[f64]], out: &mut [f64]| {
-            self.model.fk(a[0], &mut [0.0; 16], out);
+            self.model.fk_udq(a[0], out);
             Ok(())
         };
         let out = map_states(py, self.n(), &[("q", &q)], &[8], each, errors::run)?;
@@ -312,6 +330,25 @@ impl Chain {
             },
             errors::run,
         )
+    }
+
+    /// `fk(q)` and `jacobian(q, frame)` from one evaluation of the kinematics: a tuple of
+    /// the 4×4 pose(s) of E in B and the 6×n Jacobian(s).
+    #[pyo3(signature = (q, frame = "screw"))]
+    fn fk_jacobian<'py>(
+        &self,
+        py: Python<'py>,
+        q: Input<'py>,
+        frame: &str,
+    ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+        let frame = Frame::parse(frame)?;
+        let each = |a: &[&[f64]], [m, j]: [&mut [f64]; 2]| {
+            self.model.fk_jacobian(a[0], frame, m, j);
+            Ok(())
+        };
+        let items: [&[usize]; 2] = [&[4, 4], &[6, self.n()]];
+        let [m, j] = map_states_into(py, self.n(), &[("q", &q)], items, each, errors::run)?;
+        Ok((m, j))
     }
 
     /// J̇·q̇ at (q, q̇): the tip's acceleration at q̈ = 0, shape (6,) or (N, 6).

@@ -3,7 +3,7 @@
 //! (`tools::closed_loop`), returning its time series as arrays and its figures as `rac sim`
 //! prints them.
 
-use crate::array::{Input, shaped_states};
+use crate::array::{Input, ndarray, shaped_states};
 use crate::errors::{self, FaultError};
 use crate::recording;
 use controller::fault::Fault;
@@ -173,9 +173,10 @@ impl Controller {
         qd: Input<'py>,
         t: f64,
     ) -> PyResult<Bound<'py, PyDict>> {
+        let (qa, qda) = (ndarray("q", &q)?, ndarray("qd", &qd)?);
         let (qs, qds) = (
-            shaped_states("q", &q, self.n)?,
-            shaped_states("qd", &qd, self.n)?,
+            shaped_states("q", &qa, self.n)?,
+            shaped_states("qd", &qda, self.n)?,
         );
         if qs.batch.is_some() || qds.batch.is_some() {
             return Err(PyTypeError::new_err(format!(

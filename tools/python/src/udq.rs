@@ -4,11 +4,11 @@
 //! (r_w, r_x, r_y, r_z, d_w, d_x, d_y, d_z); positions in m, motion vectors [angular;
 //! linear] in the reference frame.
 
-use crate::array::{Input, output, states};
+use crate::array::{Input, ndarray, output, states};
 use model::screw::Motion;
 use model::udq::{self, Pose};
 use nalgebra::{DualQuaternion, Matrix3, Quaternion, Rotation3, UnitQuaternion, Vector3};
-use numpy::PyUntypedArrayMethods;
+use numpy::{PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyIndexError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 
@@ -55,12 +55,12 @@ impl Udq {
 
     /// From an array of shape (8,) or (N, 8).
     pub fn from_numpy(array: &Bound<'_, PyAny>) -> PyResult<Self> {
-        let input: Input<'_> = array.extract()?;
-        Self::from_input(&input)
+        Self::from_input(array)
     }
 
     fn from_input(input: &Input<'_>) -> PyResult<Self> {
-        let s = states("components", input, 8)?;
+        let a = ndarray("components", input)?;
+        let s = states("components", &a, 8)?;
         let poses = s
             .data
             .chunks_exact(8)
@@ -159,7 +159,8 @@ impl Udq {
     /// a unit quaternion (w, x, y, z), shape (4,) or (N, 4), both in the reference frame.
     #[staticmethod]
     fn from_position_rotation(p: Input<'_>, rotation: Input<'_>) -> PyResult<Self> {
-        let (ps, rs) = (states("p", &p, 3)?, states("rotation", &rotation, 4)?);
+        let (pa, ra) = (ndarray("p", &p)?, ndarray("rotation", &rotation)?);
+        let (ps, rs) = (states("p", &pa, 3)?, states("rotation", &ra, 4)?);
         let n = broadcast(&[("p", ps.batch), ("rotation", rs.batch)])?;
         let get = |d: &[f64], w: usize, i: usize| {
             let k = if d.len() == w { 0 } else { i };
@@ -184,6 +185,7 @@ impl Udq {
     /// block orthonormal within 1e-9).
     #[staticmethod]
     fn from_matrix(matrix: Input<'_>) -> PyResult<Self> {
+        let matrix = ndarray("matrix", &matrix)?;
         let shape = matrix.shape().to_vec();
         let batch = match shape[..] {
             [4, 4] => None,
@@ -195,8 +197,8 @@ impl Udq {
                 )));
             }
         };
-        let view = matrix.as_array();
-        let data: Vec<f64> = view.iter().copied().collect();
+        // SAFETY: read with the GIL held.
+        let data: Vec<f64> = unsafe { matrix.as_array() }.iter().copied().collect();
         let poses = data
             .chunks_exact(16)
             .enumerate()
@@ -224,7 +226,8 @@ impl Udq {
     /// pinocchio's exp6 of the motion (v = ξ[3:], ω = ξ[:3]).
     #[staticmethod]
     fn exp(xi: Input<'_>) -> PyResult<Self> {
-        let s = states("xi", &xi, 6)?;
+        let a = ndarray("xi", &xi)?;
+        let s = states("xi", &a, 6)?;
         Ok(Self {
             poses: s
                 .data
@@ -269,8 +272,10 @@ impl Udq {
     /// from self (t = 0) to other (t = 1), by the shorter way. `t` a number or an array of
     /// shape (M,) (then a batch of M, or of N elementwise).
     fn sclerp(&self, other: PyRef<'_, Udq>, t: Input<'_>) -> PyResult<Self> {
+        let t = ndarray("t", &t)?;
         let shape = t.shape().to_vec();
-        let ts: Vec<f64> = t.as_array().iter().copied().collect();
+        // SAFETY: read with the GIL held.
+        let ts: Vec<f64> = unsafe { t.as_array() }.iter().copied().collect();
         let t_batch = match shape[..] {
             [] => None,
             [m] => Some(m),

@@ -99,6 +99,9 @@ def test_kinematics_agree_with_pinocchio(arm):
     js, jl = chain.jacobian(q), chain.jacobian(q, frame="local_world_aligned")
     bs, bl = chain.jdot_qdot(q, qd), chain.jdot_qdot(q, qd, frame="local_world_aligned")
     assert fk.shape == (24, 4, 4) and dq.shape == (24, 8) and js.shape == (24, 6, chain.dof)
+    both = chain.fk_jacobian(q, frame="local_world_aligned")
+    np.testing.assert_array_equal(both[0], fk)
+    np.testing.assert_array_equal(both[1], jl)
     for i in range(len(q)):
         at = f"{name} state {i} "
         T, J_spatial, J_point = ref.chain.kinematics(q[i])
@@ -154,6 +157,8 @@ def test_a_batch_gives_the_bits_of_one_call_per_state(arm):
         "jacobian": lambda *a: chain.jacobian(a[0]),
         "jacobian lwa": lambda *a: chain.jacobian(a[0], "local_world_aligned"),
         "jdot_qdot": lambda *a: chain.jdot_qdot(a[0], a[1]),
+        "fk_jacobian pose": lambda *a: chain.fk_jacobian(a[0], "local_world_aligned")[0],
+        "fk_jacobian jacobian": lambda *a: chain.fk_jacobian(a[0], "local_world_aligned")[1],
         "mass_matrix": lambda *a: chain.mass_matrix(a[0]),
         "coriolis": lambda *a: chain.coriolis(a[0], a[1]),
         "gravity": lambda *a: chain.gravity(a[0]),

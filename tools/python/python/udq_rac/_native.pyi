@@ -50,6 +50,8 @@ class Chain:
     def jacobian(self, q: ArrayLike, frame: Frame = "screw") -> Array:
         """(6, n) or (N, 6, n): screw [ω; v₀] (eq 19-20), or pinocchio's
         LOCAL_WORLD_ALIGNED [ṗ; ω] of E's origin with B's axes."""
+    def fk_jacobian(self, q: ArrayLike, frame: Frame = "screw") -> Tuple[Array, Array]:
+        """fk(q) and jacobian(q, frame) from one evaluation of the kinematics."""
     def jdot_qdot(self, q: ArrayLike, qd: ArrayLike, frame: Frame = "screw") -> Array:
         """J̇·q̇ at q̈ = 0: (6,) or (N, 6), laid out as `frame`."""
     def mass_matrix(self, q: ArrayLike) -> Array:
