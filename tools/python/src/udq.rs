@@ -205,7 +205,11 @@ impl Udq {
             .map(|(i, m)| {
                 let r = Matrix3::from_fn(|a, b| m[a * 4 + b]);
                 let off = (r.transpose() * r - Matrix3::identity()).amax();
-                if !(off <= UNIT_TOLERANCE) || !(r.determinant() > 0.0) || m[12..].iter().ne([0.0, 0.0, 0.0, 1.0].iter()) {
+                let rigid = off.is_finite()
+                    && off <= UNIT_TOLERANCE
+                    && r.determinant() > 0.0
+                    && m[12..] == [0.0, 0.0, 0.0, 1.0];
+                if !rigid {
                     return Err(PyValueError::new_err(format!(
                         "matrix{}: expected a rigid transform (orthonormal rotation block, last row 0 0 0 1)",
                         batch.map_or(String::new(), |_| format!("[{i}]"))

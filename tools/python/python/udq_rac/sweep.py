@@ -112,8 +112,12 @@ def _on_ray(
         cpus = int(ray.cluster_resources().get("CPU", 1))
         shards = 4 * max(cpus, 1)
     shards = max(1, min(shards, total))
+    # With a working_dir, the tasks run in Ray's copy of it: the sweep file relative to it.
+    where = config
+    if runtime_env and runtime_env.get("working_dir"):
+        where = os.path.relpath(config, os.path.abspath(runtime_env["working_dir"]))
     task = ray.remote(num_cpus=1)(_shard)
-    refs = [task.remote(config, k, shards, overrides) for k in range(shards)]
+    refs = [task.remote(where, k, shards, overrides) for k in range(shards)]
     parts: List[Tuple[str, bytes]] = ray.get(refs)
     report = _native.sweep_merge(config, parts, out, **overrides)
     return report, shards
