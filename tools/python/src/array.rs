@@ -4,12 +4,14 @@
 //!
 //! One state is read in place, with the GIL held throughout (no Python code runs while the
 //! values are read, so nothing can change them); a batch is copied first, so that the GIL
-//! can be released while it is evaluated.
+//! can be released while it is evaluated, on every core for a large one (each state alone,
+//! so the same bits on any number of threads).
 
 use numpy::{AllowTypeChange, PyArrayDyn, PyArrayLikeDyn, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use std::borrow::Cow;
+use std::ops::Range;
 
 /// An array argument: one state or a batch, anything numpy converts to f64.
 pub type Input<'py> = Bound<'py, PyAny>;
@@ -237,15 +239,16 @@ where
         shape.extend_from_slice(item);
         unsafe { PyArrayDyn::<f64>::new(py, shape, false) }
     });
-    let mut slices: [&mut [f64]; K] = core::array::from_fn(|i| unsafe {
+    let slices: [&mut [f64]; K] = core::array::from_fn(|i| unsafe {
         outputs[i]
             .as_slice_mut()
             .unwrap_or_else(|e| unreachable!("a new array is contiguous: {e}"))
     });
     let rows = batch.unwrap_or(1);
-    let run = |slices: &mut [&mut [f64]; K]| -> Result<(), String> {
+    // Rows `range` into `slices`, which hold those rows' results.
+    let run = |range: Range<usize>, mut slices: [&mut [f64]; K]| -> Result<(), String> {
         let mut args: [&[f64]; 4] = [&[]; 4];
-        for k in 0..rows {
+        for (i, k) in range.enumerate() {
             for (arg, s) in args.iter_mut().zip(&read) {
                 *arg = &s.data[k * n..(k + 1) * n];
             }
@@ -253,7 +256,7 @@ where
                 let mut it = slices.iter_mut().zip(widths);
                 core::array::from_fn(|_| {
                     let (s, w) = it.next().unwrap_or_else(|| unreachable!("K slices"));
-                    &mut s[k * w..(k + 1) * w]
+                    &mut s[i * w..(i + 1) * w]
                 })
             };
             f(&args[..read.len()], chunks).map_err(|e| match batch {
@@ -263,11 +266,60 @@ where
         }
         Ok(())
     };
-    if batch.is_some() {
-        py.detach(|| run(&mut slices))
-    } else {
-        run(&mut slices)
+    match batch {
+        None => run(0..1, slices),
+        Some(_) => py.detach(|| in_parallel(rows, widths, slices, run)),
     }
     .map_err(on_error)?;
     Ok(outputs.map(Bound::into_any))
+}
+
+/// Fewest rows of a batch worth a thread of their own.
+const ROWS_PER_THREAD: usize = 512;
+
+/// `run` over rows `0..rows` whose results `slices` hold (`widths` values a row each), split
+/// into contiguous ranges on up to every core for a large batch; the error of the lowest
+/// row that failed. Each row is computed alone, so the split changes no bit.
+fn in_parallel<const K: usize, F>(
+    rows: usize,
+    widths: [usize; K],
+    slices: [&mut [f64]; K],
+    run: F,
+) -> Result<(), String>
+where
+    F: Fn(Range<usize>, [&mut [f64]; K]) -> Result<(), String> + Sync,
+{
+    let cores = std::thread::available_parallelism().map_or(1, std::num::NonZero::get);
+    let threads = cores.min(rows / ROWS_PER_THREAD).max(1);
+    if threads == 1 {
+        return run(0..rows, slices);
+    }
+    let per = rows.div_ceil(threads);
+    std::thread::scope(|scope| {
+        let mut rest = slices;
+        let mut handles = Vec::with_capacity(threads);
+        let mut start = 0;
+        while start < rows {
+            let end = (start + per).min(rows);
+            let mut mine = Vec::with_capacity(K);
+            let mut others = Vec::with_capacity(K);
+            for (s, w) in rest.into_iter().zip(widths) {
+                let (a, b) = s.split_at_mut((end - start) * w);
+                mine.push(a);
+                others.push(b);
+            }
+            let mine: [&mut [f64]; K] =
+                mine.try_into().unwrap_or_else(|_| unreachable!("K slices"));
+            rest = others
+                .try_into()
+                .unwrap_or_else(|_| unreachable!("K slices"));
+            let run = &run;
+            handles.push(scope.spawn(move || run(start..end, mine)));
+            start = end;
+        }
+        handles.into_iter().try_for_each(|h| {
+            h.join()
+                .unwrap_or_else(|_| Err("a worker thread panicked".to_owned()))
+        })
+    })
 }

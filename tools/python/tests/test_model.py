@@ -199,3 +199,17 @@ def test_a_scenario_s_chain_is_its_robot(root):
     assert from_scenario.joint_names == from_urdf.joint_names
     np.testing.assert_array_equal(from_scenario.mass_matrix(q), from_urdf.mass_matrix(q))
     np.testing.assert_array_equal(from_scenario.gravity(q), from_urdf.gravity(q))
+
+
+def test_a_large_batch_split_over_threads_gives_the_same_bits(arm):
+    """A batch of 3000 runs on every core (512 states a thread at least); small ones on
+    one: the same bits."""
+    name, chain, ref, s = arm
+    lo, hi, vmax, _ = ref.bounds
+    rng = np.random.default_rng(3)
+    Q, V = rng.uniform(lo, hi, (3000, chain.dof)), rng.uniform(-vmax, vmax, (3000, chain.dof))
+    for what, f in (("mass_matrix", lambda q, v: chain.mass_matrix(q)), ("coriolis", chain.coriolis),
+                    ("fk_jacobian", lambda q, v: chain.fk_jacobian(q)[1])):
+        whole = f(Q, V)
+        parts = np.concatenate([f(Q[i:i + 100], V[i:i + 100]) for i in range(0, 3000, 100)])
+        np.testing.assert_array_equal(whole, parts, err_msg=f"{name} {what}")
