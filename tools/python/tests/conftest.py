@@ -33,6 +33,14 @@ def need(condition: bool, why: str) -> None:
         pytest.skip(why)
 
 
+def module(name: str):
+    """`import name`, or a skip (a failure on CI) naming what is missing."""
+    try:
+        return __import__("importlib").import_module(name)
+    except ImportError as e:
+        need(False, f"Python module {name} missing ({e}): run tools/setup")
+
+
 @pytest.fixture(scope="session")
 def root() -> Path:
     return ROOT

@@ -55,7 +55,8 @@ def test_overrides_change_the_run_as_the_scenario_s_keys_would(root, tmp_path):
     scenario = tmp_path / "decoupled.toml"
     text = text.replace("kp = 190.0", "kp = 270.0").replace("kv = 6.0", "kv = 8.0")
     text = text.replace('urdf = "../robots/', f'urdf = "{root}/configs/robots/')
-    scenario.write_text(text + "\n[run]\nduration = 3.0\n" if "[run]" not in text else text)
+    assert "[run]" not in text
+    scenario.write_text(text + "\n[run]\nduration = 3.0\n")
     b = udq_rac.simulate(scenario)
     assert len(a["t"]) == 601
     np.testing.assert_array_equal(a["tau"], b["tau"])

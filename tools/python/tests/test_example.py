@@ -3,11 +3,11 @@
 import subprocess
 import sys
 
-import pytest
+from conftest import module
 
 
 def test_the_worked_example_runs_and_draws_its_figure(root, tmp_path):
-    pytest.importorskip("matplotlib")
+    module("matplotlib")
     out = tmp_path / "tour.png"
     r = subprocess.run([sys.executable, str(root / "tools/python/examples/model_tour.py"), "--out", str(out)],
                        capture_output=True, text=True, timeout=300, cwd=root)

@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 
 import udq_rac
-from conftest import ROOT, need
+from conftest import ROOT, module, need
 
-pin = pytest.importorskip("pinocchio") if not __import__("os").environ.get("CI") else __import__("pinocchio")
+pin = module("pinocchio")
 sys.path.insert(0, str(ROOT / "tools" / "fixtures"))
 import gen_fixtures as gf  # noqa: E402
 

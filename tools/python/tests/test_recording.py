@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import udq_rac
+from conftest import module
 
 
 def test_a_csv_time_series_reads_back_as_simulate_gives_it(root, binary, tmp_path):
@@ -24,7 +25,7 @@ def test_a_csv_time_series_reads_back_as_simulate_gives_it(root, binary, tmp_pat
 
 
 def test_an_mcap_recording_reads_back_as_the_mcap_reader_decodes_it(running_system):
-    mcap_reader = pytest.importorskip("mcap.reader")
+    mcap_reader = module("mcap.reader")
     assert running_system.finish() == 0, running_system.log(1)
     r = udq_rac.read_recording(running_system.mcap)
     assert r["columns"] == "tracking" and len(r["joints"]) == 7 and r["truncated"] is None

@@ -7,7 +7,9 @@ import pytest
 import udq_rac
 from udq_rac import UDQ
 
-pin = pytest.importorskip("pinocchio")
+from conftest import module
+
+pin = module("pinocchio")
 TOL = 1e-12
 
 

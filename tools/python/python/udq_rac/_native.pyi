@@ -3,6 +3,7 @@ frame B; SI units; 6-vectors [angular; linear] unless stated ("local_world_align
 pinocchio's [linear; angular])."""
 
 import os
+import pathlib
 from typing import Any, Dict, List, Literal, Optional, Sequence, Tuple, TypedDict, Union
 
 import numpy as np
@@ -40,7 +41,7 @@ class Chain:
     @property
     def gravity_vector(self) -> List[float]: ...
     @property
-    def urdf(self) -> str: ...
+    def urdf(self) -> pathlib.Path: ...
     @property
     def limits(self) -> Limits: ...
     def fk(self, q: ArrayLike) -> Array:

@@ -78,7 +78,7 @@ def sweep(
     bad = sorted(set(overrides) - set(OVERRIDES))
     if bad:
         raise TypeError(f"unknown override {bad[0]!r}; expected one of {', '.join(OVERRIDES)}")
-    config = os.path.abspath(os.fspath(config))
+    config = os.fspath(config)  # as given: errors name it as rac sweep does
     out = os.path.abspath(os.fspath(out if out is not None else os.path.join("out", "sweep")))
     total = runs(config, **overrides)
     t0 = time.perf_counter()
@@ -112,8 +112,9 @@ def _on_ray(
         cpus = int(ray.cluster_resources().get("CPU", 1))
         shards = 4 * max(cpus, 1)
     shards = max(1, min(shards, total))
-    # With a working_dir, the tasks run in Ray's copy of it: the sweep file relative to it.
-    where = config
+    # The tasks run elsewhere: the sweep file by its absolute path, or, with a working_dir
+    # (the tasks run in Ray's copy of it), relative to that.
+    where = os.path.abspath(config)
     if runtime_env and runtime_env.get("working_dir"):
         where = os.path.relpath(config, os.path.abspath(runtime_env["working_dir"]))
     task = ray.remote(num_cpus=1)(_shard)
