@@ -15,9 +15,9 @@ Sections:
             ABA) against a Python loop over pinocchio (the same quantity);
   simulate  udq_rac.simulate(paper scenario) against `rac sim` (the process, its start
             included);
-  ray       the sweep on a real local Ray cluster of 1 then 2 worker CPUs (`ray start
-            --head --num-cpus K`, stopped after) against the local sweep on 1 and 2
-            threads: the scaling and the distribution's cost per run.
+  ray       the sweep on two real local Ray clusters of 1 and 2 worker CPUs (`ray start
+            --head --num-cpus K`, stopped after) and locally on 1 and 2 threads,
+            alternating: the scaling and the distribution's cost per run.
 """
 
 import argparse
@@ -148,6 +148,8 @@ class RayHead:
 
         self.port = port()
         ray_exe = str(Path(sys.executable).with_name("ray"))
+        # Loopback only (see tools/python/tests/conftest.py).
+        os.environ["RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"] = "0"
         self.p = subprocess.Popen(
             [ray_exe, "start", "--head", "--block", "--num-cpus", str(cpus), "--port", str(self.port),
              "--node-ip-address", "127.0.0.1", "--temp-dir", str(temp), "--include-dashboard", "false",
@@ -183,34 +185,50 @@ class RayHead:
             pass
 
 
-def section_ray(draws: int, duration: float):
+def section_ray(draws: int, duration: float, rounds: int):
+    """Two real local clusters side by side (1 and 2 worker CPUs), the sweep on each and
+    locally on 1 and 2 threads, alternating for `rounds` rounds (the host's load drifts):
+    medians. The distribution's cost per run: the Ray run's wall time less the time its
+    shards' runs took inside their tasks (per worker), over the runs."""
     import tempfile
+
+    import ray
 
     config = ROOT / "configs/sweeps/paper.toml"
     over = {"draws": draws, "duration": duration}
     runs = udq_rac.sweep.__globals__["runs"](config, **over)
     out = Path(tempfile.mkdtemp(prefix="udq-rac-bench-"))
-    print(f"ray, the paper sweep with draws = {draws}, duration = {duration} s: {runs} runs")
-    local = {}
-    for threads in (1, 2):
-        r = udq_rac.sweep(config, out=out / f"local-{threads}", threads=threads, **over)
-        local[threads] = r["wall_s"]
-        print(f"  local, {threads} thread(s)   {r['wall_s']:7.1f} s")
-    ray_wall = {}
-    for cpus in (1, 2):
-        head = RayHead(cpus, out / f"ray-{cpus}")
-        try:
-            r = udq_rac.sweep(config, backend="ray", out=out / f"ray-{cpus}-out", address=head.address, **over)
-        finally:
-            head.stop()
-        same = all((out / f"ray-{cpus}-out" / f).read_bytes() == (out / "local-1" / f).read_bytes()
-                   for f in ("runs.csv", "summary.json", "pareto.png"))
-        ray_wall[cpus] = r["wall_s"]
-        print(f"  Ray, {cpus} worker CPU(s) {r['wall_s']:7.1f} s   {r['shards']} shards   files identical to local: {same}")
-    print(f"  2 workers / 1 worker: {ray_wall[2] / ray_wall[1]:.2f}   "
-          f"(local 2 / 1 threads: {local[2] / local[1]:.2f})")
-    print(f"  distribution's cost per run (Ray 1 worker - local 1 thread): "
-          f"{(ray_wall[1] - local[1]) / runs * 1e3:.2f} ms of {local[1] / runs * 1e3:.2f} ms a run")
+    print(f"ray, the paper sweep with draws = {draws}, duration = {duration} s: {runs} runs, "
+          f"{rounds} alternating rounds, medians")
+    heads = {cpus: RayHead(cpus, out / f"ray-{cpus}") for cpus in (1, 2)}
+    walls = {k: [] for k in ("local 1", "local 2", "ray 1", "ray 2")}
+    cost = {1: [], 2: []}
+    same = True
+    try:
+        for r in range(rounds):
+            for threads in (1, 2):
+                res = udq_rac.sweep(config, out=out / f"local-{threads}", threads=threads, **over)
+                walls[f"local {threads}"].append(res["wall_s"])
+            for cpus in (1, 2):
+                if ray.is_initialized():
+                    ray.shutdown()
+                res = udq_rac.sweep(config, backend="ray", out=out / f"ray-{cpus}-out",
+                                    address=heads[cpus].address, **over)
+                walls[f"ray {cpus}"].append(res["wall_s"])
+                cost[cpus].append((res["wall_s"] - sum(res["task_s"]) / cpus) / runs)
+                same &= all((out / f"ray-{cpus}-out" / f).read_bytes() == (out / "local-1" / f).read_bytes()
+                            for f in ("runs.csv", "summary.json", "pareto.png"))
+    finally:
+        for h in heads.values():
+            h.stop()
+    m = {k: statistics.median(v) for k, v in walls.items()}
+    for k, v in walls.items():
+        print(f"  {k:8s} {m[k]:7.1f} s   ({', '.join(f'{x:.1f}' for x in v)})")
+    print(f"  Ray 2 workers / 1 worker: {m['ray 2'] / m['ray 1']:.2f}   local 2 / 1 threads: "
+          f"{m['local 2'] / m['local 1']:.2f}   files identical to the local run: {same}")
+    print(f"  distribution's cost per run (wall - task time per worker, over the runs): "
+          f"1 worker {statistics.median(cost[1]) * 1e3:.2f} ms, 2 workers {statistics.median(cost[2]) * 1e3:.2f} ms, "
+          f"of {m['local 1'] / runs * 1e3:.2f} ms a run locally")
 
 
 def main():
@@ -218,6 +236,7 @@ def main():
     ap.add_argument("--only", default="model,batch,simulate,ray")
     ap.add_argument("--sweep-draws", type=int, default=20, help="the ray section's draws (20: the default sweep)")
     ap.add_argument("--sweep-duration", type=float, default=20.0)
+    ap.add_argument("--sweep-rounds", type=int, default=2)
     a = ap.parse_args()
     only = a.only.split(",")
     print(time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), f"on {os.cpu_count()} CPUs")
@@ -228,7 +247,7 @@ def main():
     if "simulate" in only:
         section_simulate()
     if "ray" in only:
-        section_ray(a.sweep_draws, a.sweep_duration)
+        section_ray(a.sweep_draws, a.sweep_duration, a.sweep_rounds)
 
 
 if __name__ == "__main__":

@@ -39,12 +39,12 @@ def runs(config: PathLike, **overrides: Any) -> int:
     return _native.sweep_runs(os.fspath(config), **overrides)
 
 
-def _shard(config: str, index: int, count: int, overrides: Dict[str, Any]) -> Tuple[str, bytes]:
-    """One shard's file name and bytes (what a Ray task runs, on one thread)."""
-    return (
-        f"shard-{index}-of-{count}.csv",
-        _native.sweep_shard(config, index, count, threads=1, **overrides),
-    )
+def _shard(config: str, index: int, count: int, overrides: Dict[str, Any]) -> Tuple[str, bytes, float]:
+    """One shard's file name and bytes, and the seconds its runs took (what a Ray task
+    runs, on one thread)."""
+    t0 = time.perf_counter()
+    data = _native.sweep_shard(config, index, count, threads=1, **overrides)
+    return f"shard-{index}-of-{count}.csv", data, time.perf_counter() - t0
 
 
 def sweep(
@@ -69,7 +69,8 @@ def sweep(
 
     Returns a dict: `out` (the directory), `report` (the text `rac sweep` prints),
     `summary` (summary.json, parsed), `runs` (the number of runs), `shards` (None locally),
-    `wall_s` (the wall time of the runs and the merge).
+    `wall_s` (the wall time of the runs and the merge), `task_s` (Ray: the seconds each
+    shard's runs took inside its task; None locally).
 
     Raises ConfigError naming the file and the key (or the shard), RunError.
     """
@@ -82,17 +83,18 @@ def sweep(
     out = os.path.abspath(os.fspath(out if out is not None else os.path.join("out", "sweep")))
     total = runs(config, **overrides)
     t0 = time.perf_counter()
-    used = None
+    used = task_s = None
     if backend == "local":
         report = _native.sweep_local(config, out, threads=threads, **overrides)
     elif backend == "ray":
-        report, used = _on_ray(config, out, total, address, shards, runtime_env, overrides)
+        report, used, task_s = _on_ray(config, out, total, address, shards, runtime_env, overrides)
     else:
         raise ValueError(f"backend: expected 'local' or 'ray', got {backend!r}")
     wall = time.perf_counter() - t0
     with open(os.path.join(out, "summary.json"), encoding="utf-8") as f:
         summary = json.load(f)
-    return {"out": out, "report": report, "summary": summary, "runs": total, "shards": used, "wall_s": wall}
+    return {"out": out, "report": report, "summary": summary, "runs": total, "shards": used, "wall_s": wall,
+            "task_s": task_s}
 
 
 def _on_ray(
@@ -103,7 +105,7 @@ def _on_ray(
     shards: Optional[int],
     runtime_env: Optional[Dict[str, Any]],
     overrides: Dict[str, Any],
-) -> Tuple[str, int]:
+) -> Tuple[str, int, List[float]]:
     import ray
 
     if not ray.is_initialized():
@@ -119,9 +121,9 @@ def _on_ray(
         where = os.path.relpath(config, os.path.abspath(runtime_env["working_dir"]))
     task = ray.remote(num_cpus=1)(_shard)
     refs = [task.remote(where, k, shards, overrides) for k in range(shards)]
-    parts: List[Tuple[str, bytes]] = ray.get(refs)
-    report = _native.sweep_merge(config, parts, out, **overrides)
-    return report, shards
+    done: List[Tuple[str, bytes, float]] = ray.get(refs)
+    report = _native.sweep_merge(config, [(name, data) for name, data, _ in done], out, **overrides)
+    return report, shards, [t for _, _, t in done]
 
 
 def main(argv: Optional[List[str]] = None) -> int:
