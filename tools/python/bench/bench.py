@@ -35,6 +35,8 @@ import numpy as np
 import udq_rac
 
 ROOT = Path(__file__).resolve().parents[3]
+# Ray on loopback only, set before ray is imported (tools/python/tests/conftest.py says why).
+os.environ["RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"] = "0"
 sys.path.insert(0, str(ROOT / "tools" / "fixtures"))
 
 
@@ -148,8 +150,6 @@ class RayHead:
 
         self.port = port()
         ray_exe = str(Path(sys.executable).with_name("ray"))
-        # Loopback only (see tools/python/tests/conftest.py).
-        os.environ["RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"] = "0"
         self.p = subprocess.Popen(
             [ray_exe, "start", "--head", "--block", "--num-cpus", str(cpus), "--port", str(self.port),
              "--node-ip-address", "127.0.0.1", "--temp-dir", str(temp), "--include-dashboard", "false",

@@ -18,6 +18,11 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[3]
+
+# Ray on loopback only: it otherwise swaps 127.0.0.1 for the host's own address (found by
+# a UDP socket "connected" to a public one). Read when ray is imported, so set before any
+# test imports it; `ray start`, the driver (this process) and the workers all inherit it.
+os.environ["RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"] = "0"
 BIN_DIR = Path(os.environ.get("UDQ_RAC_BIN_DIR", ROOT / "target" / "release"))
 
 
@@ -73,10 +78,6 @@ def ray_cluster(tmp_path_factory):
     need(ray_exe is not None, "ray missing (pip install ray; tools/setup)")
     temp = tmp_path_factory.mktemp("ray")
     port = free_port()
-    # Loopback only: Ray otherwise swaps 127.0.0.1 for the host's own address (and finds
-    # that by a UDP socket "connected" to a public one); this keeps it, the driver (this
-    # process, and the launcher it starts) and the workers on 127.0.0.1.
-    os.environ["RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"] = "0"
     env = dict(os.environ, RAY_USAGE_STATS_ENABLED="0")
     head = subprocess.Popen(
         [ray_exe, "start", "--head", "--block", "--num-cpus", "2", "--port", str(port),
