@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 import udq_rac
+from udq_rac._sweep import runs as sweep_runs
 
 ROOT = Path(__file__).resolve().parents[3]
 # Ray on loopback only, set before ray is imported (tools/python/tests/conftest.py says why).
@@ -196,7 +197,7 @@ def section_ray(draws: int, duration: float, rounds: int):
 
     config = ROOT / "configs/sweeps/paper.toml"
     over = {"draws": draws, "duration": duration}
-    runs = udq_rac.sweep.__globals__["runs"](config, **over)
+    runs = sweep_runs(config, **over)
     out = Path(tempfile.mkdtemp(prefix="udq-rac-bench-"))
     print(f"ray, the paper sweep with draws = {draws}, duration = {duration} s: {runs} runs, "
           f"{rounds} alternating rounds, medians")

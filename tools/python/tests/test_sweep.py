@@ -57,7 +57,7 @@ def test_the_ray_launcher_on_the_command_line(local, ray_cluster, tmp_path):
 
 def test_overrides_and_errors_are_rac_sweep_s(root, tmp_path):
     config = root / "tools/tests/fixtures/sweep/small.toml"
-    assert udq_rac.sweep.__module__ == "udq_rac.sweep"
+    assert udq_rac.sweep.__module__ == "udq_rac._sweep"
     from udq_rac import sweep as run_sweep
     r = run_sweep(config, out=tmp_path, draws=1, grid_points=2, duration=1.0, seed=3)
     assert r["runs"] == 2 * 4 * 1 and r["summary"]["settings"]["seed"] == 3

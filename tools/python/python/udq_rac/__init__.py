@@ -37,7 +37,7 @@ from ._native import (
     read_recording,
     simulate,
 )
-from .sweep import sweep
+from ._sweep import sweep
 
 __all__ = [
     "UDQ",
