@@ -5,6 +5,7 @@ use protocol::controller_to_monitor::FaultCode;
 
 /// Where in the control step a non-finite value appeared.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "std", derive(serde::Serialize, serde::Deserialize))]
 pub enum Stage {
     /// The desired motion at the requested time.
     Reference,
@@ -20,6 +21,7 @@ pub enum Stage {
 
 /// A reason to stop driving the arm and command its safe state.
 #[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
+#[cfg_attr(feature = "std", derive(serde::Serialize, serde::Deserialize))]
 pub enum Fault {
     /// A measured joint position or velocity is NaN or infinite.
     #[error("joint {joint}: measured position or velocity is not finite")]
