@@ -8,7 +8,7 @@
 use crate::config::{BridgeFile, JOINTS};
 use crate::driver::{BridgeError, FciStats, FrankaDriver, Options};
 use clap::Args;
-use franka::RealtimeConfig;
+use franka::{RealtimeConfig, RobotMode};
 use model::check::Origin;
 use model::scenario::Scenario;
 use plant::driver::{Driver, SafeMode};
@@ -64,10 +64,8 @@ pub enum RunError {
     #[error(transparent)]
     Driver(#[from] BridgeError),
     /// The FCI connection was lost during the run (4).
-    #[error(
-        "the robot was lost (no state within franka-rs' 1 s UDP timeout, or the connection closed)"
-    )]
-    RobotLost,
+    #[error("the robot was lost: {0}")]
+    RobotLost(crate::Loss),
 }
 
 plant::from_process_errors!(RunError);
@@ -82,16 +80,23 @@ impl HasExitStatus for RunError {
                     franka::FrankaError::Realtime(_) => ExitStatus::RealTime,
                     _ => ExitStatus::PeerLost,
                 },
-                BridgeError::Command { .. } => ExitStatus::PeerLost,
+                BridgeError::NothingListens { .. }
+                | BridgeError::Unreachable { .. }
+                | BridgeError::NoAnswer { .. }
+                | BridgeError::Command { .. } => ExitStatus::PeerLost,
+                BridgeError::Stopped { .. } => ExitStatus::Clean,
+                BridgeError::Guard(_) => ExitStatus::Runtime,
                 BridgeError::InError { .. } | BridgeError::Move(_) => ExitStatus::Fault,
             },
-            Self::RobotLost => ExitStatus::PeerLost,
+            Self::RobotLost(_) => ExitStatus::PeerLost,
         }
     }
 }
 
-/// Runs the bridge to its end: `Ok` for a clean stop (a signal, `--duration`, or
-/// `--check-config` passed). The arm is left idle, holding its pose.
+/// Runs the bridge to its end: `Ok` for a clean stop (a signal, also one during a wait for
+/// the robot, `--duration`, or `--check-config` passed). The arm is left idle, holding its
+/// pose, unless the robot stopped itself (a reflex) or was lost; the last log line says
+/// which.
 ///
 /// # Errors
 /// [`RunError`], whose exit status the process exits with.
@@ -148,11 +153,23 @@ pub fn run(args: &BridgeArgs) -> Result<(), RunError> {
         },
         recover_errors: args.recover_errors,
     };
-    let mut driver = FrankaDriver::connect(&bridge, options, chain, &joint_names, q0)?;
-    if args.move_to_start {
-        let tolerance = (bridge.start_tolerance_rad / 4.0).clamp(0.002, 0.05);
-        driver.move_to(&q0, bridge.move_speed_rad_s, tolerance, &stop)?;
-    }
+    let started =
+        FrankaDriver::connect(&bridge, options, chain, &joint_names, q0, Arc::clone(&stop))
+            .and_then(|mut driver| {
+                if args.move_to_start {
+                    let tolerance = (bridge.start_tolerance_rad / 4.0).clamp(0.002, 0.05);
+                    driver.move_to(&q0, bridge.move_speed_rad_s, tolerance, &stop)?;
+                }
+                Ok(driver)
+            });
+    let mut driver = match started {
+        Ok(driver) => driver,
+        Err(BridgeError::Stopped { what }) => {
+            tracing::info!(robot = %bridge.robot, "stopped by a signal while waiting for {what}");
+            return Ok(());
+        }
+        Err(e) => return Err(e.into()),
+    };
     driver.stop_when_lost(Arc::clone(&stop));
     let config = EndpointConfig {
         names,
@@ -170,22 +187,66 @@ pub fn run(args: &BridgeArgs) -> Result<(), RunError> {
     let report = endpoint.run(&stop)?;
     drop(endpoint);
     let stats = driver.stats();
-    log_report(&report, &stats);
+    let end = End::of(&report, &driver);
+    log_report(&report, &stats, &end);
     if args.summary_json {
         println!(
             "{}",
-            summary_json(&report, &stats, driver.info().joint_names.len())
+            summary_json(&report, &stats, &end, driver.info().joint_names.len())
         );
     }
-    if driver.lost() {
-        return Err(RunError::RobotLost);
+    match driver.lost() {
+        // A signal that had to cut a wait on the robot is still a stop by signal.
+        Some(crate::Loss::Stopped { .. }) | None => Ok(()),
+        Some(loss) => Err(RunError::RobotLost(loss.clone())),
     }
-    Ok(())
 }
 
-fn log_report(r: &RunReport, s: &FciStats) {
+/// How the run ended, as the log and the summary tell it.
+struct End {
+    /// `Signal`, `Duration`, or `RobotLost`.
+    stop: String,
+    /// Why the robot was lost, if it was.
+    lost: Option<String>,
+    /// What the robot is doing now, as far as the bridge knows.
+    robot: String,
+}
+
+impl End {
+    fn of(r: &RunReport, driver: &FrankaDriver) -> Self {
+        let (mode, errors) = driver.robot_mode();
+        let Some(loss) = driver.lost() else {
+            let robot = match mode {
+                RobotMode::Reflex => format!(
+                    "the robot stopped itself with a reflex ({errors:?}) and is in Reflex mode: clear it in Desk, or restart the bridge with --recover-errors once the cause is understood"
+                ),
+                RobotMode::UserStopped => {
+                    "the robot is user-stopped (the enabling device or the emergency stop): release it in Desk".into()
+                }
+                _ => "the robot is idle, holding its pose".into(),
+            };
+            return Self {
+                stop: format!("{:?}", r.stop),
+                lost: None,
+                robot,
+            };
+        };
+        Self {
+            stop: if matches!(loss, crate::Loss::Stopped { .. }) {
+                "Signal".into()
+            } else {
+                "RobotLost".into()
+            },
+            lost: Some(loss.to_string()),
+            robot: "the bridge no longer reaches the robot: its state is unknown (a real FR3 stops itself when its commands stop: communication_constraints_violation)".into(),
+        }
+    }
+}
+
+fn log_report(r: &RunReport, s: &FciStats, end: &End) {
     tracing::info!(
-        stop = ?r.stop,
+        stop = %end.stop,
+        lost = end.lost.as_deref(),
         wall_time_s = r.wall_time,
         states = r.states_published,
         held_states = r.held_states,
@@ -198,15 +259,17 @@ fn log_report(r: &RunReport, s: &FciStats) {
         state_to_torque_p99_us = s.state_to_fresh_torque.p99_us,
         last_status = ?r.last_status.0,
         last_faults = ?r.last_status.1,
-        "bridge stopped; the robot is idle, holding its pose"
+        "bridge stopped; {}",
+        end.robot
     );
 }
 
 /// The `--summary-json` line.
-fn summary_json(r: &RunReport, s: &FciStats, joints: usize) -> serde_json::Value {
+fn summary_json(r: &RunReport, s: &FciStats, end: &End, joints: usize) -> serde_json::Value {
     serde_json::json!({
         "joints": joints,
-        "stop": format!("{:?}", r.stop),
+        "stop": end.stop,
+        "lost": end.lost,
         "wall_time_s": r.wall_time,
         "states": r.states_published,
         "held_states": r.held_states,

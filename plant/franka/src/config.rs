@@ -84,6 +84,12 @@ pub struct BridgeFile {
     /// `--move-to-start`: peak joint speed of the robot's joint-position motion [rad/s].
     #[serde(default = "default_move_speed")]
     pub move_speed_rad_s: f64,
+    /// The longest the bridge waits for the robot's answer to the connection or to a
+    /// command (franka-rs bounds none of them) [s]; the move to the start pose gets twice
+    /// its profile's duration more. Then the bridge closes the connection and says which
+    /// answer did not come (exit status 4).
+    #[serde(default = "default_response_timeout")]
+    pub response_timeout_s: f64,
     /// Torque shaping.
     #[serde(default)]
     pub shaping: Shaping,
@@ -101,6 +107,9 @@ fn default_start_tolerance() -> f64 {
 fn default_move_speed() -> f64 {
     0.3
 }
+fn default_response_timeout() -> f64 {
+    5.0
+}
 
 /// The FCI's cycle [s].
 pub const FCI_PERIOD_S: f64 = 1e-3;
@@ -113,6 +122,8 @@ pub const CONTROL_PERIOD: Range = Range::closed(FCI_PERIOD_S, 0.1, "s");
 pub const START_TOLERANCE: Range = Range::closed(0.0, core::f64::consts::PI, "rad");
 /// `move_speed_rad_s` [rad/s]: at most the FR3's slowest joint limit (2.62 rad/s) / 2.
 pub const MOVE_SPEED: Range = Range::above(0.0, 1.3, "rad/s");
+/// `response_timeout_s` [s]: above franka-rs' own 1 s TCP connect and UDP timeouts.
+pub const RESPONSE_TIMEOUT: Range = Range::closed(1.0, 60.0, "s");
 /// `shaping.cutoff_frequency_hz` [Hz].
 pub const CUTOFF: Range = Range::above(0.0, franka::MAX_CUTOFF_FREQUENCY, "Hz");
 /// A collision threshold [N·m or N].
@@ -148,6 +159,7 @@ impl BridgeFile {
         }
         key("start_tolerance_rad").check(self.start_tolerance_rad, START_TOLERANCE)?;
         key("move_speed_rad_s").check(self.move_speed_rad_s, MOVE_SPEED)?;
+        key("response_timeout_s").check(self.response_timeout_s, RESPONSE_TIMEOUT)?;
         key("shaping.cutoff_frequency_hz").check(self.shaping.cutoff_frequency_hz, CUTOFF)?;
         if self.command_timeout_periods == 0 {
             return Err(key("command_timeout_periods").invalid("expected at least 1"));
@@ -212,6 +224,7 @@ mod tests {
         assert_eq!(c.control_period(), 0.001);
         assert!(c.shaping.limit_rate);
         assert!((c.watchdog_s() - 0.02).abs() < 1e-12);
+        assert_eq!(c.response_timeout_s, 5.0);
 
         let bad = std::env::temp_dir().join(format!("rac-franka-{}.toml", std::process::id()));
         for (extra, field) in [
@@ -226,6 +239,10 @@ mod tests {
                 "command_timeout_periods",
             ),
             ("robot = \"a\"\nmove_speed_rad_s = 5.0", "move_speed_rad_s"),
+            (
+                "robot = \"a\"\nresponse_timeout_s = 0.1",
+                "response_timeout_s",
+            ),
             (
                 "robot = \"a\"\n[shaping]\ncutoff_frequency_hz = 2000.0\nlimit_rate = true",
                 "shaping.cutoff_frequency_hz",

@@ -40,13 +40,17 @@
 //!
 //! Lost robot: franka-rs' `read_once` waits up to its fixed 1 s UDP timeout (there is no
 //! API to shorten it), so a dead robot is reported `robot_lost` about 1 s after its last
-//! state, not after the protocol side's ten periods.
+//! state, not after the protocol side's ten periods. Every call that waits for the robot's
+//! TCP answer (franka-rs bounds none of them) runs under the [`Guard`]: cut at
+//! `response_timeout_s` (or a stop signal), it ends with the robot lost and a message naming
+//! the call.
 //!
 //! The [`Robot`] is leaked (one per process, for the life of the process): franka-rs'
 //! torque handle borrows it, and the driver owns both.
 
 use crate::config::{BridgeFile, Collision, JOINTS, Shaping};
 use crate::fault::{self, code};
+use crate::guard::{Call, Cut, Guard};
 use core::time::Duration;
 use franka::{
     ActiveTorqueControl, ControllerMode, Errors, FrankaError, JointPositions, RealtimeConfig,
@@ -78,7 +82,47 @@ pub struct Options {
 /// Why the bridge cannot start.
 #[derive(Debug, thiserror::Error)]
 pub enum BridgeError {
-    /// No FCI at the address, or it speaks another version.
+    /// Nothing listens at the address (the connection was refused).
+    #[error(
+        "nothing listens at {robot} (FCI's TCP port {port}: connection refused): check the address (`robot` in the bridge settings, or --robot), that the robot is switched on and FCI is activated in Desk; for franky-sim, that it runs with --hostname at that address"
+    )]
+    NothingListens {
+        /// The address.
+        robot: String,
+        /// Its FCI port.
+        port: u16,
+    },
+    /// No TCP answer at all within franka-rs' 1 s connect timeout.
+    #[error(
+        "no TCP answer from {robot} (port {port}) within 1 s (connection timed out): check the network: the cable to the control box (not the arm's base), the workstation's static address in the robot's subnet, `ping` of the robot"
+    )]
+    Unreachable {
+        /// The address.
+        robot: String,
+        /// Its FCI port.
+        port: u16,
+    },
+    /// The robot did not answer a command within its bound (the guard cut the wait).
+    #[error(
+        "{robot} (port {port}) did not answer {what} within {bound_s} s: check that a Franka robot with FCI activated in Desk (or franky-sim) serves that address, not another program on that port, and that nothing else holds its FCI session"
+    )]
+    NoAnswer {
+        /// The address.
+        robot: String,
+        /// Its FCI port.
+        port: u16,
+        /// What was waited for.
+        what: &'static str,
+        /// The bound [s] (`response_timeout_s`, or the move's duration and that).
+        bound_s: f64,
+    },
+    /// A stop signal came while waiting for the robot (a clean stop).
+    #[error("stopped by a signal while waiting for {what}")]
+    Stopped {
+        /// What was waited for.
+        what: &'static str,
+    },
+    /// The connection failed otherwise, or the robot speaks another FCI version.
     #[error("connect to the robot at {robot}: {error}")]
     Connect {
         /// The address.
@@ -107,6 +151,49 @@ pub enum BridgeError {
     /// `--move-to-start` did not get there.
     #[error("move to start: {0}")]
     Move(String),
+    /// The guard's thread cannot be started.
+    #[error("cannot start the thread that bounds the waits on the robot: {0}")]
+    Guard(std::io::Error),
+}
+
+/// How the robot was lost during the run.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Loss {
+    /// franka-rs reported the connection gone: no state within its 1 s UDP timeout, or the
+    /// TCP connection closed (its message).
+    Connection(String),
+    /// The robot did not answer a command within its bound; the bridge closed the
+    /// connection.
+    NoAnswer {
+        /// What was waited for.
+        what: &'static str,
+        /// The bound [s].
+        bound_s: f64,
+    },
+    /// A stop signal ended a wait for the robot; the bridge closed the connection.
+    Stopped {
+        /// What was waited for.
+        what: &'static str,
+    },
+}
+
+impl core::fmt::Display for Loss {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Self::Connection(e) => write!(
+                f,
+                "the FCI connection is gone ({e}): no state within franka-rs' 1 s UDP timeout, or the robot closed the connection"
+            ),
+            Self::NoAnswer { what, bound_s } => write!(
+                f,
+                "no answer to {what} within {bound_s} s; the bridge closed the FCI connection"
+            ),
+            Self::Stopped { what } => write!(
+                f,
+                "a stop signal ended the wait for {what}; the bridge closed the FCI connection"
+            ),
+        }
+    }
 }
 
 /// What the FCI side saw over a run.
@@ -183,8 +270,14 @@ pub struct FrankaDriver {
     stats: FciStats,
     fresh_hist: Histogram<u64>,
     held_hist: Histogram<u64>,
-    /// The FCI connection is gone (franka-rs cannot reconnect a `Robot`).
-    lost: bool,
+    /// The FCI connection is gone, and why (franka-rs cannot reconnect a `Robot`).
+    lost: Option<Loss>,
+    /// Bounds the waits on the robot's answers.
+    guard: Guard,
+    /// The robot's address (`robot` of the settings), for messages.
+    address: String,
+    /// `response_timeout_s`.
+    response: Duration,
     /// Set when the robot is lost, to end the loop.
     stop_on_loss: Option<Arc<AtomicBool>>,
     /// Requests for torque mode refused (logged the first time and every 1000th: a
@@ -208,21 +301,38 @@ impl FrankaDriver {
         chain: Chain<JOINTS>,
         joint_names: &[String],
         q0: Vec7,
+        stop: Arc<AtomicBool>,
     ) -> Result<Self, BridgeError> {
-        let robot =
-            Robot::new(&cfg.robot, options.realtime).map_err(|error| BridgeError::Connect {
-                robot: cfg.robot.clone(),
-                error,
-            })?;
+        let guard = Guard::start(&cfg.robot, stop).map_err(BridgeError::Guard)?;
+        let response = Duration::from_secs_f64(cfg.response_timeout_s);
+        tracing::info!(
+            robot = %cfg.robot,
+            port = guard.port(),
+            response_timeout_s = cfg.response_timeout_s,
+            "connecting to the robot (FCI)"
+        );
+        let robot = guard
+            .call(Call::Connect, QUICK, response, || {
+                Robot::new(&cfg.robot, options.realtime)
+            })
+            .map_err(|cut| no_answer(cfg, &guard, Call::Connect, cut))?
+            .map_err(|error| connect_error(cfg, &guard, error))?;
         let robot: &'static Robot = Box::leak(Box::new(robot));
-        set_collision(robot, &cfg.collision)?;
+        let bounded = |call, f: &dyn Fn() -> Result<(), BridgeError>| {
+            guard
+                .call(call, QUICK, response, f)
+                .map_err(|cut| no_answer(cfg, &guard, call, cut))?
+        };
+        bounded(Call::Collision, &|| set_collision(robot, &cfg.collision))?;
         let state = read(robot, "read the robot's state")?;
-        check_mode(
-            robot,
-            state.robot_mode,
-            &state.current_errors,
-            options.recover_errors,
-        )?;
+        bounded(Call::Recovery, &|| {
+            check_mode(
+                robot,
+                state.robot_mode,
+                &state.current_errors,
+                options.recover_errors,
+            )
+        })?;
         let limits = chain.limits();
         let effort = EffortLimits::from_limits(&limits);
         let info = DriverInfo {
@@ -256,7 +366,10 @@ impl FrankaDriver {
             stats: FciStats::default(),
             fresh_hist: hist(),
             held_hist: hist(),
-            lost: false,
+            lost: None,
+            guard,
+            address: cfg.robot.clone(),
+            response,
             stop_on_loss: None,
             refusals: 0,
         };
@@ -278,10 +391,16 @@ impl FrankaDriver {
         self.stop_on_loss = Some(stop);
     }
 
-    /// True once the FCI connection is gone.
+    /// How the FCI connection was lost, once it is.
     #[must_use]
-    pub fn lost(&self) -> bool {
-        self.lost
+    pub fn lost(&self) -> Option<&Loss> {
+        self.lost.as_ref()
+    }
+
+    /// The robot's mode and error flags in its newest state.
+    #[must_use]
+    pub fn robot_mode(&self) -> (RobotMode, Vec<&'static str>) {
+        (self.last.mode, self.last.errors.names())
     }
 
     /// Counts a refusal of torque mode; true if it is to be logged.
@@ -333,37 +452,59 @@ impl FrankaDriver {
         let distance = (target - start).amax();
         // q(t) = q_s + (q_e − q_s)(1 − cos(π t / T)) / 2 peaks at π d / (2T).
         let duration = (core::f64::consts::PI * distance / (2.0 * speed)).max(0.1);
+        // Robot time; franky-sim runs slower than real time (0.6-0.9x here): the wall
+        // time allowed is twice the profile, the settling and the response bound.
+        let bound = Duration::from_secs_f64(2.0 * duration + SETTLE_S) + self.response;
         tracing::info!(
             distance_rad = distance,
             duration_s = duration,
-            "moving to the start pose with the robot's joint-position motion generator"
+            bound_s = bound.as_secs_f64(),
+            "moving to the start pose with the robot's joint-position motion generator; the bridge offers itself to a controller once there (a controller started meanwhile waits up to its --plant-timeout)"
         );
         let mut t = 0.0;
         let mut stopped = false;
-        self.robot
-            .control_joint_positions(
-                |_state, dt| {
-                    t += dt.as_secs_f64();
-                    if stop.load(Ordering::Relaxed) {
-                        stopped = true;
-                    }
-                    let s = (t / duration).min(1.0);
-                    let q = start
-                        + (target - start) * (0.5 * (1.0 - (core::f64::consts::PI * s).cos()));
-                    let mut out = JointPositions::new(q.into());
-                    out.motion_finished = s >= 1.0 || stopped;
-                    out
-                },
-                ControllerMode::JointImpedance,
-                false,
-                franka::DEFAULT_CUTOFF_FREQUENCY,
-            )
-            .map_err(|e| BridgeError::Move(e.to_string()))?;
+        let robot = self.robot;
+        let moved = self.guard.call(
+            Call::MoveToStart,
+            Duration::from_secs_f64(2.0 * duration),
+            bound,
+            || {
+                robot.control_joint_positions(
+                    |_state, dt| {
+                        t += dt.as_secs_f64();
+                        if stop.load(Ordering::Relaxed) {
+                            stopped = true;
+                        }
+                        let s = (t / duration).min(1.0);
+                        let q = start
+                            + (target - start) * (0.5 * (1.0 - (core::f64::consts::PI * s).cos()));
+                        let mut out = JointPositions::new(q.into());
+                        out.motion_finished = s >= 1.0 || stopped;
+                        out
+                    },
+                    ControllerMode::JointImpedance,
+                    false,
+                    franka::DEFAULT_CUTOFF_FREQUENCY,
+                )
+            },
+        );
+        match moved {
+            Err(cut) => return Err(self.cut_error(Call::MoveToStart, cut)),
+            Ok(Err(_)) if stopped => {
+                return Err(BridgeError::Stopped {
+                    what: Call::MoveToStart.what(),
+                });
+            }
+            Ok(Err(e)) => return Err(BridgeError::Move(e.to_string())),
+            Ok(Ok(())) => {}
+        }
         if stopped {
-            return Err(BridgeError::Move("stopped by signal".into()));
+            return Err(BridgeError::Stopped {
+                what: Call::MoveToStart.what(),
+            });
         }
         // Let the internal controller settle, then check.
-        let settle_end = monotonic_ns() + 2_000_000_000;
+        let settle_end = monotonic_ns() + (SETTLE_S * 1e9) as u64;
         loop {
             let state = read(self.robot, "read the robot's state")?;
             self.last = Sample::of(&state, monotonic_ns());
@@ -431,11 +572,11 @@ impl FrankaDriver {
     /// The torque motion ended by an error: drop it (an unfinished one is cancelled), log
     /// the robot's error names once, and return the fault.
     fn lost_control(&mut self, e: &FrankaError) -> DriverFault {
-        self.control = None;
-        self.answered = true;
-        self.in_motion = false;
+        self.drop_control();
         let code = fault::of(e);
-        self.lost |= code == code::ROBOT_LOST;
+        if code == code::ROBOT_LOST && self.lost.is_none() {
+            self.lost = Some(Loss::Connection(e.to_string()));
+        }
         let flags = match e {
             FrankaError::Control(c) => c.last_motion_errors.names(),
             _ => Vec::new(),
@@ -448,6 +589,54 @@ impl FrankaDriver {
             "the robot ended torque control; no torque is sent until a controller claims the plant again"
         );
         DriverFault::Hardware { code }
+    }
+
+    /// A wait on the robot was cut (no answer within its bound, or a stop signal): the
+    /// connection is closed, the robot lost.
+    fn cut_control(&mut self, call: Call, cut: Cut) -> DriverFault {
+        self.drop_control();
+        let loss = match cut {
+            Cut::Timeout { bound_s } => Loss::NoAnswer {
+                what: call.what(),
+                bound_s,
+            },
+            Cut::Signal => Loss::Stopped { what: call.what() },
+        };
+        tracing::error!(
+            code = code::ROBOT_LOST,
+            name = fault::name(code::ROBOT_LOST),
+            robot = %self.address,
+            "{loss}"
+        );
+        self.lost = Some(loss);
+        DriverFault::Hardware {
+            code: code::ROBOT_LOST,
+        }
+    }
+
+    /// Drops the torque motion; an unfinished one is cancelled (franka-rs sends `StopMove`
+    /// and waits for its answer: bounded too).
+    fn drop_control(&mut self) {
+        self.answered = true;
+        self.in_motion = false;
+        if let Some(control) = self.control.take() {
+            let _ = self
+                .guard
+                .call(Call::FinishTorque, QUICK, self.response, || drop(control));
+        }
+    }
+
+    /// A start-up wait cut by the guard, as the bridge's error.
+    fn cut_error(&self, call: Call, cut: Cut) -> BridgeError {
+        match cut {
+            Cut::Timeout { bound_s } => BridgeError::NoAnswer {
+                robot: self.address.clone(),
+                port: self.guard.port(),
+                what: call.what(),
+                bound_s,
+            },
+            Cut::Signal => BridgeError::Stopped { what: call.what() },
+        }
     }
 
     /// Takes a new state from the robot: checks it, counts the cycles it skipped.
@@ -509,14 +698,21 @@ impl Driver<JOINTS> for FrankaDriver {
         };
         self.answered = true;
         self.in_motion = false;
-        let result = control.write_once(&franka::motion_finished(Torques::new(self.sent)));
-        drop(control);
+        let finished = Torques::new(self.sent);
+        let result = self
+            .guard
+            .call(Call::FinishTorque, QUICK, self.response, || {
+                let result = control.write_once(&franka::motion_finished(finished));
+                drop(control);
+                result
+            });
         match result {
-            Ok(()) => {
+            Ok(Ok(())) => {
                 tracing::info!("torque control finished; the robot holds its pose");
                 Ok(())
             }
-            Err(e) => Err(self.lost_control(&e)),
+            Ok(Err(e)) => Err(self.lost_control(&e)),
+            Err(cut) => Err(self.cut_control(Call::FinishTorque, cut)),
         }
     }
 
@@ -539,18 +735,31 @@ impl Driver<JOINTS> for FrankaDriver {
         }
         // The newest state (the robot's mode), without waiting for one: the loop just read it.
         let (mode, errors) = (self.last.mode, self.last.errors);
-        if let Err(e) = check_mode(self.robot, mode, &errors, self.options.recover_errors) {
-            if self.refused() {
-                tracing::error!(error = %e, refusals = self.refusals, "torque mode refused");
+        let (robot, recover) = (self.robot, self.options.recover_errors);
+        let checked = self.guard.call(Call::Recovery, QUICK, self.response, || {
+            check_mode(robot, mode, &errors, recover)
+        });
+        match checked {
+            Err(cut) => return Err(self.cut_control(Call::Recovery, cut)),
+            Ok(Err(e)) => {
+                if self.refused() {
+                    tracing::error!(error = %e, refusals = self.refusals, "torque mode refused");
+                }
+                return Err(DriverFault::Hardware {
+                    code: fault::first_flag(&errors).unwrap_or(code::REFUSED),
+                });
             }
-            return Err(DriverFault::Hardware {
-                code: fault::first_flag(&errors).unwrap_or(code::REFUSED),
-            });
+            Ok(Ok(())) => {}
         }
-        let control = self
-            .robot
-            .start_torque_control()
-            .map_err(|e| self.lost_control(&e))?;
+        let control = match self
+            .guard
+            .call(Call::StartTorque, QUICK, self.response, || {
+                robot.start_torque_control()
+            }) {
+            Err(cut) => return Err(self.cut_control(Call::StartTorque, cut)),
+            Ok(Err(e)) => return Err(self.lost_control(&e)),
+            Ok(Ok(control)) => control,
+        };
         self.control = Some(control);
         // The first torque answers the first state of the motion.
         self.answered = true;
@@ -565,7 +774,7 @@ impl Driver<JOINTS> for FrankaDriver {
     }
 
     fn wait_sample(&mut self, _timeout: Duration) -> Result<bool, DriverFault> {
-        if self.lost {
+        if self.lost.is_some() {
             if let Some(stop) = &self.stop_on_loss {
                 stop.store(true, Ordering::Relaxed);
             }
@@ -577,7 +786,17 @@ impl Driver<JOINTS> for FrankaDriver {
             self.send(false)?;
         }
         let result = match self.control.as_mut() {
-            Some(control) => control.read_once().map(|(s, _)| s),
+            // After a motion error franka-rs waits for the robot's `Move` answer (TCP).
+            Some(control) => match self.guard.call(
+                Call::TorqueState,
+                QUICK,
+                self.response + franka::network::DEFAULT_UDP_TIMEOUT,
+                || control.read_once(),
+            ) {
+                Ok(r) => r.map(|(s, _)| s),
+                Err(cut) => return Err(self.cut_control(Call::TorqueState, cut)),
+            },
+            // UDP only: bounded by franka-rs' 1 s timeout.
             None => self.robot.read_once(),
         };
         let rx_ns = monotonic_ns();
@@ -585,6 +804,40 @@ impl Driver<JOINTS> for FrankaDriver {
             Ok(s) => self.take(&s, rx_ns).map(|()| true),
             Err(e) => Err(self.lost_control(&e)),
         }
+    }
+}
+
+/// How long a command's answer is expected to take before the guard logs the wait.
+const QUICK: Duration = Duration::from_secs(1);
+/// After `--move-to-start`'s motion: the time the robot's controller gets to settle [s].
+const SETTLE_S: f64 = 2.0;
+
+/// A connection wait cut by the guard, as the bridge's error.
+fn no_answer(cfg: &BridgeFile, guard: &Guard, call: Call, cut: Cut) -> BridgeError {
+    match cut {
+        Cut::Timeout { bound_s } => BridgeError::NoAnswer {
+            robot: cfg.robot.clone(),
+            port: guard.port(),
+            what: call.what(),
+            bound_s,
+        },
+        Cut::Signal => BridgeError::Stopped { what: call.what() },
+    }
+}
+
+/// franka-rs' connection errors, with what to check (its texts are libfranka's: nothing
+/// listening reads "Connection to FCI refused. Please install FCI feature or enable FCI
+/// mode in Desk.", which sends a user to Desk when the address is wrong).
+fn connect_error(cfg: &BridgeFile, guard: &Guard, error: FrankaError) -> BridgeError {
+    let (robot, port) = (cfg.robot.clone(), guard.port());
+    match &error {
+        FrankaError::Network(m) if m.contains("Connection to FCI refused") => {
+            BridgeError::NothingListens { robot, port }
+        }
+        FrankaError::Network(m) if m.contains("Connection timeout") => {
+            BridgeError::Unreachable { robot, port }
+        }
+        _ => BridgeError::Connect { robot, error },
     }
 }
 

@@ -7,6 +7,7 @@
 //! - [`config`]: the bridge's settings file;
 //! - [`fault`]: the fault codes and their names (the robot's 41 error flags and the
 //!   bridge's own);
+//! - [`guard`]: the bound on every wait for the robot's answer (franka-rs has none);
 //! - [`bridge`]: `rac-franka-bridge`, from its flags to its exit status.
 #![warn(missing_docs)]
 
@@ -14,5 +15,6 @@ pub mod bridge;
 pub mod config;
 pub mod driver;
 pub mod fault;
+pub mod guard;
 
-pub use driver::{BridgeError, FrankaDriver};
+pub use driver::{BridgeError, FrankaDriver, Loss};
