@@ -17,6 +17,7 @@ use protocol::ipc::Namespace;
 use ros1::{NodeOptions, RosError};
 use rt::{ExitStatus, HasExitStatus};
 use std::path::PathBuf;
+use std::sync::Arc;
 
 /// Joints of one Baxter arm (the driver is generic; the bridge is built for Baxter).
 pub const ARM_JOINTS: usize = 7;
@@ -76,6 +77,9 @@ impl HasExitStatus for RunError {
                 | BridgeError::NotHeard { .. }
                 | BridgeError::Ros(RosError::NoMaster { .. }) => ExitStatus::PeerLost,
                 BridgeError::Move(_) => ExitStatus::Fault,
+                BridgeError::Stopped { .. } | BridgeError::Ros(RosError::Stopped { .. }) => {
+                    ExitStatus::Clean
+                }
                 BridgeError::Ros(_) | BridgeError::Thread(..) => ExitStatus::Runtime,
             },
         }
@@ -148,7 +152,15 @@ fn run_arm<const N: usize>(
     let stop = rt::signal::stop_flag().map_err(ProcessError::Signals)?;
     let ros = NodeOptions::from_env(&bridge.node_name, bridge.master_uri.as_deref())
         .map_err(BridgeError::Ros)?;
-    let mut driver = BaxterDriver::<N>::connect(bridge, ros, chain, &joint_names, q0)?;
+    let mut driver =
+        match BaxterDriver::<N>::connect(bridge, ros, chain, &joint_names, q0, Arc::clone(&stop)) {
+            Ok(driver) => driver,
+            Err(BridgeError::Stopped { what } | BridgeError::Ros(RosError::Stopped { what })) => {
+                tracing::info!("stopped by a signal while waiting for {what}");
+                return Ok(());
+            }
+            Err(e) => return Err(e.into()),
+        };
     if args.move_to_start {
         driver.move_to(
             &q0,

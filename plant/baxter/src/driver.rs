@@ -121,6 +121,12 @@ pub enum BridgeError {
     /// `--move-to-start` did not get there.
     #[error("move to start: {0}")]
     Move(String),
+    /// A stop signal came while waiting (a clean stop).
+    #[error("stopped by a signal while waiting for {what}")]
+    Stopped {
+        /// What was waited for.
+        what: String,
+    },
     /// Nobody listens on a topic the bridge must be heard on.
     #[error(
         "nobody subscribes to {topic} within {waited_s} s: the robot would not hear the bridge (is it enabled?)"
@@ -274,14 +280,20 @@ impl<const N: usize> BaxterDriver<N> {
     /// the controller's model (joint names, limits, and G(q) for [`Gravity::Firmware`]);
     /// `q0` the scenario's start configuration.
     ///
+    /// Every wait is bounded (the ROS calls by the `ros1` client, the robot's joint states
+    /// and subscriptions by `robot_timeout_s`) and ends early, with
+    /// [`BridgeError::Stopped`], once `stop` (SIGINT/SIGTERM) is set.
+    ///
     /// # Errors
-    /// [`BridgeError`]: settings that do not fit, ROS failures, no robot, missing joints.
+    /// [`BridgeError`]: settings that do not fit, ROS failures, no robot, missing joints,
+    /// a stop.
     pub fn connect(
         cfg: &BridgeFile,
         ros: NodeOptions,
         chain: Chain<N>,
         joint_names: &[String],
         q0: SVector<f64, N>,
+        stop: Arc<AtomicBool>,
     ) -> Result<Self, BridgeError> {
         if joint_names.len() != N {
             return Err(BridgeError::JointCount {
@@ -296,7 +308,10 @@ impl<const N: usize> BaxterDriver<N> {
                 joint: other.clone(),
             });
         }
-        let node = RosNode::new(ros)?;
+        let node = RosNode::start(ros, Arc::clone(&stop)).map_err(|e| match e {
+            RosError::Stopped { what } => BridgeError::Stopped { what },
+            e => BridgeError::Ros(e),
+        })?;
         let command_pub = Arc::new(node.advertise::<JointCommand>(&cfg.command_topic())?);
         let suppress_pub = match cfg.gravity {
             Gravity::Suppress => Some(Arc::new(node.advertise::<Empty>(&cfg.suppress_topic())?)),
@@ -358,7 +373,7 @@ impl<const N: usize> BaxterDriver<N> {
             tau: SVector::zeros(),
             topic: cfg.joint_states_topic.clone(),
         };
-        driver.start(cfg, joint_names, &heard)?;
+        driver.start(cfg, joint_names, &heard, &stop)?;
         Ok(driver)
     }
 
@@ -369,15 +384,21 @@ impl<const N: usize> BaxterDriver<N> {
         cfg: &BridgeFile,
         joint_names: &[String],
         heard: &(Arc<Publisher<JointCommand>>, Option<Arc<Publisher<Empty>>>),
+        stop: &AtomicBool,
     ) -> Result<(), BridgeError> {
         let timeout = Duration::from_secs_f64(cfg.robot_timeout_s);
-        self.wait_for_robot(timeout, joint_names)?;
+        tracing::info!(
+            topic = %self.topic,
+            timeout_s = cfg.robot_timeout_s,
+            "waiting for the robot's joint states"
+        );
+        self.wait_for_robot(timeout, joint_names, stop)?;
         // ROS 1 drops what is published before a subscriber has connected: torque mode must
         // not begin before the robot hears the commands and, when suppressing, the
         // suppression (else its own gravity compensation would add to the controller's).
-        wait_heard(cfg.command_topic(), || heard.0.subscribers(), timeout)?;
+        wait_heard(cfg.command_topic(), || heard.0.subscribers(), timeout, stop)?;
         if let Some(p) = &heard.1 {
-            wait_heard(cfg.suppress_topic(), || p.subscribers(), timeout)?;
+            wait_heard(cfg.suppress_topic(), || p.subscribers(), timeout, stop)?;
         }
         let _ = self.read();
         self.hold(self.last.q);
@@ -392,7 +413,12 @@ impl<const N: usize> BaxterDriver<N> {
     }
 
     /// Waits for the first sample with every joint, or refuses the robot.
-    fn wait_for_robot(&mut self, timeout: Duration, names: &[String]) -> Result<(), BridgeError> {
+    fn wait_for_robot(
+        &mut self,
+        timeout: Duration,
+        names: &[String],
+        stop: &AtomicBool,
+    ) -> Result<(), BridgeError> {
         /// Joint states without our joints for this long after the first: refuse.
         const GRACE_NS: u64 = 1_000_000_000;
         let start = monotonic_ns();
@@ -434,6 +460,11 @@ impl<const N: usize> BaxterDriver<N> {
                 return Err(BridgeError::NoRobot {
                     topic: self.topic.clone(),
                     waited_s: timeout.as_secs_f64(),
+                });
+            }
+            if stop.load(Ordering::Relaxed) {
+                return Err(BridgeError::Stopped {
+                    what: format!("the robot's joint states on {}", self.topic),
                 });
             }
             std::thread::park_timeout(Duration::from_millis(20));
@@ -740,18 +771,28 @@ fn joint_state_callback<const N: usize>(
     }
 }
 
-/// Waits up to `timeout` for `subscribers()` to count at least one on `topic`.
+/// Waits up to `timeout` for `subscribers()` to count at least one on `topic`, or until
+/// `stop`.
 fn wait_heard(
     topic: String,
     subscribers: impl Fn() -> usize,
     timeout: Duration,
+    stop: &AtomicBool,
 ) -> Result<(), BridgeError> {
     let start = std::time::Instant::now();
+    if subscribers() == 0 {
+        tracing::info!(%topic, timeout_s = timeout.as_secs_f64(), "waiting for the robot to subscribe");
+    }
     while subscribers() == 0 {
         if start.elapsed() > timeout {
             return Err(BridgeError::NotHeard {
                 topic,
                 waited_s: timeout.as_secs_f64(),
+            });
+        }
+        if stop.load(Ordering::Relaxed) {
+            return Err(BridgeError::Stopped {
+                what: format!("the robot to subscribe to {topic}"),
             });
         }
         std::thread::sleep(Duration::from_millis(5));

@@ -102,6 +102,8 @@ impl HasExitStatus for FakeError {
         match self {
             Self::Setting(_) | Self::Scenario(_) | Self::Joints { .. } => ExitStatus::Config,
             Self::Ros(RosError::NoMaster { .. }) => ExitStatus::PeerLost,
+            // A signal while registering (the node's first call is handled where it starts).
+            Self::Ros(RosError::Stopped { .. }) => ExitStatus::Clean,
             Self::Ros(_) | Self::Signals(_) | Self::Simulation(_) => ExitStatus::Runtime,
         }
     }
@@ -149,10 +151,17 @@ fn run_arm<const N: usize>(
     };
     let fake = Arc::new(Mutex::new(FakeBaxter::<N>::new(scenario, plant, settings)?));
     let stop = rt::signal::stop_flag().map_err(FakeError::Signals)?;
-    let node = RosNode::new(NodeOptions::from_env(
-        &cli.node_name,
-        cli.master_uri.as_deref(),
-    )?)?;
+    let node = match RosNode::start(
+        NodeOptions::from_env(&cli.node_name, cli.master_uri.as_deref())?,
+        Arc::clone(&stop),
+    ) {
+        Ok(node) => node,
+        Err(RosError::Stopped { what }) => {
+            tracing::info!("stopped by a signal while waiting for {what}");
+            return Ok(());
+        }
+        Err(e) => return Err(e.into()),
+    };
     let states = node.advertise::<JointState>("/robot/joint_states")?;
     let limb = format!("/robot/limb/{}", cli.side);
     let _commands = {

@@ -481,9 +481,15 @@ fn the_driver_compensates_gravity_once_and_its_loop_side_does_not_allocate() {
             host: "127.0.0.1".into(),
             bind: IpAddr::V4(Ipv4Addr::LOCALHOST),
         };
-        let mut d =
-            BaxterDriver::<N>::connect(&cfg, ros, chain.clone(), &scenario.chain.joint_names, q0)
-                .unwrap();
+        let mut d = BaxterDriver::<N>::connect(
+            &cfg,
+            ros,
+            chain.clone(),
+            &scenario.chain.joint_names,
+            q0,
+            Arc::default(),
+        )
+        .unwrap();
         d.enter_safe_mode(SafeMode::Hold).unwrap();
         assert!(d.wait_sample(Duration::from_secs(1)).unwrap());
         let _ = d.read();

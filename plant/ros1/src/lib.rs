@@ -8,7 +8,9 @@
 //! - [`msg`]: the [`Message`](msg::Message) trait, genmsg's md5 sums, and the standard
 //!   messages, from the definitions vendored under `plant/ros1/msg/`;
 //! - [`node`]: a node: its slave API server, publishers, subscribers, registration with
-//!   the master.
+//!   the master;
+//! - [`deadline`]: the bound on every network wait (a total time, and a stop test such as
+//!   SIGINT/SIGTERM), which socket timeouts alone do not give.
 //!
 //! What it does not do: services, parameters, latching, UDPROS, `/rosout` logging, `/clock`
 //! (simulated time). Why a client of our own rather than `rosrust`: `plant/baxter/BAXTER.md`.
@@ -19,6 +21,7 @@
 
 #![warn(missing_docs)]
 
+pub mod deadline;
 pub mod msg;
 pub mod node;
 pub mod tcpros;
@@ -59,6 +62,12 @@ pub enum RosError {
         uri: String,
         /// Why the call failed.
         reason: String,
+    },
+    /// A wait ended by a stop (a signal, the node's shutdown) before its answer came.
+    #[error("stopped while waiting for {what}")]
+    Stopped {
+        /// What was waited for.
+        what: String,
     },
     /// A URI that is not `http://host:port/`.
     #[error("expected http://host:port/, got {0:?}")]

@@ -7,7 +7,16 @@
 //! connection to a publisher (reading its messages and calling the callback). Publishing
 //! writes to every connected subscriber from the caller's thread, with a write timeout
 //! after which a subscriber that stopped reading is dropped.
+//!
+//! Every network wait is bounded ([`Deadline`]): an XML-RPC call (either side) and a
+//! TCPROS handshake within [`CALL_TIMEOUT`] in all, a message to a subscriber within
+//! [`WRITE_TIMEOUT`], unregistering at shutdown within [`SHUTDOWN_TIMEOUT`] for all the
+//! node's topics; the stop flag given to [`RosNode::start`] (SIGINT/SIGTERM) ends the
+//! node's own waits within a slice ([`crate::deadline::SLICE`]). Only a connection to a
+//! publisher, once its handshake is done, waits for messages without a bound: a publisher
+//! may be quiet; its reader thread ends when the node shuts down.
 
+use super::deadline::Deadline;
 use super::msg::Message;
 use super::tcpros::{Encoder, Header, read_frame};
 use super::xmlrpc::{self, Value};
@@ -20,10 +29,13 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, PoisonError};
 use std::time::Duration;
 
-/// Timeout of XML-RPC calls and connection handshakes.
-const CALL_TIMEOUT: Duration = Duration::from_secs(5);
-/// A subscriber that does not take a message within this is dropped.
-const WRITE_TIMEOUT: Duration = Duration::from_millis(200);
+/// Bound of an XML-RPC call (resolution, connection, request and answer) and of a TCPROS
+/// handshake.
+pub const CALL_TIMEOUT: Duration = Duration::from_secs(5);
+/// A subscriber that does not take a whole message within this is dropped.
+pub const WRITE_TIMEOUT: Duration = Duration::from_millis(200);
+/// Bound of unregistering all the node's topics from the master at shutdown.
+pub const SHUTDOWN_TIMEOUT: Duration = Duration::from_secs(2);
 
 /// How to reach the master and how others reach this node.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -128,6 +140,8 @@ struct Inner {
     pubs: Mutex<Vec<Arc<PubTopic>>>,
     subs: Mutex<Vec<Arc<SubTopic>>>,
     shutdown: AtomicBool,
+    /// The process's stop flag (SIGINT, SIGTERM): ends the node's waits.
+    stop: Arc<AtomicBool>,
     /// Set when the master told the node to shut down (e.g. another node took its name),
     /// with the reason.
     kicked: AtomicBool,
@@ -136,6 +150,13 @@ struct Inner {
 
 fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
     m.lock().unwrap_or_else(PoisonError::into_inner)
+}
+
+impl Inner {
+    /// Whether the node's waits are to end: a stop signal, or the node shutting down.
+    fn ending(&self) -> bool {
+        self.stop.load(Ordering::Relaxed) || self.shutdown.load(Ordering::SeqCst)
+    }
 }
 
 /// A ROS 1 node; [`shutdown`](Self::shutdown) (or drop) unregisters it.
@@ -155,11 +176,23 @@ pub struct Subscriber {
 }
 
 impl RosNode {
-    /// Starts the node's servers and checks that the master answers.
+    /// Starts the node's servers and checks that the master answers; nothing but the
+    /// bounds ends its waits ([`RosNode::start`] with a stop flag).
     ///
     /// # Errors
     /// [`RosError`] if a port cannot be opened or the master does not answer.
     pub fn new(options: NodeOptions) -> Result<Self, RosError> {
+        Self::start(options, Arc::default())
+    }
+
+    /// Starts the node's servers and checks that the master answers; `stop` (the
+    /// process's SIGINT/SIGTERM flag) ends every wait of the node within a slice, with
+    /// [`RosError::Stopped`].
+    ///
+    /// # Errors
+    /// [`RosError`] if a port cannot be opened, the master does not answer within
+    /// [`CALL_TIMEOUT`], or `stop` is set first.
+    pub fn start(options: NodeOptions, stop: Arc<AtomicBool>) -> Result<Self, RosError> {
         let master = parse_http_uri(&options.master_uri)?;
         let api = TcpListener::bind((options.bind, 0)).map_err(RosError::io(format!(
             "listen for XML-RPC on {}",
@@ -180,6 +213,7 @@ impl RosNode {
             pubs: Mutex::new(Vec::new()),
             subs: Mutex::new(Vec::new()),
             shutdown: AtomicBool::new(false),
+            stop,
             kicked: AtomicBool::new(false),
             kicked_reason: Mutex::new(String::new()),
         });
@@ -202,11 +236,18 @@ impl RosNode {
             )?;
         }
         let node = Self { inner };
-        node.master_call("getPid", vec![])
-            .map_err(|e| RosError::NoMaster {
+        tracing::info!(
+            master = %node.inner.options.master_uri,
+            timeout_s = CALL_TIMEOUT.as_secs_f64(),
+            "contacting the ROS master"
+        );
+        node.master_call("getPid", vec![]).map_err(|e| match e {
+            RosError::Stopped { .. } => e,
+            e => RosError::NoMaster {
                 uri: node.inner.options.master_uri.clone(),
                 reason: e.to_string(),
-            })?;
+            },
+        })?;
         tracing::info!(
             node = %node.inner.options.name,
             master = %node.inner.options.master_uri,
@@ -235,9 +276,25 @@ impl RosNode {
             .then(|| lock(&self.inner.kicked_reason).clone())
     }
 
-    fn master_call(&self, method: &str, mut params: Vec<Value>) -> Result<Value, RosError> {
+    fn master_call(&self, method: &str, params: Vec<Value>) -> Result<Value, RosError> {
+        let ending = || self.inner.ending();
+        self.master_call_within(method, params, &Deadline::after(CALL_TIMEOUT, &ending))
+    }
+
+    fn master_call_within(
+        &self,
+        method: &str,
+        mut params: Vec<Value>,
+        deadline: &Deadline<'_>,
+    ) -> Result<Value, RosError> {
         params.insert(0, Value::str(&self.inner.options.name));
-        ros_call(&self.inner.master.0, self.inner.master.1, method, &params)
+        ros_call(
+            &self.inner.master.0,
+            self.inner.master.1,
+            method,
+            &params,
+            deadline,
+        )
     }
 
     /// Advertises `topic` with the master.
@@ -309,19 +366,23 @@ impl RosNode {
             return;
         }
         let api = Value::str(&self.inner.api_uri);
+        // One budget for all: a master gone silent costs SHUTDOWN_TIMEOUT, not 5 s a topic.
+        let budget = Deadline::only(SHUTDOWN_TIMEOUT);
         for t in lock(&self.inner.pubs).iter() {
-            let _ = self.master_call(
+            let _ = self.master_call_within(
                 "unregisterPublisher",
                 vec![Value::str(&t.topic), api.clone()],
+                &budget,
             );
             for (_, s) in lock(&t.subscribers).drain(..) {
                 let _ = s.shutdown(Shutdown::Both);
             }
         }
         for t in lock(&self.inner.subs).iter() {
-            let _ = self.master_call(
+            let _ = self.master_call_within(
                 "unregisterSubscriber",
                 vec![Value::str(&t.topic), api.clone()],
+                &budget,
             );
             for s in lock(&t.streams).drain(..) {
                 let _ = s.shutdown(Shutdown::Both);
@@ -359,7 +420,7 @@ impl<M: Message> Publisher<M> {
         msg.encode(&mut e);
         let frame = e.frame();
         let mut subs = lock(&self.topic.subscribers);
-        subs.retain_mut(|(who, s)| match s.write_all(&frame) {
+        subs.retain_mut(|(who, s)| match write_within(s, &frame, WRITE_TIMEOUT) {
             Ok(()) => true,
             Err(err) => {
                 tracing::info!(topic = %self.topic.topic, subscriber = %who, %err, "subscriber dropped");
@@ -391,9 +452,37 @@ impl Subscriber {
     }
 }
 
+/// Writes all of `frame` within `bound` (the socket's write timeout bounds each write; a
+/// subscriber taking a byte at a time is cut here).
+fn write_within(stream: &mut TcpStream, frame: &[u8], bound: Duration) -> std::io::Result<()> {
+    let start = std::time::Instant::now();
+    let mut rest = frame;
+    while !rest.is_empty() {
+        if start.elapsed() > bound {
+            return Err(std::io::Error::new(
+                std::io::ErrorKind::TimedOut,
+                format!("took no message within {} s", bound.as_secs_f64()),
+            ));
+        }
+        match stream.write(rest) {
+            Ok(0) => return Err(std::io::ErrorKind::WriteZero.into()),
+            Ok(n) => rest = &rest[n..],
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(())
+}
+
 /// A ROS API call: `[code, status, value]`, `value` if code is 1.
-fn ros_call(host: &str, port: u16, method: &str, params: &[Value]) -> Result<Value, RosError> {
-    let answer = xmlrpc::call(host, port, method, params, CALL_TIMEOUT)?;
+fn ros_call(
+    host: &str,
+    port: u16,
+    method: &str,
+    params: &[Value],
+    deadline: &Deadline<'_>,
+) -> Result<Value, RosError> {
+    let answer = xmlrpc::call_within(host, port, method, params, deadline)?;
     match answer.as_array() {
         Some([Value::Int(1), _, value]) => Ok(value.clone()),
         Some([Value::Int(code), status, _]) => Err(RosError::Protocol(format!(
@@ -444,6 +533,7 @@ fn connect_publishers(inner: &Arc<Inner>, topic: &Arc<SubTopic>, uris: Vec<Strin
 fn subscribe_connection(inner: &Inner, topic: &SubTopic, uri: &str) -> Result<(), RosError> {
     let (host, port) = parse_http_uri(uri)?;
     let protocols = Value::Array(vec![Value::Array(vec![Value::str("TCPROS")])]);
+    let ending = || inner.ending();
     let mut attempt = 0;
     let answer = loop {
         let params = [
@@ -451,9 +541,10 @@ fn subscribe_connection(inner: &Inner, topic: &SubTopic, uri: &str) -> Result<()
             Value::str(&topic.topic),
             protocols.clone(),
         ];
-        match ros_call(&host, port, "requestTopic", &params) {
+        let deadline = Deadline::after(CALL_TIMEOUT, &ending);
+        match ros_call(&host, port, "requestTopic", &params, &deadline) {
             Ok(a) => break a,
-            Err(e) if attempt < 3 && !inner.shutdown.load(Ordering::SeqCst) => {
+            Err(e) if attempt < 3 && !inner.ending() => {
                 attempt += 1;
                 tracing::debug!(%uri, "requestTopic failed ({e}), retrying");
                 std::thread::sleep(Duration::from_millis(200 * attempt));
@@ -472,12 +563,19 @@ fn subscribe_connection(inner: &Inner, topic: &SubTopic, uri: &str) -> Result<()
             )));
         }
     };
-    let mut stream = TcpStream::connect((tcp_host.as_str(), tcp_port))
-        .map_err(RosError::io(format!("connect to {tcp_host}:{tcp_port}")))?;
+    // The connection and the handshake within one bound.
+    let deadline = Deadline::after(CALL_TIMEOUT, &ending);
+    let peer = format!("TCPROS {tcp_host}:{tcp_port}");
+    let addr = deadline
+        .resolve(&tcp_host, tcp_port)
+        .map_err(RosError::io(format!("resolve {tcp_host}")))?;
+    let mut stream = deadline
+        .connect(&addr)
+        .map_err(RosError::io(format!("connect to {peer}")))?;
     stream
         .set_nodelay(true)
-        .and_then(|()| stream.set_read_timeout(Some(CALL_TIMEOUT)))
         .map_err(RosError::io("set socket options"))?;
+    let mut bounded = deadline.on(&stream);
     Header::of(&[
         ("callerid", &inner.options.name),
         ("topic", &topic.topic),
@@ -486,8 +584,9 @@ fn subscribe_connection(inner: &Inner, topic: &SubTopic, uri: &str) -> Result<()
         ("message_definition", topic.definition),
         ("tcp_nodelay", "1"),
     ])
-    .write(&mut stream)?;
-    let reply = Header::read(&mut stream)?;
+    .write(&mut bounded)
+    .map_err(|e| within(e, &peer))?;
+    let reply = Header::read(&mut bounded).map_err(|e| within(e, &peer))?;
     if let Some(error) = reply.get("error") {
         return Err(RosError::Protocol(format!(
             "{uri} refused the connection to {}: {error}",
@@ -538,14 +637,17 @@ fn serve_api(inner: &Arc<Inner>, listener: &TcpListener) {
         if inner.shutdown.load(Ordering::SeqCst) {
             return;
         }
-        let Ok(mut stream) = stream else { continue };
+        let Ok(stream) = stream else { continue };
         let inner = Arc::clone(inner);
         let _ = std::thread::Builder::new()
             .name("ros-xmlrpc-call".into())
             .spawn(move || {
-                let _ = stream.set_read_timeout(Some(CALL_TIMEOUT));
-                let _ = stream.set_write_timeout(Some(CALL_TIMEOUT));
-                let reply = match xmlrpc::read_http(&mut stream)
+                // The whole call within one bound: a caller that drips or stalls costs a
+                // thread for at most CALL_TIMEOUT.
+                let ending = || inner.shutdown.load(Ordering::SeqCst);
+                let deadline = Deadline::after(CALL_TIMEOUT, &ending);
+                let mut bounded = deadline.on(&stream);
+                let reply = match xmlrpc::read_http(&mut bounded)
                     .and_then(|(_, body)| xmlrpc::parse_call(&body))
                 {
                     Ok((method, params)) => {
@@ -553,7 +655,7 @@ fn serve_api(inner: &Arc<Inner>, listener: &TcpListener) {
                     }
                     Err(e) => xmlrpc::encode_fault(1, &e.to_string()),
                 };
-                let _ = xmlrpc::write_http_response(&mut stream, &reply);
+                let _ = xmlrpc::write_http_response(&mut bounded, &reply);
             });
     }
 }
@@ -668,33 +770,35 @@ fn serve_tcpros(inner: &Arc<Inner>, listener: &TcpListener) {
     }
 }
 
-fn accept_subscriber(inner: &Inner, mut stream: TcpStream) -> Result<(), RosError> {
-    stream
-        .set_read_timeout(Some(CALL_TIMEOUT))
-        .and_then(|()| stream.set_write_timeout(Some(WRITE_TIMEOUT)))
-        .and_then(|()| stream.set_nodelay(true))
+fn accept_subscriber(inner: &Inner, socket: TcpStream) -> Result<(), RosError> {
+    socket
+        .set_nodelay(true)
         .map_err(RosError::io("set socket options"))?;
-    let header = Header::read(&mut stream)?;
-    let refuse = |stream: &mut TcpStream, why: String| {
+    // The handshake within one bound.
+    let ending = || inner.shutdown.load(Ordering::SeqCst);
+    let deadline = Deadline::after(CALL_TIMEOUT, &ending);
+    let mut handshake = deadline.on(&socket);
+    let header = Header::read(&mut handshake).map_err(|e| within(e, "a TCPROS subscriber"))?;
+    let refuse = |stream: &mut crate::deadline::Bounded<'_>, why: String| {
         let _ = Header::of(&[("error", &why)]).write(stream);
         Err(RosError::Protocol(why))
     };
     if header.get("service").is_some() {
-        return refuse(&mut stream, "services are not supported".into());
+        return refuse(&mut handshake, "services are not supported".into());
     }
     let Some(name) = header.get("topic") else {
-        return refuse(&mut stream, "header without topic".into());
+        return refuse(&mut handshake, "header without topic".into());
     };
     let Some(topic) = lock(&inner.pubs).iter().find(|t| t.topic == name).cloned() else {
         return refuse(
-            &mut stream,
+            &mut handshake,
             format!("{} does not publish {name}", inner.options.name),
         );
     };
     let md5 = header.get("md5sum").unwrap_or("");
     if md5 != topic.md5 && md5 != "*" {
         return refuse(
-            &mut stream,
+            &mut handshake,
             format!(
                 "md5sum mismatch on {name}: subscriber has {md5} ({}), publisher has {} ({})",
                 header.get("type").unwrap_or("?"),
@@ -711,10 +815,26 @@ fn accept_subscriber(inner: &Inner, mut stream: TcpStream) -> Result<(), RosErro
         ("message_definition", topic.definition),
         ("latching", "0"),
     ])
-    .write(&mut stream)?;
-    stream.flush().map_err(RosError::io("flush header"))?;
+    .write(&mut handshake)?;
+    handshake.flush().map_err(RosError::io("flush header"))?;
+    socket
+        .set_read_timeout(None)
+        .and_then(|()| socket.set_write_timeout(Some(WRITE_TIMEOUT)))
+        .map_err(RosError::io("set socket options"))?;
     let who = header.get("callerid").unwrap_or("?").to_string();
     tracing::info!(topic = %topic.topic, subscriber = %who, "subscriber connected");
-    lock(&topic.subscribers).push((who, stream));
+    lock(&topic.subscribers).push((who, socket));
     Ok(())
+}
+
+/// Names the peer in a bounded exchange's I/O error ("no answer within 5 s" alone does not
+/// say from whom).
+fn within(e: RosError, peer: &str) -> RosError {
+    match e {
+        RosError::Io { what, source } => RosError::Io {
+            what: format!("{what} from {peer}"),
+            source,
+        },
+        other => other,
+    }
 }

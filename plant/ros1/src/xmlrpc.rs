@@ -7,9 +7,9 @@
 //! XmlRpc++ (roscpp, so Baxter's own nodes) produce and accept this.
 
 use super::RosError;
+use super::deadline::Deadline;
 use std::fmt::Write as _;
 use std::io::{BufRead, BufReader, Read, Write};
-use std::net::{TcpStream, ToSocketAddrs};
 use std::time::Duration;
 
 /// An XML-RPC value.
@@ -576,7 +576,8 @@ fn read_line(reader: &mut impl BufRead, what: &'static str) -> Result<String, Ro
     Ok(line)
 }
 
-/// Calls `method` on the XML-RPC server at `http://host:port/` and returns its value.
+/// Calls `method` on the XML-RPC server at `http://host:port/` and returns its value;
+/// the whole call (resolution, connection, request, answer) within `timeout`.
 ///
 /// # Errors
 /// [`RosError`]: connection, timeout, HTTP or XML-RPC failures, or a fault.
@@ -587,27 +588,53 @@ pub fn call(
     params: &[Value],
     timeout: Duration,
 ) -> Result<Value, RosError> {
+    call_within(host, port, method, params, &Deadline::only(timeout))
+}
+
+/// [`call`] within `deadline`, which a stop test may end sooner ([`RosError::Stopped`]).
+///
+/// # Errors
+/// [`RosError`]: connection, timeout ("no answer within … s"), HTTP or XML-RPC failures,
+/// a fault, or a stop.
+pub fn call_within(
+    host: &str,
+    port: u16,
+    method: &str,
+    params: &[Value],
+    deadline: &Deadline<'_>,
+) -> Result<Value, RosError> {
     let what = format!("XML-RPC {method} on http://{host}:{port}/");
-    let addr = (host, port)
-        .to_socket_addrs()
-        .map_err(RosError::io(format!("resolve {host}")))?
-        .next()
-        .ok_or_else(|| RosError::Protocol(format!("{host} has no address")))?;
-    let mut stream =
-        TcpStream::connect_timeout(&addr, timeout).map_err(RosError::io(what.clone()))?;
-    stream
-        .set_read_timeout(Some(timeout))
-        .and_then(|()| stream.set_write_timeout(Some(timeout)))
-        .map_err(RosError::io(what.clone()))?;
-    let body = encode_call(method, params);
-    let request = format!(
-        "POST / HTTP/1.1\r\nHost: {host}:{port}\r\nUser-Agent: rac-ros\r\nContent-Type: text/xml\r\nContent-Length: {}\r\nConnection: close\r\n\r\n{body}",
-        body.len()
-    );
-    stream
-        .write_all(request.as_bytes())
-        .map_err(RosError::io(what.clone()))?;
-    let (status, body) = read_http(&mut stream)?;
+    let exchange = || -> Result<(String, String), RosError> {
+        let addr = deadline
+            .resolve(host, port)
+            .map_err(RosError::io(format!("resolve {host}")))?;
+        let stream = deadline
+            .connect(&addr)
+            .map_err(RosError::io(what.clone()))?;
+        let mut bounded = deadline.on(&stream);
+        let body = encode_call(method, params);
+        let request = format!(
+            "POST / HTTP/1.1\r\nHost: {host}:{port}\r\nUser-Agent: rac-ros\r\nContent-Type: text/xml\r\nContent-Length: {}\r\nConnection: close\r\n\r\n{body}",
+            body.len()
+        );
+        bounded
+            .write_all(request.as_bytes())
+            .map_err(RosError::io(what.clone()))?;
+        read_http(&mut bounded).map_err(|e| match e {
+            RosError::Io { what: part, source } => RosError::Io {
+                what: format!("{what}: {part}"),
+                source,
+            },
+            other => other,
+        })
+    };
+    let (status, body) = exchange().map_err(|e| {
+        if deadline.stopped() {
+            RosError::Stopped { what: what.clone() }
+        } else {
+            e
+        }
+    })?;
     if status.split_whitespace().nth(1).is_none_or(|c| c != "200") {
         return Err(RosError::XmlRpc(format!("{what}: HTTP status {status:?}")));
     }
