@@ -3,7 +3,8 @@
      armature of each joint in franky-sim's MuJoCo model (fr3.xml: 0.195 kg m^2 for joints 1-4, 0.074
      for 5-7) added to the link it moves as a rotor disk on the joint axis (the link's z axis):
      izz += a, ixx += a/2, iyy += a/2, so that the controller's rigid-body model carries the
-     reflected rotor inertia the simulated arm has. See README.md beside this file. -->
+     reflected rotor inertia the simulated arm has; the joint position limits are the FR3's own, as in
+     fr3.urdf (the comment at each joint). See README.md beside this file. -->
 
 <robot name="fr3">
   <link name="base">
@@ -60,8 +61,9 @@
     <parent link="link0"/>
     <child link="link1"/>
     <axis xyz="0 0 1"/>
-    <limit effort="87.0" lower="-2.9007" upper="2.9007" velocity="2.62"/>
-    <safety_controller k_position="100.0" k_velocity="40.0" soft_lower_limit="-2.9007" soft_upper_limit="2.9007"/>
+    <!-- Limits as the FR3 enforces them (FRANKA.md, "The FR3's limits"): position [-2.7437, 2.7437] rad: the FR3 datasheet's (Franka's "Limits for Franka Research 3"; franky-sim's fr3.xml stops), narrower than franka_description's [-2.9007, 2.9007]; velocity 2.62 rad/s, effort 87.0 N m: the datasheet's. -->
+    <limit effort="87.0" lower="-2.7437" upper="2.7437" velocity="2.62"/>
+    <safety_controller k_position="100.0" k_velocity="40.0" soft_lower_limit="-2.7437" soft_upper_limit="2.7437"/>
     <position_based_velocity_limits deceleration_limit="6.0" velocity_offset="0.652"/>
     <dynamics D="1" K="7000" damping="0.003" friction="0.2" gear_ratio="120.0" motor_inertia="4.206399e-05" mu_coulomb="0" mu_viscous="16"/>
   </joint>
@@ -91,8 +93,9 @@
     <parent link="link1"/>
     <child link="link2"/>
     <axis xyz="0 0 1"/>
-    <limit effort="87.0" lower="-1.8361" upper="1.8361" velocity="2.62"/>
-    <safety_controller k_position="100.0" k_velocity="40.0" soft_lower_limit="-1.8361" soft_upper_limit="1.8361"/>
+    <!-- Limits as the FR3 enforces them (FRANKA.md, "The FR3's limits"): position [-1.7837, 1.7837] rad: the FR3 datasheet's (Franka's "Limits for Franka Research 3"; franky-sim's fr3.xml stops), narrower than franka_description's [-1.8361, 1.8361]; velocity 2.62 rad/s, effort 87.0 N m: the datasheet's. -->
+    <limit effort="87.0" lower="-1.7837" upper="1.7837" velocity="2.62"/>
+    <safety_controller k_position="100.0" k_velocity="40.0" soft_lower_limit="-1.7837" soft_upper_limit="1.7837"/>
     <position_based_velocity_limits deceleration_limit="2.585" velocity_offset="0.25"/>
     <dynamics D="1" K="7000" damping="0.003" friction="0.2" gear_ratio="120.0" motor_inertia="4.206399e-05" mu_coulomb="0" mu_viscous="16"/>
   </joint>
@@ -122,6 +125,7 @@
     <parent link="link2"/>
     <child link="link3"/>
     <axis xyz="0 0 1"/>
+    <!-- Limits as the FR3 enforces them (FRANKA.md, "The FR3's limits"): position: the datasheet's, the same as franka_description's; velocity 2.62 rad/s, effort 87.0 N m: the datasheet's. -->
     <limit effort="87.0" lower="-2.9007" upper="2.9007" velocity="2.62"/>
     <safety_controller k_position="100.0" k_velocity="40.0" soft_lower_limit="-2.9007" soft_upper_limit="2.9007"/>
     <position_based_velocity_limits deceleration_limit="3.5" velocity_offset="0.2005"/>
@@ -153,8 +157,9 @@
     <parent link="link3"/>
     <child link="link4"/>
     <axis xyz="0 0 1"/>
-    <limit effort="87.0" lower="-3.077" upper="-0.1169" velocity="2.62"/>
-    <safety_controller k_position="100.0" k_velocity="40.0" soft_lower_limit="-3.077" soft_upper_limit="-0.1169"/>
+    <!-- Limits as the FR3 enforces them (FRANKA.md, "The FR3's limits"): position [-3.0421, -0.1518] rad: the FR3 datasheet's (Franka's "Limits for Franka Research 3"; franky-sim's fr3.xml stops), narrower than franka_description's [-3.077, -0.1169]; velocity 2.62 rad/s, effort 87.0 N m: the datasheet's. -->
+    <limit effort="87.0" lower="-3.0421" upper="-0.1518" velocity="2.62"/>
+    <safety_controller k_position="100.0" k_velocity="40.0" soft_lower_limit="-3.0421" soft_upper_limit="-0.1518"/>
     <position_based_velocity_limits deceleration_limit="4.0" velocity_offset="0.3542"/>
     <dynamics D="1" K="7000" damping="0.003" friction="0.2" gear_ratio="120.0" motor_inertia="3.211626e-05" mu_coulomb="0" mu_viscous="16"/>
   </joint>
@@ -184,8 +189,9 @@
     <parent link="link4"/>
     <child link="link5"/>
     <axis xyz="0 0 1"/>
-    <limit effort="12.0" lower="-2.8763" upper="2.8763" velocity="5.26"/>
-    <safety_controller k_position="100.0" k_velocity="40.0" soft_lower_limit="-2.8763" soft_upper_limit="2.8763"/>
+    <!-- Limits as the FR3 enforces them (FRANKA.md, "The FR3's limits"): position [-2.8065, 2.8065] rad: the FR3 datasheet's (Franka's "Limits for Franka Research 3"; franky-sim's fr3.xml stops), narrower than franka_description's [-2.8763, 2.8763]; velocity 5.26 rad/s, effort 12.0 N m: the datasheet's. -->
+    <limit effort="12.0" lower="-2.8065" upper="2.8065" velocity="5.26"/>
+    <safety_controller k_position="100.0" k_velocity="40.0" soft_lower_limit="-2.8065" soft_upper_limit="2.8065"/>
     <position_based_velocity_limits deceleration_limit="17.0" velocity_offset="0.5738"/>
     <dynamics D="1" K="7000" damping="0.003" friction="0.2" gear_ratio="80.0" motor_inertia="3.211626e-05" mu_coulomb="0" mu_viscous="16"/>
   </joint>
@@ -201,8 +207,9 @@
     <parent link="link5"/>
     <child link="link6"/>
     <axis xyz="0 0 1"/>
-    <limit effort="12.0" lower="0.4398" upper="4.6216" velocity="4.18"/>
-    <safety_controller k_position="100.0" k_velocity="40.0" soft_lower_limit="0.4398" soft_upper_limit="4.6216"/>
+    <!-- Limits as the FR3 enforces them (FRANKA.md, "The FR3's limits"): position [0.5445, 4.5169] rad: the FR3 datasheet's (Franka's "Limits for Franka Research 3"; franky-sim's fr3.xml stops), narrower than franka_description's [0.4398, 4.6216]; velocity 4.18 rad/s, effort 12.0 N m: the datasheet's. -->
+    <limit effort="12.0" lower="0.5445" upper="4.5169" velocity="4.18"/>
+    <safety_controller k_position="100.0" k_velocity="40.0" soft_lower_limit="0.5445" soft_upper_limit="4.5169"/>
     <position_based_velocity_limits deceleration_limit="5.5" velocity_offset="0.4885"/>
     <dynamics D="1" K="7000" damping="0.003" friction="0.2" gear_ratio="80.0" motor_inertia="3.211626e-05" mu_coulomb="0" mu_viscous="16"/>
   </joint>
@@ -218,8 +225,9 @@
     <parent link="link6"/>
     <child link="link7"/>
     <axis xyz="0 0 1"/>
-    <limit effort="12.0" lower="-3.0508" upper="3.0508" velocity="5.26"/>
-    <safety_controller k_position="100.0" k_velocity="40.0" soft_lower_limit="-3.0508" soft_upper_limit="3.0508"/>
+    <!-- Limits as the FR3 enforces them (FRANKA.md, "The FR3's limits"): position [-3.0159, 3.0159] rad: the FR3 datasheet's (Franka's "Limits for Franka Research 3"; franky-sim's fr3.xml stops), narrower than franka_description's [-3.0508, 3.0508]; velocity 5.26 rad/s, effort 12.0 N m: the datasheet's. -->
+    <limit effort="12.0" lower="-3.0159" upper="3.0159" velocity="5.26"/>
+    <safety_controller k_position="100.0" k_velocity="40.0" soft_lower_limit="-3.0159" soft_upper_limit="3.0159"/>
     <position_based_velocity_limits deceleration_limit="17.0" velocity_offset="0.4592"/>
     <dynamics D="1" K="7000" damping="0.003" friction="0.2" gear_ratio="80.0" motor_inertia="3.211626e-05" mu_coulomb="0" mu_viscous="16"/>
   </joint>
