@@ -142,6 +142,131 @@ pub struct LimitsConfig {
     /// Fault this far [rad or m] outside the URDF position limits; off when absent.
     #[serde(default)]
     pub position_margin: Option<f64>,
+    /// End of run: fail (exit status 5) when more than this fraction of the ticks had a
+    /// torque saturated; absent: warn above [`WARN_SATURATED_FRACTION`].
+    #[serde(default)]
+    pub max_saturated_fraction: Option<f64>,
+    /// End of run: fail when the final tip position error exceeds this [m]; absent: warn
+    /// above [`WARN_FINAL_POSITION_ERROR`].
+    #[serde(default)]
+    pub max_final_position_error: Option<f64>,
+    /// End of run: fail when the final tip orientation error exceeds this [rad]; absent:
+    /// warn above [`WARN_FINAL_ORIENTATION_ERROR`].
+    #[serde(default)]
+    pub max_final_orientation_error: Option<f64>,
+}
+
+/// Saturated on most of its ticks: warned without `max_saturated_fraction`.
+pub const WARN_SATURATED_FRACTION: f64 = 0.5;
+/// Far from its goal [m]: warned without `max_final_position_error`.
+pub const WARN_FINAL_POSITION_ERROR: f64 = 0.01;
+/// Far from its goal [rad]: warned without `max_final_orientation_error`.
+pub const WARN_FINAL_ORIENTATION_ERROR: f64 = 0.1;
+
+/// A run's end measured against `[control.limits]`' end-of-run keys: a warning always, a
+/// failure where the scenario set the key.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Finding {
+    /// The key (`control.limits.…`).
+    pub key: &'static str,
+    /// The run's value (a fraction, m or rad).
+    pub value: f64,
+    /// The limit it exceeded: the key's value, or the warning's default.
+    pub limit: f64,
+    /// The scenario set the key: the run fails.
+    pub fails: bool,
+    /// What the value is, in words.
+    pub what: String,
+    /// The limit, in words (with its unit).
+    pub limit_text: String,
+}
+
+impl core::fmt::Display for Finding {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        if self.fails {
+            write!(f, "{} (over {} = {})", self.what, self.key, self.limit_text)
+        } else {
+            write!(
+                f,
+                "{} (over {}; set {} in the scenario to fail such a run)",
+                self.what, self.limit_text, self.key
+            )
+        }
+    }
+}
+
+impl LimitsConfig {
+    /// What the run's `summary` exceeds: saturation on more than `max_saturated_fraction`
+    /// of its ticks, a final position or orientation error over its key, each warned at the
+    /// defaults when the key is absent.
+    #[must_use]
+    pub fn judge(&self, summary: &crate::metrics::TrackingSummary) -> Vec<Finding> {
+        let mut out = Vec::new();
+        // The limit in words: a fraction in %, metres in mm, radians in mrad.
+        let mut check = |key, value: f64, set: Option<f64>, default, what: String, unit| {
+            let limit = set.unwrap_or(default);
+            if value > limit || value.is_nan() {
+                let scaled = limit * if unit == "%" { 100.0 } else { 1e3 };
+                // Rounded to 1e-6 of the unit: 0.007 m is "7 mm", not "7.000000000000001 mm".
+                let limit_text = format!("{} {unit}", (scaled * 1e6).round() / 1e6);
+                out.push(Finding {
+                    key,
+                    value,
+                    limit,
+                    fails: set.is_some(),
+                    what,
+                    limit_text,
+                });
+            }
+        };
+        // Why, often: a joint held at its stop (the URDF's limits are the robot's).
+        let stops = match summary.position_limit_ticks {
+            0 => String::new(),
+            n => format!(
+                "; {n} of {} ticks had a joint at or beyond its position limit: the goal may lie past the joints' stops",
+                summary.ticks
+            ),
+        };
+        if summary.ticks > 0 {
+            let fraction = summary.saturated_ticks as f64 / summary.ticks as f64;
+            check(
+                "control.limits.max_saturated_fraction",
+                fraction,
+                self.max_saturated_fraction,
+                WARN_SATURATED_FRACTION,
+                format!(
+                    "a torque saturated on {:.1} % of the ticks ({} of {}{stops})",
+                    100.0 * fraction,
+                    summary.saturated_ticks,
+                    summary.ticks,
+                ),
+                "%",
+            );
+        }
+        check(
+            "control.limits.max_final_position_error",
+            summary.final_pos_err_m,
+            self.max_final_position_error,
+            WARN_FINAL_POSITION_ERROR,
+            format!(
+                "the tip ended {:.1} mm from its goal{stops}",
+                summary.final_pos_err_m * 1e3
+            ),
+            "mm",
+        );
+        check(
+            "control.limits.max_final_orientation_error",
+            summary.final_orient_err_rad,
+            self.max_final_orientation_error,
+            WARN_FINAL_ORIENTATION_ERROR,
+            format!(
+                "the tip ended {:.1} mrad from its goal orientation{stops}",
+                summary.final_orient_err_rad * 1e3
+            ),
+            "mrad",
+        );
+        out
+    }
 }
 
 /// `control.kp`, `control.kv` and the null-space gains [1/s², 1/s].
@@ -160,6 +285,12 @@ pub const PITCH: Range = Range::closed(-100.0, 100.0, "m/rad");
 pub const VELOCITY_SCALE: Range = Range::above(0.0, 1e3, "");
 /// `control.limits.position_margin` [rad or m].
 pub const POSITION_MARGIN: Range = Range::closed(0.0, 1e3, "rad or m");
+/// `control.limits.max_saturated_fraction`.
+pub const SATURATED_FRACTION: Range = Range::closed(0.0, 1.0, "");
+/// `control.limits.max_final_position_error` [m].
+pub const FINAL_POSITION_ERROR: Range = Range::closed(0.0, 10.0, "m");
+/// `control.limits.max_final_orientation_error` [rad].
+pub const FINAL_ORIENTATION_ERROR: Range = Range::closed(0.0, core::f64::consts::PI, "rad");
 
 impl ControlSections {
     /// Reads and checks `[control]` and `[trajectory]` of `scenario`.
@@ -197,6 +328,27 @@ impl ControlSections {
         }
         if let Some(m) = c.limits.position_margin {
             s.range("control.limits.position_margin", m, POSITION_MARGIN)?;
+        }
+        for (key, value, range) in [
+            (
+                "control.limits.max_saturated_fraction",
+                c.limits.max_saturated_fraction,
+                SATURATED_FRACTION,
+            ),
+            (
+                "control.limits.max_final_position_error",
+                c.limits.max_final_position_error,
+                FINAL_POSITION_ERROR,
+            ),
+            (
+                "control.limits.max_final_orientation_error",
+                c.limits.max_final_orientation_error,
+                FINAL_ORIENTATION_ERROR,
+            ),
+        ] {
+            if let Some(v) = value {
+                s.range(key, v, range)?;
+            }
         }
         Ok(())
     }
@@ -321,4 +473,73 @@ impl ControlSections {
 
 fn rpy(r: &[f64; 3]) -> UnitQuaternion<f64> {
     UnitQuaternion::from_euler_angles(r[0], r[1], r[2])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::metrics::TrackingSummary;
+
+    fn run(
+        saturated_ticks: u64,
+        final_pos_err_m: f64,
+        final_orient_err_rad: f64,
+    ) -> TrackingSummary {
+        TrackingSummary {
+            ticks: 1000,
+            saturated_ticks,
+            final_pos_err_m,
+            final_orient_err_rad,
+            ..TrackingSummary::default()
+        }
+    }
+
+    #[test]
+    fn a_run_that_saturates_or_ends_far_off_is_warned_and_fails_where_asked() {
+        let none = LimitsConfig::default();
+        assert!(none.judge(&run(400, 0.005, 0.05)).is_empty());
+        let warned = none.judge(&run(920, 0.0279, 0.05));
+        assert_eq!(warned.len(), 2, "{warned:?}");
+        assert!(warned.iter().all(|f| !f.fails));
+        assert_eq!(warned[0].key, "control.limits.max_saturated_fraction");
+        assert_eq!(warned[0].value, 0.92);
+        assert_eq!(
+            warned[1].to_string(),
+            "the tip ended 27.9 mm from its goal (over 10 mm; set control.limits.max_final_position_error in the scenario to fail such a run)"
+        );
+        let odd = LimitsConfig {
+            max_final_position_error: Some(0.007),
+            ..LimitsConfig::default()
+        };
+        assert!(
+            odd.judge(&run(0, 0.0279, 0.0))[0]
+                .to_string()
+                .ends_with("= 7 mm)")
+        );
+        let asked = LimitsConfig {
+            max_saturated_fraction: Some(0.1),
+            max_final_orientation_error: Some(0.01),
+            ..LimitsConfig::default()
+        };
+        let failed = asked.judge(&run(200, 0.001, 0.02));
+        assert_eq!(failed.len(), 2, "{failed:?}");
+        assert!(failed.iter().all(|f| f.fails));
+        assert_eq!(
+            failed[0].to_string(),
+            "a torque saturated on 20.0 % of the ticks (200 of 1000) (over control.limits.max_saturated_fraction = 10 %)"
+        );
+        assert!(
+            asked.judge(&run(100, 0.001, 0.01)).is_empty(),
+            "at the limit passes"
+        );
+        let pressed = TrackingSummary {
+            position_limit_ticks: 700,
+            ..run(0, 0.05, 0.0)
+        };
+        assert_eq!(
+            none.judge(&pressed)[0].what,
+            "the tip ended 50.0 mm from its goal; 700 of 1000 ticks had a joint at or beyond its position limit: the goal may lie past the joints' stops"
+        );
+        assert_eq!(none.judge(&run(0, f64::NAN, 0.0)).len(), 1, "NaN is far");
+    }
 }

@@ -80,6 +80,14 @@ pub enum DaemonError {
     /// The loop stopped on a fault, a lost or mismatched plant, or iceoryx2 (its status).
     #[error("{0}")]
     Stopped(Stop),
+    /// The run ended cleanly but beyond the scenario's end-of-run limits (5).
+    #[error("{file}: the run exceeded its [control.limits]: {}", findings.join("; "))]
+    RunLimits {
+        /// The scenario file.
+        file: std::path::PathBuf,
+        /// What was exceeded.
+        findings: Vec<String>,
+    },
 }
 
 impl From<PortError> for DaemonError {
@@ -101,6 +109,7 @@ impl HasExitStatus for DaemonError {
             Self::NoPlant { .. } => ExitStatus::PeerLost,
             Self::Mismatch(_) => ExitStatus::PeerMismatch,
             Self::Stopped(stop) => stop.exit_status(),
+            Self::RunLimits { .. } => ExitStatus::Fault,
         }
     }
 }
@@ -172,11 +181,22 @@ fn run_n<const N: usize>(
         .map_err(|_| DaemonError::Thread)??;
     drop(report.recording.take());
     let recorded = writer.map(record::RecordWriter::finish);
-    report.log(cfg, recorded.as_ref());
+    // A run that saturated on most ticks or ended far from its goal says so, and fails
+    // where the scenario asks (`[control.limits]`, `max_*`).
+    let findings = sections.control.limits.judge(&report.tracking);
+    report.log(cfg, recorded.as_ref(), &findings);
     if let Some(Err(e)) = recorded {
         return Err(e.into());
     }
     match report.stop.exit_status() {
+        ExitStatus::Clean if findings.iter().any(|f| f.fails) => Err(DaemonError::RunLimits {
+            file: cfg.scenario.clone(),
+            findings: findings
+                .iter()
+                .filter(|f| f.fails)
+                .map(ToString::to_string)
+                .collect(),
+        }),
         ExitStatus::Clean => Ok(()),
         _ => Err(DaemonError::Stopped(report.stop)),
     }
@@ -247,8 +267,14 @@ struct Percentiles {
 }
 
 impl Report {
-    /// Logs how the run ended and, with `--summary-json`, prints the summary.
-    fn log(&self, cfg: &DaemonConfig, recorded: Option<&Result<RecordSummary, RecordError>>) {
+    /// Logs how the run ended (and what it exceeded of `[control.limits]`) and, with
+    /// `--summary-json`, prints the summary.
+    fn log(
+        &self,
+        cfg: &DaemonConfig,
+        recorded: Option<&Result<RecordSummary, RecordError>>,
+        findings: &[crate::scenario::Finding],
+    ) {
         let (ticks, overruns) = (self.ticks, self.overruns);
         let Freshness {
             late,
@@ -273,6 +299,9 @@ impl Report {
             Stop::Fault(f) => error!(ticks, "control fault: {f}; safe stop sent"),
             other => error!(ticks, "{other}"),
         }
+        for f in findings {
+            warn!(scenario = %cfg.scenario.display(), key = f.key, value = f.value, limit = f.limit, "{f}");
+        }
         match (recorded, &cfg.record) {
             (Some(Ok(s)), Some(file)) if s.dropped > 0 => warn!(
                 file = %file.display(), rows = s.rows, dropped = s.dropped,
@@ -292,6 +321,10 @@ impl Report {
                 "rate_hz": self.rate_hz, "uptime_s": self.uptime_s,
                 "stop": format!("{:?}", self.stop),
                 "tracking": self.tracking,
+                "findings": findings.iter().map(|f| serde_json::json!({
+                    "key": f.key, "value": f.value, "limit": f.limit, "fails": f.fails,
+                    "message": f.to_string(),
+                })).collect::<Vec<_>>(),
                 "wake_latency_us": wake, "compute_us": compute,
                 "state_age_us": age, "state_to_torque_us": to_torque,
                 "record": match recorded {
