@@ -314,6 +314,11 @@ pub struct Endpoint<'a, const N: usize, D: Driver<N>> {
     pending: Option<(Row, bool)>,
     /// A foreign command has been logged (once per run).
     foreign_logged: bool,
+    /// The newest session that admitted a command: (token, controller instance, publisher).
+    /// After it ends, its controller's commands (those already under way, its final
+    /// `SafeStop` or `Hold`) are ignored and counted like any other, but not warned about:
+    /// they are expected, not another controller's.
+    last_session: (u64, u64, u128),
 }
 
 impl<'a, const N: usize, D: Driver<N>> Endpoint<'a, N, D> {
@@ -389,6 +394,7 @@ impl<'a, const N: usize, D: Driver<N>> Endpoint<'a, N, D> {
             recording,
             pending: None,
             foreign_logged: false,
+            last_session: (0, 0, 0),
         };
         // Start in the safe state: the driver's safe mode, `SAFE_STATE` without a fault.
         endpoint.sync_driver(false);
@@ -512,15 +518,30 @@ impl<'a, const N: usize, D: Driver<N>> Endpoint<'a, N, D> {
         let mut newest = None;
         let (supervisor, report) = (&mut self.supervisor, &mut self.report);
         let mut foreign = None;
+        let mut late = 0u64;
+        let ended = (self.last_session.0 != supervisor.session()).then_some(self.last_session);
         self.ports.receive_commands(|command, publisher| {
             report.commands_received += 1;
             if supervisor.admits(command, publisher) {
                 newest = Some((*command, publisher));
             } else {
                 supervisor.ignore();
-                foreign.get_or_insert((command.controller_instance, publisher));
+                if ended.is_some_and(|(_, instance, from)| {
+                    (instance, from) == (command.controller_instance, publisher)
+                }) {
+                    late += 1;
+                } else {
+                    foreign.get_or_insert((command.controller_instance, publisher));
+                }
             }
         })?;
+        if late > 0 {
+            tracing::debug!(
+                commands = late,
+                session = format_args!("{:#x}", self.last_session.0),
+                "ignoring commands of the controller whose session ended (sent before it saw the safe state, or its final command; counted in foreign_commands)"
+            );
+        }
         if let Some((instance, publisher)) = foreign
             && !self.foreign_logged
         {
@@ -537,6 +558,13 @@ impl<'a, const N: usize, D: Driver<N>> Endpoint<'a, N, D> {
 
     fn on_command(&mut self, (command, publisher): &(TorqueCommand, u128)) -> Outcome {
         let outcome = self.supervisor.on_command(command, *publisher);
+        if self.supervisor.session() != 0 {
+            self.last_session = (
+                self.supervisor.session(),
+                command.controller_instance,
+                *publisher,
+            );
+        }
         self.after(outcome, Some(command));
         outcome
     }
