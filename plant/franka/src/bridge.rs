@@ -18,6 +18,9 @@ use rt::{ExitStatus, HasExitStatus};
 use std::path::PathBuf;
 use std::sync::Arc;
 
+/// `--wait-for-robot` [s].
+pub const WAIT_FOR_ROBOT: model::check::Range = model::check::Range::closed(0.0, 3600.0, "s");
+
 /// `rac-franka-bridge`'s flags.
 #[derive(Args, Debug, Clone)]
 pub struct BridgeArgs {
@@ -41,9 +44,16 @@ pub struct BridgeArgs {
     #[arg(long)]
     pub recover_errors: bool,
     /// Before serving the controller, move the arm to the scenario's q₀ with the robot's
-    /// joint-position motion generator (peak speed: the settings' move_speed_rad_s).
+    /// joint-position motion generator (peak speed: the settings' move_speed_rad_s). The
+    /// bridge offers itself to a controller only once there: a controller started
+    /// meanwhile waits up to its --plant-timeout.
     #[arg(long)]
     pub move_to_start: bool,
+    /// While nothing listens at the robot's address, try again every 0.5 s for up to this
+    /// many seconds (a simulator still starting, a robot still booting); default: fail at
+    /// once, saying so.
+    #[arg(long, value_name = "SECONDS")]
+    pub wait_for_robot: Option<f64>,
     /// Print the run's summary (FCI latency, missed and held cycles, counters) as one JSON
     /// line on stdout at exit.
     #[arg(long)]
@@ -111,6 +121,8 @@ pub fn run(args: &BridgeArgs) -> Result<(), RunError> {
             .map_err(|e| Origin::flag("--robot").invalid(e.reason))?;
     }
     args.process.check_duration()?;
+    let wait_for_robot = args.wait_for_robot.unwrap_or(0.0);
+    Origin::flag("--wait-for-robot").check(wait_for_robot, WAIT_FOR_ROBOT)?;
     let names = args.process.service_names()?;
     let namespace = args.process.namespace()?;
     let joints = scenario.chain.dof();
@@ -152,6 +164,7 @@ pub fn run(args: &BridgeArgs) -> Result<(), RunError> {
             RealtimeConfig::Enforce
         },
         recover_errors: args.recover_errors,
+        wait_for_robot: core::time::Duration::from_secs_f64(wait_for_robot),
     };
     let started =
         FrankaDriver::connect(&bridge, options, chain, &joint_names, q0, Arc::clone(&stop))

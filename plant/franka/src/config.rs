@@ -85,9 +85,9 @@ pub struct BridgeFile {
     #[serde(default = "default_move_speed")]
     pub move_speed_rad_s: f64,
     /// The longest the bridge waits for the robot's answer to the connection or to a
-    /// command (franka-rs bounds none of them) [s]; the move to the start pose gets twice
-    /// its profile's duration more. Then the bridge closes the connection and says which
-    /// answer did not come (exit status 4).
+    /// command (franka-rs bounds none of them) [s]; during the move to the start pose, for
+    /// the motion's next state. Then the bridge closes the connection and says which answer
+    /// did not come (exit status 4).
     #[serde(default = "default_response_timeout")]
     pub response_timeout_s: f64,
     /// Torque shaping.

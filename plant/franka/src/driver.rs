@@ -77,6 +77,9 @@ pub struct Options {
     /// Call the robot's `automatic_error_recovery` when it is in `Reflex` at start or when
     /// torque mode is requested. Off: a robot in `Reflex` is refused.
     pub recover_errors: bool,
+    /// While nothing listens at the address (connection refused or timed out), try again
+    /// for this long: a simulator still starting, a robot still booting. Zero: fail at once.
+    pub wait_for_robot: Duration,
 }
 
 /// Why the bridge cannot start.
@@ -303,7 +306,8 @@ impl FrankaDriver {
         q0: Vec7,
         stop: Arc<AtomicBool>,
     ) -> Result<Self, BridgeError> {
-        let guard = Guard::start(&cfg.robot, stop).map_err(BridgeError::Guard)?;
+        let stop_flag: &AtomicBool = &stop;
+        let guard = Guard::start(&cfg.robot, Arc::clone(&stop)).map_err(BridgeError::Guard)?;
         let response = Duration::from_secs_f64(cfg.response_timeout_s);
         tracing::info!(
             robot = %cfg.robot,
@@ -311,12 +315,31 @@ impl FrankaDriver {
             response_timeout_s = cfg.response_timeout_s,
             "connecting to the robot (FCI)"
         );
-        let robot = guard
-            .call(Call::Connect, QUICK, response, || {
-                Robot::new(&cfg.robot, options.realtime)
-            })
-            .map_err(|cut| no_answer(cfg, &guard, Call::Connect, cut))?
-            .map_err(|error| connect_error(cfg, &guard, error))?;
+        let first = monotonic_ns();
+        let robot = loop {
+            let attempt = guard
+                .call(Call::Connect, QUICK, response, || {
+                    Robot::new(&cfg.robot, options.realtime)
+                })
+                .map_err(|cut| no_answer(cfg, &guard, Call::Connect, cut))?
+                .map_err(|error| connect_error(cfg, &guard, error));
+            match attempt {
+                Err(e @ (BridgeError::NothingListens { .. } | BridgeError::Unreachable { .. }))
+                    if Duration::from_nanos(monotonic_ns() - first) < options.wait_for_robot =>
+                {
+                    tracing::info!(
+                        wait_for_robot_s = options.wait_for_robot.as_secs_f64(),
+                        "{e}; trying again (--wait-for-robot)"
+                    );
+                    if !rt::clock::sleep_until_ns_or_stop(monotonic_ns() + RETRY_NS, stop_flag) {
+                        return Err(BridgeError::Stopped {
+                            what: Call::Connect.what(),
+                        });
+                    }
+                }
+                attempt => break attempt?,
+            }
+        };
         let robot: &'static Robot = Box::leak(Box::new(robot));
         let bounded = |call, f: &dyn Fn() -> Result<(), BridgeError>| {
             guard
@@ -452,42 +475,38 @@ impl FrankaDriver {
         let distance = (target - start).amax();
         // q(t) = q_s + (q_e − q_s)(1 − cos(π t / T)) / 2 peaks at π d / (2T).
         let duration = (core::f64::consts::PI * distance / (2.0 * speed)).max(0.1);
-        // Robot time; franky-sim runs slower than real time (0.6-0.9x here): the wall
-        // time allowed is twice the profile, the settling and the response bound.
-        let bound = Duration::from_secs_f64(2.0 * duration + SETTLE_S) + self.response;
+        // Bounded by progress: every state of the motion re-arms the response bound
+        // (franky-sim runs at 0.25-0.9x real time here; a real robot's motion takes its
+        // duration), the `Move` answers at its start and end each get the bound.
         tracing::info!(
             distance_rad = distance,
             duration_s = duration,
-            bound_s = bound.as_secs_f64(),
+            response_timeout_s = self.response.as_secs_f64(),
             "moving to the start pose with the robot's joint-position motion generator; the bridge offers itself to a controller once there (a controller started meanwhile waits up to its --plant-timeout)"
         );
         let mut t = 0.0;
         let mut stopped = false;
-        let robot = self.robot;
-        let moved = self.guard.call(
-            Call::MoveToStart,
-            Duration::from_secs_f64(2.0 * duration),
-            bound,
-            || {
-                robot.control_joint_positions(
-                    |_state, dt| {
-                        t += dt.as_secs_f64();
-                        if stop.load(Ordering::Relaxed) {
-                            stopped = true;
-                        }
-                        let s = (t / duration).min(1.0);
-                        let q = start
-                            + (target - start) * (0.5 * (1.0 - (core::f64::consts::PI * s).cos()));
-                        let mut out = JointPositions::new(q.into());
-                        out.motion_finished = s >= 1.0 || stopped;
-                        out
-                    },
-                    ControllerMode::JointImpedance,
-                    false,
-                    franka::DEFAULT_CUTOFF_FREQUENCY,
-                )
-            },
-        );
+        let (robot, guard) = (self.robot, &self.guard);
+        let moved = guard.call(Call::MoveToStart, QUICK, self.response, || {
+            robot.control_joint_positions(
+                |_state, dt| {
+                    guard.alive();
+                    t += dt.as_secs_f64();
+                    if stop.load(Ordering::Relaxed) {
+                        stopped = true;
+                    }
+                    let s = (t / duration).min(1.0);
+                    let q = start
+                        + (target - start) * (0.5 * (1.0 - (core::f64::consts::PI * s).cos()));
+                    let mut out = JointPositions::new(q.into());
+                    out.motion_finished = s >= 1.0 || stopped;
+                    out
+                },
+                ControllerMode::JointImpedance,
+                false,
+                franka::DEFAULT_CUTOFF_FREQUENCY,
+            )
+        });
         match moved {
             Err(cut) => return Err(self.cut_error(Call::MoveToStart, cut)),
             Ok(Err(_)) if stopped => {
@@ -504,7 +523,7 @@ impl FrankaDriver {
             });
         }
         // Let the internal controller settle, then check.
-        let settle_end = monotonic_ns() + (SETTLE_S * 1e9) as u64;
+        let settle_end = monotonic_ns() + SETTLE_NS;
         loop {
             let state = read(self.robot, "read the robot's state")?;
             self.last = Sample::of(&state, monotonic_ns());
@@ -809,8 +828,10 @@ impl Driver<JOINTS> for FrankaDriver {
 
 /// How long a command's answer is expected to take before the guard logs the wait.
 const QUICK: Duration = Duration::from_secs(1);
-/// After `--move-to-start`'s motion: the time the robot's controller gets to settle [s].
-const SETTLE_S: f64 = 2.0;
+/// `--wait-for-robot`: the pause between connection attempts [ns].
+const RETRY_NS: u64 = 500_000_000;
+/// After `--move-to-start`'s motion: the time the robot's controller gets to settle [ns].
+const SETTLE_NS: u64 = 2_000_000_000;
 
 /// A connection wait cut by the guard, as the bridge's error.
 fn no_answer(cfg: &BridgeFile, guard: &Guard, call: Call, cut: Cut) -> BridgeError {

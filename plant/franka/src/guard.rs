@@ -113,6 +113,9 @@ struct Shared {
     /// Until when the call is expected to take [ns]; after it the watcher logs.
     expected_ns: AtomicU64,
     deadline_ns: AtomicU64,
+    /// The call's bound and expected time [ns], for [`Guard::alive`].
+    bound_ns: AtomicU64,
+    quiet_ns: AtomicU64,
     /// Generation of the call the watcher cut, and how ([`CUT_TIMEOUT`] or [`CUT_SIGNAL`]).
     cut: AtomicU64,
     cut_kind: AtomicU8,
@@ -143,6 +146,8 @@ impl Guard {
             started_ns: AtomicU64::new(0),
             expected_ns: AtomicU64::new(0),
             deadline_ns: AtomicU64::new(0),
+            bound_ns: AtomicU64::new(0),
+            quiet_ns: AtomicU64::new(0),
             cut: AtomicU64::new(0),
             cut_kind: AtomicU8::new(0),
         });
@@ -181,6 +186,8 @@ impl Guard {
             .store(now.saturating_add(nanos(expected)), Ordering::SeqCst);
         s.deadline_ns
             .store(now.saturating_add(nanos(bound)), Ordering::SeqCst);
+        s.bound_ns.store(nanos(bound), Ordering::SeqCst);
+        s.quiet_ns.store(nanos(expected), Ordering::SeqCst);
         s.active.store(generation, Ordering::SeqCst);
         let result = f();
         s.active.store(0, Ordering::SeqCst);
@@ -193,6 +200,23 @@ impl Guard {
                 bound_s: bound.as_secs_f64(),
             },
         })
+    }
+}
+
+impl Guard {
+    /// The call in progress made progress (a long call that answers as it goes, e.g. a
+    /// motion's states): its bound and expected time count again from now. Lock-free.
+    pub fn alive(&self) {
+        let s = &self.shared;
+        let now = monotonic_ns();
+        s.expected_ns.store(
+            now.saturating_add(s.quiet_ns.load(Ordering::Relaxed)),
+            Ordering::SeqCst,
+        );
+        s.deadline_ns.store(
+            now.saturating_add(s.bound_ns.load(Ordering::Relaxed)),
+            Ordering::SeqCst,
+        );
     }
 }
 
@@ -239,7 +263,7 @@ fn watch(s: &Shared) {
             continue; // the call changed while we read it
         }
         let waited_s = now.saturating_sub(started) as f64 * 1e-9;
-        let bound_s = deadline.saturating_sub(started) as f64 * 1e-9;
+        let bound_s = s.bound_ns.load(Ordering::SeqCst) as f64 * 1e-9;
         if now > expected && now.saturating_sub(logged_ns) >= 1_000_000_000 {
             logged_ns = now;
             tracing::warn!(
@@ -411,6 +435,36 @@ mod tests {
         assert_eq!(cut, Err(Cut::Timeout { bound_s: 0.3 }));
         assert!(
             took >= Duration::from_millis(300) && took < Duration::from_secs(2),
+            "{took:?}"
+        );
+    }
+
+    /// A call that keeps making progress (`alive`) is not cut at its bound; once it stops,
+    /// it is, a bound after its last progress.
+    #[test]
+    fn progress_keeps_a_long_call_alive() {
+        let listener = TcpListener::bind("127.0.0.1:0").unwrap();
+        let addr = listener.local_addr().unwrap();
+        let guard = Guard::start(&addr.to_string(), Arc::default()).unwrap();
+        let mut stream = TcpStream::connect(addr).unwrap();
+        let (_server, _) = listener.accept().unwrap();
+        let begun = std::time::Instant::now();
+        let cut = guard.call(
+            Call::MoveToStart,
+            Duration::ZERO,
+            Duration::from_millis(200),
+            || {
+                for _ in 0..10 {
+                    std::thread::sleep(Duration::from_millis(50));
+                    guard.alive();
+                }
+                stream.read(&mut [0u8; 8]).map_err(|e| e.kind())
+            },
+        );
+        let took = begun.elapsed();
+        assert_eq!(cut, Err(Cut::Timeout { bound_s: 0.2 }));
+        assert!(
+            took >= Duration::from_millis(700) && took < Duration::from_secs(2),
             "{took:?}"
         );
     }

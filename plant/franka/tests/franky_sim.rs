@@ -311,7 +311,8 @@ fn the_hold_scenario_holds_with_the_controller_at_200_hz() {
 }
 
 /// Away from q₀ (franky-sim starts 0.785 rad from it) torque mode is refused with a
-/// named fault, and the robot never leaves its idle hold.
+/// named fault, and the robot never leaves its idle hold; the controller's commands of
+/// the refused sessions are not warned about as another controller's.
 #[test]
 fn torque_mode_is_refused_away_from_the_start_pose() {
     let test = "fr3_refused";
@@ -331,6 +332,13 @@ fn torque_mode_is_refused_away_from_the_start_pose() {
         bridge.log()
     );
     assert!(!bridge.log().contains("torque control started"));
+    // Each refusal ends the claimed session at once; the controller's commands already
+    // under way carry it still: its own, expected, not warned about as another's.
+    assert!(
+        !bridge.log().contains("not the session's"),
+        "{}",
+        bridge.log()
+    );
     let (_, mode) = sim.status();
     assert_eq!(mode, IDLE);
     assert_eq!(bridge.terminate().code(), Some(0), "{}", bridge.log());
@@ -531,7 +539,8 @@ fn a_killed_controller_leaves_the_robot_idle_and_holding() {
 }
 
 /// `kill -9` of franky-sim mid-run: the bridge reports the robot lost (after franka-rs'
-/// 1 s UDP timeout) and exits 4; the controller stops on the fault.
+/// 1 s UDP timeout) and exits 4, saying so in its last words and its summary (`stop`:
+/// `RobotLost`, not `Signal`); the controller stops on the fault.
 #[test]
 fn a_killed_robot_is_reported_lost_and_the_controller_stops() {
     let test = "fr3_kill_robot";
@@ -554,8 +563,27 @@ fn a_killed_robot_is_reported_lost_and_the_controller_stops() {
     let killed = Instant::now();
     let status = bridge.wait(Duration::from_secs(10));
     let bridge_exit = killed.elapsed();
-    assert_eq!(status.code(), Some(4), "{}", bridge.log());
-    assert!(bridge.log().contains("robot_lost"), "{}", bridge.log());
+    let log = bridge.log();
+    assert_eq!(status.code(), Some(4), "{log}");
+    assert!(log.contains("robot_lost"), "{log}");
+    // It says what happened, not that the robot holds its pose; so does its summary.
+    let stopped = log
+        .lines()
+        .find(|l| l.contains("bridge stopped"))
+        .unwrap_or_else(|| panic!("no end-of-run line: {log}"));
+    assert!(
+        stopped.contains("the bridge no longer reaches the robot: its state is unknown"),
+        "{stopped}"
+    );
+    assert!(!stopped.contains("holding its pose"), "{stopped}");
+    let b = summary(&bridge.stdout(), "the bridge");
+    assert_eq!(b["stop"], "RobotLost", "{b}");
+    assert!(
+        b["lost"]
+            .as_str()
+            .is_some_and(|l| l.contains("UDP receive: Timeout")),
+        "{b}"
+    );
     let status = ctl.wait(Duration::from_secs(30));
     println!(
         "{test}: bridge exited {bridge_exit:?} after the kill, controller {status} after {:?}",
@@ -623,6 +651,190 @@ fn a_robot_reflex_is_a_named_fault_and_no_torque_follows() {
     );
     assert_eq!(sim.status().1, REFLEX);
     let _ = bridge.terminate();
+}
+
+/// A robot that stops answering commands (the harness mutes `Move` after the move to the
+/// start pose; the connection and the states stay up): the controller's claim starts
+/// torque control, franka-rs waits for the robot's answer without a bound, the bridge's
+/// guard cuts the wait at `response_timeout_s` (2 s here) and the bridge ends, robot lost
+/// (exit status 4), saying which answer did not come.
+#[test]
+fn a_robot_that_stops_answering_commands_is_lost_within_the_bound() {
+    let test = "fr3_mute";
+    let _one = serial();
+    let Some(sim) = Sim::start(test, "127.0.0.21") else {
+        return;
+    };
+    let scenario = scenario("fr3_hold.toml");
+    let settings = settings(test, sim.addr);
+    let text = std::fs::read_to_string(&settings)
+        .unwrap()
+        .replace("response_timeout_s = 5.0", "response_timeout_s = 2.0");
+    std::fs::write(&settings, text).unwrap();
+    let mut bridge = bridge(test, &scenario, &settings, &["--move-to-start"]);
+    bridge.wait_log("plant started", Duration::from_secs(60));
+    let reply = sim.control(&serde_json::json!({"cmd": "mute_move"}));
+    assert_eq!(reply["ok"], true, "{reply}");
+    let mut ctl = controller(test, &scenario, &["--duration", "5"]);
+    bridge.wait_log("a controller claimed the plant", Duration::from_secs(30));
+    let claimed = Instant::now();
+    let status = bridge.wait(Duration::from_secs(20));
+    let took = claimed.elapsed();
+    let log = bridge.log();
+    println!("{test}: bridge {status} {took:?} after the claim");
+    assert_eq!(status.code(), Some(4), "{log}");
+    assert!(took < Duration::from_secs(5), "{took:?}: {log}");
+    assert!(
+        log.contains("still waiting for the robot's answer: starting torque control"),
+        "{log}"
+    );
+    assert!(
+        log.contains("no answer to starting torque control within 2 s"),
+        "{log}"
+    );
+    let b = summary(&bridge.stdout(), "the bridge");
+    assert_eq!(b["stop"], "RobotLost", "{b}");
+    let status = ctl.wait(Duration::from_secs(30));
+    assert_ne!(status.code(), Some(0), "{}", ctl.log());
+}
+
+/// A target past the robot's stops (issue 23.5): the screw scenario's flange lifted 0.5 m
+/// along its vertical line, out of reach; on the way up joint 6 runs into its stop at
+/// 0.5445 rad, the FR3 datasheet's limit (franka_description's URDF allowed 0.4398, so
+/// its run counted no tick at the limit). The URDF's limits are the robot's: the ticks
+/// at the stop are counted, the controller warns at the end that the tip ended far from
+/// its goal with a joint at its limit, and fails (exit status 5) since the scenario sets
+/// `control.limits.max_final_position_error`.
+#[test]
+fn a_target_past_the_stops_is_reported_and_fails_where_the_scenario_asks() {
+    let test = "fr3_past_stops";
+    let _one = serial();
+    let Some(sim) = Sim::start(test, "127.0.0.22") else {
+        return;
+    };
+    let dir = scratch(test);
+    let urdf = repo("configs/robots/fr3/fr3_franky_sim.urdf");
+    let file = dir.join("fr3_past_stops.toml");
+    let text = std::fs::read_to_string(repo("configs/scenarios/fr3_screw.toml"))
+        .unwrap()
+        .replace(
+            "\"../robots/fr3/fr3_franky_sim.urdf\"",
+            &format!("{:?}", urdf.display().to_string()),
+        )
+        .replace("theta_end = 1.5707963267948966", "theta_end = 1.0")
+        .replace(
+            "line_point = [0.45, 0.0, 0.5902820520]",
+            "line_point = [0.3068905670, 0.0, 0.5902820520]",
+        )
+        .replace("pitch = 0.0", "pitch = 0.5")
+        .replace(
+            "position_margin = 0.05 }",
+            "position_margin = 0.05, max_final_position_error = 0.005 }",
+        );
+    assert!(text.contains("max_final_position_error") && text.contains("pitch = 0.5"));
+    std::fs::write(&file, text).unwrap();
+    let file = file.display().to_string();
+    let mut bridge = bridge(test, &file, &settings(test, sim.addr), &["--move-to-start"]);
+    bridge.wait_log("plant started", Duration::from_secs(60));
+    let mut ctl = controller(test, &file, &["--duration", "12", "--summary-json"]);
+    let status = ctl.wait(Duration::from_secs(300));
+    let log = ctl.log();
+    let c = summary(&ctl.stdout(), "the controller");
+    let (q, _) = sim.status();
+    println!(
+        "{test}: controller {status}; tracking {}; findings {}; joint 6 at {:.4} rad",
+        c["tracking"], c["findings"], q[5]
+    );
+    assert_eq!(status.code(), Some(5), "{log}");
+    assert_eq!(c["stop"], "Duration", "ran to its end: {c}");
+    let at_limit = number(&c, &["tracking", "position_limit_ticks"]);
+    assert!(at_limit > 1000.0, "{c}");
+    assert!(number(&c, &["tracking", "final_pos_err_m"]) > 0.05, "{c}");
+    // The stop held joint 6 at the datasheet's limit (MuJoCo's stops give a little).
+    assert!((q[5] - 0.5445).abs() < 0.01, "joint 6 at {} rad", q[5]);
+    assert!(
+        log.contains("WARN") && log.contains("ticks had a joint at or beyond its position limit"),
+        "{log}"
+    );
+    let last = log.lines().last().unwrap_or_default();
+    for words in [
+        file.as_str(),
+        "the run exceeded its [control.limits]: the tip ended",
+        "the goal may lie past the joints' stops",
+        "(over control.limits.max_final_position_error = 5 mm)",
+    ] {
+        assert!(
+            last.contains(words),
+            "{words:?} not in the last line: {last}"
+        );
+    }
+    assert_eq!(c["findings"][0]["fails"], true, "{c}");
+    bridge.wait_log("torque control finished", Duration::from_secs(10));
+    assert_eq!(bridge.terminate().code(), Some(0), "{}", bridge.log());
+}
+
+/// The README's three Franka commands (section "Running on a Franka FR3"), as written,
+/// started at once (as pasted): franky-sim starting, the bridge waiting for it and moving
+/// to the start pose, the controller waiting for the bridge; the run succeeds. Only the
+/// address (another loopback one) and the prefix (the test's) differ.
+#[test]
+fn the_readmes_franka_commands_work_as_written() {
+    let test = "fr3_readme";
+    let _one = serial();
+    if test_support::ext::python("franky_sim", test).is_none() {
+        return;
+    }
+    let readme = std::fs::read_to_string(repo("README.md")).unwrap();
+    let section = readme
+        .split("## Running on a Franka FR3")
+        .nth(1)
+        .and_then(|s| s.split("\n## ").next())
+        .expect("the README's Franka section");
+    let commands: Vec<Vec<String>> = section
+        .lines()
+        .filter_map(|l| l.strip_prefix("    target/"))
+        .map(|l| {
+            format!("target/{l}")
+                .replace("127.0.0.2", "127.0.0.23")
+                .trim_end_matches('&')
+                .split_whitespace()
+                .map(str::to_owned)
+                .collect()
+        })
+        .collect();
+    assert_eq!(commands.len(), 3, "{section}");
+    let (dir, prefix) = (scratch(test), prefix(test));
+    let start = |words: &[String], extra: &[&str]| {
+        let program = match words[0].strip_prefix("target/release/") {
+            Some(binary) => bin(binary),
+            None => repo(&words[0]),
+        };
+        let mut command = std::process::Command::new(program);
+        command.args(&words[1..]).args(extra).current_dir(repo(""));
+        Proc::spawn(command, &dir)
+    };
+    let mut sim = start(&commands[0], &[]);
+    let mut bridge = start(&commands[1], &["--prefix", &prefix]);
+    let began = Instant::now();
+    let mut ctl = start(&commands[2], &["--prefix", &prefix]);
+    let status = ctl.wait(Duration::from_secs(300));
+    println!(
+        "{test}: controller {status} after {:?}; bridge log:\n{}",
+        began.elapsed(),
+        bridge.log()
+    );
+    assert_eq!(
+        status.code(),
+        Some(0),
+        "controller:\n{}\nbridge:\n{}\nsim:\n{}",
+        ctl.log(),
+        bridge.log(),
+        sim.log()
+    );
+    bridge.wait_log("torque control finished", Duration::from_secs(10));
+    assert_eq!(bridge.terminate().code(), Some(0), "{}", bridge.log());
+    sim.signal(libc::SIGINT);
+    let _ = sim.wait(Duration::from_secs(15));
 }
 
 /// Latency and missed FCI cycles over 60 s of the screw scenario (twice, back to back):

@@ -41,6 +41,9 @@ SetGuidingMode handler -- unpatched, that command crashes franky-sim -- and SIGI
          Stop sending UDP state for that many *wall* ms (the sim keeps stepping) -> lets a
          client hit its UDP receive timeout.
      {"cmd": "drop_client"}      close the client's TCP/UDP sockets (server keeps running).
+     {"cmd": "mute_move"}        from now on, a `Move` gets no reply and starts nothing (the
+         TCP connection stays up, states keep coming): a robot that stops answering
+         commands, which a libfranka-style client waits for without a bound.
      {"cmd": "status"}           replies (to the sender) with a JSON status object.
 
    Env FRANKY_COMM_WATCHDOG_MS=N (default 0 = off): while a motion runs, N sim ticks without a
@@ -195,6 +198,7 @@ class Injector:
         self.overrides: dict = {}
         self.pending: list[dict] = []  # filled by signal handlers, drained in the sim thread
         self.udp_paused_until = 0.0
+        self.mute_move = False
         self.ticks_since_cmd = 0
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind((CTRL_HOST, CTRL_PORT))
@@ -271,6 +275,10 @@ class Injector:
             self.udp_paused_until = t + float(msg.get("ms", 1000)) / 1000.0
             print(f"[launcher] {t:.3f} UDP state paused for {msg.get('ms', 1000)} ms", flush=True)
             self._reply(addr, {"ok": True})
+        elif cmd == "mute_move":
+            self.mute_move = True
+            print(f"[launcher] {t:.3f} Move commands muted", flush=True)
+            self._reply(addr, {"ok": True})
         elif cmd == "drop_client":
             server.reset_state()
             print(f"[launcher] {t:.3f} client dropped", flush=True)
@@ -343,6 +351,9 @@ _orig_move_handle = frp.MoveCommand.handle
 
 
 def _move_handle(self, server):
+    if INJECTOR.mute_move:
+        print("[launcher] Move muted: no reply", flush=True)
+        return
     if INJECTOR.in_reflex:
         self.reply(frp.MoveStatus.kCommandNotPossibleRejected)
         return
