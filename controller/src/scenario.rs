@@ -289,8 +289,8 @@ pub const POSITION_MARGIN: Range = Range::closed(0.0, 1e3, "rad or m");
 pub const SATURATED_FRACTION: Range = Range::closed(0.0, 1.0, "");
 /// `control.limits.max_final_position_error` [m].
 pub const FINAL_POSITION_ERROR: Range = Range::closed(0.0, 10.0, "m");
-/// `control.limits.max_final_orientation_error` [rad].
-pub const FINAL_ORIENTATION_ERROR: Range = Range::closed(0.0, core::f64::consts::PI, "rad");
+/// `control.limits.max_final_orientation_error` [rad] (π is the largest orientation error).
+pub const FINAL_ORIENTATION_ERROR: Range = Range::closed(0.0, 3.2, "rad");
 
 impl ControlSections {
     /// Reads and checks `[control]` and `[trajectory]` of `scenario`.

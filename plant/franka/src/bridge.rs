@@ -49,9 +49,9 @@ pub struct BridgeArgs {
     /// meanwhile waits up to its --plant-timeout.
     #[arg(long)]
     pub move_to_start: bool,
-    /// While nothing listens at the robot's address, try again every 0.5 s for up to this
-    /// many seconds (a simulator still starting, a robot still booting); default: fail at
-    /// once, saying so.
+    /// While nothing listens at the robot's address (or it does not answer the handshake),
+    /// try again every 0.5 s for up to this many seconds (a simulator still starting, a
+    /// robot still booting); default: fail at once, saying so.
     #[arg(long, value_name = "SECONDS")]
     pub wait_for_robot: Option<f64>,
     /// Print the run's summary (FCI latency, missed and held cycles, counters) as one JSON
@@ -139,11 +139,12 @@ pub fn run(args: &BridgeArgs) -> Result<(), RunError> {
     let joint_names = scenario.chain.joint_names.clone();
     if args.process.check_config {
         println!(
-            "{} with {}: ok: {JOINTS} joints ({}), robot {}, watchdog {} × {} s, shaping {:?}, start tolerance {} rad, realtime {}",
+            "{} with {}: ok: {JOINTS} joints ({}), robot {} (answers within {} s), watchdog {} × {} s, shaping {:?}, start tolerance {} rad, realtime {}",
             args.scenario.display(),
             args.config.display(),
             joint_names.join(", "),
             bridge.robot,
+            bridge.response_timeout_s,
             bridge.command_timeout_periods,
             bridge.control_period(),
             bridge.shaping,

@@ -77,8 +77,9 @@ pub struct Options {
     /// Call the robot's `automatic_error_recovery` when it is in `Reflex` at start or when
     /// torque mode is requested. Off: a robot in `Reflex` is refused.
     pub recover_errors: bool,
-    /// While nothing listens at the address (connection refused or timed out), try again
-    /// for this long: a simulator still starting, a robot still booting. Zero: fail at once.
+    /// While nothing listens at the address (connection refused or timed out) or it does
+    /// not answer the handshake, try again for this long: a simulator still starting, a
+    /// robot still booting. Zero: fail at once.
     pub wait_for_robot: Duration,
 }
 
@@ -316,6 +317,7 @@ impl FrankaDriver {
             "connecting to the robot (FCI)"
         );
         let first = monotonic_ns();
+        let mut retrying = false;
         let robot = loop {
             let attempt = guard
                 .call(Call::Connect, QUICK, response, || {
@@ -324,13 +326,19 @@ impl FrankaDriver {
                 .map_err(|cut| no_answer(cfg, &guard, Call::Connect, cut))?
                 .map_err(|error| connect_error(cfg, &guard, error));
             match attempt {
-                Err(e @ (BridgeError::NothingListens { .. } | BridgeError::Unreachable { .. }))
-                    if Duration::from_nanos(monotonic_ns() - first) < options.wait_for_robot =>
-                {
-                    tracing::info!(
-                        wait_for_robot_s = options.wait_for_robot.as_secs_f64(),
-                        "{e}; trying again (--wait-for-robot)"
-                    );
+                // Not there yet (or, starting, not answering yet): again, within the wait.
+                Err(
+                    e @ (BridgeError::NothingListens { .. }
+                    | BridgeError::Unreachable { .. }
+                    | BridgeError::NoAnswer { .. }),
+                ) if Duration::from_nanos(monotonic_ns() - first) < options.wait_for_robot => {
+                    if !retrying {
+                        retrying = true;
+                        tracing::info!(
+                            wait_for_robot_s = options.wait_for_robot.as_secs_f64(),
+                            "{e}; trying again every 0.5 s (--wait-for-robot)"
+                        );
+                    }
                     if !rt::clock::sleep_until_ns_or_stop(monotonic_ns() + RETRY_NS, stop_flag) {
                         return Err(BridgeError::Stopped {
                             what: Call::Connect.what(),

@@ -49,6 +49,10 @@ fn settings(test: &str, robot: &str) -> PathBuf {
 }
 
 fn bridge(test: &str, robot: &str) -> Proc {
+    bridge_with(test, robot, &[])
+}
+
+fn bridge_with(test: &str, robot: &str, extra: &[&str]) -> Proc {
     let (scenario, settings) = (
         repo("configs/scenarios/fr3_hold.toml"),
         settings(test, robot),
@@ -64,7 +68,10 @@ fn bridge(test: &str, robot: &str) -> Proc {
             "--prefix",
             &prefix,
             "--realtime-ignore",
-        ],
+        ]
+        .into_iter()
+        .chain(extra.iter().copied())
+        .collect::<Vec<_>>(),
         &scratch(test),
         &[],
     )
@@ -177,4 +184,33 @@ fn nothing_listening_at_the_address_is_said_so() {
     );
     assert!(last.contains("check the address"), "{last}");
     assert!(!log.contains("install FCI feature"), "{log}");
+}
+
+/// `--wait-for-robot 2`: nothing listening is tried again every 0.5 s (said once), and
+/// after 2 s the bridge ends as without it.
+#[test]
+fn wait_for_robot_tries_again_within_its_bound() {
+    let test = "franka_wait_for_robot";
+    let robot = TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .to_string();
+    let started = Instant::now();
+    let mut b = bridge_with(test, &robot, &["--wait-for-robot", "2"]);
+    let status = b.wait(Duration::from_secs(10));
+    let took = started.elapsed();
+    let log = b.log();
+    println!("{test}: exit {status} after {took:?}");
+    assert_eq!(status.code(), Some(4), "{log}");
+    assert!(
+        took >= Duration::from_secs(2) && took < Duration::from_secs(4),
+        "{took:?}"
+    );
+    assert_eq!(log.matches("trying again every 0.5 s").count(), 1, "{log}");
+    let last = log.lines().last().unwrap_or_default();
+    assert!(
+        last.contains(&format!("nothing listens at {robot}")),
+        "{last}"
+    );
 }

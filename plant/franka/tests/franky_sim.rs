@@ -704,7 +704,7 @@ fn a_robot_that_stops_answering_commands_is_lost_within_the_bound() {
 /// its run counted no tick at the limit). The URDF's limits are the robot's: the ticks
 /// at the stop are counted, the controller warns at the end that the tip ended far from
 /// its goal with a joint at its limit, and fails (exit status 5) since the scenario sets
-/// `control.limits.max_final_position_error`.
+/// `control.limits.max_final_position_error` (and `max_final_orientation_error`).
 #[test]
 fn a_target_past_the_stops_is_reported_and_fails_where_the_scenario_asks() {
     let test = "fr3_past_stops";
@@ -726,12 +726,9 @@ fn a_target_past_the_stops_is_reported_and_fails_where_the_scenario_asks() {
             "line_point = [0.45, 0.0, 0.5902820520]",
             "line_point = [0.3068905670, 0.0, 0.5902820520]",
         )
-        .replace("pitch = 0.0", "pitch = 0.5")
-        .replace(
-            "position_margin = 0.05 }",
-            "position_margin = 0.05, max_final_position_error = 0.005 }",
-        );
-    assert!(text.contains("max_final_position_error") && text.contains("pitch = 0.5"));
+        .replace("pitch = 0.0", "pitch = 0.5");
+    // The shipped scenario asks for the end-of-run checks (5 mm, 50 mrad, half the ticks).
+    assert!(text.contains("max_final_position_error = 0.005") && text.contains("pitch = 0.5"));
     std::fs::write(&file, text).unwrap();
     let file = file.display().to_string();
     let mut bridge = bridge(test, &file, &settings(test, sim.addr), &["--move-to-start"]);
