@@ -91,6 +91,18 @@ pub struct LimitsConfig {
     /// Fault this far [rad or m] outside the URDF position limits; off when absent.
     #[serde(default)]
     pub position_margin: Option<f64>,
+    /// End of run: fail (exit status 5) when more than this fraction of the ticks had a
+    /// torque saturated; absent: the controller warns above its default (half the ticks).
+    #[serde(default)]
+    pub max_saturated_fraction: Option<f64>,
+    /// End of run: fail when the final tip position error exceeds this [m]; absent: warn
+    /// above the controller's default (10 mm).
+    #[serde(default)]
+    pub max_final_position_error: Option<f64>,
+    /// End of run: fail when the final tip orientation error exceeds this [rad]; absent:
+    /// warn above the controller's default (0.1 rad).
+    #[serde(default)]
+    pub max_final_orientation_error: Option<f64>,
 }
 
 fn default_rate() -> f64 {
@@ -110,6 +122,12 @@ pub const DAMPING: Range = Range::closed(0.0, 1.0, "");
 pub const VELOCITY_SCALE: Range = Range::above(0.0, 1e3, "");
 /// `control.limits.position_margin` [rad or m].
 pub const POSITION_MARGIN: Range = Range::closed(0.0, 1e3, "rad or m");
+/// `control.limits.max_saturated_fraction`.
+pub const SATURATED_FRACTION: Range = Range::closed(0.0, 1.0, "");
+/// `control.limits.max_final_position_error` [m].
+pub const FINAL_POSITION_ERROR: Range = Range::closed(0.0, 10.0, "m");
+/// `control.limits.max_final_orientation_error` [rad] (π is the largest orientation error).
+pub const FINAL_ORIENTATION_ERROR: Range = Range::closed(0.0, 3.2, "rad");
 
 impl ControlConfig {
     /// Checks every value's range.
@@ -137,6 +155,27 @@ impl ControlConfig {
         }
         if let Some(m) = c.limits.position_margin {
             s.range("control.limits.position_margin", m, POSITION_MARGIN)?;
+        }
+        for (key, value, range) in [
+            (
+                "control.limits.max_saturated_fraction",
+                c.limits.max_saturated_fraction,
+                SATURATED_FRACTION,
+            ),
+            (
+                "control.limits.max_final_position_error",
+                c.limits.max_final_position_error,
+                FINAL_POSITION_ERROR,
+            ),
+            (
+                "control.limits.max_final_orientation_error",
+                c.limits.max_final_orientation_error,
+                FINAL_ORIENTATION_ERROR,
+            ),
+        ] {
+            if let Some(v) = value {
+                s.range(key, v, range)?;
+            }
         }
         Ok(())
     }
