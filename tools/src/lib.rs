@@ -3,7 +3,8 @@
 //! (`bench`), and what they share: the in-process closed loop (`closed_loop`), the
 //! simulator's step against its reference (`accuracy`), Table 1 (`table1`), the replay
 //! of a recording (`replay`), the gain sweep (`sweep`), the
-//! figures (`plots`), argument parsers (`cli`).
+//! figures (`plots`), the joints that left their limits (`excursion`), argument parsers
+//! (`cli`).
 #![warn(missing_docs)]
 
 pub mod accuracy;
@@ -11,6 +12,7 @@ pub mod bench;
 pub mod cli;
 pub mod closed_loop;
 pub mod cmd;
+pub mod excursion;
 pub mod plots;
 pub mod replay;
 pub mod sweep;

@@ -46,8 +46,47 @@ pub struct ReplayReport {
     pub first_difference: Option<Difference>,
     /// Why the file ends early, if it was cut off (the replay covers what it holds).
     pub truncated: Option<String>,
-    /// Gaps in the recorded time (dropped rows), as the number of rows missing.
+    /// Gaps in the recorded time, as the number of rows missing: the sum of the three
+    /// below.
     pub missing_rows: u64,
+    /// Of the missing rows: control periods the controller skipped after overruns (a tick
+    /// that ran past the next deadline skips that period; its telemetry counts them as
+    /// overruns, controller-clocked timing only).
+    pub skipped_periods: u64,
+    /// Of the missing rows: rows the recorder dropped (its queue was full): the ticks the
+    /// controller's telemetry counts, less its faulted ticks, less the rows recorded.
+    pub dropped_rows: u64,
+    /// Of the missing rows: those the recording's telemetry does not account for (it ends
+    /// before the rows, or there is none).
+    pub unexplained_rows: u64,
+    /// The controller's counters in the recording's last telemetry sample, if any.
+    pub telemetry: Option<Counters>,
+}
+
+/// The controller's counters as a recorded telemetry sample (`/telemetry`) holds them.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct Counters {
+    /// The sample's time on the run's clock [s].
+    pub t: f64,
+    /// Ticks stepped.
+    pub ticks: u64,
+    /// Overruns (controller-clocked: periods skipped).
+    pub overruns: u64,
+    /// Faults raised (a faulted tick records no row).
+    pub faults: u64,
+}
+
+/// Where the missing rows of a recording went.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Gaps {
+    /// Rows missing between recorded times.
+    pub missing: u64,
+    /// Of those, periods the controller skipped.
+    pub skipped: u64,
+    /// Of those, rows the recorder dropped.
+    pub dropped: u64,
+    /// Of those, neither as far as the telemetry tells.
+    pub unexplained: u64,
 }
 
 /// A recording that cannot be replayed.
@@ -114,6 +153,17 @@ pub fn replay(file: &Path, scenario: Option<&Path>) -> Result<ReplayReport, Repl
     let first_difference = model::with_dof!(joints, compare(&loaded, &sections, &recorded.rows), otherwise {
         return Err(refuse(format!("{joints} joints: a chain has 1 to 12")))
     })?;
+    let rate: f64 = meta
+        .get("control_rate_hz")
+        .and_then(|r| r.parse().ok())
+        .unwrap_or(0.0);
+    let telemetry = last_telemetry(file);
+    let gaps = gaps(
+        &recorded.rows,
+        rate,
+        meta.get("timing").is_some_and(|t| t == "controller"),
+        telemetry,
+    );
     Ok(ReplayReport {
         file: file.to_owned(),
         scenario: path,
@@ -123,7 +173,11 @@ pub fn replay(file: &Path, scenario: Option<&Path>) -> Result<ReplayReport, Repl
             .map_or(recorded.rows.len(), |d| d.tick),
         first_difference,
         truncated: recorded.truncated.clone(),
-        missing_rows: missing_rows(&recorded),
+        missing_rows: gaps.missing,
+        skipped_periods: gaps.skipped,
+        dropped_rows: gaps.dropped,
+        unexplained_rows: gaps.unexplained,
+        telemetry,
     })
 }
 
@@ -142,22 +196,71 @@ fn check_attachment(recorded: &Recorded, name: &str, file: &Path) -> Result<(), 
     }
 }
 
-/// Rows missing between recorded times at the control rate the metadata gives.
-fn missing_rows(recorded: &Recorded) -> u64 {
-    let rate: f64 = recorded
-        .header
-        .metadata
-        .get("control_rate_hz")
-        .and_then(|r| r.parse().ok())
-        .unwrap_or(0.0);
-    if rate <= 0.0 {
-        return 0;
+/// The last `/telemetry` sample of an MCAP recording (the controller publishes one as it
+/// stops), read up to where the file is cut off; `None` without one.
+fn last_telemetry(file: &Path) -> Option<Counters> {
+    let bytes = std::fs::read(file).ok()?;
+    let mut channel = None;
+    let mut last = None;
+    for record in ::mcap::read::ChunkFlattener::new(&bytes).ok()? {
+        match record {
+            Ok(::mcap::records::Record::Channel(c)) if c.topic == mcap::TELEMETRY => {
+                channel = Some(c.id);
+            }
+            Ok(::mcap::records::Record::Message { header, data })
+                if Some(header.channel_id) == channel =>
+            {
+                let v: serde_json::Value = serde_json::from_slice(&data).ok()?;
+                let n = |k: &str| v.get(k).and_then(serde_json::Value::as_u64);
+                last = Some(Counters {
+                    t: header.log_time as f64 * 1e-9,
+                    ticks: n("ticks")?,
+                    overruns: n("overruns")?,
+                    faults: n("fault_count")?,
+                });
+            }
+            Ok(_) => {}
+            Err(_) => break,
+        }
     }
-    recorded
-        .rows
+    last
+}
+
+/// Where the rows missing between recorded times (at `rate_hz`) went, from the
+/// controller's own counters in its last telemetry sample: the periods it skipped
+/// (overruns, in `controller_clocked` timing only), then the rows the recorder dropped
+/// (ticks, less faulted ticks, less the rows recorded up to the sample), the rest
+/// unexplained.
+#[must_use]
+pub fn gaps(rows: &[Row], rate_hz: f64, controller_clocked: bool, last: Option<Counters>) -> Gaps {
+    if rate_hz <= 0.0 {
+        return Gaps::default();
+    }
+    let missing: u64 = rows
         .windows(2)
-        .map(|w| (((w[1].t - w[0].t) * rate).round() as u64).saturating_sub(1))
-        .sum()
+        .map(|w| (((w[1].t - w[0].t) * rate_hz).round() as u64).saturating_sub(1))
+        .sum();
+    let Some(c) = last else {
+        return Gaps {
+            missing,
+            unexplained: missing,
+            ..Gaps::default()
+        };
+    };
+    let half_period = 0.5 / rate_hz;
+    let recorded = rows.iter().filter(|r| r.t <= c.t + half_period).count() as u64;
+    let skipped = if controller_clocked { c.overruns } else { 0 }.min(missing);
+    let dropped = c
+        .ticks
+        .saturating_sub(c.faults)
+        .saturating_sub(recorded)
+        .min(missing - skipped);
+    Gaps {
+        missing,
+        skipped,
+        dropped,
+        unexplained: missing - skipped - dropped,
+    }
 }
 
 /// Steps a fresh controller on every row; the first difference.

@@ -3,6 +3,7 @@
 //! model mismatch), and writes the table, the time series (CSV) and the figures.
 
 use crate::closed_loop::{self, InProcess, RunError, RunLog};
+use crate::excursion::{self, Excursion};
 use controller::metrics::TrackingSummary as Summary;
 use controller::scenario::{Gain, LawKind};
 use model::check::Origin;
@@ -257,6 +258,53 @@ pub fn law_name(l: LawKind) -> &'static str {
     }
 }
 
+/// A law's legend name: `coupled (eq 35)` or `decoupled (eq 39)` (the paper's equations),
+/// else the name as it is.
+#[must_use]
+pub fn law_legend(law: &str) -> String {
+    match law {
+        "coupled" => "coupled (eq 35)".into(),
+        "decoupled" => "decoupled (eq 39)".into(),
+        other => other.into(),
+    }
+}
+
+/// A run's legend text: its law and gains, e.g. `coupled (eq 35), K_p = 190, K_v = 6`.
+#[must_use]
+pub fn run_label(law: &str, kp: &str, kv: &str) -> String {
+    format!("{}, K_p = {kp}, K_v = {kv}", law_legend(law))
+}
+
+/// A gain as the legend writes it: one number (four significant digits, no exponent), or
+/// the six axes' `(rot x, y, z; trans x, y, z)`.
+#[must_use]
+pub fn gain(g: &Gain) -> String {
+    match g {
+        Gain::Uniform(k) => number(*k),
+        Gain::Diagonal(k) => {
+            let n: Vec<String> = k.iter().map(|v| number(*v)).collect();
+            format!("({}; {})", n[..3].join(", "), n[3..].join(", "))
+        }
+    }
+}
+
+/// `v` with four significant digits (whole numbers from 1000 on), trailing zeros dropped.
+#[must_use]
+pub fn number(v: f64) -> String {
+    if !v.is_finite() {
+        return v.to_string();
+    }
+    if v.abs() >= 1000.0 {
+        return format!("{v:.0}");
+    }
+    let digits = (3 - v.abs().log10().floor().max(-6.0) as i32).max(0) as usize;
+    let s = format!("{v:.digits$}");
+    match s.contains('.') {
+        true => s.trim_end_matches('0').trim_end_matches('.').to_owned(),
+        false => s,
+    }
+}
+
 /// The runs as one JSON object `{"runs":[...]}`.
 #[must_use]
 pub fn to_json(results: &[RunResult]) -> String {
@@ -299,10 +347,18 @@ fn groups(results: &[RunResult]) -> Vec<(Option<&str>, Vec<&RunResult>)> {
     groups
 }
 
-/// Table 1 in the paper's form, one table per mismatch set (the first without).
+/// Table 1 in the paper's form, one table per mismatch set (the first without), each
+/// followed by the joints that left their limits (`joints`: the chain's, base → tip) and,
+/// if any did, why (`null_space`: whether the scenario has a null-space task).
 #[must_use]
-pub fn to_table(results: &[RunResult], window: [f64; 2]) -> String {
+pub fn to_table(
+    results: &[RunResult],
+    window: [f64; 2],
+    joints: &[model::Joint],
+    null_space: bool,
+) -> String {
     let mut out = String::new();
+    let mut any_excursion = false;
     for (mismatch, runs) in groups(results) {
         let title = mismatch.map_or("exact model".to_owned(), |m| format!("mismatch: {m}"));
         let _ = writeln!(
@@ -311,7 +367,7 @@ pub fn to_table(results: &[RunResult], window: [f64; 2]) -> String {
             window[0], window[1]
         );
         let paper = mismatch.is_none() && runs.iter().any(|r| r.spec.paper.is_some());
-        let _ = write!(out, "{:<22}", "");
+        let _ = write!(out, "{:<26}", "");
         for r in &runs {
             let _ = write!(out, "{:>18}", r.spec.name);
             if paper {
@@ -352,8 +408,12 @@ pub fn to_table(results: &[RunResult], window: [f64; 2]) -> String {
                 None,
             ),
         ];
+        let excursions: Vec<Vec<Excursion>> = runs
+            .iter()
+            .map(|r| excursion::excursions(&r.log.rows, &r.log.joints, joints))
+            .collect();
         for (label, ours, theirs) in rows {
-            let _ = write!(out, "{label:<22}");
+            let _ = write!(out, "{label:<26}");
             for r in &runs {
                 let _ = write!(out, "{:>18}", figure(ours(&r.summary)));
                 if paper {
@@ -364,6 +424,34 @@ pub fn to_table(results: &[RunResult], window: [f64; 2]) -> String {
                 }
             }
             out.push('\n');
+            // Under each limit count, the joints behind it: ticks beyond, and how far.
+            let velocity = match label {
+                "ticks beyond q limits" => false,
+                "ticks beyond q̇ limits" => true,
+                _ => continue,
+            };
+            for name in &runs[0].log.joints {
+                let of = |ex: &[Excursion]| ex.iter().find(|e| &e.joint == name).cloned();
+                let mine: Vec<Option<Excursion>> = excursions.iter().map(|ex| of(ex)).collect();
+                let Some(any) = mine.iter().flatten().find(|e| {
+                    if velocity {
+                        e.velocity_ticks > 0
+                    } else {
+                        e.position_ticks > 0
+                    }
+                }) else {
+                    continue;
+                };
+                any_excursion = true;
+                let _ = write!(out, "  {:<24}", excursion::row_label(any, velocity));
+                for e in &mine {
+                    let _ = write!(out, "{:>18}", excursion::cell(e.as_ref(), velocity));
+                    if paper {
+                        let _ = write!(out, "{:>9}", "");
+                    }
+                }
+                out.push('\n');
+            }
         }
         for r in runs.iter().filter(|r| r.log.fault.is_some()) {
             let (t, f) = r.log.fault.expect("filtered");
@@ -374,12 +462,20 @@ pub fn to_table(results: &[RunResult], window: [f64; 2]) -> String {
             );
         }
     }
+    if any_excursion {
+        let _ = writeln!(out, "\n{}", crate::excursion::why(null_space, true));
+    }
     out
 }
 
 /// Writes every run's CSV and the figures of each group (exact model, then each mismatch
-/// set) under `dir`; returns the files written.
-pub fn write_outputs(results: &[RunResult], dir: &Path) -> Result<Vec<PathBuf>, ReportError> {
+/// set) under `dir`, the figures' time axes broken at the start of `window`; returns the
+/// files written.
+pub fn write_outputs(
+    results: &[RunResult],
+    window: [f64; 2],
+    dir: &Path,
+) -> Result<Vec<PathBuf>, ReportError> {
     let mut written = Vec::new();
     for (mismatch, runs) in groups(results) {
         let sub = mismatch.map_or_else(|| dir.to_owned(), |m| dir.join(slug(m)));
@@ -395,12 +491,17 @@ pub fn write_outputs(results: &[RunResult], dir: &Path) -> Result<Vec<PathBuf>, 
         let curves: Vec<crate::plots::Curve<'_>> = runs
             .iter()
             .map(|r| crate::plots::Curve {
-                label: &r.spec.name,
+                label: run_label(law_name(r.spec.law), &gain(&r.spec.kp), &gain(&r.spec.kv)),
                 log: &r.log,
+                paper: r.spec.paper.filter(|_| mismatch.is_none()),
             })
             .collect();
+        let opts = crate::plots::Options {
+            window_from: window[0],
+            context: mismatch.map(|m| format!("mismatch: {m}")),
+        };
         let figures =
-            crate::plots::write_figures(&curves, &sub).map_err(|e| ReportError::Write {
+            crate::plots::write_figures(&curves, &opts, &sub).map_err(|e| ReportError::Write {
                 file: sub.clone(),
                 reason: e.to_string(),
             })?;

@@ -54,6 +54,9 @@ pub struct DemoArgs {
     pub out: PathBuf,
 }
 
+/// Start of Table 1's window [s], as the daemon measures it.
+const WINDOW_FROM: f64 = 2.0;
+
 /// How long the controller gets to stop after a Ctrl-C before it is killed (its safe stop
 /// takes milliseconds, not seconds).
 const STOP_GRACE: Duration = Duration::from_secs(5);
@@ -64,7 +67,22 @@ struct ControllerSummary {
     ticks: u64,
     overruns: u64,
     faults: u64,
+    late_states: u64,
+    reused_states: u64,
+    skipped_states: u64,
+    /// From the plant's stamp to the loop's wake-up [µs].
+    state_age_us: Percentiles,
     tracking: Tracking,
+}
+
+/// A loop-timing metric of the daemon's summary [µs] (the state age, which the monitor's
+/// summary does not carry).
+#[derive(Debug, Deserialize)]
+struct Percentiles {
+    p50: f64,
+    p99: f64,
+    p999: f64,
+    max: f64,
 }
 
 /// The daemon's tracking figures; `null` (NaN) when the run ended before the window began.
@@ -187,6 +205,19 @@ fn run(args: &DemoArgs) -> Result<ExitCode, String> {
         record.display(),
         hlog.display()
     );
+    let figures = args.out.join("figures");
+    match crate::cmd::report::recording_figures(&record, WINDOW_FROM, &figures) {
+        Ok(files) => println!(
+            "figures of this run (the paper's Figs 2-5, {} PNG files): {}; `rac report --from {}` makes them again with Table 1's measures",
+            files.len(),
+            figures.display(),
+            record.display()
+        ),
+        Err(e) => println!(
+            "figures: {e}; `rac report --from {}` makes them",
+            record.display()
+        ),
+    }
     let _ = std::io::stdout().flush();
     Ok(if exit.success() {
         ExitStatus::Clean.into()
@@ -313,7 +344,7 @@ fn tracking_table(scenario: &InProcess, s: &ControllerSummary, duration: f64) ->
     in_process.scenario.run.duration = Some(duration);
     let sim: Option<TrackingSummary> = closed_loop::run(&in_process)
         .ok()
-        .map(|log| log.summary((2.0, duration)));
+        .map(|log| log.summary((WINDOW_FROM, duration)));
     let paper = (scenario.scenario.name.as_deref() == Some("paper"))
         .then_some([0.0089, 0.0026, 0.1852, 0.0718]);
     let t = &s.tracking;
@@ -372,7 +403,7 @@ fn tracking_table(scenario: &InProcess, s: &ControllerSummary, duration: f64) ->
         LawKind::Decoupled => "decoupled",
     };
     let mut out = format!(
-        "Tracking over t ∈ (2, {duration}] s ({law} law)\n{:<20}{:>16}{:>16}{:>16}\n",
+        "Tracking over t ∈ ({WINDOW_FROM}, {duration}] s ({law} law)\n{:<20}{:>16}{:>16}{:>16}\n",
         "", "this run", "in-process", "paper (Tab. 1)"
     );
     for (label, ours, sim, paper) in rows {
@@ -384,11 +415,29 @@ fn tracking_table(scenario: &InProcess, s: &ControllerSummary, duration: f64) ->
         ));
     }
     out.push_str(&format!(
-        "ticks {}, overruns {}, faults {}",
-        s.ticks, s.overruns, s.faults
+        "ticks {}, overruns {}, faults {}; states late {}, reused {}, skipped {}\n",
+        s.ticks, s.overruns, s.faults, s.late_states, s.reused_states, s.skipped_states
     ));
+    out.push_str(TRACKING_LEGEND);
     out
 }
+
+/// What the tracking table's columns and counters are.
+const TRACKING_LEGEND: &str = "\
+  this run: the plant and controller processes above, over iceoryx2, in real time
+  in-process: the same scenario stepped in this process, no IPC and no timing (what this
+    run gives with perfect timing); paper: Table 1, the authors' runs on a real Baxter
+  overruns: ticks that ran past the next period's deadline (that period is skipped)
+  late: ticks that stepped at their deadline, their period's state not in (on the state
+    before); reused: ticks on the same state as the tick before; skipped: plant states
+    no tick stepped on";
+
+/// What the loop-timing rows are.
+const TIMING_LEGEND: &str = "\
+  wake-up lateness: how long after its due instant (its state's stamp) the loop woke
+  compute: from waking to the command's stamp (the control step)
+  state age: from the plant's stamp on the state to the loop waking on it
+  state → torque: from the plant's stamp on the state to the command answering it";
 
 fn latency_table(l: &monitor::Summary, s: &ControllerSummary) -> String {
     let rate = l
@@ -402,15 +451,19 @@ fn latency_table(l: &monitor::Summary, s: &ControllerSummary) -> String {
         "{:<22}{:>10}{:>10}{:>10}{:>10}\n",
         "", "p50", "p99", "p99.9", "max"
     ));
+    let of = |p: &monitor::Percentiles| [p.p50, p.p99, p.p999, p.max];
+    let age = &s.state_age_us;
     for (label, p) in [
-        ("wake-up lateness", &l.wake_latency_us),
-        ("compute", &l.compute_us),
-        ("state → torque", &l.state_to_torque_us),
+        ("wake-up lateness", of(&l.wake_latency_us)),
+        ("compute", of(&l.compute_us)),
+        ("state age", [age.p50, age.p99, age.p999, age.max]),
+        ("state → torque", of(&l.state_to_torque_us)),
     ] {
         out.push_str(&format!(
             "{label:<22}{:>10.1}{:>10.1}{:>10.1}{:>10.1}\n",
-            p.p50, p.p99, p.p999, p.max
+            p[0], p[1], p[2], p[3]
         ));
     }
+    out.push_str(TIMING_LEGEND);
     out
 }

@@ -46,6 +46,46 @@ impl HasExitStatus for ReplayOutcome {
     }
 }
 
+/// What the gaps in a recording's time line are: periods the controller skipped, rows
+/// the recorder dropped, or neither as far as the recording's telemetry tells.
+fn missing_text(r: &replay::ReplayReport) -> String {
+    let mut parts = Vec::new();
+    if r.skipped_periods > 0 {
+        parts.push(format!(
+            "{} periods the controller skipped after overrunning its deadline (it counts overruns, not a recording fault)",
+            r.skipped_periods
+        ));
+    }
+    if r.dropped_rows > 0 {
+        parts.push(format!(
+            "{} rows the recorder dropped (its queue was full)",
+            r.dropped_rows
+        ));
+    }
+    if r.unexplained_rows > 0 {
+        parts.push(format!(
+            "{} the recording's telemetry does not account for{}",
+            r.unexplained_rows,
+            if r.telemetry.is_none() {
+                " (it has none)"
+            } else {
+                ""
+            }
+        ));
+    }
+    let counters = r.telemetry.map_or(String::new(), |c| {
+        format!(
+            "; the controller's last telemetry (t = {:.3} s): {} ticks, {} overruns, {} faults",
+            c.t, c.ticks, c.overruns, c.faults
+        )
+    });
+    format!(
+        "{} ticks missing from the recorded time line: {}{counters}",
+        r.missing_rows,
+        parts.join(", ")
+    )
+}
+
 /// Replays and prints the outcome.
 ///
 /// # Errors
@@ -80,10 +120,7 @@ pub fn run(args: &ReplayArgs) -> Result<(), ReplayOutcome> {
             println!("the file is cut off ({why}): replayed what it holds");
         }
         if report.missing_rows > 0 {
-            println!(
-                "{} rows missing (dropped while recording)",
-                report.missing_rows
-            );
+            println!("{}", missing_text(&report));
         }
     }
     match report.first_difference {

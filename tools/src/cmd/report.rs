@@ -7,6 +7,8 @@
 use crate::closed_loop::{self, RunLog};
 use crate::plots;
 use crate::table1::{self, ReportConfig, ReportError};
+use controller::metrics::TrackingSummary;
+use controller::scenario::Gain;
 use model::record::{self, RecordError};
 use model::urdf::ChainDescription;
 use rt::{ExitStatus, HasExitStatus};
@@ -63,45 +65,124 @@ pub fn run(args: &ReportArgs) -> Result<(), ReportError> {
     let files = if args.no_files {
         Vec::new()
     } else {
-        table1::write_outputs(&results, &args.out)?
+        table1::write_outputs(&results, cfg.window, &args.out)?
     };
     if args.json {
         println!("{}", table1::to_json(&results));
     } else {
-        print!("{}", table1::to_table(&results, cfg.window));
+        print!(
+            "{}",
+            table1::to_table(
+                &results,
+                cfg.window,
+                &scenario.scenario.chain.joints,
+                scenario.controller.control.null_space.is_some()
+            )
+        );
         if !files.is_empty() {
-            println!("\nwrote {} files under {}", files.len(), args.out.display());
+            println!(
+                "\nwrote {} files under {} (the CSV time series of each run, Figs 2-5 as PNG)",
+                files.len(),
+                args.out.display()
+            );
         }
     }
     Ok(())
 }
 
-/// Table 1's measures and the figures of one recorded run.
-fn from_recording(args: &ReportArgs, file: &Path) -> Result<(), ReportError> {
+/// A recorded run, read and measured.
+struct Recorded {
+    header: record::Header,
+    /// The chain's joints (kinds, limits), if the recording holds its URDF and links.
+    joints: Option<Vec<model::Joint>>,
+    /// Legend text: the law and its gains.
+    label: String,
+    log: RunLog,
+    summary: TrackingSummary,
+    /// The recording's last time [s].
+    end: f64,
+}
+
+/// Reads `file` and measures it over t ∈ (`window_from`, end].
+fn read_recording(file: &Path, window_from: f64) -> Result<Recorded, ReportError> {
     let (header, rows) = record::read(file)?;
     let end = rows.last().map_or(0.0, |r| r.t);
-    let limits = recorded_limits(file, &header)?;
+    let joints = recorded_joints(file, &header)?;
+    let limits: Option<Vec<model::Limits>> = joints
+        .as_ref()
+        .map(|j| j.iter().map(|j| j.limits).collect());
     let summary = closed_loop::summarize(
         &rows,
         header.joints.len(),
         limits.as_deref(),
-        (args.window_from, end),
+        (window_from, end),
     );
     let log = RunLog {
         period: rows.get(1).map_or(0.0, |r| r.t) - rows.first().map_or(0.0, |r| r.t),
-        joints: header.joints,
-        limits: limits.clone().unwrap_or_default(),
+        joints: header.joints.clone(),
+        limits: limits.unwrap_or_default(),
         rows,
         fault: None,
     };
+    Ok(Recorded {
+        label: recorded_label(&header),
+        header,
+        joints,
+        log,
+        summary,
+        end,
+    })
+}
+
+/// Writes the paper's Figs 2-5 of the recording `file` into `out`, the time axes broken
+/// at `window_from` [s]; returns their paths.
+///
+/// # Errors
+/// [`ReportError`] naming the file that could not be read or written.
+pub fn recording_figures(
+    file: &Path,
+    window_from: f64,
+    out: &Path,
+) -> Result<Vec<PathBuf>, ReportError> {
+    figures_of(&read_recording(file, window_from)?, file, window_from, out)
+}
+
+fn figures_of(
+    r: &Recorded,
+    file: &Path,
+    window_from: f64,
+    out: &Path,
+) -> Result<Vec<PathBuf>, ReportError> {
+    let curves = [plots::Curve {
+        label: r.label.clone(),
+        log: &r.log,
+        paper: None,
+    }];
+    let opts = plots::Options {
+        window_from,
+        context: Some(format!(
+            "recorded in {}",
+            file.file_name().unwrap_or_default().to_string_lossy()
+        )),
+    };
+    plots::write_figures(&curves, &opts, out).map_err(|e| ReportError::Write {
+        file: out.to_owned(),
+        reason: e.to_string(),
+    })
+}
+
+/// Table 1's measures and the figures of one recorded run.
+fn from_recording(args: &ReportArgs, file: &Path) -> Result<(), ReportError> {
+    let r = read_recording(file, args.window_from)?;
+    let (summary, end, label) = (&r.summary, r.end, &r.label);
     if args.json {
         println!(
             "{}",
-            serde_json::json!({ "file": file, "summary": summary })
+            serde_json::json!({ "file": file, "run": label, "summary": summary })
         );
     } else {
         println!(
-            "{}: {} ticks; over t ∈ ({}, {end}] s: RMSE pos {:.4e} m (StD {:.4e}), RMSE orient {:.4e} rad (StD {:.4e}), max |τ| {:.4} N·m",
+            "{} ({label}): {} ticks; over t ∈ ({}, {end}] s: RMSE pos {:.4e} m (StD {:.4e}), RMSE orient {:.4e} rad (StD {:.4e}), max |τ| {:.4} N·m",
             file.display(),
             summary.ticks,
             args.window_from,
@@ -111,11 +192,25 @@ fn from_recording(args: &ReportArgs, file: &Path) -> Result<(), ReportError> {
             summary.std_orient_rad,
             summary.max_torque_nm,
         );
-        match limits {
-            Some(_) => println!(
-                "limits: {} ticks saturated, {} beyond a position limit, {} beyond a velocity limit",
-                summary.saturated_ticks, summary.position_limit_ticks, summary.velocity_limit_ticks
-            ),
+        match &r.joints {
+            Some(joints) => {
+                println!(
+                    "limits, whole run: {} ticks saturated, {} with a joint beyond its position limits, {} beyond its velocity limit",
+                    summary.saturated_ticks,
+                    summary.position_limit_ticks,
+                    summary.velocity_limit_ticks
+                );
+                let ex = crate::excursion::excursions(&r.log.rows, &r.log.joints, joints);
+                for line in crate::excursion::lines(&ex) {
+                    println!("  {line}");
+                }
+                if !ex.is_empty() {
+                    println!(
+                        "{}",
+                        crate::excursion::why(recorded_null_space(&r.header) == Some(true), false)
+                    );
+                }
+            }
             None => println!(
                 "limits: {} ticks saturated; position and velocity limit counts need the URDF and the chain's links (an MCAP recording of the controller)",
                 summary.saturated_ticks
@@ -132,22 +227,14 @@ fn from_recording(args: &ReportArgs, file: &Path) -> Result<(), ReportError> {
             let csv = args.out.join(format!("{stem}.csv"));
             record::write_csv(
                 &csv,
-                &record::Header::new(log.joints.clone(), header.columns),
-                &log.rows,
+                &record::Header::new(r.log.joints.clone(), r.header.columns),
+                &r.log.rows,
             )?;
         }
-        let label = file.display().to_string();
-        let curves = [plots::Curve {
-            label: &label,
-            log: &log,
-        }];
-        let figures = plots::write_figures(&curves, &args.out).map_err(|e| ReportError::Write {
-            file: args.out.clone(),
-            reason: e.to_string(),
-        })?;
+        let figures = figures_of(&r, file, args.window_from, &args.out)?;
         if !args.json {
             println!(
-                "wrote {} figures under {}",
+                "wrote {} figures (Figs 2-5 of the paper) under {}",
                 figures.len(),
                 args.out.display()
             );
@@ -156,17 +243,57 @@ fn from_recording(args: &ReportArgs, file: &Path) -> Result<(), ReportError> {
     Ok(())
 }
 
-/// The chain's URDF limits, from the recording alone: its attached URDF and the chain's
-/// links (the `robot_base` and `robot_tip` metadata); `None` without them (a CSV, a
-/// plant's recording), so that the position and velocity limit counts stay 0.
+/// The recording's scenario (its `scenario.toml` attachment), parsed as TOML.
+fn attached_scenario(header: &record::Header) -> Option<toml::Table> {
+    let a = header
+        .attachments
+        .iter()
+        .find(|a| a.name == "scenario.toml")?;
+    std::str::from_utf8(&a.data).ok()?.parse().ok()
+}
+
+/// The recorded run's legend: its law (the `law` metadata) and gains (the attached
+/// scenario's `[control]` kp and kv), or as much of it as the recording holds.
+fn recorded_label(header: &record::Header) -> String {
+    let law = header
+        .metadata
+        .get("law")
+        .map_or("recorded run", String::as_str);
+    let scenario = attached_scenario(header);
+    let control = scenario.as_ref().and_then(|s| s.get("control"));
+    let gain = |key: &str| {
+        let g: Gain = control?.get(key)?.clone().try_into().ok()?;
+        Some(table1::gain(&g))
+    };
+    match (gain("kp"), gain("kv")) {
+        (Some(kp), Some(kv)) => table1::run_label(law, &kp, &kv),
+        _ => table1::law_legend(law),
+    }
+}
+
+/// Whether the attached scenario has a null-space task (`None`: no scenario attached).
+fn recorded_null_space(header: &record::Header) -> Option<bool> {
+    let scenario = attached_scenario(header)?;
+    Some(
+        scenario
+            .get("control")
+            .and_then(|c| c.get("null_space"))
+            .is_some(),
+    )
+}
+
+/// The chain's joints (kinds and URDF limits), from the recording alone: its attached
+/// URDF and the chain's links (the `robot_base` and `robot_tip` metadata); `None` without
+/// them (a CSV, a plant's recording), so that the position and velocity limit counts
+/// stay 0.
 ///
 /// # Errors
 /// [`RecordError::Mcap`] naming the file if the attached URDF does not give the recorded
 /// chain.
-fn recorded_limits(
+fn recorded_joints(
     file: &Path,
     header: &record::Header,
-) -> Result<Option<Vec<model::Limits>>, RecordError> {
+) -> Result<Option<Vec<model::Joint>>, RecordError> {
     let m = &header.metadata;
     let (Some(base), Some(tip)) = (m.get("robot_base"), m.get("robot_tip")) else {
         return Ok(None);
@@ -191,5 +318,5 @@ fn recorded_limits(
             chain.joint_names, header.joints
         )));
     }
-    Ok(Some(chain.joints.iter().map(|j| j.limits).collect()))
+    Ok(Some(chain.joints))
 }

@@ -1,10 +1,11 @@
 //! `rac sweep`: tune and compare both laws fairly (`crate::sweep`): a gain grid per law,
 //! every point under the same mismatch draws, in parallel; the best gains, Table 1 there,
-//! `runs.csv`, `summary.json` and `pareto.png` under `--out`, the report on stdout.
+//! `runs.csv`, `summary.json`, `pareto.png` and `gains.png` under `--out`, the report on
+//! stdout.
 
 use crate::sweep::config::SweepConfig;
 use crate::sweep::runner::Sweep;
-use crate::sweep::{pareto, report};
+use crate::sweep::{gains, pareto, report};
 use model::scenario::ConfigError;
 use rt::{ExitStatus, HasExitStatus};
 use std::path::{Path, PathBuf};
@@ -108,7 +109,15 @@ pub fn run(args: &SweepArgs) -> Result<(), SweepError> {
         &args.out.join("summary.json"),
         report::to_json(&sweep, &summary).as_bytes(),
     )?;
-    pareto::write(&summary, &args.out.join("pareto.png")).map_err(SweepError::Write)?;
+    pareto::write(
+        &summary,
+        &sweep.config.criterion,
+        sweep.draws.len(),
+        &args.out.join("pareto.png"),
+    )
+    .map_err(SweepError::Write)?;
+    gains::write(&summary, sweep.draws.len(), &args.out.join("gains.png"))
+        .map_err(SweepError::Write)?;
     print!("{}", report::to_text(&sweep, &summary));
     let simulated = sweep.runs() as f64 * sweep.config.duration;
     println!(

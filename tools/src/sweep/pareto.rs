@@ -1,141 +1,469 @@
-//! `pareto.png`: each gain point's mean tracking error against its largest torque inside
-//! the window, one colour per law, the feasible points filled and each law's Pareto front
-//! drawn; orientation on the left, position on the right, log axes.
+//! `pareto.png`: each gain point's mean tracking error against its largest torque after
+//! the start-up, orientation on the left, position on the right, log axes. One marker
+//! shape and colour per law, filled where the point meets the criterion, open where not;
+//! each law's Pareto front of the feasible points, its gains written beside the front's
+//! points; each law's best gains as a star with their values; the criterion's torque
+//! limit as a dashed line. The axes cover the feasible points (the region that matters):
+//! points beyond them sit on the edge as triangles, counted in the legend.
 
-use crate::plots::{COLOURS, FAMILY, font_registered, tick};
+use crate::plots::axis::Axis;
+use crate::plots::spec::{Anchor, Figure, Item, Key, LegendEntry, Marker, Panel, Part, Shape};
+use crate::plots::style::{Dash, LineStyle, MUTED, SERIES, size};
+use crate::sweep::config::{Criterion, Figure as Minimised};
 use crate::sweep::report::{PointSummary, SweepReport};
-use plotters::coord::Shift;
-use plotters::prelude::*;
+use crate::table1::{law_legend, number};
+use plotters::style::RGBColor;
 use std::path::Path;
 
 type Of = fn(&PointSummary) -> f64;
 
-/// Writes the figure to `path`.
+/// Writes the figure to `path` (`draws`: the draws per gain point, for the title).
 ///
 /// # Errors
 /// A message naming the file.
-pub fn write(report: &SweepReport, path: &Path) -> Result<(), String> {
-    let failed = |e: String| format!("cannot write {}: {e}", path.display());
-    font_registered().map_err(|()| failed("the embedded font is invalid".into()))?;
-    draw(report, path).map_err(|e| failed(e.to_string()))
+pub fn write(
+    report: &SweepReport,
+    criterion: &Criterion,
+    draws: usize,
+    path: &Path,
+) -> Result<(), String> {
+    let mut fig = figure(report, criterion, draws);
+    let dir = path.parent().unwrap_or(Path::new("."));
+    fig.file = path
+        .file_stem()
+        .unwrap_or_default()
+        .to_string_lossy()
+        .into_owned();
+    crate::plots::render::render(&fig, dir)
+        .map(drop)
+        .map_err(|e| e.to_string())
 }
 
-fn draw(report: &SweepReport, path: &Path) -> Result<(), Box<dyn std::error::Error>> {
-    let root = BitMapBackend::new(path, (1600, 720)).into_drawing_area();
-    root.fill(&WHITE)?;
-    let body = root.margin(12, 0, 0, 0).titled(
-        "Tracking error against peak torque (means over the draws; filled: feasible; line: Pareto front)",
-        (FAMILY, 26),
-    )?;
-    let halves = body.split_evenly((1, 2));
-    let panels: [(&str, &str, Of); 2] = [
-        ("orientation", "mean orientation RMSE [rad]", |p| {
+/// A law's marker shape: circles, squares, then triangles.
+fn shape(law: usize) -> Shape {
+    [Shape::Circle, Shape::Square, Shape::TriangleUp][law % 3]
+}
+
+/// The figure's specification.
+#[must_use]
+pub fn figure(report: &SweepReport, criterion: &Criterion, draws: usize) -> Figure {
+    let laws: Vec<&str> = report.best.iter().map(|b| b.law).collect();
+    let panels: [(&str, &str, &str, Of); 2] = [
+        ("orientation", "mean orientation RMSE", "rad", |p| {
             p.rmse_orient_rad.mean
         }),
-        ("position", "mean position RMSE [m]", |p| p.rmse_pos_m.mean),
+        ("position", "mean position RMSE", "m", |p| p.rmse_pos_m.mean),
     ];
-    for ((title, unit, of), area) in panels.into_iter().zip(&halves) {
-        panel(area, report, title, unit, of)?;
-    }
-    root.present()?;
-    Ok(())
-}
-
-/// The positive range of `values`, padded for a log axis.
-fn log_range(values: impl Iterator<Item = f64>) -> std::ops::Range<f64> {
-    let (lo, hi) = values
-        .filter(|v| *v > 0.0 && v.is_finite())
-        .fold((f64::INFINITY, 0.0_f64), |(lo, hi), v| {
-            (lo.min(v), hi.max(v))
-        });
-    if lo > hi {
-        1e-6..1.0
-    } else {
-        lo / 1.3..hi * 1.3
-    }
-}
-
-/// The points of one law not dominated in (torque, error) by another of its feasible points.
-fn front(points: &[&PointSummary], of: Of) -> Vec<(f64, f64)> {
-    let mut xy: Vec<(f64, f64)> = points
-        .iter()
-        .filter(|p| p.feasible)
-        .map(|p| (p.window_max_torque_nm.mean, of(p)))
+    let mut off_scale = 0;
+    let mut limit_shown = false;
+    let panels: Vec<Panel> = panels
+        .into_iter()
+        .map(|(title, quantity, unit, of)| {
+            let (part, beyond) = panel(report, criterion, &laws, (quantity, unit), of);
+            off_scale = off_scale.max(beyond);
+            limit_shown |= part.x.contains(criterion.max_window_torque_nm);
+            Panel {
+                title: title.into(),
+                parts: vec![part],
+            }
+        })
         .collect();
-    xy.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
+    let mut legend: Vec<LegendEntry> = laws
+        .iter()
+        .enumerate()
+        .map(|(i, law)| LegendEntry {
+            key: Key::Marker(Marker {
+                shape: shape(i),
+                size: 6,
+                colour: SERIES[i % SERIES.len()],
+                filled: true,
+            }),
+            label: law_legend(law),
+        })
+        .collect();
+    legend.push(LegendEntry {
+        key: Key::Marker(Marker {
+            shape: Shape::Circle,
+            size: 6,
+            colour: MUTED,
+            filled: false,
+        }),
+        label: "open: infeasible".into(),
+    });
+    legend.push(LegendEntry {
+        key: Key::Line(LineStyle::series(0)),
+        label: "Pareto front, labelled K_p/K_v".into(),
+    });
+    legend.push(LegendEntry {
+        key: Key::Marker(best_marker(0)),
+        label: format!(
+            "best gains: least mean {}",
+            match criterion.minimise {
+                Minimised::RmseOrient => "orientation RMSE",
+                Minimised::RmsePos => "position RMSE",
+            }
+        ),
+    });
+    legend.push(LegendEntry {
+        key: Key::Line(limit_style()),
+        label: format!(
+            "torque limit {} N·m{}",
+            number(criterion.max_window_torque_nm),
+            if limit_shown {
+                ""
+            } else {
+                " (beyond the axis)"
+            }
+        ),
+    });
+    if off_scale > 0 {
+        legend.push(LegendEntry {
+            key: Key::Marker(Marker {
+                shape: Shape::TriangleUp,
+                size: 6,
+                colour: MUTED,
+                filled: false,
+            }),
+            label: format!("{off_scale} points beyond the axes, on their edge"),
+        });
+    }
+    let failed = report.points.iter().filter(|p| p.failed_runs > 0).count();
+    Figure {
+        file: "pareto".into(),
+        title: format!(
+            "Tracking error against peak torque after the start-up, per gain point (means over {draws} draws)"
+        ),
+        size: (1800, 860),
+        legend,
+        cols: 2,
+        panels,
+        note: Some(format!(
+            "Feasible (filled): every draw runs without a fault, saturates on at most {} % of its ticks and commands at most {} N·m after the start-up.{}",
+            number(100.0 * criterion.max_saturated_fraction),
+            number(criterion.max_window_torque_nm),
+            match failed {
+                0 => String::new(),
+                1 => " 1 gain point with a faulted draw is not shown.".into(),
+                n => format!(" {n} gain points with a faulted draw are not shown."),
+            }
+        )),
+    }
+}
+
+/// A gain with three significant digits (whole from 1000 on): 167, 7.53, 2154.
+#[must_use]
+pub fn gain3(v: f64) -> String {
+    if v.abs() >= 1000.0 || v == 0.0 || !v.is_finite() {
+        return format!("{v:.0}");
+    }
+    let digits = (2 - v.abs().log10().floor() as i32).max(0) as usize;
+    let s = format!("{v:.digits$}");
+    match s.contains('.') {
+        true => s.trim_end_matches('0').trim_end_matches('.').to_owned(),
+        false => s,
+    }
+}
+
+fn limit_style() -> LineStyle {
+    LineStyle::guide(RGBColor(60, 60, 60), Dash::Dashed)
+}
+
+fn best_marker(law: usize) -> Marker {
+    Marker {
+        shape: Shape::Star,
+        size: 11,
+        colour: SERIES[law % SERIES.len()],
+        filled: true,
+    }
+}
+
+/// (x, y) of a point: its mean window torque and `of`.
+fn xy(p: &PointSummary, of: Of) -> (f64, f64) {
+    (p.window_max_torque_nm.mean, of(p))
+}
+
+/// The points of one law not dominated in (torque, error) by another of its feasible points,
+/// by increasing torque.
+fn front<'p>(points: &[&'p PointSummary], of: Of) -> Vec<&'p PointSummary> {
+    let mut feasible: Vec<&PointSummary> = points.iter().copied().filter(|p| p.feasible).collect();
+    feasible.sort_by(|a, b| {
+        let (a, b) = (xy(a, of), xy(b, of));
+        a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1))
+    });
     let mut best = f64::INFINITY;
-    xy.into_iter()
-        .filter(|&(_, e)| {
-            let keep = e < best;
-            best = best.min(e);
+    feasible
+        .into_iter()
+        .filter(|p| {
+            let keep = of(p) < best;
+            best = best.min(of(p));
             keep
         })
         .collect()
 }
 
+/// The ranges that show the feasible points: x up to the torque limit when it is near,
+/// y up to twice the largest feasible error.
+fn ranges(report: &SweepReport, criterion: &Criterion, of: Of) -> ((f64, f64), (f64, f64)) {
+    let ok: Vec<&PointSummary> = report
+        .points
+        .iter()
+        .filter(|p| p.failed_runs == 0)
+        .collect();
+    let anchor: Vec<&PointSummary> = match ok.iter().any(|p| p.feasible) {
+        true => ok.iter().copied().filter(|p| p.feasible).collect(),
+        false => ok.clone(),
+    };
+    let fold = |v: &mut dyn Iterator<Item = f64>| {
+        v.filter(|v| v.is_finite() && *v > 0.0)
+            .fold((f64::INFINITY, 0.0_f64), |(lo, hi), v| {
+                (lo.min(v), hi.max(v))
+            })
+    };
+    let (_, y_hi) = fold(&mut anchor.iter().map(|p| of(p)));
+    let (_, x_feasible) = fold(&mut anchor.iter().map(|p| xy(p, of).0));
+    let limit = criterion.max_window_torque_nm;
+    let x_hi = if limit <= 2.0 * x_feasible {
+        limit.max(x_feasible) * 1.1
+    } else {
+        x_feasible * 1.15
+    };
+    let y_hi = y_hi * 2.0;
+    let inside = |p: &PointSummary| xy(p, of).0 <= x_hi && of(p) <= y_hi;
+    let (x_lo, _) = fold(&mut ok.iter().filter(|p| inside(p)).map(|p| xy(p, of).0));
+    let (y_lo, _) = fold(&mut ok.iter().filter(|p| inside(p)).map(|p| of(p)));
+    if !(x_lo.is_finite() && y_lo.is_finite() && x_hi > 0.0 && y_hi > 0.0) {
+        return ((1.0, 100.0), (1e-6, 1.0));
+    }
+    ((x_lo / 1.03, x_hi), (y_lo / 1.5, y_hi))
+}
+
+/// Where labels go: the panel's plotting area in approximate pixels (the renderer's
+/// layout of this figure is within a few percent of [`Placer::PLOT`]), the markers and
+/// the labels placed so far as boxes to keep clear of.
+struct Placer<'a> {
+    x: &'a Axis,
+    y: &'a Axis,
+    /// (left, top, right, bottom) [px].
+    taken: Vec<(f64, f64, f64, f64)>,
+}
+
+impl<'a> Placer<'a> {
+    /// The plotting area of one panel of the 1800 × 860 figure [px].
+    const PLOT: (f64, f64) = (780.0, 590.0);
+
+    /// With every marker of `items` taken.
+    fn new(x: &'a Axis, y: &'a Axis, items: &[Item]) -> Self {
+        let mut p = Self {
+            x,
+            y,
+            taken: Vec::new(),
+        };
+        for item in items {
+            if let Item::Markers { points, marker } = item {
+                for &at in points {
+                    p.obstacle(at, f64::from(marker.size) + 2.0);
+                }
+            }
+        }
+        p
+    }
+
+    fn px(&self, (vx, vy): (f64, f64)) -> (f64, f64) {
+        let frac = |v: f64, (lo, hi): (f64, f64)| (v / lo).ln() / (hi / lo).ln();
+        (
+            frac(vx, self.x.range) * Self::PLOT.0,
+            (1.0 - frac(vy, self.y.range)) * Self::PLOT.1,
+        )
+    }
+
+    /// Takes a square of half-side `r` [px] around `at`.
+    fn obstacle(&mut self, at: (f64, f64), r: f64) {
+        let (cx, cy) = self.px(at);
+        self.taken.push((cx - r, cy - r, cx + r, cy + r));
+    }
+
+    /// The first of `candidates` (offset [px], anchor) whose text box lies inside the plot
+    /// and clear of everything taken; takes it.
+    fn place(
+        &mut self,
+        at: (f64, f64),
+        text: &str,
+        size: u32,
+        candidates: &[((i32, i32), Anchor)],
+    ) -> Option<((i32, i32), Anchor)> {
+        let (cx, cy) = self.px(at);
+        let (w, h) = (
+            text.chars().count() as f64 * f64::from(size) * 0.56,
+            f64::from(size) * 1.2,
+        );
+        for &(offset, anchor) in candidates {
+            let (x0, y0) = (cx + f64::from(offset.0), cy + f64::from(offset.1));
+            let left = match anchor {
+                Anchor::Left => x0,
+                Anchor::Right => x0 - w,
+                Anchor::Centre => x0 - w / 2.0,
+            };
+            let b = (left, y0 - h / 2.0, left + w, y0 + h / 2.0);
+            let inside = b.0 >= 0.0 && b.2 <= Self::PLOT.0 && b.1 >= 0.0 && b.3 <= Self::PLOT.1;
+            let clear = self
+                .taken
+                .iter()
+                .all(|t| b.2 < t.0 || b.0 > t.2 || b.3 < t.1 || b.1 > t.3);
+            if inside && clear {
+                self.taken.push(b);
+                return Some((offset, anchor));
+            }
+        }
+        None
+    }
+}
+
+/// One panel and the count of its points beyond the axes.
 fn panel(
-    area: &DrawingArea<BitMapBackend<'_>, Shift>,
     report: &SweepReport,
-    title: &str,
-    unit: &str,
+    criterion: &Criterion,
+    laws: &[&str],
+    (quantity, unit): (&str, &str),
     of: Of,
-) -> Result<(), Box<dyn std::error::Error>> {
-    let ok = |p: &&PointSummary| p.failed_runs == 0;
-    let x = log_range(
-        report
-            .points
-            .iter()
-            .filter(ok)
-            .map(|p| p.window_max_torque_nm.mean),
-    );
-    let y = log_range(report.points.iter().filter(ok).map(of));
-    let mut chart = ChartBuilder::on(area)
-        .caption(title, (FAMILY, 22))
-        .margin(16)
-        .margin_right(28)
-        .x_label_area_size(52)
-        .y_label_area_size(90)
-        .build_cartesian_2d(x.log_scale(), y.log_scale())?;
-    chart
-        .configure_mesh()
-        .x_desc("mean max |τ| inside the window [N·m]")
-        .y_desc(unit)
-        .label_style((FAMILY, 15))
-        .axis_desc_style((FAMILY, 17))
-        .x_label_formatter(&|v| tick(v, 0.0))
-        .y_label_formatter(&|v| tick(v, 0.0))
-        .x_labels(10)
-        .y_labels(10)
-        .light_line_style(RGBColor(238, 238, 238))
-        .bold_line_style(RGBColor(205, 205, 205))
-        .draw()?;
-    for (i, law) in report.best.iter().map(|b| b.law).enumerate() {
-        let colour = COLOURS[i % COLOURS.len()];
+) -> (Part, usize) {
+    let (xr, yr) = ranges(report, criterion, of);
+    let x = Axis::log("largest |τ| after the start-up, mean", "N·m", xr);
+    let y = Axis::log(quantity, unit, yr);
+    let mut items = Vec::new();
+    if x.contains(criterion.max_window_torque_nm) {
+        items.push(Item::VLine {
+            x: criterion.max_window_torque_nm,
+            style: limit_style(),
+        });
+    }
+    let mut beyond = 0;
+    let mut fronts = Vec::new();
+    for (i, law) in laws.iter().enumerate() {
+        let colour = SERIES[i % SERIES.len()];
         let mine: Vec<&PointSummary> = report
             .points
             .iter()
-            .filter(|p| p.law == law)
-            .filter(ok)
+            .filter(|p| p.law == *law && p.failed_runs == 0)
             .collect();
-        chart
-            .draw_series(mine.iter().map(|p| {
-                let style = if p.feasible {
-                    colour.filled()
-                } else {
-                    colour.stroke_width(1)
-                };
-                Circle::new((p.window_max_torque_nm.mean, of(p)), 4, style)
-            }))?
-            .label(law)
-            .legend(move |(x, y)| Circle::new((x + 10, y), 5, colour.filled()));
-        chart.draw_series(LineSeries::new(front(&mine, of), colour.stroke_width(2)))?;
+        let marker = |filled: bool, shape: Shape| Marker {
+            shape,
+            size: 5,
+            colour,
+            filled,
+        };
+        let (inside, outside): (Vec<_>, Vec<_>) = mine
+            .iter()
+            .map(|p| (xy(p, of), p.feasible))
+            .partition(|&((px, py), _)| px <= x.range.1 && py <= y.range.1);
+        beyond += outside.len();
+        for filled in [false, true] {
+            items.push(Item::Markers {
+                points: inside
+                    .iter()
+                    .filter(|(_, f)| *f == filled)
+                    .map(|(p, _)| *p)
+                    .collect(),
+                marker: marker(filled, shape(i)),
+            });
+        }
+        // Beyond the axes: just inside the top edge (▲) or the right one (▶), open.
+        let inward = |v: f64, (lo, hi): (f64, f64)| v.min(hi / (hi / lo).powf(0.02));
+        for ((px, py), _) in outside {
+            let shape = if py > y.range.1 {
+                Shape::TriangleUp
+            } else {
+                Shape::TriangleRight
+            };
+            items.push(Item::Markers {
+                points: vec![(inward(px, x.range), inward(py, y.range))],
+                marker: marker(false, shape),
+            });
+        }
+        let front = front(&mine, of);
+        items.push(Item::Line {
+            points: front.iter().map(|p| xy(p, of)).collect(),
+            style: LineStyle::series(i),
+        });
+        fronts.push(front);
     }
-    chart
-        .configure_series_labels()
-        .label_font((FAMILY, 18))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()?;
-    Ok(())
+    let mut placer = Placer::new(&x, &y, &items);
+    // Each best as a star, its gains beside it where they cover no marker.
+    for (i, b) in report.best.iter().enumerate() {
+        let Some(p) = b.point.map(|k| &report.points[k]) else {
+            continue;
+        };
+        let at = xy(p, of);
+        if !(x.contains(at.0) && y.contains(at.1)) {
+            continue;
+        }
+        items.push(Item::Markers {
+            points: vec![at],
+            marker: best_marker(i),
+        });
+        placer.obstacle(at, 14.0);
+        let text = format!(
+            "{} best: K_p = {}, K_v = {}{}",
+            b.law,
+            gain3(p.kp),
+            gain3(p.kv),
+            if b.on_edge {
+                " (on the grid's edge)"
+            } else {
+                ""
+            }
+        );
+        let candidates: Vec<((i32, i32), Anchor)> = [24, 48, 72, 96]
+            .into_iter()
+            .flat_map(|d| {
+                [
+                    ((18, -d), Anchor::Left),
+                    ((18, d), Anchor::Left),
+                    ((-18, -d), Anchor::Right),
+                    ((-18, d), Anchor::Right),
+                ]
+            })
+            .collect();
+        let (offset, anchor) = placer
+            .place(at, &text, size::NOTE, &candidates)
+            .unwrap_or(candidates[0]);
+        items.push(Item::Text {
+            at,
+            offset,
+            text,
+            size: size::NOTE,
+            colour: SERIES[i % SERIES.len()],
+            anchor,
+        });
+    }
+    // The front's gains, left or right of each point, where they cover no marker and no
+    // other label (the best has its own).
+    for (i, front) in fronts.iter().enumerate() {
+        let best = report.best[i].point.map(|k| &report.points[k]);
+        for p in front {
+            let at = xy(p, of);
+            if best.is_some_and(|b| std::ptr::eq(b, *p)) || !(x.contains(at.0) && y.contains(at.1))
+            {
+                continue;
+            }
+            let text = format!("{}/{}", gain3(p.kp), gain3(p.kv));
+            let candidates = [((-10, 0), Anchor::Right), ((10, 0), Anchor::Left)];
+            if let Some((offset, anchor)) = placer.place(at, &text, size::NOTE - 2, &candidates) {
+                items.push(Item::Text {
+                    at,
+                    offset,
+                    text,
+                    size: size::NOTE - 2,
+                    colour: SERIES[i % SERIES.len()],
+                    anchor,
+                });
+            }
+        }
+    }
+    (
+        Part {
+            items,
+            ..Part::new(x, y)
+        },
+        beyond,
+    )
 }
