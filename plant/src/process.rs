@@ -327,12 +327,42 @@ fn run_n<const N: usize>(
 ) -> Result<(), ProcessError> {
     let mut driver =
         SimDriver::<N>::from_scenario(scenario, plant, args.hold_stiffness, args.damping_ratio)?;
-    let gains = format!(
-        "K_p {:?}, K_d {:?}",
+    let gains = safe_gains_text(
+        scenario,
+        args,
         driver.gains().kp.as_slice(),
-        driver.gains().kd.as_slice()
+        driver.gains().kd.as_slice(),
     );
     serve(args, scenario, &mut driver, &gains).map(drop)
+}
+
+/// The safe state's joint gains as `--check-config` prints them, labelled as the plant's
+/// own (from `--hold-stiffness` and `--damping-ratio`), not the controller's `kp`/`kv`.
+fn safe_gains_text(scenario: &Scenario, args: &PlantArgs, kp: &[f64], kd: &[f64]) -> String {
+    let list = |v: &[f64]| {
+        let items: Vec<String> = v
+            .iter()
+            .map(|x| format!("{}", (x * 1000.0).round() / 1000.0))
+            .collect();
+        items.join(", ")
+    };
+    let revolute = scenario
+        .chain
+        .joints
+        .iter()
+        .all(|j| j.kind == model::JointKind::Revolute);
+    let (k, d) = if revolute {
+        ("N·m/rad", "N·m·s/rad")
+    } else {
+        ("N·m/rad or N/m", "N·m·s/rad or N·s/m")
+    };
+    format!(
+        "the plant's safe-state joint gains (not the controller's kp, kv): hold K_p = {}/rad × effort limit = [{}] {k}, K_d = 2·{}·√(K_p·H_ii(q₀)) = [{}] {d}",
+        args.hold_stiffness,
+        list(kp),
+        args.damping_ratio,
+        list(kd)
+    )
 }
 
 /// Serves `driver` (a [`Clocking::Stepped`] one, set up for `scenario`) under `args` to

@@ -387,6 +387,20 @@ fn bad_flags_and_files_are_refused_naming_them() {
     assert!(stderr.contains("no/such/scenario.toml"), "{stderr}");
     let (code, stderr) = run(&["--scenario", paper, "--check-config"]);
     assert_eq!(code, Some(0), "{stderr}");
+    // The summary labels the safe state's gains as the plant's, not the controller's:
+    // hold K_p = 1/rad × the URDF's effort limits (Baxter's right arm: 50, 100, 50, 50, 15…).
+    let out = Command::new(test_support::bin("rac-plant"))
+        .args(["--scenario", paper, "--check-config"])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        stdout.contains("the plant's safe-state joint gains (not the controller's kp, kv)")
+            && stdout.contains(
+                "hold K_p = 1/rad × effort limit = [50, 100, 50, 50, 15, 15, 15] N·m/rad"
+            ),
+        "{stdout}"
+    );
 }
 
 #[test]

@@ -164,9 +164,10 @@ pub fn lines(excursions: &[Excursion]) -> Vec<String> {
 /// Why joints leave their limits, a few short lines: the counts are the URDF's limits
 /// against the measured q and q̇, which the controller does not enforce (nor the project's
 /// simulator, if `simulated`); without a null-space task (`null_space` false), as in the
-/// paper, a redundant arm's self-motion is undamped (`docs/results.md`, "Redundancy").
+/// paper, a redundant arm's self-motion is undamped (`docs/results.md`, "Redundancy"),
+/// which is how the paper's scenario (`paper`) leaves Baxter's ranges.
 #[must_use]
-pub fn why(null_space: bool, simulated: bool) -> String {
+pub fn why(null_space: bool, simulated: bool, paper: bool) -> String {
     let mut out = String::from(if simulated {
         "Beyond limits: the measured q and q̇ against the URDF's limits, counted, not enforced\n(the project's simulator has no joint stops; `[mujoco]` stops and a real arm's do)."
     } else {
@@ -174,8 +175,14 @@ pub fn why(null_space: bool, simulated: bool) -> String {
     });
     if !null_space {
         out.push_str(
-            "\nWithout a null-space task (as in the paper; `[control.null_space]` adds one) the arm's\nself-motion is undamped and drifts joints out of range while the tip tracks: the paper's\ntrajectory leaves Baxter's ranges this way. See docs/results.md, \"Redundancy\".",
+            "\nWithout a null-space task (as in the paper; `[control.null_space]` adds one) the arm's\nself-motion is undamped and drifts joints out of range while the tip tracks",
         );
+        out.push_str(if paper {
+            ": the paper's\ntrajectory leaves Baxter's ranges this way."
+        } else {
+            "."
+        });
+        out.push_str(" See docs/results.md, \"Redundancy\".");
     }
     out
 }
@@ -224,8 +231,10 @@ mod tests {
         assert_eq!(cell(None, false), "—");
         let text = lines(&ex).join("\n");
         assert!(text.contains("right_e0: q outside ±3.054 rad on"), "{text}");
-        assert!(why(false, true).contains("docs/results.md"));
-        assert!(!why(true, false).contains("null-space"));
+        assert!(why(false, true, true).contains("docs/results.md"));
+        assert!(why(false, true, true).contains("the paper's\ntrajectory leaves"));
+        assert!(!why(false, true, false).contains("paper's\ntrajectory"));
+        assert!(!why(true, false, false).contains("null-space"));
     }
 
     #[test]

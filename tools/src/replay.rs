@@ -311,3 +311,107 @@ fn compare<const N: usize>(
     }
     Ok(None)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::closed_loop::{InProcess, run};
+    use model::record::{self, Header};
+    use protocol::controller_to_monitor::Telemetry;
+
+    const SCENARIO: &str = "../configs/scenarios/paper.toml";
+
+    fn row(t: f64) -> Row {
+        Row { t, ..Row::ZERO }
+    }
+
+    fn counters(ticks: u64, overruns: u64, faults: u64) -> Option<Counters> {
+        Some(Counters {
+            t: 1.0,
+            ticks,
+            overruns,
+            faults,
+        })
+    }
+
+    /// 201 ticks over 1 s at 200 Hz, 3 rows missing: what the counters say they are.
+    #[test]
+    fn gaps_tell_skipped_periods_from_dropped_rows() {
+        let rows: Vec<Row> = (0..=200)
+            .filter(|k| ![50, 51, 120].contains(k))
+            .map(|k| row(f64::from(k) * 0.005))
+            .collect();
+        // Two overruns skipped two periods; the ticks stepped (199) less the rows (198): one dropped.
+        let g = gaps(&rows, 200.0, true, counters(199, 2, 0));
+        assert_eq!(
+            (g.missing, g.skipped, g.dropped, g.unexplained),
+            (3, 2, 1, 0)
+        );
+        // Plant-clocked timing skips no period: an overrun there is a slow tick, not a gap.
+        let g = gaps(&rows, 200.0, false, counters(201, 2, 0));
+        assert_eq!(
+            (g.missing, g.skipped, g.dropped, g.unexplained),
+            (3, 0, 3, 0)
+        );
+        // No telemetry: nothing can be told.
+        let g = gaps(&rows, 200.0, true, None);
+        assert_eq!((g.missing, g.unexplained), (3, 3));
+        // A faulted tick records no row and is not a drop.
+        let g = gaps(&rows, 200.0, true, counters(200, 2, 1));
+        assert_eq!((g.skipped, g.dropped), (2, 1));
+    }
+
+    /// A recording of the paper's run (the in-process loop's rows, written by the live
+    /// recorder as the daemon writes them) with two skipped periods and one row the
+    /// recorder lost, its telemetry counting as the daemon's does: the replay is exact
+    /// and tells the three apart from the file alone.
+    #[test]
+    fn a_recording_with_skipped_periods_and_a_dropped_row_replays_and_says_which() {
+        let scenario = InProcess::load(SCENARIO.as_ref()).unwrap();
+        let log = run(&scenario).unwrap();
+        let dir = std::env::temp_dir().join(format!("rac-replay-gaps-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("gaps.mcap");
+        let mut header = Header::new(log.joints.clone(), Columns::Tracking);
+        for (k, v) in [
+            ("law", "coupled"),
+            ("timing", "controller"),
+            ("control_rate_hz", "2e2"),
+        ] {
+            header.metadata.insert(k.into(), v.into());
+        }
+        let (mut recording, writer) = record::start(&file, header, 8192).unwrap();
+        let (skipped, dropped) = ([1000, 1001], 3000);
+        let mut telemetry = Telemetry::default();
+        for (k, r) in log.rows.iter().enumerate() {
+            if skipped.contains(&k) {
+                telemetry.overruns += 1;
+                continue;
+            }
+            telemetry.ticks += 1;
+            if k != dropped {
+                recording.push(r);
+            }
+            if k % 20 == 0 || k == log.rows.len() - 1 {
+                telemetry.sequence += 1;
+                recording.push_telemetry(&telemetry);
+            }
+        }
+        writer.finish().unwrap();
+        let report = replay(&file, Some(SCENARIO.as_ref())).unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert_eq!(report.first_difference, None, "{report:?}");
+        assert_eq!(report.ticks, log.rows.len() - 3);
+        assert_eq!(
+            (
+                report.missing_rows,
+                report.skipped_periods,
+                report.dropped_rows,
+                report.unexplained_rows
+            ),
+            (3, 2, 1, 0)
+        );
+        let c = report.telemetry.unwrap();
+        assert_eq!((c.ticks, c.overruns, c.faults), (4001 - 2, 2, 0));
+    }
+}

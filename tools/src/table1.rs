@@ -349,13 +349,14 @@ fn groups(results: &[RunResult]) -> Vec<(Option<&str>, Vec<&RunResult>)> {
 
 /// Table 1 in the paper's form, one table per mismatch set (the first without), each
 /// followed by the joints that left their limits (`joints`: the chain's, base → tip) and,
-/// if any did, why (`null_space`: whether the scenario has a null-space task).
+/// if any did, why (`null_space`: whether the scenario has a null-space task; `paper`:
+/// whether it is the paper's).
 #[must_use]
 pub fn to_table(
     results: &[RunResult],
     window: [f64; 2],
     joints: &[model::Joint],
-    null_space: bool,
+    (null_space, paper): (bool, bool),
 ) -> String {
     let mut out = String::new();
     let mut any_excursion = false;
@@ -463,7 +464,7 @@ pub fn to_table(
         }
     }
     if any_excursion {
-        let _ = writeln!(out, "\n{}", crate::excursion::why(null_space, true));
+        let _ = writeln!(out, "\n{}", excursion::why(null_space, true, paper));
     }
     out
 }

@@ -617,6 +617,24 @@ fn the_demo_leaves_a_recording_that_reads_reports_and_replays_as_the_run() {
         assert_eq!(printed, format!("{from_file:.4e}"), "{label}");
     }
     assert_eq!(report["summary"]["ticks"].as_u64(), Some(ticks));
+    // The recording names its run as the scenario does (configs/scenarios/paper.toml).
+    assert_eq!(report["run"], "coupled (eq 35), K_p = 190, K_v = 6");
+    // The demo makes the run's figures and says where; its tables say what they hold.
+    for figure in ["fig2_pose_error.png", "fig5_joint_torques.png"] {
+        assert!(
+            dir.join("figures").join(figure).is_file(),
+            "{figure}:\n{text}"
+        );
+    }
+    for words in [
+        "figures of this run",
+        "rac report --from",
+        "in-process: ",
+        "state age: ",
+        "reused: ",
+    ] {
+        assert!(text.contains(words), "no {words:?} in:\n{text}");
+    }
 
     let (ok, replay) = rac(&["replay", file.to_str().unwrap(), "--json"], &dir);
     assert!(ok, "{replay}");

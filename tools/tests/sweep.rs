@@ -39,7 +39,9 @@ fn a_small_sweep_is_the_same_on_any_thread_count_and_reports_both_laws() {
         let [a, b] = [0, 1].map(|i| std::fs::read(outputs[i].join(file)).unwrap());
         assert!(a == b, "{file} differs between 1 and 2 threads");
     }
-    assert!(outputs[0].join("pareto.png").metadata().unwrap().len() > 10_000);
+    for figure in ["pareto.png", "gains.png"] {
+        assert!(outputs[0].join(figure).metadata().unwrap().len() > 10_000);
+    }
 
     let csv = std::fs::read_to_string(outputs[0].join("runs.csv")).unwrap();
     let rows: Vec<&str> = csv.lines().skip(1).collect();

@@ -418,26 +418,33 @@ fn tracking_table(scenario: &InProcess, s: &ControllerSummary, duration: f64) ->
         "ticks {}, overruns {}, faults {}; states late {}, reused {}, skipped {}\n",
         s.ticks, s.overruns, s.faults, s.late_states, s.reused_states, s.skipped_states
     ));
-    out.push_str(TRACKING_LEGEND);
+    out.push_str(&legend(&TRACKING_LEGEND));
     out
 }
 
-/// What the tracking table's columns and counters are.
-const TRACKING_LEGEND: &str = "\
-  this run: the plant and controller processes above, over iceoryx2, in real time
-  in-process: the same scenario stepped in this process, no IPC and no timing (what this
-    run gives with perfect timing); paper: Table 1, the authors' runs on a real Baxter
-  overruns: ticks that ran past the next period's deadline (that period is skipped)
-  late: ticks that stepped at their deadline, their period's state not in (on the state
-    before); reused: ticks on the same state as the tick before; skipped: plant states
-    no tick stepped on";
+/// What the tracking table's columns and counters are, a line each.
+const TRACKING_LEGEND: [&str; 7] = [
+    "this run: the plant and controller processes above, over iceoryx2, in real time",
+    "in-process: the same scenario stepped in this process, no IPC and no timing (what this",
+    "  run gives with perfect timing); paper: Table 1, the authors' runs on a real Baxter",
+    "overruns: ticks that ran past the next period's deadline (that period is skipped)",
+    "late: ticks that stepped at their deadline, their period's state not in (on the state",
+    "  before); reused: ticks on the same state as the tick before; skipped: plant states",
+    "  no tick stepped on",
+];
 
-/// What the loop-timing rows are.
-const TIMING_LEGEND: &str = "\
-  wake-up lateness: how long after its due instant (its state's stamp) the loop woke
-  compute: from waking to the command's stamp (the control step)
-  state age: from the plant's stamp on the state to the loop waking on it
-  state → torque: from the plant's stamp on the state to the command answering it";
+/// What the loop-timing rows are, a line each.
+const TIMING_LEGEND: [&str; 4] = [
+    "wake-up lateness: how long after its due instant (its state's stamp) the loop woke",
+    "compute: from waking to the command's stamp (the control step)",
+    "state age: from the plant's stamp on the state to the loop waking on it",
+    "state → torque: from the plant's stamp on the state to the command answering it",
+];
+
+/// `lines`, each indented by two spaces and ended.
+fn legend(lines: &[&str]) -> String {
+    lines.iter().map(|l| format!("  {l}\n")).collect()
+}
 
 fn latency_table(l: &monitor::Summary, s: &ControllerSummary) -> String {
     let rate = l
@@ -464,6 +471,6 @@ fn latency_table(l: &monitor::Summary, s: &ControllerSummary) -> String {
             p[0], p[1], p[2], p[3]
         ));
     }
-    out.push_str(TIMING_LEGEND);
+    out.push_str(&legend(&TIMING_LEGEND));
     out
 }

@@ -49,17 +49,18 @@ impl HasExitStatus for ReplayOutcome {
 /// What the gaps in a recording's time line are: periods the controller skipped, rows
 /// the recorder dropped, or neither as far as the recording's telemetry tells.
 fn missing_text(r: &replay::ReplayReport) -> String {
+    let plural = |n: u64, one: &str, many: &str| format!("{n} {}", if n == 1 { one } else { many });
     let mut parts = Vec::new();
     if r.skipped_periods > 0 {
         parts.push(format!(
-            "{} periods the controller skipped after overrunning its deadline (it counts overruns, not a recording fault)",
-            r.skipped_periods
+            "{} the controller skipped after a tick overran its deadline (counted as overruns; the recorder lost nothing there)",
+            plural(r.skipped_periods, "control period", "control periods")
         ));
     }
     if r.dropped_rows > 0 {
         parts.push(format!(
-            "{} rows the recorder dropped (its queue was full)",
-            r.dropped_rows
+            "{} the recorder dropped (its queue was full)",
+            plural(r.dropped_rows, "row", "rows")
         ));
     }
     if r.unexplained_rows > 0 {
@@ -80,8 +81,8 @@ fn missing_text(r: &replay::ReplayReport) -> String {
         )
     });
     format!(
-        "{} ticks missing from the recorded time line: {}{counters}",
-        r.missing_rows,
+        "{} missing from the recorded time line: {}{counters}",
+        plural(r.missing_rows, "tick", "ticks"),
         parts.join(", ")
     )
 }

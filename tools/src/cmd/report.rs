@@ -76,7 +76,10 @@ pub fn run(args: &ReportArgs) -> Result<(), ReportError> {
                 &results,
                 cfg.window,
                 &scenario.scenario.chain.joints,
-                scenario.controller.control.null_space.is_some()
+                (
+                    scenario.controller.control.null_space.is_some(),
+                    scenario.scenario.name.as_deref() == Some("paper")
+                )
             )
         );
         if !files.is_empty() {
@@ -207,7 +210,11 @@ fn from_recording(args: &ReportArgs, file: &Path) -> Result<(), ReportError> {
                 if !ex.is_empty() {
                     println!(
                         "{}",
-                        crate::excursion::why(recorded_null_space(&r.header) == Some(true), false)
+                        crate::excursion::why(
+                            recorded_null_space(&r.header) == Some(true),
+                            false,
+                            recorded_name(&r.header).as_deref() == Some("paper")
+                        )
                     );
                 }
             }
@@ -271,6 +278,11 @@ fn recorded_label(header: &record::Header) -> String {
     }
 }
 
+/// The attached scenario's `name`, if any.
+fn recorded_name(header: &record::Header) -> Option<String> {
+    Some(attached_scenario(header)?.get("name")?.as_str()?.to_owned())
+}
+
 /// Whether the attached scenario has a null-space task (`None`: no scenario attached).
 fn recorded_null_space(header: &record::Header) -> Option<bool> {
     let scenario = attached_scenario(header)?;
@@ -319,4 +331,59 @@ fn recorded_joints(
         )));
     }
     Ok(Some(chain.joints))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use model::record::{Attachment, Columns, Header};
+
+    fn header(law: Option<&str>, scenario: Option<&str>) -> Header {
+        let mut h = Header::new(vec!["j1".into()], Columns::Tracking);
+        if let Some(l) = law {
+            h.metadata.insert("law".into(), l.into());
+        }
+        if let Some(s) = scenario {
+            h.attachments.push(Attachment {
+                name: "scenario.toml".into(),
+                media_type: "application/toml".into(),
+                data: s.as_bytes().to_vec(),
+            });
+        }
+        h
+    }
+
+    /// The legend of a recording's figures names its law and its gains, read from the
+    /// recording alone (the `law` metadata, the attached scenario's `[control]`).
+    #[test]
+    fn a_recordings_legend_names_the_law_and_the_gains() {
+        let paper = std::fs::read_to_string("../configs/scenarios/paper.toml").unwrap();
+        assert_eq!(
+            recorded_label(&header(Some("coupled"), Some(&paper))),
+            "coupled (eq 35), K_p = 190, K_v = 6"
+        );
+        let diagonal =
+            "[control]\nlaw = \"decoupled\"\nkp = [270, 270, 270, 300, 300, 300]\nkv = 7.5\n";
+        assert_eq!(
+            recorded_label(&header(Some("decoupled"), Some(diagonal))),
+            "decoupled (eq 39), K_p = (270, 270, 270; 300, 300, 300), K_v = 7.5"
+        );
+        assert_eq!(
+            recorded_label(&header(Some("decoupled"), None)),
+            "decoupled (eq 39)"
+        );
+        assert_eq!(recorded_label(&header(None, None)), "recorded run");
+        assert_eq!(
+            recorded_null_space(&header(None, Some("[control.null_space]\nkp = 1.0\n"))),
+            Some(true)
+        );
+        assert_eq!(
+            recorded_null_space(&header(None, Some(&paper))),
+            Some(false)
+        );
+        assert_eq!(
+            recorded_name(&header(None, Some(&paper))).as_deref(),
+            Some("paper")
+        );
+    }
 }

@@ -396,7 +396,11 @@ impl<'c, 'a> Set<'c, 'a> {
             note: None,
             ..self.figure_with(
                 "fig4_error_norms_log",
-                "Fig. 4, log scale — error norms beside the paper's Table 1",
+                if self.curves.iter().any(|c| c.paper.is_some()) {
+                    "Fig. 4, log scale — error norms beside the paper's Table 1"
+                } else {
+                    "Fig. 4, log scale — position and orientation error norms"
+                },
                 2,
                 panels,
                 extra,

@@ -312,3 +312,76 @@ fn colour_bar(unit: &str, (lo, hi): (f64, f64)) -> Part {
         items,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sweep::pareto::tests::small;
+
+    #[test]
+    fn the_map_has_a_cell_per_point_and_outlines_each_best() {
+        let (r, _, draws) = small();
+        let fig = figure(&r, draws);
+        assert_eq!(fig.panels.len(), 2 * r.best.len());
+        for (k, panel) in fig.panels.iter().enumerate() {
+            let (law, of): (&str, Of) = match k / r.best.len() {
+                0 => (r.best[k % 2].law, |p| p.rmse_orient_rad.mean),
+                _ => (r.best[k % 2].law, |p| p.rmse_pos_m.mean),
+            };
+            let map = &panel.parts[0];
+            let mine: Vec<&PointSummary> = r.points.iter().filter(|p| p.law == law).collect();
+            let filled: Vec<RGBColor> = map
+                .items
+                .iter()
+                .filter_map(|i| match i {
+                    Item::Rect { fill: Some(f), .. } => Some(*f),
+                    _ => None,
+                })
+                .collect();
+            assert_eq!(filled.len(), mine.len(), "{}", panel.title);
+            let pale = filled.iter().filter(|c| **c == INFEASIBLE).count();
+            let infeasible = mine
+                .iter()
+                .filter(|p| !p.feasible && p.failed_runs == 0)
+                .count();
+            assert_eq!(pale, infeasible);
+            // The texts are the values in the panel's unit.
+            let unit = if panel.title.contains("[mrad]") || panel.title.contains("[mm]") {
+                1e3
+            } else {
+                1.0
+            };
+            for p in mine.iter().filter(|p| p.failed_runs == 0) {
+                let text = short(of(p) * unit);
+                assert!(
+                    map.items
+                        .iter()
+                        .any(|i| matches!(i, Item::Text { text: t, .. } if *t == text)),
+                    "{}: no {text}",
+                    panel.title
+                );
+            }
+            // The best is outlined (black, then white inside).
+            let outlines = map
+                .items
+                .iter()
+                .filter(|i| matches!(i, Item::Rect { fill: None, .. }))
+                .count();
+            assert_eq!(outlines, 2);
+            assert_eq!(map.x.tick_values(), values(&r.points, |p| p.kp));
+        }
+    }
+
+    #[test]
+    fn viridis_is_dark_to_light() {
+        let lightness =
+            |c: RGBColor| 0.299 * f64::from(c.0) + 0.587 * f64::from(c.1) + 0.114 * f64::from(c.2);
+        let l: Vec<f64> = (0..=10)
+            .map(|k| lightness(viridis(f64::from(k) / 10.0)))
+            .collect();
+        assert!(l.windows(2).all(|w| w[1] > w[0]), "{l:?}");
+        assert_eq!(viridis(0.0), RGBColor(68, 1, 84));
+        assert_eq!(viridis(1.0), RGBColor(253, 231, 37));
+        assert_eq!(edges(&[1.0, 100.0]), [0.1, 10.0, 1000.0]);
+    }
+}

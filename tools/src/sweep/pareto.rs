@@ -467,3 +467,107 @@ fn panel(
         beyond,
     )
 }
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use crate::plots::axis::Scale;
+    use crate::sweep::config::SweepConfig;
+    use crate::sweep::report;
+    use crate::sweep::runner::Sweep;
+
+    /// The small sweep of `tools/tests/sweep.rs` with a window torque limit of 60 N·m, so
+    /// that some points are infeasible and the limit falls inside the axis.
+    pub(crate) fn small() -> (SweepReport, Criterion, usize) {
+        let (mut config, base) =
+            SweepConfig::load("tests/fixtures/sweep/small.toml".as_ref()).unwrap();
+        config.criterion.max_window_torque_nm = 60.0;
+        let sweep = Sweep::new(config, base);
+        let runs = sweep.run_all(2, false);
+        let r = report::report(&sweep, &runs);
+        (r, sweep.config.criterion, sweep.draws.len())
+    }
+
+    #[test]
+    fn pareto_marks_the_best_gains_the_limit_and_the_points_beyond_the_axes() {
+        let (r, criterion, draws) = small();
+        let fig = figure(&r, &criterion, draws);
+        assert!(fig.title.contains("means over 2 draws"), "{}", fig.title);
+        for (panel, of) in fig.panels.iter().zip([
+            (|p: &PointSummary| p.rmse_orient_rad.mean) as Of,
+            |p: &PointSummary| p.rmse_pos_m.mean,
+        ]) {
+            let part = &panel.parts[0];
+            assert_eq!((part.x.scale, part.y.scale), (Scale::Log, Scale::Log));
+            for a in [&part.x, &part.y] {
+                assert!(a.ticks.len() >= 3, "{a:?}");
+                assert!(a.ticks.iter().all(|t| !t.label.contains('e')), "{a:?}");
+            }
+            // The y axis ends at twice the largest feasible error.
+            let feasible = r.points.iter().filter(|p| p.feasible).map(of);
+            let worst = feasible.fold(0.0, f64::max);
+            assert!((part.y.range.1 - 2.0 * worst).abs() < 1e-12 * worst);
+            // The limit is a vertical line at 60 N·m.
+            let vlines: Vec<f64> = part
+                .items
+                .iter()
+                .filter_map(|i| match i {
+                    Item::VLine { x, .. } => Some(*x),
+                    _ => None,
+                })
+                .collect();
+            assert_eq!(vlines, [60.0]);
+            // Each law's best is a star at its point, its gains written beside it.
+            let stars: Vec<(f64, f64)> = part
+                .items
+                .iter()
+                .filter_map(|i| match i {
+                    Item::Markers { points, marker } if marker.shape == Shape::Star => {
+                        Some(points[0])
+                    }
+                    _ => None,
+                })
+                .collect();
+            let bests: Vec<&PointSummary> =
+                r.best.iter().map(|b| &r.points[b.point.unwrap()]).collect();
+            assert_eq!(stars, bests.iter().map(|p| xy(p, of)).collect::<Vec<_>>());
+            for (b, p) in r.best.iter().zip(&bests) {
+                let text = format!(
+                    "{} best: K_p = {}, K_v = {}",
+                    b.law,
+                    gain3(p.kp),
+                    gain3(p.kv)
+                );
+                assert!(
+                    part.items
+                        .iter()
+                        .any(|i| matches!(i, Item::Text { text: t, .. } if t.starts_with(&text))),
+                    "no {text:?}"
+                );
+            }
+            // Every point that did not fault is drawn once: inside, or on an edge.
+            let drawn: usize = part
+                .items
+                .iter()
+                .filter_map(|i| match i {
+                    Item::Markers { points, marker } if marker.shape != Shape::Star => {
+                        Some(points.len())
+                    }
+                    _ => None,
+                })
+                .sum();
+            let ok = r.points.iter().filter(|p| p.failed_runs == 0).count();
+            assert_eq!(drawn, ok);
+        }
+        assert!(fig.legend.iter().any(|e| e.label == "torque limit 60 N·m"));
+    }
+
+    #[test]
+    fn gains_are_written_with_three_digits() {
+        assert_eq!(gain3(2154.43), "2154");
+        assert_eq!(gain3(88.11), "88.1");
+        assert_eq!(gain3(7.533), "7.53");
+        assert_eq!(gain3(166.81), "167");
+        assert_eq!(gain3(200.0), "200");
+    }
+}
