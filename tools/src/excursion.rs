@@ -6,8 +6,9 @@
 use model::record::Row;
 use model::{Joint, JointKind};
 
-/// One joint's ticks beyond its position or velocity limit.
-#[derive(Clone, Debug, PartialEq)]
+/// One joint's ticks beyond its position or velocity limit (the spans and `farthest` are
+/// NaN, `null` in JSON, where there are no such ticks).
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct Excursion {
     /// The joint's name.
     pub joint: String,
@@ -240,6 +241,9 @@ mod tests {
     #[test]
     fn ranges_read_as_ranges() {
         assert_eq!(range_text((-3.05417993878, 3.05417993878)), "±3.054");
-        assert_eq!(range_text((-1.57079632679, 2.094)), "−1.571…2.094");
+        assert_eq!(
+            range_text((-std::f64::consts::FRAC_PI_2, 2.094)),
+            "−1.571…2.094"
+        );
     }
 }

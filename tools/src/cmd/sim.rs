@@ -1,4 +1,5 @@
-//! `rac sim`: one scenario in-process (plant and controller, no IPC); its figures as JSON.
+//! `rac sim`: one scenario in-process (plant and controller, no IPC); its figures as JSON,
+//! with the joints that left their URDF limits (`beyond_limits`, `crate::excursion`).
 
 use crate::closed_loop::{self, InProcess, RunError};
 use model::record::{self, RecordError};
@@ -54,7 +55,7 @@ impl HasExitStatus for SimError {
     }
 }
 
-/// Runs the scenario and prints `{"summary":…,"fault":…}`.
+/// Runs the scenario and prints `{"summary":…,"fault":…,"beyond_limits":[…]}`.
 ///
 /// # Errors
 /// [`SimError`].
@@ -73,9 +74,10 @@ pub fn run(args: &SimArgs) -> Result<(), SimError> {
     }
     let summary = log.summary((args.from, s.duration()));
     let fault = log.fault.map(|(t, f)| format!("t = {t:.3} s: {f}"));
+    let beyond = crate::excursion::excursions(&log.rows, &log.joints, &s.scenario.chain.joints);
     println!(
         "{}",
-        serde_json::json!({ "summary": summary, "fault": fault })
+        serde_json::json!({ "summary": summary, "fault": fault, "beyond_limits": beyond })
     );
     Ok(())
 }

@@ -515,7 +515,7 @@ impl<'c, 'a> Set<'c, 'a> {
     /// The start-up (before the window) shaded over the whole height of `y`.
     fn shade(&self, y: &Axis) -> Vec<Item> {
         (self.window_from > 0.0 && self.window_from < self.end)
-            .then(|| Item::Rect {
+            .then_some(Item::Rect {
                 x: (0.0, self.window_from),
                 y: y.range,
                 fill: Some(SHADE),

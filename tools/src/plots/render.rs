@@ -385,12 +385,6 @@ fn marker(area: &Area<'_>, c: (i32, i32), m: Marker) -> Result<()> {
             }
             return Ok(());
         }
-        Shape::Cross => {
-            let s = m.colour.stroke_width(3);
-            area.draw(&PathElement::new([at(-rf, -rf), at(rf, rf)], s))?;
-            area.draw(&PathElement::new([at(-rf, rf), at(rf, -rf)], s))?;
-            return Ok(());
-        }
         Shape::Square => vec![at(-rf, -rf), at(rf, -rf), at(rf, rf), at(-rf, rf)],
         Shape::TriangleUp => vec![at(0.0, -rf * 1.15), at(rf, rf * 0.8), at(-rf, rf * 0.8)],
         Shape::TriangleRight => vec![at(rf * 1.15, 0.0), at(-rf * 0.8, rf), at(-rf * 0.8, -rf)],

@@ -169,8 +169,6 @@ pub enum Shape {
     TriangleRight,
     /// ★
     Star,
-    /// ×
-    Cross,
 }
 
 impl Figure {

@@ -118,7 +118,7 @@ pub const SHADE: RGBColor = RGBColor(238, 238, 238);
 ///
 /// # Errors
 /// If the embedded font cannot be read.
-pub fn font_registered() -> Result<(), ()> {
+pub(crate) fn font_registered() -> Result<(), ()> {
     static REGISTERED: OnceLock<Result<(), ()>> = OnceLock::new();
     *REGISTERED.get_or_init(|| register_font(FAMILY, FontStyle::Normal, FONT).map_err(|_| ()))
 }
