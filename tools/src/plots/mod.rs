@@ -7,6 +7,7 @@
 
 pub mod axis;
 pub mod paper;
+pub mod place;
 pub mod render;
 pub mod spec;
 pub mod style;

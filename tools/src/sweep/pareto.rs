@@ -7,6 +7,7 @@
 //! points beyond them sit on the edge as triangles, counted in the legend.
 
 use crate::plots::axis::Axis;
+use crate::plots::place::Placer;
 use crate::plots::spec::{Anchor, Figure, Item, Key, LegendEntry, Marker, Panel, Part, Shape};
 use crate::plots::style::{Dash, LineStyle, MUTED, SERIES, size};
 use crate::sweep::config::{Criterion, Figure as Minimised};
@@ -164,6 +165,10 @@ pub fn gain3(v: f64) -> String {
     }
 }
 
+/// The plotting area of one panel of this 1800 × 860 figure, about [px] (for placing
+/// labels clear of the markers).
+const PLOT: (f64, f64) = (780.0, 590.0);
+
 fn limit_style() -> LineStyle {
     LineStyle::guide(RGBColor(60, 60, 60), Dash::Dashed)
 }
@@ -237,87 +242,6 @@ fn ranges(report: &SweepReport, criterion: &Criterion, of: Of) -> ((f64, f64), (
     ((x_lo / 1.03, x_hi), (y_lo / 1.5, y_hi))
 }
 
-/// Where labels go: the panel's plotting area in approximate pixels (the renderer's
-/// layout of this figure is within a few percent of [`Placer::PLOT`]), the markers and
-/// the labels placed so far as boxes to keep clear of.
-struct Placer<'a> {
-    x: &'a Axis,
-    y: &'a Axis,
-    /// (left, top, right, bottom) [px].
-    taken: Vec<(f64, f64, f64, f64)>,
-}
-
-impl<'a> Placer<'a> {
-    /// The plotting area of one panel of the 1800 × 860 figure [px].
-    const PLOT: (f64, f64) = (780.0, 590.0);
-
-    /// With every marker of `items` taken.
-    fn new(x: &'a Axis, y: &'a Axis, items: &[Item]) -> Self {
-        let mut p = Self {
-            x,
-            y,
-            taken: Vec::new(),
-        };
-        for item in items {
-            if let Item::Markers { points, marker } = item {
-                for &at in points {
-                    p.obstacle(at, f64::from(marker.size) + 2.0);
-                }
-            }
-        }
-        p
-    }
-
-    fn px(&self, (vx, vy): (f64, f64)) -> (f64, f64) {
-        let frac = |v: f64, (lo, hi): (f64, f64)| (v / lo).ln() / (hi / lo).ln();
-        (
-            frac(vx, self.x.range) * Self::PLOT.0,
-            (1.0 - frac(vy, self.y.range)) * Self::PLOT.1,
-        )
-    }
-
-    /// Takes a square of half-side `r` [px] around `at`.
-    fn obstacle(&mut self, at: (f64, f64), r: f64) {
-        let (cx, cy) = self.px(at);
-        self.taken.push((cx - r, cy - r, cx + r, cy + r));
-    }
-
-    /// The first of `candidates` (offset [px], anchor) whose text box lies inside the plot
-    /// and clear of everything taken; takes it.
-    fn place(
-        &mut self,
-        at: (f64, f64),
-        text: &str,
-        size: u32,
-        candidates: &[((i32, i32), Anchor)],
-    ) -> Option<((i32, i32), Anchor)> {
-        let (cx, cy) = self.px(at);
-        let (w, h) = (
-            text.chars().count() as f64 * f64::from(size) * 0.56,
-            f64::from(size) * 1.2,
-        );
-        for &(offset, anchor) in candidates {
-            let (x0, y0) = (cx + f64::from(offset.0), cy + f64::from(offset.1));
-            let left = match anchor {
-                Anchor::Left => x0,
-                Anchor::Right => x0 - w,
-                Anchor::Centre => x0 - w / 2.0,
-            };
-            let b = (left, y0 - h / 2.0, left + w, y0 + h / 2.0);
-            let inside = b.0 >= 0.0 && b.2 <= Self::PLOT.0 && b.1 >= 0.0 && b.3 <= Self::PLOT.1;
-            let clear = self
-                .taken
-                .iter()
-                .all(|t| b.2 < t.0 || b.0 > t.2 || b.3 < t.1 || b.1 > t.3);
-            if inside && clear {
-                self.taken.push(b);
-                return Some((offset, anchor));
-            }
-        }
-        None
-    }
-}
-
 /// One panel and the count of its points beyond the axes.
 fn panel(
     report: &SweepReport,
@@ -386,7 +310,7 @@ fn panel(
         });
         fronts.push(front);
     }
-    let mut placer = Placer::new(&x, &y, &items);
+    let mut placer = Placer::new(&x, &y, PLOT, &items);
     // Each best as a star, its gains beside it where they cover no marker.
     for (i, b) in report.best.iter().enumerate() {
         let Some(p) = b.point.map(|k| &report.points[k]) else {
