@@ -45,8 +45,47 @@ pub struct ReplayReport {
     pub first_difference: Option<Difference>,
     /// Why the file ends early, if it was cut off (the replay covers what it holds).
     pub truncated: Option<String>,
-    /// Gaps in the recorded time (dropped rows), as the number of rows missing.
+    /// Gaps in the recorded time, as the number of rows missing: the sum of the three
+    /// below.
     pub missing_rows: u64,
+    /// Of the missing rows: control periods the controller skipped after overruns (a tick
+    /// that ran past the next deadline skips that period; its telemetry counts them as
+    /// overruns, controller-clocked timing only).
+    pub skipped_periods: u64,
+    /// Of the missing rows: rows the recorder dropped (its queue was full): the ticks the
+    /// controller's telemetry counts, less its faulted ticks, less the rows recorded.
+    pub dropped_rows: u64,
+    /// Of the missing rows: those the recording's telemetry does not account for (it ends
+    /// before the rows, or there is none).
+    pub unexplained_rows: u64,
+    /// The controller's counters in the recording's last telemetry sample, if any.
+    pub telemetry: Option<Counters>,
+}
+
+/// The controller's counters as a recorded telemetry sample (`/telemetry`) holds them.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct Counters {
+    /// The sample's time on the run's clock [s].
+    pub t: f64,
+    /// Ticks stepped.
+    pub ticks: u64,
+    /// Overruns (controller-clocked: periods skipped).
+    pub overruns: u64,
+    /// Faults raised (a faulted tick records no row).
+    pub faults: u64,
+}
+
+/// Where the missing rows of a recording went.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Gaps {
+    /// Rows missing between recorded times.
+    pub missing: u64,
+    /// Of those, periods the controller skipped.
+    pub skipped: u64,
+    /// Of those, rows the recorder dropped.
+    pub dropped: u64,
+    /// Of those, neither as far as the telemetry tells.
+    pub unexplained: u64,
 }
 
 /// A recording that cannot be replayed.
@@ -112,6 +151,17 @@ pub fn replay(file: &Path, scenario: Option<&Path>) -> Result<ReplayReport, Repl
     let first_difference = model::with_dof!(joints, compare(&loaded, &recorded.rows), otherwise {
         return Err(refuse(format!("{joints} joints: a chain has 1 to 12")))
     })?;
+    let rate: f64 = meta
+        .get("control_rate_hz")
+        .and_then(|r| r.parse().ok())
+        .unwrap_or(0.0);
+    let telemetry = last_telemetry(file);
+    let gaps = gaps(
+        &recorded.rows,
+        rate,
+        meta.get("timing").is_some_and(|t| t == "controller"),
+        telemetry,
+    );
     Ok(ReplayReport {
         file: file.to_owned(),
         scenario: path,
@@ -121,7 +171,11 @@ pub fn replay(file: &Path, scenario: Option<&Path>) -> Result<ReplayReport, Repl
             .map_or(recorded.rows.len(), |d| d.tick),
         first_difference,
         truncated: recorded.truncated.clone(),
-        missing_rows: missing_rows(&recorded),
+        missing_rows: gaps.missing,
+        skipped_periods: gaps.skipped,
+        dropped_rows: gaps.dropped,
+        unexplained_rows: gaps.unexplained,
+        telemetry,
     })
 }
 
@@ -140,22 +194,71 @@ fn check_attachment(recorded: &Recorded, name: &str, file: &Path) -> Result<(), 
     }
 }
 
-/// Rows missing between recorded times at the control rate the metadata gives.
-fn missing_rows(recorded: &Recorded) -> u64 {
-    let rate: f64 = recorded
-        .header
-        .metadata
-        .get("control_rate_hz")
-        .and_then(|r| r.parse().ok())
-        .unwrap_or(0.0);
-    if rate <= 0.0 {
-        return 0;
+/// The last `/telemetry` sample of an MCAP recording (the controller publishes one as it
+/// stops), read up to where the file is cut off; `None` without one.
+fn last_telemetry(file: &Path) -> Option<Counters> {
+    let bytes = std::fs::read(file).ok()?;
+    let mut channel = None;
+    let mut last = None;
+    for record in ::mcap::read::ChunkFlattener::new(&bytes).ok()? {
+        match record {
+            Ok(::mcap::records::Record::Channel(c)) if c.topic == mcap::TELEMETRY => {
+                channel = Some(c.id);
+            }
+            Ok(::mcap::records::Record::Message { header, data })
+                if Some(header.channel_id) == channel =>
+            {
+                let v: serde_json::Value = serde_json::from_slice(&data).ok()?;
+                let n = |k: &str| v.get(k).and_then(serde_json::Value::as_u64);
+                last = Some(Counters {
+                    t: header.log_time as f64 * 1e-9,
+                    ticks: n("ticks")?,
+                    overruns: n("overruns")?,
+                    faults: n("fault_count")?,
+                });
+            }
+            Ok(_) => {}
+            Err(_) => break,
+        }
     }
-    recorded
-        .rows
+    last
+}
+
+/// Where the rows missing between recorded times (at `rate_hz`) went, from the
+/// controller's own counters in its last telemetry sample: the periods it skipped
+/// (overruns, in `controller_clocked` timing only), then the rows the recorder dropped
+/// (ticks, less faulted ticks, less the rows recorded up to the sample), the rest
+/// unexplained.
+#[must_use]
+pub fn gaps(rows: &[Row], rate_hz: f64, controller_clocked: bool, last: Option<Counters>) -> Gaps {
+    if rate_hz <= 0.0 {
+        return Gaps::default();
+    }
+    let missing: u64 = rows
         .windows(2)
-        .map(|w| (((w[1].t - w[0].t) * rate).round() as u64).saturating_sub(1))
-        .sum()
+        .map(|w| (((w[1].t - w[0].t) * rate_hz).round() as u64).saturating_sub(1))
+        .sum();
+    let Some(c) = last else {
+        return Gaps {
+            missing,
+            unexplained: missing,
+            ..Gaps::default()
+        };
+    };
+    let half_period = 0.5 / rate_hz;
+    let recorded = rows.iter().filter(|r| r.t <= c.t + half_period).count() as u64;
+    let skipped = if controller_clocked { c.overruns } else { 0 }.min(missing);
+    let dropped = c
+        .ticks
+        .saturating_sub(c.faults)
+        .saturating_sub(recorded)
+        .min(missing - skipped);
+    Gaps {
+        missing,
+        skipped,
+        dropped,
+        unexplained: missing - skipped - dropped,
+    }
 }
 
 /// Steps a fresh controller on every row; the first difference.
@@ -207,4 +310,109 @@ fn compare<const N: usize>(
         }
     }
     Ok(None)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::closed_loop::run;
+    use protocol::controller_to_monitor::Telemetry;
+    use record::{self, Header};
+    use scenario::Scenario;
+
+    const SCENARIO: &str = "../configs/scenarios/paper.toml";
+
+    fn row(t: f64) -> Row {
+        Row { t, ..Row::ZERO }
+    }
+
+    fn counters(ticks: u64, overruns: u64, faults: u64) -> Option<Counters> {
+        Some(Counters {
+            t: 1.0,
+            ticks,
+            overruns,
+            faults,
+        })
+    }
+
+    /// 201 ticks over 1 s at 200 Hz, 3 rows missing: what the counters say they are.
+    #[test]
+    fn gaps_tell_skipped_periods_from_dropped_rows() {
+        let rows: Vec<Row> = (0..=200)
+            .filter(|k| ![50, 51, 120].contains(k))
+            .map(|k| row(f64::from(k) * 0.005))
+            .collect();
+        // Two overruns skipped two periods; the ticks stepped (199) less the rows (198): one dropped.
+        let g = gaps(&rows, 200.0, true, counters(199, 2, 0));
+        assert_eq!(
+            (g.missing, g.skipped, g.dropped, g.unexplained),
+            (3, 2, 1, 0)
+        );
+        // Plant-clocked timing skips no period: an overrun there is a slow tick, not a gap.
+        let g = gaps(&rows, 200.0, false, counters(201, 2, 0));
+        assert_eq!(
+            (g.missing, g.skipped, g.dropped, g.unexplained),
+            (3, 0, 3, 0)
+        );
+        // No telemetry: nothing can be told.
+        let g = gaps(&rows, 200.0, true, None);
+        assert_eq!((g.missing, g.unexplained), (3, 3));
+        // A faulted tick records no row and is not a drop.
+        let g = gaps(&rows, 200.0, true, counters(200, 2, 1));
+        assert_eq!((g.skipped, g.dropped), (2, 1));
+    }
+
+    /// A recording of the paper's run (the in-process loop's rows, written by the live
+    /// recorder as the daemon writes them) with two skipped periods and one row the
+    /// recorder lost, its telemetry counting as the daemon's does: the replay is exact
+    /// and tells the three apart from the file alone.
+    #[test]
+    fn a_recording_with_skipped_periods_and_a_dropped_row_replays_and_says_which() {
+        let scenario = Scenario::load(SCENARIO.as_ref()).unwrap();
+        let log = run(&scenario).unwrap();
+        let dir = std::env::temp_dir().join(format!("rac-replay-gaps-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("gaps.mcap");
+        let mut header = Header::new(log.joints.clone(), Columns::Tracking);
+        for (k, v) in [
+            ("law", "coupled"),
+            ("timing", "controller"),
+            ("control_rate_hz", "2e2"),
+        ] {
+            header.metadata.insert(k.into(), v.into());
+        }
+        let (mut recording, writer) = record::start(&file, header, 8192).unwrap();
+        let (skipped, dropped) = ([1000, 1001], 3000);
+        let mut telemetry = Telemetry::default();
+        for (k, r) in log.rows.iter().enumerate() {
+            if skipped.contains(&k) {
+                telemetry.overruns += 1;
+                continue;
+            }
+            telemetry.ticks += 1;
+            if k != dropped {
+                recording.push(r);
+            }
+            if k % 20 == 0 || k == log.rows.len() - 1 {
+                telemetry.sequence += 1;
+                recording.push_telemetry(&telemetry);
+            }
+        }
+        writer.finish().unwrap();
+        let report = replay(&file, Some(SCENARIO.as_ref())).unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert_eq!(report.first_difference, None, "{report:?}");
+        assert_eq!(report.ticks, log.rows.len() - 3);
+        assert_eq!(
+            (
+                report.missing_rows,
+                report.skipped_periods,
+                report.dropped_rows,
+                report.unexplained_rows
+            ),
+            (3, 2, 1, 0)
+        );
+        let c = report.telemetry.unwrap();
+        assert_eq!((c.ticks, c.overruns, c.faults), (4001 - 2, 2, 0));
+    }
 }

@@ -1,13 +1,13 @@
 //! `rac sweep`: tune and compare both laws fairly (`crate::sweep`): a gain grid per law,
 //! every point under the same mismatch draws, in parallel; the best gains, Table 1 there,
-//! `runs.csv`, `summary.json` and `pareto.png` under `--out`, the report on stdout. With
-//! `--shard K/N` only that shard's runs, into `--out`/`shard-K-of-N.csv`; with `--merge`
-//! the shards' files, into the same three files as one run (`crate::sweep::shard`).
+//! `runs.csv`, `summary.json`, `pareto.png` and `gains.png` under `--out`, the report on
+//! stdout. With `--shard K/N` only that shard's runs, into `--out`/`shard-K-of-N.csv`; with
+//! `--merge` the shards' files, into the same four files as one run (`crate::sweep::shard`).
 
 use crate::sweep::config::SweepConfig;
 use crate::sweep::runner::{RunRecord, Sweep};
 use crate::sweep::shard::{self, ShardError, ShardSpec};
-use crate::sweep::{pareto, report};
+use crate::sweep::{gains, pareto, report};
 use rt::{ExitStatus, HasExitStatus};
 use scenario::ConfigError;
 use std::path::{Path, PathBuf};
@@ -110,7 +110,14 @@ pub fn write_results(sweep: &Sweep, runs: &[RunRecord], out: &Path) -> Result<St
         &out.join("summary.json"),
         report::to_json(sweep, &summary).as_bytes(),
     )?;
-    pareto::write(&summary, &out.join("pareto.png")).map_err(SweepError::Write)?;
+    pareto::write(
+        &summary,
+        &sweep.config.criterion,
+        sweep.draws.len(),
+        &out.join("pareto.png"),
+    )
+    .map_err(SweepError::Write)?;
+    gains::write(&summary, sweep.draws.len(), &out.join("gains.png")).map_err(SweepError::Write)?;
     Ok(report::to_text(sweep, &summary))
 }
 
