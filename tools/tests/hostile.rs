@@ -652,7 +652,9 @@ fn nonsense_values_are_refused_by_both_daemons() {
             assert_ne!(edited, t, "{name}: the edit applies");
             if name == "q0" {
                 // One value too many now: drop the last joint's.
-                edited.replacen(", 0.0]", "]", 1)
+                let dropped = edited.replacen(", -1.6455778902040776]", "]", 1);
+                assert_ne!(dropped, edited, "{name}: the last joint's value is dropped");
+                dropped
             } else {
                 edited
             }

@@ -376,8 +376,15 @@ fn check_report_and_replay(r: &Run) {
     assert!(ok, "{replay}");
     assert_eq!(replay["first_difference"], Value::Null, "{replay}");
     assert_eq!(replay["ticks"], r.summary["tracking"]["ticks"]);
-    assert_eq!(replay["missing_rows"], 0);
+    // A real-time run on a busy host may skip periods after overruns; every missing row
+    // must be one of those or one the recorder counted as dropped (none, here).
     assert_eq!(r.summary["record"]["dropped"], 0, "{}", r.summary);
+    assert_eq!(replay["dropped_rows"], 0, "{replay}");
+    assert_eq!(replay["unexplained_rows"], 0, "{replay}");
+    assert_eq!(
+        replay["missing_rows"], replay["skipped_periods"],
+        "{replay}"
+    );
 }
 
 #[test]

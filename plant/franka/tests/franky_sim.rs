@@ -770,7 +770,7 @@ fn a_target_past_the_stops_is_reported_and_fails_where_the_scenario_asks() {
     assert_eq!(bridge.terminate().code(), Some(0), "{}", bridge.log());
 }
 
-/// The README's three Franka commands (section "Running on a Franka FR3"), as written,
+/// The README's three Franka commands (section "Swapping the plant", item "Franka FR3"), as written,
 /// started at once (as pasted): franky-sim starting, the bridge waiting for it and moving
 /// to the start pose, the controller waiting for the bridge; the run succeeds. Only the
 /// address (another loopback one) and the prefix (the test's) differ.
@@ -783,13 +783,13 @@ fn the_readmes_franka_commands_work_as_written() {
     }
     let readme = std::fs::read_to_string(repo("README.md")).unwrap();
     let section = readme
-        .split("## Running on a Franka FR3")
+        .split("- **Franka FR3**")
         .nth(1)
-        .and_then(|s| s.split("\n## ").next())
-        .expect("the README's Franka section");
+        .and_then(|s| s.split("\n- **").next())
+        .expect("the README's Franka item");
     let commands: Vec<Vec<String>> = section
         .lines()
-        .filter_map(|l| l.strip_prefix("    target/"))
+        .filter_map(|l| l.trim_start().strip_prefix("target/"))
         .map(|l| {
             format!("target/{l}")
                 .replace("127.0.0.2", "127.0.0.23")

@@ -275,7 +275,8 @@ fn ping_pong_n<const N: usize>(
     state.q[..N].copy_from_slice(&s.initial.q[..N]);
     state.status = StatusFlags::SIMULATED | StatusFlags::LOCKSTEP;
     // The session protocol (RUNTIME.md, section 5) as an honest plant plays it: the first
-    // command claiming the offered token opens the session in the next state.
+    // command claiming the offered token opens the session in the next state, which names
+    // the claim's publisher as the holder.
     state.session_offer = instance.rotate_left(17) | 1;
     let gone = || ctx.abort.load(Ordering::Relaxed) || ctx.stop.load(Ordering::Relaxed);
 
@@ -316,12 +317,15 @@ fn ping_pong_n<const N: usize>(
             answer = answer_of(ports, k, monotonic_ns() + 100_000_000)?;
         }
         let t1 = monotonic_ns();
-        let Some(command) = answer else { continue };
+        let Some((command, publisher)) = answer else {
+            continue;
+        };
         if state.session == 0
             && command.session == state.session_offer
             && command.requests_leave_safe_state()
         {
             (state.session, state.session_offer) = (command.session, 0);
+            state.set_session_holder(publisher);
         }
         state.last_command_sequence = command.sequence;
         if command.mode() != Ok(Mode::Torque) {
