@@ -43,10 +43,33 @@ pub struct ReplayReport {
     pub ticks: usize,
     /// `None`: every torque equal bit for bit.
     pub first_difference: Option<Difference>,
-    /// Why the file ends early, if it was cut off (the replay covers what it holds).
-    pub truncated: Option<String>,
-    /// Gaps in the recorded time (dropped rows), as the number of rows missing.
+    /// Where and why reading stopped, if the file is cut off or damaged and the replay was
+    /// told to use the whole ticks before that (`--allow-truncated`).
+    pub truncated: Option<Stopped>,
+    /// Rows missing: gaps in the recorded time longer than one control period (ticks the
+    /// loop skipped, or rows the recorder dropped), as rows at the control rate.
     pub missing_rows: u64,
+}
+
+/// Where and why a recording stops being readable.
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize)]
+pub struct Stopped {
+    /// The byte offset of what is wrong.
+    pub offset: u64,
+    /// What is wrong.
+    pub what: String,
+    /// True if the file is cut off (ends early), false if it holds damaged bytes.
+    pub cut: bool,
+}
+
+impl From<record::Damage> for Stopped {
+    fn from(d: record::Damage) -> Self {
+        Self {
+            offset: d.offset,
+            what: d.what,
+            cut: d.cut,
+        }
+    }
 }
 
 /// A recording that cannot be replayed.
@@ -71,15 +94,26 @@ pub enum ReplayError {
 /// Replays `file` (MCAP, a controller's) against `scenario`, by default the one the
 /// recording names in its metadata, which must then still be the scenario and URDF it
 /// attached (a scenario given explicitly is taken as it is: to compare with other gains).
+/// A file cut off or damaged is refused, unless `allow_truncated`: then the whole ticks
+/// before the damage are replayed and [`ReplayReport::truncated`] says where and why
+/// reading stopped.
 ///
 /// # Errors
 /// [`ReplayError`].
-pub fn replay(file: &Path, scenario: Option<&Path>) -> Result<ReplayReport, ReplayError> {
+pub fn replay(
+    file: &Path,
+    scenario: Option<&Path>,
+    allow_truncated: bool,
+) -> Result<ReplayReport, ReplayError> {
     let refuse = |reason: String| ReplayError::Refused {
         file: file.to_owned(),
         reason,
     };
-    let recorded = mcap::read(file)?;
+    let recorded = if allow_truncated {
+        mcap::read_prefix(file)?
+    } else {
+        mcap::read(file)?
+    };
     if recorded.header.columns != Columns::Tracking {
         return Err(refuse(
             "a plant's recording (applied torques): replay needs a controller's".into(),
@@ -120,7 +154,7 @@ pub fn replay(file: &Path, scenario: Option<&Path>) -> Result<ReplayReport, Repl
             .as_ref()
             .map_or(recorded.rows.len(), |d| d.tick),
         first_difference,
-        truncated: recorded.truncated.clone(),
+        truncated: recorded.truncated.clone().map(Stopped::from),
         missing_rows: missing_rows(&recorded),
     })
 }
@@ -140,7 +174,9 @@ fn check_attachment(recorded: &Recorded, name: &str, file: &Path) -> Result<(), 
     }
 }
 
-/// Rows missing between recorded times at the control rate the metadata gives.
+/// Rows missing between recorded times at the control rate the metadata gives (0 without
+/// a finite, positive rate; each gap counted up to `u64::MAX` in all, as the rows' times
+/// and the rate come from the file).
 fn missing_rows(recorded: &Recorded) -> u64 {
     let rate: f64 = recorded
         .header
@@ -148,14 +184,14 @@ fn missing_rows(recorded: &Recorded) -> u64 {
         .get("control_rate_hz")
         .and_then(|r| r.parse().ok())
         .unwrap_or(0.0);
-    if rate <= 0.0 {
+    if !(rate.is_finite() && rate > 0.0) {
         return 0;
     }
     recorded
         .rows
         .windows(2)
         .map(|w| (((w[1].t - w[0].t) * rate).round() as u64).saturating_sub(1))
-        .sum()
+        .fold(0, u64::saturating_add)
 }
 
 /// Steps a fresh controller on every row; the first difference.

@@ -458,8 +458,17 @@ fn a_recording_cut_off_by_sigkill_reads_up_to_its_last_whole_chunk() {
     c.kill9();
     let ran = started.elapsed().as_secs_f64();
     pl.terminate();
-    let rec = record::mcap::read(&mcap).unwrap();
-    assert!(rec.truncated.is_some(), "no summary: the file was cut off");
+    let rec = record::mcap::read_prefix(&mcap).unwrap();
+    let cut = rec
+        .truncated
+        .clone()
+        .expect("no summary: the file was cut off");
+    assert!(cut.cut, "{cut}");
+    let strict = record::mcap::read(&mcap).unwrap_err().to_string();
+    assert!(
+        strict.contains("killed.mcap") && strict.contains(&format!("byte {}", cut.offset)),
+        "{strict}"
+    );
     let kept = rec.rows.len();
     let expected = ran * 200.0;
     // At most a chunk period (0.5 s) and a writer period behind, on a loaded machine a

@@ -2,7 +2,7 @@
 //! telemetry have no column). The columns are listed in the crate's documentation.
 
 use crate::entry::{Entry, Sink};
-use crate::{Columns, Header, RecordError, Row};
+use crate::{Columns, Damage, Header, RecordError, Row};
 use std::fmt::Write as _;
 use std::io::{BufWriter, Write};
 use std::path::Path;
@@ -120,11 +120,33 @@ pub fn write_csv(file: &Path, header: &Header, rows: &[Row]) -> Result<(), Recor
     out.flush().map_err(io)
 }
 
-/// Reads a CSV time series this module wrote.
+/// Reads a CSV time series this module wrote, whole.
 ///
 /// # Errors
-/// [`RecordError`] naming the file and the line.
+/// [`RecordError::Format`] naming the file and the line; [`RecordError::Damaged`] if the
+/// last line has no newline (the file is cut off: the writer ends every line).
 pub fn read_csv(file: &Path) -> Result<(Header, Vec<Row>), RecordError> {
+    let (header, rows, cut) = read_csv_prefix(file)?;
+    match cut {
+        None => Ok((header, rows)),
+        Some(d) => Err(RecordError::Damaged {
+            file: file.to_owned(),
+            offset: d.offset,
+            what: d.what,
+            cut: d.cut,
+            whole_rows: rows.len(),
+        }),
+    }
+}
+
+/// Reads a CSV time series up to a last line without its newline (cut off), which is left
+/// out and named.
+///
+/// # Errors
+/// [`RecordError::Format`] naming the file and the line.
+pub(crate) fn read_csv_prefix(
+    file: &Path,
+) -> Result<(Header, Vec<Row>, Option<Damage>), RecordError> {
     let text = model::file::read_text(file).map_err(|e| RecordError::Io {
         file: file.to_owned(),
         reason: e.to_string(),
@@ -133,6 +155,26 @@ pub fn read_csv(file: &Path) -> Result<(Header, Vec<Row>), RecordError> {
         file: file.to_owned(),
         line,
         reason,
+    };
+    let (text, cut) = match text.rfind('\n') {
+        Some(end) if end + 1 < text.len() => {
+            let line = text[..end].lines().count() + 1;
+            let d = Damage::cut(
+                end as u64 + 1,
+                format!("line {line} ends without its newline: the file is cut off"),
+            );
+            (&text[..=end], Some(d))
+        }
+        None if !text.is_empty() => {
+            return Err(RecordError::Damaged {
+                file: file.to_owned(),
+                offset: 0,
+                what: "line 1 (the header) ends without its newline: the file is cut off".into(),
+                cut: true,
+                whole_rows: 0,
+            });
+        }
+        _ => (text.as_str(), None),
     };
     let mut lines = text.lines();
     let first = lines
@@ -200,5 +242,5 @@ pub fn read_csv(file: &Path) -> Result<(Header, Vec<Row>), RecordError> {
             .map_err(|_| bad(number, format!("saturated: {:?}", fields[fields.len() - 1])))?;
         rows.push(row);
     }
-    Ok((header, rows))
+    Ok((header, rows, cut))
 }

@@ -155,6 +155,43 @@ impl Attachment {
     }
 }
 
+/// Where and why a recording could not be read to its end.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Damage {
+    /// The byte offset in the file of the record or field that is wrong (of a cut file:
+    /// where the unfinished record, or the missing one, starts).
+    pub offset: u64,
+    /// What is wrong.
+    pub what: String,
+    /// True if the file ends early (a killed process, an interrupted copy); false if it
+    /// holds bytes the writer did not write.
+    pub cut: bool,
+}
+
+impl Damage {
+    pub(crate) fn cut(offset: u64, what: String) -> Self {
+        Self {
+            offset,
+            what,
+            cut: true,
+        }
+    }
+
+    pub(crate) fn corrupt(offset: u64, what: String) -> Self {
+        Self {
+            offset,
+            what,
+            cut: false,
+        }
+    }
+}
+
+impl std::fmt::Display for Damage {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "byte {}: {}", self.offset, self.what)
+    }
+}
+
 /// A time series that cannot be written or read.
 #[derive(Debug, thiserror::Error)]
 pub enum RecordError {
@@ -186,6 +223,21 @@ pub enum RecordError {
         /// What is wrong, naming the topic, the message and the field.
         reason: String,
     },
+    /// The recording is cut off or damaged at `offset` (MCAP: every length, CRC, index and
+    /// message checked; CSV: a last line without its newline).
+    #[error("{file}: byte {offset}: {what}{}", whole_hint(*whole_rows))]
+    Damaged {
+        /// The file.
+        file: PathBuf,
+        /// Where: the byte offset of the record or field that is wrong.
+        offset: u64,
+        /// What is wrong.
+        what: String,
+        /// True if the file ends early rather than holding damaged bytes.
+        cut: bool,
+        /// The whole rows before it (what reading up to the damage would give).
+        whole_rows: usize,
+    },
     /// More joint names than a row holds.
     #[error("{count} joints: a row holds at most {MAX_JOINTS}")]
     TooManyJoints {
@@ -195,6 +247,17 @@ pub enum RecordError {
     /// The writer thread could not be started or panicked.
     #[error("the record writer thread failed")]
     Thread,
+}
+
+/// What a damaged file still gives, for its error message.
+fn whole_hint(rows: usize) -> String {
+    if rows == 0 {
+        String::new()
+    } else {
+        format!(
+            "; the {rows} whole rows before it can be read on their own (`rac report --from` and `rac replay` with `--allow-truncated`)"
+        )
+    }
 }
 
 impl Header {
@@ -239,6 +302,21 @@ pub fn read(file: &Path) -> Result<(Header, Vec<Row>), RecordError> {
     }
 }
 
+/// Reads a recording of either format up to its first damage: its header, the whole rows
+/// before the damage, and where and why reading stopped (`None`: the file is whole). See
+/// [`mcap::read_prefix`]; a CSV whose last line has no newline (cut off) loses that line.
+///
+/// # Errors
+/// [`RecordError`] naming the file, for what leaves nothing to read.
+pub fn read_prefix(file: &Path) -> Result<(Header, Vec<Row>, Option<Damage>), RecordError> {
+    if is_mcap(file) {
+        let r = mcap::read_prefix(file)?;
+        Ok((r.header, r.rows, r.truncated))
+    } else {
+        csv::read_csv_prefix(file)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -262,7 +340,7 @@ mod tests {
     }
 
     fn temp(name: &str) -> PathBuf {
-        std::env::temp_dir().join(format!("model-record-{}-{name}", std::process::id()))
+        std::env::temp_dir().join(format!("record-{}-{name}", std::process::id()))
     }
 
     #[test]
@@ -323,6 +401,39 @@ mod tests {
         std::thread::sleep(Duration::from_millis(50));
         drop(rec);
         assert!(writer.finish().is_err(), "writing to /dev/full must fail");
+    }
+
+    /// A CSV cut inside its last line (a killed writer) is refused, naming the line and
+    /// its byte; read up to the cut, that line is left out, never half-read as a row.
+    #[test]
+    fn a_csv_cut_inside_a_line_is_refused_and_its_prefix_is_whole_lines() {
+        let file = temp("cut.csv");
+        let rows: Vec<Row> = (0..5).map(row).collect();
+        write_csv(&file, &header(Columns::Tracking), &rows).unwrap();
+        let text = std::fs::read(&file).unwrap();
+        let last = text[..text.len() - 1]
+            .iter()
+            .rposition(|&b| b == b'\n')
+            .unwrap()
+            + 1;
+        std::fs::write(&file, &text[..text.len() - 5]).unwrap();
+        match read(&file) {
+            Err(RecordError::Damaged {
+                offset,
+                cut: true,
+                whole_rows: 4,
+                what,
+                ..
+            }) => {
+                assert_eq!(offset, last as u64);
+                assert!(what.contains("line 6"), "{what}");
+            }
+            other => panic!("{other:?}"),
+        }
+        let (_, kept, cut) = read_prefix(&file).unwrap();
+        assert_eq!(kept, rows[..4]);
+        assert!(cut.unwrap().cut);
+        std::fs::remove_file(&file).unwrap();
     }
 
     #[test]

@@ -1,6 +1,7 @@
 //! `rac replay FILE.mcap`: a controller's recording replayed open loop through a fresh
 //! `Controller::step` (`crate::replay`); exit 0 when every torque is reproduced bit for
-//! bit, else the first difference (tick, joint, values) and a non-zero status.
+//! bit, else the first difference (tick, joint, values) and a non-zero status. A file cut
+//! off or damaged exits 2 naming the byte, unless `--allow-truncated`.
 
 use crate::replay::{self, ReplayError};
 use record::RecordError;
@@ -19,6 +20,10 @@ pub struct ReplayArgs {
     /// Print one JSON object instead of a sentence.
     #[arg(long)]
     pub json: bool,
+    /// Replay the whole ticks before a cut-off or damaged part of the file (and say how
+    /// many and why it stopped) instead of refusing the file.
+    #[arg(long)]
+    pub allow_truncated: bool,
 }
 
 /// Why `rac replay` did not succeed.
@@ -38,7 +43,7 @@ impl HasExitStatus for ReplayOutcome {
             Self::Failed(
                 ReplayError::Scenario(_)
                 | ReplayError::Refused { .. }
-                | ReplayError::Record(RecordError::Mcap { .. }),
+                | ReplayError::Record(RecordError::Mcap { .. } | RecordError::Damaged { .. }),
             ) => ExitStatus::Config,
             Self::Failed(ReplayError::Record(_)) => ExitStatus::Runtime,
             Self::Differs => ExitStatus::Fault,
@@ -51,7 +56,7 @@ impl HasExitStatus for ReplayOutcome {
 /// # Errors
 /// [`ReplayOutcome`].
 pub fn run(args: &ReplayArgs) -> Result<(), ReplayOutcome> {
-    let report = replay::replay(&args.file, args.scenario.as_deref())?;
+    let report = replay::replay(&args.file, args.scenario.as_deref(), args.allow_truncated)?;
     if args.json {
         println!("{}", serde_json::to_string(&report).unwrap_or_default());
     } else {
@@ -76,12 +81,19 @@ pub fn run(args: &ReplayArgs) -> Result<(), ReplayOutcome> {
                     .unwrap_or_default()
             ),
         }
-        if let Some(why) = &report.truncated {
-            println!("the file is cut off ({why}): replayed what it holds");
+        if let Some(s) = &report.truncated {
+            println!(
+                "{}: replayed the {} whole ticks before byte {}, where the file {}: {}",
+                report.file.display(),
+                report.ticks,
+                s.offset,
+                if s.cut { "is cut off" } else { "is damaged" },
+                s.what
+            );
         }
         if report.missing_rows > 0 {
             println!(
-                "{} rows missing (dropped while recording)",
+                "{} rows missing: gaps in the recorded time longer than a control period (ticks the loop skipped, or rows the recorder dropped)",
                 report.missing_rows
             );
         }

@@ -36,15 +36,19 @@ pub struct ReportArgs {
     /// Write neither CSV nor figures.
     #[arg(long)]
     pub no_files: bool,
+    /// With `--from`: report on the whole ticks before a cut-off or damaged part of the
+    /// file (and say how many and why it stopped) instead of refusing the file.
+    #[arg(long)]
+    pub allow_truncated: bool,
 }
 
 impl HasExitStatus for ReportError {
     fn exit_status(&self) -> ExitStatus {
         match self {
             Self::Config(_) => ExitStatus::Config,
-            Self::Record(RecordError::Format { .. } | RecordError::Mcap { .. }) => {
-                ExitStatus::Config
-            }
+            Self::Record(
+                RecordError::Format { .. } | RecordError::Mcap { .. } | RecordError::Damaged { .. },
+            ) => ExitStatus::Config,
             _ => ExitStatus::Runtime,
         }
     }
@@ -78,7 +82,7 @@ pub fn run(args: &ReportArgs) -> Result<(), ReportError> {
 
 /// Table 1's measures and the figures of one recorded run.
 fn from_recording(args: &ReportArgs, file: &Path) -> Result<(), ReportError> {
-    let (header, rows) = record::read(file)?;
+    let (header, rows, truncated) = read_recording(file, args.allow_truncated)?;
     let end = rows.last().map_or(0.0, |r| r.t);
     let limits = recorded_limits(file, &header)?;
     let summary = closed_loop::summarize(
@@ -95,9 +99,12 @@ fn from_recording(args: &ReportArgs, file: &Path) -> Result<(), ReportError> {
         fault: None,
     };
     if args.json {
+        let truncated = truncated
+            .as_ref()
+            .map(|d| serde_json::json!({ "offset": d.offset, "what": d.what, "cut": d.cut }));
         println!(
             "{}",
-            serde_json::json!({ "file": file, "summary": summary })
+            serde_json::json!({ "file": file, "summary": summary, "truncated": truncated })
         );
     } else {
         println!(
@@ -111,6 +118,15 @@ fn from_recording(args: &ReportArgs, file: &Path) -> Result<(), ReportError> {
             summary.std_orient_rad,
             summary.max_torque_nm,
         );
+        if let Some(d) = &truncated {
+            println!(
+                "used the {} whole ticks before byte {}, where the file {}: {}",
+                log.rows.len(),
+                d.offset,
+                if d.cut { "is cut off" } else { "is damaged" },
+                d.what
+            );
+        }
         match limits {
             Some(_) => println!(
                 "limits: {} ticks saturated, {} beyond a position limit, {} beyond a velocity limit",
@@ -156,6 +172,23 @@ fn from_recording(args: &ReportArgs, file: &Path) -> Result<(), ReportError> {
     Ok(())
 }
 
+/// A recording's header and rows, whole (a file cut off or damaged is an error naming the
+/// byte), or with `allow_truncated` the whole rows before the damage and where and why
+/// reading stopped.
+///
+/// # Errors
+/// [`RecordError`] naming the file.
+pub fn read_recording(
+    file: &Path,
+    allow_truncated: bool,
+) -> Result<(record::Header, Vec<record::Row>, Option<record::Damage>), RecordError> {
+    if allow_truncated {
+        record::read_prefix(file)
+    } else {
+        record::read(file).map(|(h, rows)| (h, rows, None))
+    }
+}
+
 /// The chain's URDF limits, from the recording alone: its attached URDF and the chain's
 /// links (the `robot_base` and `robot_tip` metadata); `None` without them (a CSV, a
 /// plant's recording), so that the position and velocity limit counts stay 0.
@@ -163,7 +196,7 @@ fn from_recording(args: &ReportArgs, file: &Path) -> Result<(), ReportError> {
 /// # Errors
 /// [`RecordError::Mcap`] naming the file if the attached URDF does not give the recorded
 /// chain.
-fn recorded_limits(
+pub fn recorded_limits(
     file: &Path,
     header: &record::Header,
 ) -> Result<Option<Vec<model::Limits>>, RecordError> {
