@@ -1,9 +1,13 @@
 //! MCAP recordings of the real daemon against the real `rac-plant` (needs the workspace's
 //! binaries: `cargo test --workspace`), read back by an independent reader (PyPI's `mcap`,
 //! `fixtures/read_mcap.py`, in `target/ext/venv`: without it these tests skip, except on
-//! CI), turned into Table 1 by `rac report --from`, and replayed bit for bit by
-//! `rac replay`, for each law, in lockstep and in real time; a recording cut off by
-//! SIGKILL stays readable up to its last whole chunk. The arm's per-link TF is checked
+//! CI), every message validated by PyPI's `jsonschema` against its schema and, for
+//! Foxglove's, against Foxglove's official schema (npm's `@foxglove/schemas`, exported by
+//! `tools/setup`), turned into Table 1 by `rac report --from`, and replayed bit for bit by
+//! `rac replay`, for each law, in lockstep and in real time; two lockstep recordings agree
+//! on every topic but the wall-clock ones; a recording cut off by SIGKILL stays readable up
+//! to its last whole chunk; a damaged or cut recording makes both verbs exit 2 naming the
+//! byte (`--allow-truncated`: the whole ticks before it). The arm's per-link TF is checked
 //! against pinocchio (`fixtures/check_tf.py`), the PlotJuggler layout
 //! (`docs/plotjuggler/paper.xml`) against the series of a real recording.
 
@@ -90,21 +94,42 @@ fn run(test: &str, scenario: &Path, lockstep: bool, seconds: &str) -> Run {
     }
 }
 
-/// `read_mcap.py` on `file` in `mode`; `None` (skipped) without the venv's `mcap`.
+/// `read_mcap.py` on `file` in `mode` (`complete` and `truncated` with Foxglove's
+/// official schemas, when `tools/setup` exported them); `None` (skipped) without the
+/// venv's `mcap` and `jsonschema`.
 fn python_read(file: &Path, mode: &str, test: &str) -> Option<Value> {
     let python = test_support::ext::python("mcap", test)?;
-    let out = Command::new(python)
-        .arg(repo("tools/tests/fixtures/read_mcap.py"))
+    test_support::ext::python("jsonschema", test)?;
+    let mut cmd = Command::new(python);
+    cmd.arg(repo("tools/tests/fixtures/read_mcap.py"))
         .arg(file)
-        .arg(mode)
-        .output()
-        .unwrap();
+        .arg(mode);
+    if matches!(mode, "complete" | "truncated") {
+        cmd.args(foxglove_schemas(test));
+    }
+    let out = cmd.output().unwrap();
     assert!(
         out.status.success(),
         "read_mcap.py: {}",
         String::from_utf8_lossy(&out.stderr)
     );
     Some(serde_json::from_slice(&out.stdout).unwrap())
+}
+
+/// Foxglove's official JSON schemas as `tools/setup` exports them from npm's
+/// `@foxglove/schemas`; without them a note (a failure on CI) and `None`.
+fn foxglove_schemas(test: &str) -> Option<PathBuf> {
+    let file = repo("target/ext/npm/foxglove-schemas.json");
+    if file.is_file() {
+        return Some(file);
+    }
+    assert!(
+        !test_support::on_ci(),
+        "{test}: {} missing on CI: run tools/setup",
+        file.display()
+    );
+    eprintln!("{test}: Foxglove's official schemas missing (run tools/setup): their check skipped");
+    None
 }
 
 fn rac(args: &[&str], dir: &Path) -> (bool, Value) {
@@ -128,7 +153,8 @@ fn rac(args: &[&str], dir: &Path) -> (bool, Value) {
 }
 
 /// The independent reader's view of a complete recording of `ticks` ticks: every schema
-/// valid, every message valid against it, every per-row topic with every row in order,
+/// a valid JSON Schema, every message valid against it (PyPI's `jsonschema`) and, on the
+/// Foxglove topics, against Foxglove's official schema, every per-row topic with every row in order,
 /// the attachments and the metadata; the torques equal to what the plant applied (its
 /// own CSV, the same state sequence), Table 1's figures recomputed from the messages
 /// equal to the run's own summary.
@@ -138,6 +164,22 @@ fn check_with_python(r: &Run, test: &str) {
     };
     let ticks = r.summary["tracking"]["ticks"].as_u64().unwrap();
     assert_eq!(py["error_count"], 0, "{}", py["errors"]);
+    // Foxglove's own schemas, where the recording uses Foxglove's names: every message.
+    if foxglove_schemas(test).is_some() {
+        let official = &py["official"];
+        assert_eq!(py["official_missing"], serde_json::json!([]), "{py}");
+        assert_eq!(
+            official["foxglove.FrameTransforms"].as_u64(),
+            Some(ticks + 1),
+            "/tf and /tf_static"
+        );
+        assert_eq!(
+            official["foxglove.PoseInFrame"].as_u64(),
+            Some(2 * ticks),
+            "/tip/*"
+        );
+        assert_eq!(official["foxglove.Log"], py["counts"]["/events"], "/events");
+    }
     let schemas: Vec<String> = py["schemas"]
         .as_array()
         .unwrap()
@@ -631,4 +673,251 @@ fn the_demo_leaves_a_recording_that_reads_reports_and_replays_as_the_run() {
     assert!(ok, "{replay}");
     assert_eq!(replay["first_difference"], Value::Null, "{replay}");
     assert_eq!(replay["ticks"].as_u64(), Some(ticks));
+}
+
+/// The top-level records of a finished MCAP file as the format frames them (an opcode, a
+/// u64 length, the content): offset, opcode, whole length. The test's own walk, to place
+/// the damages it makes.
+fn records(bytes: &[u8]) -> Vec<(usize, u8, usize)> {
+    let mut out = Vec::new();
+    let mut at = 8;
+    while at + 9 <= bytes.len() - 8 {
+        let len = u64::from_le_bytes(bytes[at + 1..at + 9].try_into().unwrap()) as usize;
+        out.push((at, bytes[at], 9 + len));
+        at += 9 + len;
+    }
+    out
+}
+
+/// `rac report --from FILE --no-files` and `rac replay FILE`, each with `extra`: exit
+/// status, stdout, stderr.
+fn both_verbs(file: &Path, dir: &Path, extra: &[&str]) -> [(Option<i32>, String, String); 2] {
+    let run = |args: Vec<&str>| {
+        let out = Command::new(bin("rac"))
+            .args(&args)
+            .args(extra)
+            .current_dir(dir)
+            .output()
+            .unwrap();
+        let text = |b: &[u8]| String::from_utf8_lossy(b).into_owned();
+        (out.status.code(), text(&out.stdout), text(&out.stderr))
+    };
+    let file = file.to_str().unwrap();
+    [
+        run(vec!["report", "--from", file, "--no-files"]),
+        run(vec!["replay", file]),
+    ]
+}
+
+/// Issue 22's damaged recordings, made from a real lockstep recording: a digit flipped
+/// inside a chunk (was: a changed RMSE, exit 0), the file cut in half (was: exit 0 and a
+/// half-built last row reporting final errors of 0), a chunk whose length says 4 GiB (was:
+/// taken as the end of the file, exit 0), a record length of u64::MAX (was: a panic in
+/// `mcap`, exit 101), a string length of u32::MAX (was: 4 GiB allocated). Each makes `rac
+/// report --from` and `rac replay` exit 2 naming the file and the byte (placed by the
+/// test's own walk of the file); PyPI's reader, with its CRC checks on, refuses the
+/// flipped digit too. With `--allow-truncated`, the cut file gives the whole ticks before
+/// the cut, as many as the independent reader finds whole (its `/timing` messages: the
+/// last of each tick's), and says where and why it stopped; the replay of them is exact.
+#[test]
+fn a_damaged_or_cut_recording_makes_both_verbs_exit_2_naming_the_byte() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let test = "mcap_damaged";
+    let r = run(test, &paper(), true, "2");
+    let bytes = std::fs::read(&r.mcap).unwrap();
+    let recs = records(&bytes);
+    // The chunks of rows (the first chunk holds the schemas and channels only).
+    let chunks: Vec<(usize, u8, usize)> = recs
+        .iter()
+        .copied()
+        .filter(|r| r.1 == 0x06)
+        .skip(1)
+        .collect();
+    assert!(chunks.len() >= 2, "{recs:?}");
+    let metadata = recs.iter().find(|r| r.1 == 0x0c).unwrap().0;
+    let half = bytes.len() / 2;
+    let cut_record = recs
+        .iter()
+        .find(|r| r.0 <= half && half < r.0 + r.2)
+        .unwrap()
+        .0;
+    let (chunk, _, chunk_len) = chunks[1];
+    let set = |at: usize, v: &[u8]| {
+        let mut b = bytes.clone();
+        b[at..at + v.len()].copy_from_slice(v);
+        b
+    };
+    let digit = (chunk + chunk_len / 2..)
+        .find(|&i| bytes[i].is_ascii_digit())
+        .unwrap();
+    let flipped = set(
+        digit,
+        &[if bytes[digit] == b'9' {
+            b'8'
+        } else {
+            bytes[digit] + 1
+        }],
+    );
+    let cases: [(&str, Vec<u8>, usize, &str); 5] = [
+        ("digit.mcap", flipped, chunk + 9 + 24, "CRC"),
+        ("half.mcap", bytes[..half].to_vec(), cut_record, "cut off"),
+        (
+            "chunk4gib.mcap",
+            set(chunk + 1, &(1u64 << 32).to_le_bytes()),
+            chunk,
+            "4294967296 bytes",
+        ),
+        (
+            "recordmax.mcap",
+            set(metadata + 1, &u64::MAX.to_le_bytes()),
+            metadata,
+            "18446744073709551615 bytes",
+        ),
+        (
+            "stringmax.mcap",
+            set(metadata + 9, &u32::MAX.to_le_bytes()),
+            metadata + 9,
+            "4294967295 bytes",
+        ),
+    ];
+    for (name, damaged, at, says) in &cases {
+        let file = r.dir.join(name);
+        std::fs::write(&file, damaged).unwrap();
+        for (code, out, err) in both_verbs(&file, &r.dir, &[]) {
+            let byte = format!("byte {at}");
+            assert_eq!(code, Some(2), "{name}: {out}{err}");
+            assert!(
+                err.contains(name) && err.contains(&byte) && err.contains(says),
+                "{name}: {err}"
+            );
+            assert!(!err.contains("panicked"), "{err}");
+        }
+    }
+    if let Some(py) = python_read(&r.dir.join("digit.mcap"), "strict", test) {
+        assert_eq!(py["ok"], false, "{py}");
+        assert!(
+            py["error"].as_str().unwrap().to_lowercase().contains("crc"),
+            "{py}"
+        );
+    }
+
+    // The cut file, told to use what it holds.
+    let cut = r.dir.join("half.mcap");
+    let [(report_code, report, err), (replay_code, replay, err2)] =
+        both_verbs(&cut, &r.dir, &["--allow-truncated"]);
+    assert_eq!(
+        (report_code, replay_code),
+        (Some(0), Some(0)),
+        "{report}{err}{replay}{err2}"
+    );
+    let used: usize = report
+        .lines()
+        .find_map(|l| {
+            l.strip_prefix("used the ")?
+                .split_once(" whole ticks")?
+                .0
+                .parse()
+                .ok()
+        })
+        .unwrap_or_else(|| panic!("no tick count:\n{report}"));
+    assert!(
+        report.contains(&format!(
+            "before byte {cut_record}, where the file is cut off"
+        )),
+        "{report}"
+    );
+    assert!(
+        replay.contains(&format!(
+            "replayed the {used} whole ticks before byte {cut_record}"
+        )),
+        "{replay}"
+    );
+    assert!(
+        replay.contains(&format!(
+            "{used} ticks of the coupled law replayed, every torque equal"
+        )),
+        "{replay}"
+    );
+    assert!(used > 0 && used < 401, "{used}");
+    if let Some(py) = python_read(&cut, "strict", test) {
+        assert_eq!(py["counts"]["/timing"].as_u64(), Some(used as u64), "{py}");
+    }
+    let (ok, json) = rac(
+        &[
+            "report",
+            "--from",
+            cut.to_str().unwrap(),
+            "--no-files",
+            "--json",
+            "--allow-truncated",
+        ],
+        &r.dir,
+    );
+    assert!(ok, "{json}");
+    assert_eq!(json["summary"]["ticks"].as_u64(), Some(used as u64));
+    assert_eq!(
+        json["truncated"]["offset"].as_u64(),
+        Some(cut_record as u64)
+    );
+    assert_eq!(json["truncated"]["cut"], true);
+    eprintln!("{test}: cut in half: {used} of 401 ticks whole; {report}");
+}
+
+/// Determinism, said exactly: two lockstep recordings of one scenario hold the same
+/// messages, byte for byte with the same log times and sequences, on every topic but
+/// `/timing` and `/telemetry`, whose figures are wall-clock times (how long a tick took,
+/// latency percentiles); `/timing` still has one message per tick at the same times.
+/// The same metadata and attachments (PyPI's reader); the same rows from this crate's
+/// reader, but for their loop timings.
+#[test]
+fn two_lockstep_recordings_agree_on_every_topic_but_the_wall_clock_ones() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let test = "mcap_determinism";
+    let (a, b) = (
+        run(&format!("{test}_a"), &paper(), true, "1"),
+        run(&format!("{test}_b"), &paper(), true, "1"),
+    );
+    let (ra, rb) = (
+        record::mcap::read(&a.mcap).unwrap(),
+        record::mcap::read(&b.mcap).unwrap(),
+    );
+    assert_eq!(ra.rows.len(), 201);
+    assert_eq!(ra.header, rb.header);
+    assert_eq!(ra.events, rb.events);
+    for (k, (x, y)) in ra.rows.iter().zip(&rb.rows).enumerate() {
+        let untimed = |r: &record::Row| record::Row {
+            times_ns: [0; 4],
+            ..*r
+        };
+        assert_eq!(untimed(x), untimed(y), "row {k}");
+    }
+    let (Some(da), Some(db)) = (
+        python_read(&a.mcap, "digest", test),
+        python_read(&b.mcap, "digest", test),
+    ) else {
+        return;
+    };
+    assert_eq!(da["metadata"], db["metadata"]);
+    assert_eq!(da["attachments"], db["attachments"]);
+    let topics = da["topics"].as_object().unwrap();
+    assert_eq!(topics.len(), 12, "{da}");
+    let mut differ = Vec::new();
+    for (topic, x) in topics {
+        let y = &db["topics"][topic];
+        match topic.as_str() {
+            "/telemetry" => {}
+            "/timing" => {
+                assert_eq!(
+                    (&x["count"], &x["times"]),
+                    (&y["count"], &y["times"]),
+                    "{topic}"
+                );
+            }
+            _ => assert_eq!(x, y, "{topic}: the same messages in both runs"),
+        }
+        if x["data"] != y["data"] {
+            differ.push(topic.clone());
+        }
+    }
+    eprintln!("{test}: the runs' messages differ on {differ:?} only");
 }
