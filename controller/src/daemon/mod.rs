@@ -350,7 +350,14 @@ fn control_thread<const N: usize>(
     let lockstep_done = reason == Stop::Duration && cfg.timing == Timing::Lockstep;
     let mode: Mode = reason.final_mode();
     let uptime_s = control.uptime();
-    if !lockstep_done {
+    if lockstep_done {
+        // No final command, but the last telemetry and histogram snapshot still go out:
+        // telemetry is published by the wall clock, so without this the ticks since the
+        // last publish (most of a fast lockstep run's) never reach the monitors.
+        if let Err(e) = control.publish_telemetry(rt::monotonic_ns(), None) {
+            warn!("could not publish the final telemetry: {e}");
+        }
+    } else {
         if let Err(e) = control.send_final(mode) {
             warn!("could not send the final {mode:?} command: {e}");
         }
