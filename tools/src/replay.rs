@@ -8,7 +8,7 @@
 use controller::step::Controller;
 use model::ArmState;
 use nalgebra::SVector;
-use record::mcap::{self, Recorded};
+use record::mcap::{self, Counters, Recorded};
 use record::{Columns, RecordError, Row};
 use scenario::{ConfigError, Scenario};
 use std::path::{Path, PathBuf};
@@ -43,8 +43,9 @@ pub struct ReplayReport {
     pub ticks: usize,
     /// `None`: every torque equal bit for bit.
     pub first_difference: Option<Difference>,
-    /// Why the file ends early, if it was cut off (the replay covers what it holds).
-    pub truncated: Option<String>,
+    /// Where and why reading stopped, if the file is cut off or damaged and the replay was
+    /// told to use the whole ticks before that (`--allow-truncated`).
+    pub truncated: Option<Stopped>,
     /// Gaps in the recorded time, as the number of rows missing: the sum of the three
     /// below.
     pub missing_rows: u64,
@@ -62,19 +63,6 @@ pub struct ReplayReport {
     pub telemetry: Option<Counters>,
 }
 
-/// The controller's counters as a recorded telemetry sample (`/telemetry`) holds them.
-#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
-pub struct Counters {
-    /// The sample's time on the run's clock [s].
-    pub t: f64,
-    /// Ticks stepped.
-    pub ticks: u64,
-    /// Overruns (controller-clocked: periods skipped).
-    pub overruns: u64,
-    /// Faults raised (a faulted tick records no row).
-    pub faults: u64,
-}
-
 /// Where the missing rows of a recording went.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Gaps {
@@ -86,6 +74,27 @@ pub struct Gaps {
     pub dropped: u64,
     /// Of those, neither as far as the telemetry tells.
     pub unexplained: u64,
+}
+
+/// Where and why a recording stops being readable.
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize)]
+pub struct Stopped {
+    /// The byte offset of what is wrong.
+    pub offset: u64,
+    /// What is wrong.
+    pub what: String,
+    /// True if the file is cut off (ends early), false if it holds damaged bytes.
+    pub cut: bool,
+}
+
+impl From<record::Damage> for Stopped {
+    fn from(d: record::Damage) -> Self {
+        Self {
+            offset: d.offset,
+            what: d.what,
+            cut: d.cut,
+        }
+    }
 }
 
 /// A recording that cannot be replayed.
@@ -110,15 +119,26 @@ pub enum ReplayError {
 /// Replays `file` (MCAP, a controller's) against `scenario`, by default the one the
 /// recording names in its metadata, which must then still be the scenario and URDF it
 /// attached (a scenario given explicitly is taken as it is: to compare with other gains).
+/// A file cut off or damaged is refused, unless `allow_truncated`: then the whole ticks
+/// before the damage are replayed and [`ReplayReport::truncated`] says where and why
+/// reading stopped.
 ///
 /// # Errors
 /// [`ReplayError`].
-pub fn replay(file: &Path, scenario: Option<&Path>) -> Result<ReplayReport, ReplayError> {
+pub fn replay(
+    file: &Path,
+    scenario: Option<&Path>,
+    allow_truncated: bool,
+) -> Result<ReplayReport, ReplayError> {
     let refuse = |reason: String| ReplayError::Refused {
         file: file.to_owned(),
         reason,
     };
-    let recorded = mcap::read(file)?;
+    let recorded = if allow_truncated {
+        mcap::read_prefix(file)?
+    } else {
+        mcap::read(file)?
+    };
     if recorded.header.columns != Columns::Tracking {
         return Err(refuse(
             "a plant's recording (applied torques): replay needs a controller's".into(),
@@ -155,7 +175,7 @@ pub fn replay(file: &Path, scenario: Option<&Path>) -> Result<ReplayReport, Repl
         .get("control_rate_hz")
         .and_then(|r| r.parse().ok())
         .unwrap_or(0.0);
-    let telemetry = last_telemetry(file);
+    let telemetry = recorded.last_telemetry;
     let gaps = gaps(
         &recorded.rows,
         rate,
@@ -170,7 +190,7 @@ pub fn replay(file: &Path, scenario: Option<&Path>) -> Result<ReplayReport, Repl
             .as_ref()
             .map_or(recorded.rows.len(), |d| d.tick),
         first_difference,
-        truncated: recorded.truncated.clone(),
+        truncated: recorded.truncated.clone().map(Stopped::from),
         missing_rows: gaps.missing,
         skipped_periods: gaps.skipped,
         dropped_rows: gaps.dropped,
@@ -194,36 +214,6 @@ fn check_attachment(recorded: &Recorded, name: &str, file: &Path) -> Result<(), 
     }
 }
 
-/// The last `/telemetry` sample of an MCAP recording (the controller publishes one as it
-/// stops), read up to where the file is cut off; `None` without one.
-fn last_telemetry(file: &Path) -> Option<Counters> {
-    let bytes = std::fs::read(file).ok()?;
-    let mut channel = None;
-    let mut last = None;
-    for record in ::mcap::read::ChunkFlattener::new(&bytes).ok()? {
-        match record {
-            Ok(::mcap::records::Record::Channel(c)) if c.topic == mcap::TELEMETRY => {
-                channel = Some(c.id);
-            }
-            Ok(::mcap::records::Record::Message { header, data })
-                if Some(header.channel_id) == channel =>
-            {
-                let v: serde_json::Value = serde_json::from_slice(&data).ok()?;
-                let n = |k: &str| v.get(k).and_then(serde_json::Value::as_u64);
-                last = Some(Counters {
-                    t: header.log_time as f64 * 1e-9,
-                    ticks: n("ticks")?,
-                    overruns: n("overruns")?,
-                    faults: n("fault_count")?,
-                });
-            }
-            Ok(_) => {}
-            Err(_) => break,
-        }
-    }
-    last
-}
-
 /// Where the rows missing between recorded times (at `rate_hz`) went, from the
 /// controller's own counters in its last telemetry sample: the periods it skipped
 /// (overruns, in `controller_clocked` timing only), then the rows the recorder dropped
@@ -237,7 +227,7 @@ pub fn gaps(rows: &[Row], rate_hz: f64, controller_clocked: bool, last: Option<C
     let missing: u64 = rows
         .windows(2)
         .map(|w| (((w[1].t - w[0].t) * rate_hz).round() as u64).saturating_sub(1))
-        .sum();
+        .fold(0, u64::saturating_add);
     let Some(c) = last else {
         return Gaps {
             missing,

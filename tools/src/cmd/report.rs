@@ -38,15 +38,19 @@ pub struct ReportArgs {
     /// Write neither CSV nor figures.
     #[arg(long)]
     pub no_files: bool,
+    /// With `--from`: report on the whole ticks before a cut-off or damaged part of the
+    /// file (and say how many and why it stopped) instead of refusing the file.
+    #[arg(long)]
+    pub allow_truncated: bool,
 }
 
 impl HasExitStatus for ReportError {
     fn exit_status(&self) -> ExitStatus {
         match self {
             Self::Config(_) => ExitStatus::Config,
-            Self::Record(RecordError::Format { .. } | RecordError::Mcap { .. }) => {
-                ExitStatus::Config
-            }
+            Self::Record(
+                RecordError::Format { .. } | RecordError::Mcap { .. } | RecordError::Damaged { .. },
+            ) => ExitStatus::Config,
             _ => ExitStatus::Runtime,
         }
     }
@@ -106,9 +110,14 @@ struct Recorded {
     end: f64,
 }
 
-/// Reads `file` and measures it over t ∈ (`window_from`, end].
-fn read_recording(file: &Path, window_from: f64) -> Result<Recorded, ReportError> {
-    let (header, rows) = record::read(file)?;
+/// Reads `file` (with `allow_truncated`, the whole rows before a damage, and where and
+/// why reading stopped) and measures it over t ∈ (`window_from`, end].
+fn measure(
+    file: &Path,
+    window_from: f64,
+    allow_truncated: bool,
+) -> Result<(Recorded, Option<record::Damage>), ReportError> {
+    let (header, rows, truncated) = read_recording(file, allow_truncated)?;
     let end = rows.last().map_or(0.0, |r| r.t);
     let joints = recorded_joints(file, &header)?;
     let limits: Option<Vec<model::Limits>> = joints
@@ -127,14 +136,32 @@ fn read_recording(file: &Path, window_from: f64) -> Result<Recorded, ReportError
         rows,
         fault: None,
     };
-    Ok(Recorded {
+    let recorded = Recorded {
         label: recorded_label(&header),
         header,
         joints,
         log,
         summary,
         end,
-    })
+    };
+    Ok((recorded, truncated))
+}
+
+/// A recording's header and rows, whole (a file cut off or damaged is an error naming the
+/// byte), or with `allow_truncated` the whole rows before the damage and where and why
+/// reading stopped.
+///
+/// # Errors
+/// [`RecordError`] naming the file.
+pub fn read_recording(
+    file: &Path,
+    allow_truncated: bool,
+) -> Result<(record::Header, Vec<record::Row>, Option<record::Damage>), RecordError> {
+    if allow_truncated {
+        record::read_prefix(file)
+    } else {
+        record::read(file).map(|(h, rows)| (h, rows, None))
+    }
 }
 
 /// Writes the paper's Figs 2-5 of the recording `file` into `out`, the time axes broken
@@ -147,7 +174,12 @@ pub fn recording_figures(
     window_from: f64,
     out: &Path,
 ) -> Result<Vec<PathBuf>, ReportError> {
-    figures_of(&read_recording(file, window_from)?, file, window_from, out)
+    figures_of(
+        &measure(file, window_from, false)?.0,
+        file,
+        window_from,
+        out,
+    )
 }
 
 fn figures_of(
@@ -176,12 +208,15 @@ fn figures_of(
 
 /// Table 1's measures and the figures of one recorded run.
 fn from_recording(args: &ReportArgs, file: &Path) -> Result<(), ReportError> {
-    let r = read_recording(file, args.window_from)?;
+    let (r, truncated) = measure(file, args.window_from, args.allow_truncated)?;
     let (summary, end, label) = (&r.summary, r.end, &r.label);
     if args.json {
+        let truncated = truncated
+            .as_ref()
+            .map(|d| serde_json::json!({ "offset": d.offset, "what": d.what, "cut": d.cut }));
         println!(
             "{}",
-            serde_json::json!({ "file": file, "run": label, "summary": summary })
+            serde_json::json!({ "file": file, "run": label, "summary": summary, "truncated": truncated })
         );
     } else {
         println!(
@@ -195,6 +230,15 @@ fn from_recording(args: &ReportArgs, file: &Path) -> Result<(), ReportError> {
             summary.std_orient_rad,
             summary.max_torque_nm,
         );
+        if let Some(d) = &truncated {
+            println!(
+                "used the {} whole ticks before byte {}, where the file {}: {}",
+                r.log.rows.len(),
+                d.offset,
+                if d.cut { "is cut off" } else { "is damaged" },
+                d.what
+            );
+        }
         match &r.joints {
             Some(joints) => {
                 println!(
@@ -292,6 +336,17 @@ fn recorded_null_space(header: &record::Header) -> Option<bool> {
             .and_then(|c| c.get("null_space"))
             .is_some(),
     )
+}
+
+/// The chain's URDF limits, from the recording alone ([`recorded_joints`]).
+///
+/// # Errors
+/// As [`recorded_joints`].
+pub fn recorded_limits(
+    file: &Path,
+    header: &record::Header,
+) -> Result<Option<Vec<model::Limits>>, RecordError> {
+    Ok(recorded_joints(file, header)?.map(|j| j.iter().map(|j| j.limits).collect()))
 }
 
 /// The chain's joints (kinds and URDF limits), from the recording alone: its attached
