@@ -389,7 +389,7 @@ mod tests {
             }
         }
         writer.finish().unwrap();
-        let report = replay(&file, Some(SCENARIO.as_ref())).unwrap();
+        let report = replay(&file, Some(SCENARIO.as_ref()), false).unwrap();
         std::fs::remove_dir_all(&dir).unwrap();
         assert_eq!(report.first_difference, None, "{report:?}");
         assert_eq!(report.ticks, log.rows.len() - 3);

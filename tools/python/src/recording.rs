@@ -124,7 +124,7 @@ pub fn read_recording<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py
         )?;
         d.set_item("events", r.events)?;
         d.set_item("telemetry", r.telemetry)?;
-        d.set_item("truncated", r.truncated)?;
+        d.set_item("truncated", r.truncated.map(|d| d.to_string()))?;
         r.header
     } else {
         let (header, rows) = py.detach(|| record::read_csv(&path)).map_err(errors::run)?;
