@@ -10,6 +10,7 @@
 //!   rigid-body inertia;
 //! - [`chain`], [`kinematics`], [`dynamics`], [`terms`]: the chain and what is evaluated on
 //!   it, [`ArmState`] the joint state it is evaluated at;
+//! - [`number`]: numbers as refusals show them;
 //! - with `std`: [`urdf`] (the chain between two links of a URDF file) and [`file`] (the
 //!   bounded read of a text file).
 //!
@@ -24,6 +25,7 @@ pub mod dynamics;
 pub mod file;
 pub mod inertia;
 pub mod kinematics;
+pub mod number;
 pub mod screw;
 mod state;
 pub mod terms;

@@ -11,6 +11,7 @@
 
 use crate::chain::{Chain, Joint, JointKind, Limits, ModelError};
 use crate::inertia::RigidBody;
+use crate::number::{Number, Numbers3};
 use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
 use std::collections::{HashMap, HashSet};
 use std::path::{Path, PathBuf};
@@ -20,15 +21,31 @@ use std::path::{Path, PathBuf};
 pub mod bounds {
     /// |x|, |y|, |z| of any `<origin xyz>` (joint or inertial) [m].
     pub const LENGTH_M: f64 = 100.0;
+    /// |roll|, |pitch|, |yaw| of any `<origin rpy>` [rad]. Every rotation has angles within
+    /// ±π, and files write them within a turn (xacro's `${2*pi}`, UR's ±6.28318530718);
+    /// ten radians leaves all of those. Beyond it the value is no angle anyone measured but
+    /// a typo or garbage (1e300 rad is a finite number whose sine is rounding noise).
+    pub const ANGLE_RAD: f64 = 10.0;
+    /// The length `<axis xyz>` must have at least. The axis is normalised, so its length
+    /// does not matter, except that a vector this short is zero written with rounding
+    /// noise (CAD exports write 1e-9 for 0), whose direction is the noise's; honest
+    /// spellings of a unit vector (`0.7071 0 0.7071`) are far above it.
+    pub const AXIS_LENGTH: f64 = 1e-3;
     /// A link's mass [kg].
     pub const MASS_KG: f64 = 1e4;
     /// Each entry of a link's inertia tensor [kg·m²].
     pub const INERTIA_KG_M2: f64 = 1e4;
-    /// |lower|, |upper| of a revolute or prismatic joint's `<limit>` [rad or m].
+    /// |lower|, |upper| of a revolute or prismatic joint's `<limit>` [rad or m]. Both must
+    /// be finite with lower < upper: a revolute joint without limits is a `continuous`
+    /// one, and one that cannot move (lower = upper) is a `fixed` one.
     pub const POSITION: f64 = 1e3;
-    /// A joint's `<limit velocity>` [rad/s or m/s].
+    /// A joint's `<limit velocity>` [rad/s or m/s]: > 0 for revolute and prismatic joints
+    /// (URDF requires it; a joint rated at 0 cannot move); a continuous joint's may be
+    /// absent (0, or infinite in URDF 1.2), meaning none given.
     pub const VELOCITY: f64 = 1e4;
-    /// A joint's `<limit effort>` [N·m or N].
+    /// A joint's `<limit effort>` [N·m or N]: > 0 for revolute and prismatic joints (URDF
+    /// requires it; a motor rated at 0 moves nothing, and an infinite one is no motor); a
+    /// continuous joint's may be absent (0, or infinite in URDF 1.2), meaning none given.
     pub const EFFORT: f64 = 1e6;
     /// A joint's `<dynamics damping>` [N·m·s/rad or N·s/m] and `friction` [N·m or N].
     pub const DYNAMICS: f64 = 1e6;
@@ -55,7 +72,7 @@ pub enum UrdfError {
         source: urdf_rs::UrdfError,
     },
     /// A link named on the command line or in a joint does not exist.
-    #[error("{file}: no link named '{link}'{context}")]
+    #[error("{file}: no link named '{link}'{context}; {known}")]
     MissingLink {
         /// The URDF file.
         file: PathBuf,
@@ -63,6 +80,8 @@ pub enum UrdfError {
         link: String,
         /// Where the name came from.
         context: String,
+        /// The links the file has: all of them if few, else the names nearest `link`.
+        known: String,
     },
     /// Two links, or two joints, have the same name.
     #[error("{file}: two {element}s are named '{name}'; names must be unique")]
@@ -97,7 +116,9 @@ pub enum UrdfError {
         second: String,
     },
     /// The base link is not on the path from the root to the tip.
-    #[error("{file}: link '{base}' is not an ancestor of link '{tip}'")]
+    #[error(
+        "{file}: link '{base}' is not an ancestor of link '{tip}'; the links from the root to it are {ancestors} (the base must be one of them)"
+    )]
     NotAncestor {
         /// The URDF file.
         file: PathBuf,
@@ -105,6 +126,8 @@ pub enum UrdfError {
         base: String,
         /// The requested tip link.
         tip: String,
+        /// The links from the root down to the tip, `a → b → …`.
+        ancestors: String,
     },
     /// A joint on the chain is of a type a serial chain cannot have.
     #[error(
@@ -153,6 +176,30 @@ pub enum UrdfError {
         joint: String,
         /// What is wrong.
         reason: String,
+    },
+    /// The chain has no joint that moves: base and tip are one body.
+    #[error(
+        "{file}: the chain {base} → {tip} has no revolute, continuous or prismatic joint: pick a base nearer the root or a tip further out"
+    )]
+    NoJoints {
+        /// The URDF file.
+        file: PathBuf,
+        /// Base link.
+        base: String,
+        /// Tip link.
+        tip: String,
+    },
+    /// A joint of the chain moves no mass: its column of the mass matrix is zero.
+    #[error(
+        "{file}: joint '{joint}' moves no mass: the links it carries ({links}) are all massless, so the chain's mass matrix H is singular at every pose (H_ii = 0) and neither the controller's dynamics nor a simulator can use it; give those links their <inertial> masses"
+    )]
+    Massless {
+        /// The URDF file.
+        file: PathBuf,
+        /// The joint.
+        joint: String,
+        /// The links it moves.
+        links: String,
     },
     /// The chain model refused the values.
     #[error("{file}: {source}")]
@@ -222,6 +269,38 @@ impl ChainDescription {
         self.joints.len()
     }
 
+    /// Refuses a chain no arm is: one without a moving joint, or with a joint whose moved
+    /// links (its body and every body beyond it) are all massless. That joint's column of
+    /// the mass matrix H is zero at every pose, so H is singular: the simulator's
+    /// articulated-body inertia divides by zero and the controller's τ = H q̈ + … ignores
+    /// the joint. (A chain that only the kinematics read, a recording's TF, needs no
+    /// masses: this is separate from loading.)
+    ///
+    /// # Errors
+    /// [`UrdfError::NoJoints`], or [`UrdfError::Massless`] naming the joint nearest the
+    /// tip that moves no mass.
+    pub fn check_dynamics(&self) -> Result<(), UrdfError> {
+        if self.dof() == 0 {
+            return Err(UrdfError::NoJoints {
+                file: self.file.clone(),
+                base: self.base.clone(),
+                tip: self.tip.clone(),
+            });
+        }
+        let mut moved = 0.0;
+        for i in (0..self.dof()).rev() {
+            moved += self.bodies[i].mass;
+            if moved <= 0.0 {
+                return Err(UrdfError::Massless {
+                    file: self.file.clone(),
+                    joint: self.joint_names[i].clone(),
+                    links: self.body_links[i..].concat().join(", "),
+                });
+            }
+        }
+        Ok(())
+    }
+
     /// The fixed-size chain model; refuses a chain whose joint count is not `N`.
     pub fn chain<const N: usize>(&self) -> Result<Chain<N>, UrdfError> {
         let count_error = || UrdfError::JointCount {
@@ -275,6 +354,7 @@ impl<'a> Builder<'a> {
                         file: file.to_owned(),
                         link: link.clone(),
                         context: format!(" (the {role} of joint '{}')", j.name),
+                        known: known_links(links.keys().copied(), link),
                     });
                 }
             }
@@ -326,12 +406,13 @@ impl<'a> Builder<'a> {
     }
 
     fn chain(&self, base: &str, tip: &str) -> Result<ChainDescription, UrdfError> {
-        for link in [base, tip] {
+        for (link, role) in [(base, "base"), (tip, "tip")] {
             if !self.links.contains_key(link) {
                 return Err(UrdfError::MissingLink {
                     file: self.file.to_owned(),
                     link: link.to_owned(),
-                    context: String::new(),
+                    context: format!(" (the chain's {role})"),
+                    known: known_links(self.links.keys().copied(), link),
                 });
             }
         }
@@ -411,10 +492,16 @@ impl<'a> Builder<'a> {
                     link = &j.parent.link;
                 }
                 None => {
+                    // `link` is the root: the tip's ancestors, root first.
+                    let mut ancestors: Vec<&str> =
+                        path.iter().map(|j| j.child.link.as_str()).collect();
+                    ancestors.push(link);
+                    ancestors.reverse();
                     return Err(UrdfError::NotAncestor {
                         file: self.file.to_owned(),
                         base: base.to_owned(),
                         tip: tip.to_owned(),
+                        ancestors: ancestors.join(" → "),
                     });
                 }
             }
@@ -434,61 +521,89 @@ impl<'a> Builder<'a> {
     /// Pose of the joint's frame in its parent link's frame (URDF `origin`).
     fn origin(&self, j: &urdf_rs::Joint) -> Result<Isometry3<f64>, UrdfError> {
         let (xyz, rpy) = (j.origin.xyz.0, j.origin.rpy.0);
-        if !origin_ok(xyz, rpy) {
-            return Err(self.bad_joint(
-                j,
-                format!(
-                    "<origin> must be finite with |xyz| ≤ {} m, got xyz {xyz:?} rpy {rpy:?}",
-                    bounds::LENGTH_M
-                ),
-            ));
+        if let Some(reason) = origin_problem(xyz, rpy) {
+            return Err(self.bad_joint(j, reason));
         }
         Ok(pose(xyz, rpy))
     }
 
     fn joint(&self, j: &urdf_rs::Joint, origin: Isometry3<f64>) -> Result<Joint, UrdfError> {
         let axis = Vector3::from(j.axis.xyz.0);
-        if !(axis.iter().all(|x| x.is_finite()) && axis.norm() > 1e-12) {
+        if !(axis.iter().all(|x| x.is_finite()) && axis.norm() >= bounds::AXIS_LENGTH) {
             return Err(self.bad_joint(
                 j,
                 format!(
-                    "<axis xyz> must be a non-zero vector, got {:?}",
-                    j.axis.xyz.0
+                    "<axis xyz> must be a finite vector of length ≥ {} (it is normalised; a shorter one is zero up to rounding), got {}",
+                    bounds::AXIS_LENGTH,
+                    Numbers3(j.axis.xyz.0)
                 ),
             ));
         }
         let l = &j.limit;
-        let (kind, lower, upper) = match j.joint_type {
+        let (kind, lower, upper, rated) = match j.joint_type {
             urdf_rs::JointType::Continuous => {
-                (JointKind::Revolute, f64::NEG_INFINITY, f64::INFINITY)
+                (JointKind::Revolute, f64::NEG_INFINITY, f64::INFINITY, false)
             }
-            urdf_rs::JointType::Revolute => (JointKind::Revolute, l.lower, l.upper),
-            _ => (JointKind::Prismatic, l.lower, l.upper),
+            urdf_rs::JointType::Revolute => (JointKind::Revolute, l.lower, l.upper, true),
+            _ => (JointKind::Prismatic, l.lower, l.upper, true),
         };
-        let bounded = |x: f64| x.is_infinite() || x.abs() <= bounds::POSITION;
-        if lower.is_nan() || upper.is_nan() || lower > upper || !bounded(lower) || !bounded(upper) {
-            return Err(self.bad_joint(
+        let kind_name = format!("{:?}", j.joint_type).to_lowercase();
+        if rated {
+            let finite = |x: f64| x.is_finite() && x.abs() <= bounds::POSITION;
+            if !(finite(lower) && finite(upper)) {
+                return Err(self.bad_joint(
+                    j,
+                    format!(
+                        "<limit> of a {kind_name} joint needs finite lower and upper within ±{} rad or m, got lower {} upper {} (a joint without position limits is type \"continuous\")",
+                        bounds::POSITION,
+                        Number(lower),
+                        Number(upper)
+                    ),
+                ));
+            }
+            if lower >= upper {
+                return Err(self.bad_joint(
+                    j,
+                    format!(
+                        "<limit> needs lower < upper, got lower {} upper {} (a joint that cannot move is type \"fixed\")",
+                        Number(lower),
+                        Number(upper)
+                    ),
+                ));
+            }
+        }
+        // A continuous joint may give no velocity or effort (0, or infinite in URDF 1.2):
+        // none, stored as 0. A revolute or prismatic one must give both, > 0.
+        let rating = |name: &str, v: f64, max: f64, unit: &str| {
+            if !rated && (v == 0.0 || v == f64::INFINITY) {
+                return Ok(0.0);
+            }
+            let low = if rated { v > 0.0 } else { v >= 0.0 };
+            if low && v <= max {
+                return Ok(v);
+            }
+            let range = if rated {
+                format!("(0, {}] {unit}", Number(max))
+            } else {
+                format!("[0, {}] {unit} (or none)", Number(max))
+            };
+            Err(self.bad_joint(
                 j,
                 format!(
-                    "<limit> needs lower ≤ upper within ±{}, got lower {lower} upper {upper}",
-                    bounds::POSITION
+                    "<limit {name}> of a {kind_name} joint must be in {range}, got {}{}",
+                    Number(v),
+                    if rated && v == 0.0 {
+                        " (the joint could not move; URDF requires the rated value)"
+                    } else if v == f64::INFINITY {
+                        " (URDF 1.2 reads an omitted value as none; an arm's joint has one)"
+                    } else {
+                        ""
+                    }
                 ),
-            ));
-        }
-        if !((0.0..=bounds::VELOCITY).contains(&l.velocity)
-            && (0.0..=bounds::EFFORT).contains(&l.effort))
-        {
-            return Err(self.bad_joint(
-                j,
-                format!(
-                    "<limit> needs velocity in [0, {}] and effort in [0, {}], got velocity {} effort {}",
-                    bounds::VELOCITY,
-                    bounds::EFFORT,
-                    l.velocity,
-                    l.effort
-                ),
-            ));
-        }
+            ))
+        };
+        let velocity = rating("velocity", l.velocity, bounds::VELOCITY, "rad/s or m/s")?;
+        let effort = rating("effort", l.effort, bounds::EFFORT, "N·m or N")?;
         let (damping, friction) = j
             .dynamics
             .as_ref()
@@ -498,8 +613,10 @@ impl<'a> Builder<'a> {
             return Err(self.bad_joint(
                 j,
                 format!(
-                    "<dynamics> damping and friction must be in [0, {}], got {damping} and {friction}",
-                    bounds::DYNAMICS
+                    "<dynamics> damping and friction must be in [0, {}], got {} and {}",
+                    Number(bounds::DYNAMICS),
+                    Number(damping),
+                    Number(friction)
                 ),
             ));
         }
@@ -510,8 +627,8 @@ impl<'a> Builder<'a> {
             limits: Limits {
                 lower,
                 upper,
-                velocity: l.velocity,
-                effort: l.effort,
+                velocity,
+                effort,
             },
             damping,
             friction,
@@ -533,8 +650,9 @@ impl<'a> Builder<'a> {
         );
         if !(0.0..=bounds::MASS_KG).contains(&m) {
             return Err(bad(format!(
-                "mass must be in [0, {}] kg, got {m}",
-                bounds::MASS_KG
+                "mass must be in [0, {}] kg, got {}",
+                Number(bounds::MASS_KG),
+                Number(m)
             )));
         }
         if !tensor.iter().all(|x| x.abs() <= bounds::INERTIA_KG_M2) {
@@ -544,11 +662,8 @@ impl<'a> Builder<'a> {
             )));
         }
         let (xyz, rpy) = (inertial.origin.xyz.0, inertial.origin.rpy.0);
-        if !origin_ok(xyz, rpy) {
-            return Err(bad(format!(
-                "<origin> must be finite with |xyz| ≤ {} m, got xyz {xyz:?} rpy {rpy:?}",
-                bounds::LENGTH_M
-            )));
+        if let Some(reason) = origin_problem(xyz, rpy) {
+            return Err(bad(reason));
         }
         // Principal moments must be ≥ 0 and satisfy the triangle inequality.
         let mut p = tensor.symmetric_eigenvalues();
@@ -574,9 +689,46 @@ impl<'a> Builder<'a> {
     }
 }
 
-/// A finite `<origin>` within [`bounds::LENGTH_M`].
-fn origin_ok(xyz: [f64; 3], rpy: [f64; 3]) -> bool {
-    xyz.iter().all(|x| x.abs() <= bounds::LENGTH_M) && rpy.iter().all(|x| x.is_finite())
+/// What is wrong with an `<origin>`, if anything: each of `xyz` finite within
+/// [`bounds::LENGTH_M`], each of `rpy` finite within [`bounds::ANGLE_RAD`].
+fn origin_problem(xyz: [f64; 3], rpy: [f64; 3]) -> Option<String> {
+    if !xyz.iter().all(|x| x.abs() <= bounds::LENGTH_M) {
+        return Some(format!(
+            "<origin xyz> must be finite with each |x|, |y|, |z| ≤ {} m, got {}",
+            bounds::LENGTH_M,
+            Numbers3(xyz)
+        ));
+    }
+    if !rpy.iter().all(|x| x.abs() <= bounds::ANGLE_RAD) {
+        return Some(format!(
+            "<origin rpy> must be finite with each |roll|, |pitch|, |yaw| ≤ {} rad, got {}",
+            bounds::ANGLE_RAD,
+            Numbers3(rpy)
+        ));
+    }
+    None
+}
+
+/// What a [`UrdfError::MissingLink`] lists: every link if there are at most 12, else the
+/// 6 names nearest `missing` (normalised Levenshtein similarity), with the count.
+fn known_links<'n>(links: impl Iterator<Item = &'n str>, missing: &str) -> String {
+    let mut names: Vec<&str> = links.collect();
+    let count = names.len();
+    if count <= 12 {
+        names.sort_unstable();
+        return format!("its links are {}", names.join(", "));
+    }
+    names.sort_by(|a, b| {
+        let (sa, sb) = (
+            strsim::normalized_levenshtein(a, missing),
+            strsim::normalized_levenshtein(b, missing),
+        );
+        sb.total_cmp(&sa).then(a.cmp(b))
+    });
+    format!(
+        "the nearest of its {count} links are {}",
+        names[..6].join(", ")
+    )
 }
 
 /// The pose of a URDF `<origin xyz rpy>`: R = Rz(yaw)·Ry(pitch)·Rx(roll).

@@ -121,7 +121,13 @@ fn a_wrong_joint_count_is_refused() {
 #[test]
 fn a_missing_link_is_refused() {
     let path = urdf("missing", &two_joint_arm());
-    assert!(err(&path, "base", "hand").contains("no link named 'hand'"));
+    let msg = err(&path, "base", "hand");
+    assert!(
+        msg.contains(
+            "no link named 'hand' (the chain's tip); its links are a, b, base, c, finger, tip"
+        ),
+        "{msg}"
+    );
     let path = urdf(
         "dangling",
         &[link("base"), joint("j", "revolute", "base", "nowhere")].concat(),
@@ -136,7 +142,13 @@ fn a_missing_link_is_refused() {
 #[test]
 fn a_base_that_is_not_an_ancestor_is_refused() {
     let path = urdf("ancestor", &two_joint_arm());
-    assert!(err(&path, "tip", "a").contains("'tip' is not an ancestor of link 'a'"));
+    let msg = err(&path, "tip", "a");
+    assert!(
+        msg.contains(
+            "'tip' is not an ancestor of link 'a'; the links from the root to it are base → a"
+        ),
+        "{msg}"
+    );
     assert!(err(&path, "finger", "c").contains("not an ancestor"));
 }
 
@@ -208,7 +220,7 @@ fn bad_joint_values_are_refused() {
             .to_string(),
     ]
     .concat();
-    assert!(err(&urdf("limits", &body), "base", "a").contains("lower ≤ upper"));
+    assert!(err(&urdf("limits", &body), "base", "a").contains("lower < upper"));
 }
 
 #[test]
@@ -306,25 +318,25 @@ fn magnitudes_beyond_any_arm_are_refused() {
             "origin",
             r#"xyz="0 0 0.1""#,
             r#"xyz="1e300 0 0.1""#,
-            "|xyz| ≤ 100 m",
+            "|x|, |y|, |z| ≤ 100 m",
         ),
         (
             "effort",
             r#"effort="10""#,
             r#"effort="1e300""#,
-            "effort in [0, 1000000]",
+            "<limit effort> of a revolute joint must be in (0, 1e6] N·m or N, got 1e300",
         ),
         (
             "velocity",
             r#"velocity="1""#,
             r#"velocity="1e308""#,
-            "velocity in [0, 10000]",
+            "<limit velocity> of a revolute joint must be in (0, 10000] rad/s or m/s, got 1e308",
         ),
         (
             "position",
             r#"lower="-1""#,
             r#"lower="-1e300""#,
-            "within ±1000",
+            "within ±1000 rad or m, got lower -1e300",
         ),
     ] {
         // In link `a` (the base link's inertia is not used) or the first joint, `j1`.
@@ -354,4 +366,216 @@ fn a_fifo_or_a_directory_is_refused_without_blocking() {
     assert!(made.success());
     assert!(err(&fifo, "base", "tip").contains("not a regular file"));
     assert!(err(&dir, "base", "tip").contains("not a regular file"));
+}
+
+/// Issue 22: values no arm has, each refused naming the joint or link, the value and the
+/// accepted range; a continuous joint may still give no `<limit>` at all.
+#[test]
+fn values_no_arm_has_are_refused() {
+    let arm = two_joint_arm();
+    // In the first joint, j1 (revolute), unless the case says otherwise.
+    for (name, from, to, expected) in [
+        (
+            "rpy",
+            r#"rpy="0 0 0""#,
+            r#"rpy="1e300 0 0""#,
+            "joint 'j1': <origin rpy> must be finite with each |roll|, |pitch|, |yaw| ≤ 10 rad, got [1e300, 0, 0]",
+        ),
+        (
+            "rpy_edge",
+            r#"rpy="0 0 0""#,
+            r#"rpy="0 -10.000001 0""#,
+            "≤ 10 rad, got [0, -10.000001, 0]",
+        ),
+        (
+            "upper_inf",
+            r#"upper="1""#,
+            r#"upper="inf""#,
+            "joint 'j1': <limit> of a revolute joint needs finite lower and upper within ±1000 rad or m, got lower -1 upper inf (a joint without position limits is type \"continuous\")",
+        ),
+        (
+            "lower_inf",
+            r#"lower="-1""#,
+            r#"lower="-inf""#,
+            "got lower -inf upper 1",
+        ),
+        (
+            "zero_range",
+            r#"lower="-1" upper="1""#,
+            r#"lower="0.5" upper="0.5""#,
+            "joint 'j1': <limit> needs lower < upper, got lower 0.5 upper 0.5 (a joint that cannot move is type \"fixed\")",
+        ),
+        (
+            "effort_zero",
+            r#"effort="10""#,
+            r#"effort="0""#,
+            "joint 'j1': <limit effort> of a revolute joint must be in (0, 1e6] N·m or N, got 0 (the joint could not move",
+        ),
+        (
+            "velocity_zero",
+            r#"velocity="1""#,
+            r#"velocity="0""#,
+            "<limit velocity> of a revolute joint must be in (0, 10000] rad/s or m/s, got 0",
+        ),
+        (
+            "axis_tiny",
+            r#"<axis xyz="0 0 1"/>"#,
+            r#"<axis xyz="0 0 2e-9"/>"#,
+            "joint 'j1': <axis xyz> must be a finite vector of length ≥ 0.001",
+        ),
+        (
+            "inertial_rpy",
+            r#"<inertial><mass"#,
+            r#"<inertial><origin rpy="0 0 1e300"/><mass"#,
+            "link 'a' <inertial>: <origin rpy> must be finite",
+        ),
+    ] {
+        let a = link("a");
+        let body = if name == "inertial_rpy" {
+            arm.replacen(&a, &a.replacen(from, to, 1), 1)
+        } else {
+            arm.replacen(from, to, 1)
+        };
+        assert_ne!(body, arm, "{name}: the replacement applies");
+        let msg = err(&urdf(&format!("no_arm_{name}"), &body), "base", "tip");
+        assert!(msg.contains(expected), "{name}: {msg}");
+    }
+    // At the edges: accepted.
+    for (name, from, to) in [
+        (
+            "rpy_at_edge",
+            r#"rpy="0 0 0""#,
+            r#"rpy="10 -10 6.28318530718""#,
+        ),
+        (
+            "axis_at_edge",
+            r#"<axis xyz="0 0 1"/>"#,
+            r#"<axis xyz="0 0 0.001"/>"#,
+        ),
+    ] {
+        let body = arm.replacen(from, to, 1);
+        assert_ne!(body, arm, "{name}: the replacement applies");
+        ChainDescription::from_file(&urdf(name, &body), "base", "tip")
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
+    }
+    // A continuous joint with no <limit> (URDF 1.0 and 1.2): no velocity or effort limit.
+    for version in ["", r#" version="1.2""#] {
+        let body = [
+            link("base"),
+            link("a"),
+            r#"<joint name="spin" type="continuous"><parent link="base"/><child link="a"/><axis xyz="0 0 1"/></joint>"#.to_string(),
+        ]
+        .concat();
+        let path = urdf(&format!("continuous{}", version.len()), &body);
+        let text = std::fs::read_to_string(&path).unwrap().replacen(
+            "<robot name",
+            &format!("<robot{version} name"),
+            1,
+        );
+        std::fs::write(&path, text).unwrap();
+        let d = ChainDescription::from_file(&path, "base", "a").unwrap();
+        let l = d.joints[0].limits;
+        assert_eq!((l.velocity, l.effort), (0.0, 0.0), "{version}");
+    }
+    // URDF 1.2 reads a revolute joint's omitted limits as infinite: refused, saying so.
+    let body = [
+        link("base"),
+        link("a"),
+        r#"<joint name="j" type="revolute"><parent link="base"/><child link="a"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" velocity="1"/></joint>"#.to_string(),
+    ]
+    .concat();
+    let path = urdf("omitted_effort", &body);
+    let text = std::fs::read_to_string(&path).unwrap().replacen(
+        "<robot name",
+        r#"<robot version="1.2" name"#,
+        1,
+    );
+    std::fs::write(&path, text).unwrap();
+    let msg = err(&path, "base", "a");
+    assert!(
+        msg.contains(
+            "must be in (0, 1e6] N·m or N, got inf (URDF 1.2 reads an omitted value as none"
+        ),
+        "{msg}"
+    );
+}
+
+/// Issue 22: a chain whose moved links are massless has a singular mass matrix; its
+/// dynamics check says which joint and which links (the kinematics alone load).
+#[test]
+fn a_joint_that_moves_no_mass_is_named() {
+    let massless = |name: &str| format!(r#"<link name="{name}"/>"#);
+    let body = [
+        massless("base"),
+        massless("a"),
+        massless("b"),
+        joint("j1", "revolute", "base", "a"),
+        joint("j2", "revolute", "a", "b"),
+    ]
+    .concat();
+    let path = urdf("massless", &body);
+    let d = ChainDescription::from_file(&path, "base", "b").expect("kinematics load");
+    let msg = d.check_dynamics().unwrap_err().to_string();
+    assert!(
+        msg.contains("joint 'j2' moves no mass: the links it carries (b) are all massless")
+            && msg.contains("mass matrix H is singular"),
+        "{msg}"
+    );
+    // Only the last link massless: its joint moves nothing either.
+    let body = [
+        link("base"),
+        link("a"),
+        massless("b"),
+        joint("j1", "revolute", "base", "a"),
+        joint("j2", "prismatic", "a", "b"),
+    ]
+    .concat();
+    let d = ChainDescription::from_file(&urdf("massless_tip", &body), "base", "b").unwrap();
+    assert!(
+        d.check_dynamics()
+            .unwrap_err()
+            .to_string()
+            .contains("joint 'j2'")
+    );
+    // A massless link carried along with a massive one is fine (Panda's link8).
+    let body = [
+        link("base"),
+        massless("a"),
+        link("b"),
+        joint("j1", "revolute", "base", "a"),
+        joint("j2", "revolute", "a", "b"),
+    ]
+    .concat();
+    let d = ChainDescription::from_file(&urdf("massless_middle", &body), "base", "b").unwrap();
+    d.check_dynamics().unwrap();
+    for (urdf, base, tip) in [
+        ("configs/robots/baxter/baxter.urdf", "base", "right_hand"),
+        (
+            "configs/robots/panda/panda.urdf",
+            "panda_link0",
+            "panda_link8",
+        ),
+        ("configs/robots/fr3/fr3.urdf", "base", "link8"),
+        ("configs/robots/fr3/fr3_franky_sim.urdf", "base", "link8"),
+    ] {
+        let d = ChainDescription::from_file(&repo(urdf), base, tip).unwrap();
+        d.check_dynamics().unwrap_or_else(|e| panic!("{urdf}: {e}"));
+    }
+}
+
+/// Issue 23: a missing link in a large URDF lists the nearest names.
+#[test]
+fn a_missing_link_in_a_large_urdf_lists_the_nearest_names() {
+    let msg = ChainDescription::from_file(
+        &repo("configs/robots/baxter/baxter.urdf"),
+        "base",
+        "right_hnd",
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        msg.contains("no link named 'right_hnd' (the chain's tip); the nearest of its")
+            && msg.contains("links are right_hand,"),
+        "{msg}"
+    );
 }

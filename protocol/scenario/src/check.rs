@@ -13,6 +13,7 @@
 //! ```
 
 use core::fmt;
+use model::number::Number;
 use std::path::PathBuf;
 
 /// Where a value was given.
@@ -86,7 +87,8 @@ pub struct Invalid {
     pub reason: String,
 }
 
-/// An interval of accepted finite values, with its unit for messages.
+/// An interval of accepted finite values, with its unit for messages and, where the range
+/// is not obvious, why (the refusal says it).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Range {
     /// Lowest value.
@@ -97,6 +99,8 @@ pub struct Range {
     pub max: f64,
     /// Unit, e.g. `"Hz"`; empty for plain numbers.
     pub unit: &'static str,
+    /// Why the range is what it is, for the refusal; empty when plain.
+    pub why: &'static str,
 }
 
 impl Range {
@@ -108,6 +112,7 @@ impl Range {
             min_exclusive: false,
             max,
             unit,
+            why: "",
         }
     }
 
@@ -119,7 +124,14 @@ impl Range {
             min_exclusive: true,
             max,
             unit,
+            why: "",
         }
+    }
+
+    /// The same range, its refusal saying `why`.
+    #[must_use]
+    pub const fn because(self, why: &'static str) -> Self {
+        Self { why, ..self }
     }
 
     /// True if `v` is finite and inside.
@@ -142,9 +154,16 @@ impl Range {
         } else {
             format!(" {}", self.unit)
         };
+        let why = if self.why.is_empty() {
+            String::new()
+        } else {
+            format!(" ({})", self.why)
+        };
         format!(
-            "expected a finite number {op} {} and ≤ {}{unit}, got {v}",
-            self.min, self.max
+            "expected a finite number {op} {} and ≤ {}{unit}, got {}{why}",
+            Number(self.min),
+            Number(self.max),
+            Number(v)
         )
     }
 }
@@ -152,7 +171,7 @@ impl Range {
 impl fmt::Display for Range {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let open = if self.min_exclusive { '(' } else { '[' };
-        write!(f, "{open}{}, {}]", self.min, self.max)?;
+        write!(f, "{open}{}, {}]", Number(self.min), Number(self.max))?;
         if !self.unit.is_empty() {
             write!(f, " {}", self.unit)?;
         }
@@ -187,6 +206,17 @@ mod tests {
         assert_eq!(
             Origin::flag("--core").invalid("no").to_string(),
             "command line: --core: no"
+        );
+        let why = Range::above(0.0, 1e5, "").because("no feedback at 0");
+        assert_eq!(
+            key.check(1e-300, Range::closed(0.1, 10.0, ""))
+                .unwrap_err()
+                .reason,
+            "expected a finite number ≥ 0.1 and ≤ 10, got 1e-300"
+        );
+        assert_eq!(
+            key.check(0.0, why).unwrap_err().reason,
+            "expected a finite number > 0 and ≤ 100000, got 0 (no feedback at 0)"
         );
     }
 }

@@ -102,14 +102,32 @@ pub const DEFAULT_CONTROL_RATE_HZ: f64 = 200.0;
 
 /// `control.rate_hz`: the rate both the controller and a lockstep plant tick at.
 pub const CONTROL_RATE: Range = Range::closed(1.0, 10_000.0, "Hz");
-/// `control.kp`, `control.kv` and the null-space gains [1/s², 1/s].
-pub const GAIN: Range = Range::closed(0.0, 1e5, "");
+/// `control.kp` and `control.kv`, each of the six axes [1/s², 1/s]. The tracking error
+/// of either law obeys ë + K_v ė + K_p e = 0 per axis: it decays only if both gains are
+/// positive (K_p = 0 leaves the pose to drift, K_v = 0 oscillates forever), so a zero
+/// gain is a law without feedback on that axis, no controller.
+pub const GAIN: Range = Range::above(0.0, 1e5, "").because(
+    "the error dynamics ë + K_v ė + K_p e = 0 decay only with K_p > 0 and K_v > 0 on every axis",
+);
+/// `control.null_space.kp` and `kd` [1/s², 1/s]: the posture task may be a pure damping
+/// of the self-motion (kp = 0), or off (both 0).
+pub const NULL_SPACE_GAIN: Range = Range::closed(0.0, 1e5, "");
 /// `control.damping`: μ of the damped least-squares inverse.
 pub const DAMPING: Range = Range::closed(0.0, 1.0, "");
-/// `control.limits.velocity_scale`.
-pub const VELOCITY_SCALE: Range = Range::above(0.0, 1e3, "");
-/// `control.limits.position_margin` [rad or m].
-pub const POSITION_MARGIN: Range = Range::closed(0.0, 1e3, "rad or m");
+/// `control.limits.velocity_scale`: the reflex trips at this multiple of each joint's
+/// URDF velocity limit, its rated speed. Below a tenth of it, it trips on the motion of any
+/// task (and on sensor noise at rest); above ten times it, it never trips, since no joint
+/// moves an order of magnitude beyond its rating (leave the key out to switch it off).
+pub const VELOCITY_SCALE: Range = Range::closed(0.1, 10.0, "").because(
+    "a multiple of the URDF velocity limit: below 0.1 it trips on any motion, above 10 it never trips; leave the key out for no reflex",
+);
+/// `control.limits.position_margin` [rad or m]: how far beyond a URDF position limit the
+/// reflex trips. Every arm's hard stops lie within a few degrees (or millimetres) of its
+/// limits, so a margin above 1 rad (57°) or 1 m lets a joint pass its stop before the
+/// reflex trips: no margin, a typo for "off" (leave the key out).
+pub const POSITION_MARGIN: Range = Range::closed(0.0, 1.0, "rad or m").because(
+    "beyond 1 rad or 1 m past its limit a joint has passed its hard stop; leave the key out for no reflex",
+);
 
 impl ControlConfig {
     /// Checks every value's range.
@@ -120,8 +138,11 @@ impl ControlConfig {
         s.range("control.rate_hz", self.rate_hz, CONTROL_RATE)?;
         let c = self;
         for (key, gain) in [("control.kp", &c.kp), ("control.kv", &c.kv)] {
-            for k in gain.vector().iter() {
-                s.range(key, *k, GAIN)?;
+            match gain {
+                Gain::Uniform(k) => {
+                    s.range(key, *k, GAIN)?;
+                }
+                Gain::Diagonal(k) => s.each(key, k, GAIN)?,
             }
         }
         s.range("control.damping", c.damping, DAMPING)?;
@@ -129,8 +150,8 @@ impl ControlConfig {
             if let Some(rest) = &ns.rest {
                 s.joints("control.null_space.rest", rest)?;
             }
-            s.range("control.null_space.kp", ns.kp, GAIN)?;
-            s.range("control.null_space.kd", ns.kd, GAIN)?;
+            s.range("control.null_space.kp", ns.kp, NULL_SPACE_GAIN)?;
+            s.range("control.null_space.kd", ns.kd, NULL_SPACE_GAIN)?;
         }
         if let Some(v) = c.limits.velocity_scale {
             s.range("control.limits.velocity_scale", v, VELOCITY_SCALE)?;

@@ -40,6 +40,7 @@ pub use plant::{IntegratorKind, MismatchConfig, PlantConfig};
 pub use trajectory::TrajectoryConfig;
 
 use check::{Invalid, Origin, Range};
+use model::number::Number;
 use model::urdf::{ChainDescription, UrdfError};
 use model::{ArmState, Chain};
 use nalgebra::{SVector, Vector3};
@@ -69,7 +70,18 @@ pub enum ConfigError {
     /// A value is out of range.
     #[error(transparent)]
     Invalid(#[from] Invalid),
-    /// The robot's URDF does not give the chain.
+    /// `[robot]` does not give a usable chain: the URDF is missing or refused, a link is
+    /// not in it, or its chain's dynamics are singular.
+    #[error("{file}: {key}: {source}")]
+    Robot {
+        /// The scenario file.
+        file: PathBuf,
+        /// The key at fault: `robot.urdf`, `robot.base` or `robot.tip`.
+        key: &'static str,
+        /// The loader's refusal, naming the URDF file and its element (boxed: it is large).
+        source: Box<UrdfError>,
+    },
+    /// The chain does not fit the caller (its joint count).
     #[error(transparent)]
     Urdf(#[from] UrdfError),
 }
@@ -203,11 +215,7 @@ impl Scenario {
     /// [`ConfigError`] naming the file and the key.
     pub fn parse(text: String, file: &Path) -> Result<Self, ConfigError> {
         let sections: Sections = from_toml(&text, file)?;
-        let urdf = file
-            .parent()
-            .unwrap_or(Path::new("."))
-            .join(&sections.robot.urdf);
-        let chain = ChainDescription::from_file(&urdf, &sections.robot.base, &sections.robot.tip)?;
+        let chain = Self::load_chain(&sections.robot, file)?;
         let scenario = Self {
             file: file.to_owned(),
             name: sections.name,
@@ -223,6 +231,32 @@ impl Scenario {
         };
         scenario.check()?;
         Ok(scenario)
+    }
+
+    /// The chain `[robot]` names, its URDF resolved against the scenario's folder, and
+    /// checked to have dynamics (a mass matrix that is not singular at every pose).
+    fn load_chain(robot: &RobotConfig, file: &Path) -> Result<ChainDescription, ConfigError> {
+        let urdf = file.parent().unwrap_or(Path::new(".")).join(&robot.urdf);
+        let chain = ChainDescription::from_file(&urdf, &robot.base, &robot.tip)
+            .and_then(|c| c.check_dynamics().map(|()| c));
+        chain.map_err(|source| {
+            let key = match &source {
+                UrdfError::MissingLink { link, context, .. } if context.contains("chain's") => {
+                    if *link == robot.tip {
+                        "robot.tip"
+                    } else {
+                        "robot.base"
+                    }
+                }
+                UrdfError::NotAncestor { .. } | UrdfError::NoJoints { .. } => "robot.base",
+                _ => "robot.urdf",
+            };
+            ConfigError::Robot {
+                file: file.to_owned(),
+                key,
+                source: Box::new(source),
+            }
+        })
     }
 
     /// The file's text, as read (a recording attaches it).
@@ -328,8 +362,11 @@ impl Scenario {
             let q = self.initial.q[i];
             if !(l.lower..=l.upper).contains(&q) {
                 return Err(self.key("initial.q").invalid(format!(
-                    "joint {i} ({name}) = {q} is outside its limits [{}, {}]; set initial.allow_outside_limits = true to start there",
-                    l.lower, l.upper
+                    "joint {} ({name}) = {} is outside its limits [{}, {}]; set initial.allow_outside_limits = true to start there",
+                    i + 1,
+                    Number(q),
+                    Number(l.lower),
+                    Number(l.upper)
                 )))?;
             }
             if let Some(&v) = qd.get(i)
@@ -337,8 +374,10 @@ impl Scenario {
                 && v.abs() > l.velocity
             {
                 return Err(self.key("initial.qd").invalid(format!(
-                    "joint {i} ({name}) = {v} exceeds its velocity limit {}; set initial.allow_outside_limits = true to start so",
-                    l.velocity
+                    "joint {} ({name}) = {} exceeds its velocity limit {}; set initial.allow_outside_limits = true to start so",
+                    i + 1,
+                    Number(v),
+                    Number(l.velocity)
                 )))?;
             }
         }

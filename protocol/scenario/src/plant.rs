@@ -86,8 +86,11 @@ impl Default for MismatchConfig {
     }
 }
 
-/// `plant.physics_rate_hz` [Hz].
-pub const PHYSICS_RATE: Range = Range::closed(1.0, 20_000.0, "Hz");
+/// `plant.physics_rate_hz` [Hz]: the integrator's largest step is its inverse. An arm's
+/// joint dynamics act within tens of milliseconds, so a step longer than 0.1 s (below
+/// 10 Hz) simulates no arm; it is also the longest step MuJoCo takes (`mujoco.timestep`,
+/// whose default is this rate's inverse), so every plant accepts the same rates.
+pub const PHYSICS_RATE: Range = Range::closed(10.0, 20_000.0, "Hz");
 /// `plant.mismatch.mass_scale` and `inertia_scale`.
 pub const SCALE: Range = Range::closed(0.01, 100.0, "");
 /// `plant.mismatch.payload_mass` [kg].

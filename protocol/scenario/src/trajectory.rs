@@ -2,6 +2,7 @@
 
 use crate::check::Range;
 use crate::{ConfigError, Scenario};
+use model::number::Number;
 use nalgebra::Vector3;
 use serde::Deserialize;
 
@@ -44,8 +45,22 @@ pub enum TrajectoryConfig {
 pub const TRAJECTORY_DURATION: Range = Range::closed(0.1, 3600.0, "s");
 /// Every coordinate of `trajectory.line_point`, `start_position`, `position` [m].
 pub const POSITION: Range = Range::closed(-100.0, 100.0, "m");
-/// `trajectory.theta_start`, `theta_end`, and each of `start_rpy`, `rpy` [rad].
+/// `trajectory.theta_start`, `theta_end` [rad]: the screw's angle, which may turn many
+/// times over a long motion.
 pub const ANGLE: Range = Range::closed(-1000.0, 1000.0, "rad");
+/// Each of `trajectory.start_rpy`, `rpy` [rad]: the angles of one orientation, as URDF
+/// `<origin rpy>` (`model::urdf::bounds::ANGLE_RAD`: every rotation has angles within ±π,
+/// and ten radians leaves every spelling of one within a turn).
+pub const RPY: Range = Range::closed(
+    -model::urdf::bounds::ANGLE_RAD,
+    model::urdf::bounds::ANGLE_RAD,
+    "rad",
+);
+/// The length `trajectory.line_direction` must have at least. It is normalised, so its
+/// length does not matter, except that a vector this short is zero written with rounding
+/// noise (2e-9 is a typo of 0), whose direction is the noise's; the same rule as URDF
+/// `<axis>` (`model::urdf::bounds::AXIS_LENGTH`).
+pub const DIRECTION_LENGTH: f64 = model::urdf::bounds::AXIS_LENGTH;
 /// `trajectory.pitch` [m/rad].
 pub const PITCH: Range = Range::closed(-100.0, 100.0, "m/rad");
 
@@ -71,21 +86,23 @@ impl TrajectoryConfig {
                 s.range("trajectory.theta_end", *theta_end, ANGLE)?;
                 s.each("trajectory.line_point", line_point, POSITION)?;
                 s.each("trajectory.line_direction", line_direction, POSITION)?;
-                if Vector3::from(*line_direction).norm() < 1e-9 {
-                    return Err(s
-                        .key("trajectory.line_direction")
-                        .invalid("expected a non-zero vector"))?;
+                let length = Vector3::from(*line_direction).norm();
+                if length < DIRECTION_LENGTH {
+                    return Err(s.key("trajectory.line_direction").invalid(format!(
+                        "expected a direction of length ≥ {DIRECTION_LENGTH} (it is normalised; a shorter one is zero up to rounding), got length {}",
+                        Number(length)
+                    )))?;
                 }
                 s.range("trajectory.pitch", *pitch, PITCH)?;
                 s.each("trajectory.start_position", start_position, POSITION)?;
-                s.each("trajectory.start_rpy", start_rpy, ANGLE)
+                s.each("trajectory.start_rpy", start_rpy, RPY)
             }
             TrajectoryConfig::Hold { position, rpy } => {
                 if let Some(p) = position {
                     s.each("trajectory.position", p, POSITION)?;
                 }
                 if let Some(r) = rpy {
-                    s.each("trajectory.rpy", r, ANGLE)?;
+                    s.each("trajectory.rpy", r, RPY)?;
                 }
                 Ok(())
             }
