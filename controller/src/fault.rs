@@ -1,6 +1,24 @@
 //! Real-time faults: small `Copy` values naming the reflex that fired (libfranka
-//! style). A fault latches in the controller; only an explicit request clears it.
+//! style), with the value that fired it and the limit it crossed. A fault latches in the
+//! controller; only an explicit request clears it.
+//!
+//! Joints are carried as indices (base → tip, from 0) and shown 1-based, as a person
+//! counts them: "joint 5" is the fifth joint of the chain. Where the chain's joint names are
+//! known (the daemon), [`Fault::named`] shows the URDF name beside the number:
+//!
+//! ```
+//! use controller::fault::Fault;
+//! let f = Fault::JointVelocityLimit { joint: 4, qd: 4.5, limit: 4.0 };
+//! assert_eq!(
+//!     f.to_string(),
+//!     "joint 5: velocity 4.5 beyond the reflex's limit ±4 rad/s or m/s (control.limits.velocity_scale × its URDF velocity limit)"
+//! );
+//! let names = ["s0", "s1", "e0", "e1", "right_w0"];
+//! assert!(f.named(&names).to_string().starts_with("joint 5 (right_w0): velocity 4.5"));
+//! ```
 
+use core::fmt;
+use model::number::Number;
 use protocol::controller_to_monitor::FaultCode;
 
 /// Where in the control step a non-finite value appeared.
@@ -18,80 +36,82 @@ pub enum Stage {
     Torque,
 }
 
-/// A reason to stop driving the arm and command its safe state.
-#[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
+/// A reason to stop driving the arm and command its safe state. Positions are in rad
+/// (revolute) or m (prismatic), velocities in rad/s or m/s.
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Fault {
     /// A measured joint position or velocity is NaN or infinite.
-    #[error("joint {joint}: measured position or velocity is not finite")]
     NonFiniteState {
         /// Joint index, base → tip from 0.
         joint: usize,
+        /// Its measured position.
+        q: f64,
+        /// Its measured velocity.
+        qd: f64,
     },
     /// A value computed in the control step is NaN or infinite.
-    #[error("non-finite value in the control step ({stage:?})")]
     NonFinite {
         /// Where it appeared.
         stage: Stage,
     },
-    /// A joint moves faster than its limit allows.
-    #[error("joint {joint}: velocity beyond its limit")]
+    /// A joint moves faster than `control.limits.velocity_scale` × its URDF velocity limit.
     JointVelocityLimit {
-        /// Joint index.
+        /// Joint index, base → tip from 0.
         joint: usize,
+        /// Its measured velocity.
+        qd: f64,
+        /// The reflex's limit on |q̇| (the scale times the URDF's).
+        limit: f64,
     },
-    /// A joint is outside its position limits.
-    #[error("joint {joint}: position outside its limits")]
+    /// A joint is further than `control.limits.position_margin` outside its URDF limits.
     JointPositionLimit {
-        /// Joint index.
+        /// Joint index, base → tip from 0.
         joint: usize,
+        /// Its measured position.
+        q: f64,
+        /// The lowest position the reflex accepts (the URDF's lower limit − the margin).
+        lower: f64,
+        /// The highest (the URDF's upper limit + the margin).
+        upper: f64,
     },
     /// The newest joint state is older than allowed.
-    #[error("joint state is {age_us} µs old")]
     StaleState {
         /// Its age [µs].
         age_us: u64,
     },
     /// The plant flagged a fault of its own, fell back into its safe state, or never left
     /// it for us (the take-over time or the run ended first).
-    #[error("the plant refuses our commands (its fault flags {flags:#x})")]
     PlantFault {
         /// The plant's fault bits.
         flags: u32,
     },
     /// The plant obeys another controller: another session than ours, or it applied a
     /// command we did not send.
-    #[error("the plant obeys another controller (its session {session:#x})")]
     ForeignSession {
         /// The plant's session token.
         session: u64,
     },
     /// Another controller's claim of the offer we claimed was admitted: the plant's session
     /// carries our token but names another publisher as its holder (we lost the claim).
-    #[error(
-        "another controller claimed the plant's offer at the same time and the plant admitted it (session {session:#x}): this controller never commanded the arm"
-    )]
     ClaimLost {
         /// The session token both claimed.
         session: u64,
     },
     /// A state stamped later than now: the plant's clock cannot be trusted.
-    #[error("joint state stamped {ahead_us} µs in the future")]
     FutureState {
         /// How far ahead [µs].
         ahead_us: u64,
     },
     /// A measured value far beyond what the joint can do.
-    #[error("joint {joint}: measured state implausible (q = {q}, q̇ = {qd}, far beyond its limits)")]
     ImplausibleState {
-        /// Joint index.
+        /// Joint index, base → tip from 0.
         joint: usize,
-        /// Its measured position [rad or m].
+        /// Its measured position.
         q: f64,
-        /// Its measured velocity [rad/s or m/s].
+        /// Its measured velocity.
         qd: f64,
     },
     /// A state's sequence did not grow.
-    #[error("joint state sequence {got} after {previous}")]
     StateSequence {
         /// The newest sequence seen before.
         previous: u64,
@@ -117,5 +137,168 @@ impl Fault {
             Self::StateSequence { .. } => FaultCode::StateSequence,
             Self::ClaimLost { .. } => FaultCode::ClaimLost,
         }
+    }
+
+    /// The index (base → tip, from 0) of the joint the fault names, if any.
+    #[must_use]
+    pub const fn joint(&self) -> Option<usize> {
+        match self {
+            Self::NonFiniteState { joint, .. }
+            | Self::JointVelocityLimit { joint, .. }
+            | Self::JointPositionLimit { joint, .. }
+            | Self::ImplausibleState { joint, .. } => Some(*joint),
+            _ => None,
+        }
+    }
+
+    /// The fault's message with its joint's name from `names` (the chain's, base → tip)
+    /// beside its number: "joint 5 (right_w0): …". Formats without allocating.
+    #[must_use]
+    pub fn named<'a, S: AsRef<str>>(&'a self, names: &'a [S]) -> Named<'a, S> {
+        Named { fault: self, names }
+    }
+
+    /// Writes the message, the joint labelled `joint` ("joint 5" or "joint 5 (name)").
+    fn write(&self, f: &mut fmt::Formatter<'_>, joint: &dyn fmt::Display) -> fmt::Result {
+        let n = Number;
+        match *self {
+            Self::NonFiniteState { q, qd, .. } => write!(
+                f,
+                "{joint}: measured position or velocity is not finite (q = {}, q̇ = {})",
+                n(q),
+                n(qd)
+            ),
+            Self::NonFinite { stage } => {
+                write!(f, "non-finite value in the control step ({stage:?})")
+            }
+            Self::JointVelocityLimit { qd, limit, .. } => write!(
+                f,
+                "{joint}: velocity {} beyond the reflex's limit ±{} rad/s or m/s (control.limits.velocity_scale × its URDF velocity limit)",
+                n(qd),
+                n(limit)
+            ),
+            Self::JointPositionLimit {
+                q, lower, upper, ..
+            } => write!(
+                f,
+                "{joint}: position {} outside [{}, {}] rad or m (its URDF limits widened by control.limits.position_margin)",
+                n(q),
+                n(lower),
+                n(upper)
+            ),
+            Self::StaleState { age_us } => write!(f, "joint state is {age_us} µs old"),
+            Self::PlantFault { flags } => write!(
+                f,
+                "the plant refuses our commands (its fault flags {flags:#x})"
+            ),
+            Self::ForeignSession { session } => write!(
+                f,
+                "the plant obeys another controller (its session {session:#x})"
+            ),
+            Self::ClaimLost { session } => write!(
+                f,
+                "another controller claimed the plant's offer at the same time and the plant admitted it (session {session:#x}): this controller never commanded the arm"
+            ),
+            Self::FutureState { ahead_us } => {
+                write!(f, "joint state stamped {ahead_us} µs in the future")
+            }
+            Self::ImplausibleState { q, qd, .. } => write!(
+                f,
+                "{joint}: measured state implausible (q = {}, q̇ = {}, far beyond its limits)",
+                n(q),
+                n(qd)
+            ),
+            Self::StateSequence { previous, got } => {
+                write!(f, "joint state sequence {got} after {previous}")
+            }
+        }
+    }
+}
+
+/// "joint 5", the 1-based number of joint index 4.
+struct Numbered(usize);
+
+impl fmt::Display for Numbered {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "joint {}", self.0 + 1)
+    }
+}
+
+impl fmt::Display for Fault {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        self.write(f, &Numbered(self.joint().unwrap_or(0)))
+    }
+}
+
+impl core::error::Error for Fault {}
+
+/// A [`Fault`] shown with its joint's name ([`Fault::named`]).
+pub struct Named<'a, S> {
+    fault: &'a Fault,
+    names: &'a [S],
+}
+
+/// "joint 5 (right_w0)", or "joint 5" without a name.
+struct Labelled<'a>(usize, Option<&'a str>);
+
+impl fmt::Display for Labelled<'_> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self.1 {
+            Some(name) => write!(f, "joint {} ({name})", self.0 + 1),
+            None => write!(f, "joint {}", self.0 + 1),
+        }
+    }
+}
+
+impl<S: AsRef<str>> fmt::Display for Named<'_, S> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let i = self.fault.joint().unwrap_or(0);
+        let name = self.names.get(i).map(AsRef::as_ref);
+        self.fault.write(f, &Labelled(i, name))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    extern crate std;
+    use std::string::ToString;
+
+    #[test]
+    fn messages_number_joints_from_one_and_give_the_value_and_limit() {
+        let names = ["right_s0", "right_s1", "right_e0", "right_e1"];
+        let f = Fault::JointPositionLimit {
+            joint: 3,
+            q: -0.2,
+            lower: -0.05,
+            upper: 2.618,
+        };
+        assert_eq!(
+            f.named(&names).to_string(),
+            "joint 4 (right_e1): position -0.2 outside [-0.05, 2.618] rad or m (its URDF limits widened by control.limits.position_margin)"
+        );
+        let f = Fault::NonFiniteState {
+            joint: 0,
+            q: f64::NAN,
+            qd: 0.0,
+        };
+        assert_eq!(
+            f.to_string(),
+            "joint 1: measured position or velocity is not finite (q = NaN, q̇ = 0)"
+        );
+        let f = Fault::ImplausibleState {
+            joint: 6,
+            q: 1e300,
+            qd: 0.0,
+        };
+        // A name list too short (it never is in the daemon) still numbers the joint.
+        assert!(
+            f.named(&names)
+                .to_string()
+                .starts_with("joint 7: measured state implausible (q = 1e300")
+        );
+        let f = Fault::StaleState { age_us: 17630 };
+        assert_eq!(f.named(&names).to_string(), f.to_string());
+        assert_eq!(f.joint(), None);
     }
 }

@@ -166,18 +166,28 @@ impl<const N: usize> Controller<N> {
         for (i, j) in self.chain.joints().iter().enumerate() {
             let (q, qd) = (state.q[i], state.qd[i]);
             if !(q.is_finite() && qd.is_finite()) {
-                return Err(Fault::NonFiniteState { joint: i });
+                return Err(Fault::NonFiniteState { joint: i, q, qd });
             }
             if let Some(scale) = limits.velocity_scale
                 && j.limits.velocity > 0.0
                 && qd.abs() > scale * j.limits.velocity
             {
-                return Err(Fault::JointVelocityLimit { joint: i });
+                return Err(Fault::JointVelocityLimit {
+                    joint: i,
+                    qd,
+                    limit: scale * j.limits.velocity,
+                });
             }
-            if let Some(margin) = limits.position_margin
-                && (q < j.limits.lower - margin || q > j.limits.upper + margin)
-            {
-                return Err(Fault::JointPositionLimit { joint: i });
+            if let Some(margin) = limits.position_margin {
+                let (lower, upper) = (j.limits.lower - margin, j.limits.upper + margin);
+                if q < lower || q > upper {
+                    return Err(Fault::JointPositionLimit {
+                        joint: i,
+                        q,
+                        lower,
+                        upper,
+                    });
+                }
             }
         }
         Ok(())

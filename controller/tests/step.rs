@@ -79,18 +79,29 @@ fn holding_still_commands_gravity_compensation() {
 #[test]
 fn non_finite_states_are_faults_that_latch() {
     let mut c = controller(Law::Coupled(Gains::uniform(190.0, 6.0)), NO_LIMITS);
-    for (joint, bad) in [(2, f64::NAN), (5, f64::INFINITY)] {
+    for (joint, bad) in [(2, f64::INFINITY), (5, f64::NEG_INFINITY)] {
         c.clear_fault();
         let mut s = at_rest();
         s.qd[joint] = bad;
-        assert_eq!(c.step(&s, 0.0), Err(Fault::NonFiniteState { joint }));
+        let fault = Fault::NonFiniteState {
+            joint,
+            q: s.q[joint],
+            qd: bad,
+        };
+        assert_eq!(c.step(&s, 0.0), Err(fault));
         // Latched: a good state does not clear it ...
-        assert_eq!(
-            c.step(&at_rest(), 0.005),
-            Err(Fault::NonFiniteState { joint })
-        );
-        assert_eq!(c.fault(), Some(Fault::NonFiniteState { joint }));
+        assert_eq!(c.step(&at_rest(), 0.005), Err(fault));
+        assert_eq!(c.fault(), Some(fault));
     }
+    // A NaN is named too (NaN ≠ NaN, so by its message).
+    c.clear_fault();
+    let mut s = at_rest();
+    s.q[1] = f64::NAN;
+    let msg = c.step(&s, 0.0).unwrap_err().to_string();
+    assert!(
+        msg.starts_with("joint 2: measured position or velocity is not finite (q = NaN"),
+        "{msg}"
+    );
     // ... only the explicit request does.
     c.clear_fault();
     assert!(c.step(&at_rest(), 0.01).is_ok());
@@ -144,11 +155,33 @@ fn joint_limit_reflexes_fire() {
     let mut c = controller(Law::Coupled(Gains::uniform(190.0, 6.0)), limits);
     let mut s = at_rest();
     s.qd[4] = 4.5; // right_w0 is limited to 4 rad/s
-    assert_eq!(c.step(&s, 0.0), Err(Fault::JointVelocityLimit { joint: 4 }));
+    assert_eq!(
+        c.step(&s, 0.0),
+        Err(Fault::JointVelocityLimit {
+            joint: 4,
+            qd: 4.5,
+            limit: 4.0
+        })
+    );
     c.clear_fault();
     let mut s = at_rest();
     s.q[3] = -0.2; // right_e1 ∈ [-0.05, 2.618]
-    assert_eq!(c.step(&s, 0.0), Err(Fault::JointPositionLimit { joint: 3 }));
+    let fault = c.step(&s, 0.0).unwrap_err();
+    assert_eq!(
+        fault,
+        Fault::JointPositionLimit {
+            joint: 3,
+            q: -0.2,
+            lower: -0.05,
+            upper: 2.618
+        }
+    );
+    assert_eq!(
+        fault
+            .named(&["right_s0", "right_s1", "right_e0", "right_e1"])
+            .to_string(),
+        "joint 4 (right_e1): position -0.2 outside [-0.05, 2.618] rad or m (its URDF limits widened by control.limits.position_margin)"
+    );
 }
 
 #[test]

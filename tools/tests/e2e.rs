@@ -263,7 +263,7 @@ fn a_mismatched_plant_is_refused() {
     );
     let log = c.log();
     assert!(
-        log.contains("plant refused") && log.contains("joint 0 is 'panda_joint1'"),
+        log.contains("plant refused") && log.contains("joint 1 is 'panda_joint1'"),
         "{log}"
     );
 }

@@ -31,9 +31,12 @@ pub enum Mismatch {
         chain: usize,
     },
     /// Another joint at an index.
-    #[error("joint {joint} is '{plant}' (the controller's chain has '{chain}')")]
+    #[error(
+        "joint {} is '{plant}' (the controller's chain has '{chain}'): the plant runs another robot or chain than the scenario's [robot]",
+        joint + 1
+    )]
     JointName {
-        /// Index, base → tip.
+        /// Index, base → tip from 0 (shown from 1).
         joint: usize,
         /// The plant's name.
         plant: String,

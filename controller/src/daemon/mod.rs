@@ -14,6 +14,7 @@ pub mod handshake;
 pub mod stats;
 pub mod timing;
 
+use crate::fault::Fault;
 use crate::step::Controller;
 use config::{DaemonArgs, DaemonConfig, Timing};
 use control_loop::{Freshness, Loop, Stop};
@@ -58,12 +59,17 @@ pub enum DaemonError {
     #[error("iceoryx2: {0}")]
     Open(#[from] OpenError),
     /// No plant answered within `--plant-timeout` (4).
-    #[error("no plant answered on prefix {prefix} within {seconds} s")]
+    #[error(
+        "no plant answered on prefix {prefix} within {seconds} s in the iceoryx2 namespace {}: start one there (`rac-plant --scenario … --prefix {prefix}`, or a bridge) before or within --plant-timeout; a plant started with another --ipc-root (or by another user) is in another namespace and cannot be seen",
+        root.display()
+    )]
     NoPlant {
         /// The prefix.
         prefix: String,
         /// The wait [s].
         seconds: f64,
+        /// The namespace root looked in.
+        root: std::path::PathBuf,
     },
     /// The plant is not the robot of the scenario (3).
     #[error("plant refused: {0}")]
@@ -74,9 +80,17 @@ pub enum DaemonError {
     /// The control thread failed (1).
     #[error("the control thread failed")]
     Thread,
-    /// The loop stopped on a fault, a lost or mismatched plant, or iceoryx2 (its status).
+    /// The loop stopped on a lost or mismatched plant, or iceoryx2 (its status).
     #[error("{0}")]
     Stopped(Stop),
+    /// The loop stopped on a control fault (5), its joint named from the chain.
+    #[error("control fault: {}", fault.named(joints))]
+    Faulted {
+        /// The fault.
+        fault: Fault,
+        /// The chain's joint names, base → tip.
+        joints: Vec<String>,
+    },
 }
 
 impl From<PortError> for DaemonError {
@@ -98,6 +112,7 @@ impl HasExitStatus for DaemonError {
             Self::NoPlant { .. } => ExitStatus::PeerLost,
             Self::Mismatch(_) => ExitStatus::PeerMismatch,
             Self::Stopped(stop) => stop.exit_status(),
+            Self::Faulted { .. } => ExitStatus::Fault,
         }
     }
 }
@@ -112,25 +127,25 @@ pub fn run(args: &DaemonArgs) -> Result<(), DaemonError> {
     rt::init_logging(cfg.log_format);
     let scenario = Scenario::load(&cfg.scenario)?;
     let namespace = Namespace::open(cfg.ipc_root.as_deref())?;
-    if cfg.check_config {
-        info!(scenario = %cfg.scenario.display(), "configuration is valid");
-        return Ok(());
-    }
-    let stop = rt::signal::stop_flag().map_err(DaemonError::Signals)?;
     let joints = scenario.chain.dof();
-    model::with_dof!(joints, run_n(&cfg, &scenario, &namespace, &stop), otherwise {
+    model::with_dof!(joints, run_n(&cfg, &scenario, &namespace), otherwise {
         Err(DaemonError::Joints { joints })
     })
 }
 
+/// Builds the controller (so that `--check-config` judges all that a run would), then runs.
 fn run_n<const N: usize>(
     cfg: &DaemonConfig,
     scenario: &Scenario,
     namespace: &Namespace,
-    stop: &Arc<AtomicBool>,
 ) -> Result<(), DaemonError> {
     let chain = scenario.chain::<N>()?;
     let controller = Controller::new(chain.clone(), crate::scenario::settings(scenario, &chain)?);
+    if cfg.check_config {
+        info!(scenario = %cfg.scenario.display(), "configuration is valid");
+        return Ok(());
+    }
+    let stop = &rt::signal::stop_flag().map_err(DaemonError::Signals)?;
     // The record's writer thread starts here, before the control thread takes on its
     // real-time settings (a thread inherits them).
     let recording = match &cfg.record {
@@ -167,13 +182,18 @@ fn run_n<const N: usize>(
         .map_err(|_| DaemonError::Thread)??;
     drop(report.recording.take());
     let recorded = writer.map(record::RecordWriter::finish);
-    report.log(cfg, recorded.as_ref());
+    let joints = &scenario.chain.joint_names;
+    report.log(cfg, joints, recorded.as_ref());
     if let Some(Err(e)) = recorded {
         return Err(e.into());
     }
-    match report.stop.exit_status() {
-        ExitStatus::Clean => Ok(()),
-        _ => Err(DaemonError::Stopped(report.stop)),
+    match report.stop {
+        Stop::Fault(fault) => Err(DaemonError::Faulted {
+            fault,
+            joints: joints.clone(),
+        }),
+        stop if stop.exit_status() == ExitStatus::Clean => Ok(()),
+        stop => Err(DaemonError::Stopped(stop)),
     }
 }
 
@@ -242,8 +262,14 @@ struct Percentiles {
 }
 
 impl Report {
-    /// Logs how the run ended and, with `--summary-json`, prints the summary.
-    fn log(&self, cfg: &DaemonConfig, recorded: Option<&Result<RecordSummary, RecordError>>) {
+    /// Logs how the run ended (a fault's joint by its name in `joints`) and, with
+    /// `--summary-json`, prints the summary.
+    fn log(
+        &self,
+        cfg: &DaemonConfig,
+        joints: &[String],
+        recorded: Option<&Result<RecordSummary, RecordError>>,
+    ) {
         let (ticks, overruns) = (self.ticks, self.overruns);
         let Freshness {
             late,
@@ -265,7 +291,7 @@ impl Report {
                     overruns, late, reused, skipped, "duration reached; hold sent"
                 )
             }
-            Stop::Fault(f) => error!(ticks, "control fault: {f}; safe stop sent"),
+            Stop::Fault(f) => error!(ticks, "control fault: {}; safe stop sent", f.named(joints)),
             other => error!(ticks, "{other}"),
         }
         match (recorded, &cfg.record) {
@@ -322,6 +348,7 @@ fn control_thread<const N: usize>(
             return Err(DaemonError::NoPlant {
                 prefix: prefix.to_owned(),
                 seconds: cfg.plant_timeout,
+                root: namespace.root().to_owned(),
             });
         }
         Err(Wait::Port(e)) => return Err(e.into()),

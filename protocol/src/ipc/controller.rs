@@ -3,7 +3,7 @@
 
 use super::Namespace;
 use super::error::{OpenError, PortError};
-use super::services::{event, node, publish_subscribe};
+use super::services::{event, node, publish_subscribe, publisher};
 use super::{CONTROLLER_NODE, PeerEvents};
 use crate::controller_to_monitor::{HistogramSnapshot, Telemetry};
 use crate::controller_to_plant::TorqueCommand;
@@ -50,12 +50,6 @@ impl ControllerPorts {
                 cause,
             }
         };
-        let publisher = |topic| {
-            move |cause| OpenError::Publisher {
-                service: service(names, topic),
-                cause,
-            }
-        };
         let description =
             publish_subscribe::<RobotDescription>(&node, names, Topic::RobotDescription)?
                 .subscriber_builder()
@@ -73,10 +67,11 @@ impl ControllerPorts {
                 service: names.event(Topic::JointState).to_string(),
                 cause,
             })?;
-        let command = publish_subscribe::<TorqueCommand>(&node, names, Topic::TorqueCommand)?
-            .publisher_builder()
-            .create()
-            .map_err(publisher(Topic::TorqueCommand))?;
+        let command = publisher(
+            &publish_subscribe::<TorqueCommand>(&node, names, Topic::TorqueCommand)?,
+            names,
+            Topic::TorqueCommand,
+        )?;
         let command_events = event(&node, names, Topic::TorqueCommand)?
             .notifier_builder()
             .default_event_id(EventId::new(event_id::NEW_SAMPLE))
@@ -85,14 +80,16 @@ impl ControllerPorts {
                 service: names.event(Topic::TorqueCommand).to_string(),
                 cause,
             })?;
-        let telemetry = publish_subscribe::<Telemetry>(&node, names, Topic::Telemetry)?
-            .publisher_builder()
-            .create()
-            .map_err(publisher(Topic::Telemetry))?;
-        let histograms = publish_subscribe::<HistogramSnapshot>(&node, names, Topic::Histograms)?
-            .publisher_builder()
-            .create()
-            .map_err(publisher(Topic::Histograms))?;
+        let telemetry = publisher(
+            &publish_subscribe::<Telemetry>(&node, names, Topic::Telemetry)?,
+            names,
+            Topic::Telemetry,
+        )?;
+        let histograms = publisher(
+            &publish_subscribe::<HistogramSnapshot>(&node, names, Topic::Histograms)?,
+            names,
+            Topic::Histograms,
+        )?;
         Ok(Self {
             node,
             description,

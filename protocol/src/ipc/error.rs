@@ -15,6 +15,7 @@ use iceoryx2::service::builder::event::EventOpenOrCreateError;
 use iceoryx2::service::builder::publish_subscribe::{
     PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError,
 };
+use std::format;
 use std::string::String;
 
 /// Opening a role's node, services or ports failed (set-up).
@@ -81,14 +82,21 @@ pub enum OpenError {
         /// iceoryx2's cause.
         cause: PublishSubscribeOpenError,
     },
-    /// A publisher could not be created; `ExceedsMaxSupportedPublishers` means another
-    /// process holds the one publisher slot (another plant or controller on this prefix).
-    #[error("publisher of {service}: {cause}{}", hint(*.cause))]
+    /// A publisher could not be created; `ExceedsMaxSupportedPublishers` means other
+    /// processes hold the publisher slots (another plant or controller on this prefix),
+    /// and the message names them.
+    #[error("{}", publisher_refusal(service, prefix, *topic, *cause, holders))]
     Publisher {
         /// The service.
         service: String,
+        /// The services' prefix.
+        prefix: String,
+        /// The topic.
+        topic: Topic,
         /// iceoryx2's cause.
         cause: PublisherCreateError,
+        /// Who holds the slots, "pid 1234 (rac-plant)", when every slot is taken.
+        holders: String,
     },
     /// A subscriber could not be created; `ExceedsMaxSupportedSubscribers` means the
     /// service's subscriber slots are all taken.
@@ -125,12 +133,29 @@ fn subscriber_hint(cause: SubscriberCreateError) -> &'static str {
     }
 }
 
-fn hint(cause: PublisherCreateError) -> &'static str {
-    if cause == PublisherCreateError::ExceedsMaxSupportedPublishers {
-        " (is another process of the same role running on this prefix?)"
-    } else {
-        ""
+/// What [`OpenError::Publisher`] says: for want of a slot, who holds it and what to do.
+fn publisher_refusal(
+    service: &str,
+    prefix: &str,
+    topic: Topic,
+    cause: PublisherCreateError,
+    holders: &str,
+) -> String {
+    if cause != PublisherCreateError::ExceedsMaxSupportedPublishers {
+        return format!("publisher of {service}: {cause}");
     }
+    let role = match topic {
+        Topic::JointState | Topic::RobotDescription => "plant",
+        Topic::TorqueCommand | Topic::Telemetry | Topic::Histograms => "controller",
+    };
+    let who = if holders.is_empty() {
+        "its process unknown".into()
+    } else {
+        holders.replace("; ", ", ")
+    };
+    format!(
+        "another {role} already serves prefix {prefix} ({who}; {service} has no free publisher slot): stop it, or start this one with another --prefix"
+    )
 }
 
 /// An operation on open ports failed (in the loop).

@@ -4,7 +4,7 @@
 use super::Namespace;
 use super::PLANT_NODE;
 use super::error::{OpenError, PortError};
-use super::services::{event, node, publish_subscribe};
+use super::services::{event, node, publish_subscribe, publisher};
 use crate::controller_to_plant::TorqueCommand;
 use crate::plant_to_controller::{JointState, RobotDescription};
 use crate::service::{ServiceNames, Topic, event_id};
@@ -39,16 +39,11 @@ impl PlantPorts {
     pub fn open(names: &ServiceNames, namespace: &Namespace) -> Result<Self, OpenError> {
         let node = node(PLANT_NODE, namespace)?;
         let _ = node.try_cleanup_dead_nodes();
-        let publisher = |topic| {
-            move |cause| OpenError::Publisher {
-                service: names.data(topic).to_string(),
-                cause,
-            }
-        };
-        let state = publish_subscribe::<JointState>(&node, names, Topic::JointState)?
-            .publisher_builder()
-            .create()
-            .map_err(publisher(Topic::JointState))?;
+        let state = publisher(
+            &publish_subscribe::<JointState>(&node, names, Topic::JointState)?,
+            names,
+            Topic::JointState,
+        )?;
         let state_event = event(&node, names, Topic::JointState)?
             .notifier_builder()
             .default_event_id(EventId::new(event_id::NEW_SAMPLE))
@@ -57,11 +52,11 @@ impl PlantPorts {
                 service: names.event(Topic::JointState).to_string(),
                 cause,
             })?;
-        let description =
-            publish_subscribe::<RobotDescription>(&node, names, Topic::RobotDescription)?
-                .publisher_builder()
-                .create()
-                .map_err(publisher(Topic::RobotDescription))?;
+        let description = publisher(
+            &publish_subscribe::<RobotDescription>(&node, names, Topic::RobotDescription)?,
+            names,
+            Topic::RobotDescription,
+        )?;
         let commands = publish_subscribe::<TorqueCommand>(&node, names, Topic::TorqueCommand)?
             .subscriber_builder()
             .buffer_size(Topic::TorqueCommand.qos().subscriber_max_buffer_size)

@@ -5,11 +5,14 @@ use super::Namespace;
 use super::error::OpenError;
 use crate::service::{Qos, ServiceNames, Topic, event_id};
 use core::fmt::Debug;
+use iceoryx2::port::publisher::{Publisher, PublisherCreateError};
 use iceoryx2::prelude::*;
 use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError;
 use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
+use std::format;
 use std::string::{String, ToString};
+use std::vec::Vec;
 
 /// The iceoryx2 node of a role in `namespace`: iceoryx2's own signal handling off (every
 /// process handles SIGINT/SIGTERM itself), its log quiet unless `IOX2_LOG_LEVEL` says
@@ -90,6 +93,52 @@ pub(crate) fn publish_subscribe<T: Debug + ZeroCopySend + 'static>(
             cause,
         })?;
     verify(factory, service, topic)
+}
+
+/// A publisher on `factory`, the service of `topic`. When every publisher slot is taken the
+/// refusal names the processes holding them: their pids from iceoryx2's node ids, their
+/// names from `/proc/<pid>/comm`.
+pub(crate) fn publisher<T: Debug + ZeroCopySend + 'static>(
+    factory: &PubSubFactory<ipc::Service, T, ()>,
+    names: &ServiceNames,
+    topic: Topic,
+) -> Result<Publisher<ipc::Service, T, ()>, OpenError> {
+    factory.publisher_builder().create().map_err(|cause| {
+        let holders = if cause == PublisherCreateError::ExceedsMaxSupportedPublishers {
+            holders(factory)
+        } else {
+            String::new()
+        };
+        OpenError::Publisher {
+            service: names.data(topic).to_string(),
+            prefix: names.prefix().to_string(),
+            topic,
+            cause,
+            holders,
+        }
+    })
+}
+
+/// The processes holding `factory`'s publishers: "pid 1234 (rac-plant)", `; `-separated.
+fn holders<T: Debug + ZeroCopySend + 'static>(
+    factory: &PubSubFactory<ipc::Service, T, ()>,
+) -> String {
+    let mut pids = Vec::new();
+    factory.dynamic_config().list_publishers(|p| {
+        if let Ok(pid) = p.node_id.pid::<ipc::Service>() {
+            pids.push(pid.value());
+        }
+        CallbackProgression::Continue
+    });
+    pids.iter()
+        .map(
+            |pid| match std::fs::read_to_string(format!("/proc/{pid}/comm")) {
+                Ok(name) => format!("pid {pid} ({})", name.trim()),
+                Err(_) => format!("pid {pid}, no longer running"),
+            },
+        )
+        .collect::<Vec<_>>()
+        .join("; ")
 }
 
 /// Opens the publish-subscribe service of `topic` if it exists, never creating it: for
