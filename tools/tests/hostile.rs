@@ -524,10 +524,23 @@ fn a_frozen_or_rewound_sequence_is_a_fault() {
     assert_fault("rewound", 100, |s| s.sequence -= 50, "joint state sequence");
 }
 
-/// Finding 3: q = 1e300 is no reading of an arm.
+/// Finding 3: q = 1e300 is no reading of an arm. Issue 23: the fault names the joint as a
+/// person counts and the URDF names it, with the value (index 2 is the third joint,
+/// `right_e0`; the message used to say "joint 2").
 #[test]
 fn an_implausible_state_is_a_fault() {
-    assert_fault("implausible", 100, |s| s.q[2] = 1e300, "implausible");
+    assert_fault(
+        "implausible",
+        100,
+        |s| s.q[2] = 1e300,
+        "control fault: joint 3 (right_e0): measured state implausible (q = 1e300",
+    );
+    assert_fault(
+        "non_finite",
+        100,
+        |s| s.qd[4] = f64::NAN,
+        "control fault: joint 5 (right_w0): measured position or velocity is not finite (q = ",
+    );
 }
 
 /// A plant that goes silent after honest states: the controller faults on stale states
@@ -621,7 +634,8 @@ fn a_cyclic_urdf_is_refused_by_every_binary() {
 }
 
 /// Finding 5: values that passed `--check-config` but no process could run are refused by
-/// both daemons alike, naming the key.
+/// both daemons alike, naming the key (since issue 22 the plant too refuses the keys only
+/// the controller reads).
 #[test]
 fn nonsense_values_are_refused_by_both_daemons() {
     let dir = scratch("nonsense");
@@ -651,8 +665,13 @@ fn nonsense_values_are_refused_by_both_daemons() {
             let edited = t.replacen(from, to, 1);
             assert_ne!(edited, t, "{name}: the edit applies");
             if name == "q0" {
-                // One value too many now: drop the last joint's.
-                edited.replacen(", 0.0]", "]", 1)
+                // One value too many now: drop the first joint's own.
+                let dropped = edited.replacen("[100.0, -0.3321068405771921, ", "[100.0, ", 1);
+                assert_ne!(
+                    dropped, edited,
+                    "{name}: the paper's q0 as this test knows it"
+                );
+                dropped
             } else {
                 edited
             }
@@ -663,12 +682,7 @@ fn nonsense_values_are_refused_by_both_daemons() {
                 .output()
                 .unwrap();
             let err = String::from_utf8_lossy(&out.stderr);
-            if key.starts_with("control.k") || key.starts_with("trajectory") {
-                // The controller's own sections; the plant does not read them.
-                if program == "rac-plant" {
-                    continue;
-                }
-            }
+            // Every binary checks the whole file (issue 22), the controller's sections too.
             assert_eq!(out.status.code(), Some(2), "{name}, {program}: {err}");
             assert!(err.contains(key), "{name}, {program}: {err}");
         }
@@ -744,38 +758,80 @@ fn a_config_file_in_the_working_directory_is_ignored() {
 /// first (as one could in a shared temporary folder after a reboot): the plant refuses it
 /// (exit 2, naming the owner). And that user cannot point a controller at root's
 /// namespace: refused, since it is not theirs.
-#[test]
-fn another_users_namespace_is_refused_both_ways() {
-    // SAFETY: geteuid has no preconditions.
-    if unsafe { libc::geteuid() } != 0 || !Path::new("/usr/sbin/useradd").exists() {
-        assert!(!test_support::on_ci(), "CI runs this as root with useradd");
-        eprintln!("skipped: needs root and useradd");
-        return;
-    }
-    let _one = one_at_a_time();
-    let user = format!("racintruder{}", std::process::id() % 10_000);
-    let made = std::process::Command::new("useradd")
-        .args(["--no-create-home", "--shell", "/usr/sbin/nologin", &user])
-        .status()
-        .unwrap();
-    assert!(made.success(), "useradd {user}");
-    struct Remove(String);
-    impl Drop for Remove {
-        fn drop(&mut self) {
-            let _ = std::process::Command::new("userdel").arg(&self.0).status();
+/// Another local user, made for a test (`useradd`) and removed after it; commands run as
+/// that user with `runuser`.
+struct Intruder {
+    name: String,
+}
+
+impl Intruder {
+    /// A new user for `test`, or `None` (with a note) when the tests do not run as root
+    /// with `useradd` (CI does).
+    fn new(test: &str) -> Option<Self> {
+        // SAFETY: geteuid has no preconditions.
+        if unsafe { libc::geteuid() } != 0 || !Path::new("/usr/sbin/useradd").exists() {
+            assert!(
+                !test_support::on_ci(),
+                "CI runs {test} as root with useradd"
+            );
+            eprintln!("{test}: skipped, needs root and useradd");
+            return None;
         }
+        let mut next = USERS
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        *next += 1;
+        let name = format!("racx{}n{}", std::process::id() % 100_000, *next);
+        let made = std::process::Command::new("useradd")
+            .args(["--no-create-home", "--shell", "/usr/sbin/nologin", &name])
+            .status()
+            .unwrap();
+        assert!(made.success(), "useradd {name} ({test})");
+        Some(Self { name })
     }
-    let _remove = Remove(user.clone());
-    let (p, dir) = (prefix("other_user"), scratch("other_user"));
-    let runtime = dir.join("runtime");
-    std::fs::create_dir_all(&runtime).unwrap();
-    let as_user = |args: &[&str]| {
+
+    /// Runs `args` as this user.
+    fn run(&self, args: &[&str]) -> std::process::Output {
         std::process::Command::new("runuser")
-            .args(["-u", &user, "--"])
+            .args(["-u", &self.name, "--"])
             .args(args)
             .output()
             .unwrap()
+    }
+
+    /// This user's uid.
+    fn uid(&self) -> u32 {
+        let out = self.run(&["id", "-u"]);
+        String::from_utf8_lossy(&out.stdout).trim().parse().unwrap()
+    }
+}
+
+/// The users made so far by this run (one name each); held around `useradd` and `userdel`,
+/// which lock `/etc/passwd` and fail rather than wait when another holds the lock.
+static USERS: std::sync::Mutex<u32> = std::sync::Mutex::new(0);
+
+impl Drop for Intruder {
+    fn drop(&mut self) {
+        let _users = USERS
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        let _ = std::process::Command::new("userdel")
+            .arg(&self.name)
+            .status();
+    }
+}
+
+#[test]
+fn another_users_namespace_is_refused_both_ways() {
+    let Some(intruder) = Intruder::new("another_users_namespace_is_refused_both_ways") else {
+        return;
     };
+    let _one = one_at_a_time();
+    let user = intruder.name.clone();
+    let (p, dir) = (prefix("other_user"), scratch("other_user"));
+    let runtime = dir.join("runtime");
+    std::fs::create_dir_all(&runtime).unwrap();
+    let as_user = |args: &[&str]| intruder.run(args);
     use std::os::unix::fs::PermissionsExt;
     std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o755)).unwrap();
     std::fs::set_permissions(&runtime, std::fs::Permissions::from_mode(0o1777)).unwrap();
@@ -956,4 +1012,227 @@ fn a_slow_control_rate_still_stops_at_once() {
     let took = asked.elapsed();
     assert!(status.success(), "{}", c.log());
     assert!(took < Duration::from_millis(600), "stopped after {took:?}");
+}
+
+/// The namespace root's canonical path's FNV-1a: the iceoryx2 prefix before issue 22, which
+/// anyone could compute (`rac` + these 16 hex digits + `_`).
+fn old_prefix(root: &Path) -> String {
+    let canonical = std::fs::canonicalize(root).unwrap();
+    format!(
+        "rac{:016x}_",
+        protocol::hash::fnv1a_64(canonical.to_str().unwrap().as_bytes())
+    )
+}
+
+/// iceoryx2 0.10's node-id counter in /dev/shm under `prefix`.
+fn node_counter(prefix: &str) -> PathBuf {
+    PathBuf::from(format!(
+        "/dev/shm/{prefix}9204dd183d1c4d8e1ff592a30766ffa6765aa8b5_node.0_10_0.global_mgmt"
+    ))
+}
+
+/// The files of /dev/shm under `prefix`.
+fn shm_files(prefix: &str) -> Vec<PathBuf> {
+    std::fs::read_dir("/dev/shm")
+        .unwrap()
+        .filter_map(Result::ok)
+        .filter(|e| e.file_name().to_string_lossy().starts_with(prefix))
+        .map(|e| e.path())
+        .collect()
+}
+
+/// A 1 s run of the paper scenario on `root`: the controller's exit status and log.
+fn short_run(test: &str, root: &Path, dir: &Path) -> (Option<i32>, String) {
+    let p = prefix(test);
+    let root = root.to_str().unwrap();
+    let _pl = paper_plant(&p, dir, &["--ipc-root", root]);
+    let mut c = paper_controller(&p, dir, &["--ipc-root", root, "--duration", "1"]);
+    let status = c.wait(Duration::from_secs(30));
+    (status.code(), c.log())
+}
+
+/// Issue 22, finding "another local user can stop any run from starting": iceoryx2's
+/// node-id counter lived in /dev/shm under a name anyone could compute from the namespace
+/// root, readable and writable by everyone. Another user who made that file first (empty,
+/// 0666) made every start fail (exit 1, `UnableToGenerateUniqueNodeId`), one who truncated
+/// it stalled them. Now the names carry the namespace's secret, the counter is made
+/// owner-only before iceoryx2 would make it for everyone, and a counter another user made
+/// under a name they read off /dev/shm (after /dev/shm was emptied) makes the deployment
+/// draw a new secret.
+#[test]
+fn another_user_cannot_block_the_namespace() {
+    let Some(intruder) = Intruder::new("another_user_cannot_block_the_namespace") else {
+        return;
+    };
+    let _one = one_at_a_time();
+    let dir = scratch("block");
+    let root = dir.join("ns");
+    std::fs::create_dir(&root).unwrap();
+    use std::os::unix::fs::{MetadataExt, PermissionsExt};
+    std::fs::set_permissions(&root, std::fs::Permissions::from_mode(0o700)).unwrap();
+
+    // The old attack: the counter under the computable name, made first by the intruder.
+    let old = node_counter(&old_prefix(&root));
+    let made = intruder.run(&["sh", "-c", &format!("umask 0; : > {}", old.display())]);
+    assert!(made.status.success(), "{made:?}");
+    let (code, log) = short_run("block_old", &root, &dir);
+    assert_eq!(
+        code,
+        Some(0),
+        "a start blocked by {}:\n{log}",
+        old.display()
+    );
+    let _ = std::fs::remove_file(&old);
+
+    // What the run left in /dev/shm: nothing the intruder may write, truncate or read.
+    let secret = std::fs::read_to_string(root.join("namespace.secret")).unwrap();
+    let prefix_now = format!("rac{}_", secret.trim());
+    let files = shm_files(&prefix_now);
+    let counter = node_counter(&prefix_now);
+    assert!(files.contains(&counter), "{files:?}");
+    for f in &files {
+        let out = intruder.run(&["truncate", "-s", "0", f.to_str().unwrap()]);
+        assert!(
+            !out.status.success(),
+            "{} truncated by another user",
+            f.display()
+        );
+        assert_eq!(
+            std::fs::metadata(f).unwrap().mode() & 0o077,
+            0,
+            "{}",
+            f.display()
+        );
+    }
+    let (code, log) = short_run("block_again", &root, &dir);
+    assert_eq!(code, Some(0), "{log}");
+
+    // /dev/shm emptied (a reboot; the root kept its secret), and the intruder, who read
+    // the names, makes the counter first: a new secret is drawn and the run starts.
+    for f in shm_files(&prefix_now) {
+        std::fs::remove_file(f).unwrap();
+    }
+    let made = intruder.run(&["sh", "-c", &format!("umask 0; : > {}", counter.display())]);
+    assert!(made.status.success(), "{made:?}");
+    let (code, log) = short_run("block_rotated", &root, &dir);
+    assert_eq!(code, Some(0), "{log}");
+    let secret_now = std::fs::read_to_string(root.join("namespace.secret")).unwrap();
+    assert_ne!(secret_now, secret, "a new secret");
+    assert_eq!(std::fs::metadata(&counter).unwrap().uid(), intruder.uid());
+    let _ = std::fs::remove_file(&counter);
+    let _ = std::fs::remove_file(node_counter(&format!("rac{}_", secret_now.trim())));
+}
+
+/// Issue 22: an `--ipc-root` under a directory another user owns and may write (0777): that
+/// user could move the root away and put their own in its place. Refused with exit status
+/// 2, naming the directory and its owner; so is a world-writable directory of root's that
+/// is not sticky.
+#[test]
+fn an_ipc_root_another_user_could_replace_is_refused() {
+    let Some(intruder) = Intruder::new("an_ipc_root_another_user_could_replace_is_refused") else {
+        return;
+    };
+    let _one = one_at_a_time();
+    let dir = scratch("unsafe_parent");
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o755)).unwrap();
+    // A directory of the intruder's, open to all (made here, then given to them).
+    let theirs = dir.join("theirs");
+    std::fs::create_dir(&theirs).unwrap();
+    std::os::unix::fs::chown(&theirs, Some(intruder.uid()), None).unwrap();
+    std::fs::set_permissions(&theirs, std::fs::Permissions::from_mode(0o777)).unwrap();
+    let open = dir.join("open");
+    std::fs::create_dir(&open).unwrap();
+    std::fs::set_permissions(&open, std::fs::Permissions::from_mode(0o777)).unwrap();
+    for (parent, owner) in [
+        (
+            &theirs,
+            format!("owner uid {} ({})", intruder.uid(), intruder.name),
+        ),
+        (&open, "owner uid 0".to_string()),
+    ] {
+        let root = parent.join("ns");
+        let mut pl = Proc::start(
+            &bin("rac-plant"),
+            &[
+                "--scenario",
+                paper().to_str().unwrap(),
+                "--ipc-root",
+                root.to_str().unwrap(),
+            ],
+            &dir,
+            &[],
+        );
+        assert_eq!(
+            pl.wait(Duration::from_secs(20)).code(),
+            Some(2),
+            "{}",
+            pl.log()
+        );
+        let log = pl.log();
+        assert!(
+            log.contains(&format!("its parent {} ({owner}", parent.display()))
+                && log.contains("mode 777"),
+            "{log}"
+        );
+        assert!(!root.exists(), "nothing made in {}", parent.display());
+    }
+}
+
+/// Issue 23: a second plant on a prefix got iceoryx2's bare `ExceedsMaxSupportedPublishers`;
+/// now it is told which process serves the prefix and what to do (exit status 1).
+#[test]
+fn a_second_plant_is_told_who_serves_the_prefix() {
+    let _one = one_at_a_time();
+    let (p, dir) = (prefix("second_plant"), scratch("second_plant"));
+    let first = paper_plant(&p, &dir, &[]);
+    watch_until(&p, Duration::from_secs(10), |_| true);
+    let mut second = paper_plant(&p, &dir, &[]);
+    assert_eq!(
+        second.wait(Duration::from_secs(20)).code(),
+        Some(1),
+        "{}",
+        second.log()
+    );
+    let log = second.log();
+    assert!(
+        log.contains(&format!(
+            "another plant already serves prefix {p} (pid {} (rac-plant);",
+            first.id()
+        )) && log.contains("stop it, or start this one with another --prefix"),
+        "{log}"
+    );
+}
+
+/// Issue 23: "no plant answered on prefix X within 5 s" said neither where the controller
+/// looked nor what to do.
+#[test]
+fn no_plant_says_where_it_looked_and_what_to_do() {
+    let _one = one_at_a_time();
+    let (p, dir) = (prefix("no_plant"), scratch("no_plant"));
+    let root = dir.join("ns");
+    let mut c = paper_controller(
+        &p,
+        &dir,
+        &[
+            "--plant-timeout",
+            "0.3",
+            "--ipc-root",
+            root.to_str().unwrap(),
+        ],
+    );
+    assert_eq!(
+        c.wait(Duration::from_secs(20)).code(),
+        Some(4),
+        "{}",
+        c.log()
+    );
+    let log = c.log();
+    assert!(
+        log.contains(&format!(
+            "no plant answered on prefix {p} within 0.3 s in the iceoryx2 namespace {}: start one there (`rac-plant --scenario … --prefix {p}`",
+            root.display()
+        )) && log.contains("another --ipc-root"),
+        "{log}"
+    );
 }

@@ -26,7 +26,7 @@ mod wait;
 pub use controller::ControllerPorts;
 pub use error::{OpenError, PortError};
 pub use monitor::MonitorPorts;
-pub use namespace::{Namespace, NamespaceError, default_root};
+pub use namespace::{LOCK_FILE, Namespace, NamespaceError, SECRET_FILE, default_root};
 pub use plant::PlantPorts;
 pub use services::node;
 
