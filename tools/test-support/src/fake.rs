@@ -198,22 +198,36 @@ impl FakePlant {
         all
     }
 
+    /// The commands received since the last call, each with its publisher's id.
+    ///
+    /// # Panics
+    /// If receiving fails.
+    pub fn commands_from(&self) -> Vec<(TorqueCommand, u128)> {
+        let mut all = Vec::new();
+        self.ports
+            .receive_commands(|c, publisher| all.push((*c, publisher)))
+            .expect("receive commands");
+        all
+    }
+
     /// Plays an honest plant for one exchange: a claim (a `Torque` command carrying the
-    /// offered token) opens the session in the next state. The commands received.
+    /// offered token) opens the session in the next state, its publisher echoed as the
+    /// session's holder (protocol v5). The commands received.
     pub fn follow_claims(&mut self) -> Vec<TorqueCommand> {
-        let commands = self.commands();
-        for c in &commands {
+        let commands = self.commands_from();
+        for (c, publisher) in &commands {
             if self.state.session == 0
                 && c.session == self.state.session_offer
                 && c.requests_leave_safe_state()
             {
                 self.state.session = c.session;
                 self.state.session_offer = 0;
+                self.state.set_session_holder(*publisher);
                 self.state.status = protocol::plant_to_controller::StatusFlags::EMPTY;
             }
             self.state.last_command_sequence = c.sequence;
         }
-        commands
+        commands.into_iter().map(|(c, _)| c).collect()
     }
 }
 
