@@ -631,6 +631,11 @@ fn cases(dir: &Path) -> Vec<Case> {
         Some("robot.urdf: /nonexistent/robot.urdf: cannot read URDF"),
     );
     other(
+        "urdf_missing_relative",
+        &[("robot.urdf", "\"nowhere/robot.urdf\"")],
+        Some("is resolved against the scenario file's folder"),
+    );
+    other(
         "mjcf_missing",
         &[("mujoco.mjcf", "\"nowhere.xml\"")],
         Some("mujoco.mjcf"),

@@ -72,7 +72,7 @@ pub enum ConfigError {
     Invalid(#[from] Invalid),
     /// `[robot]` does not give a usable chain: the URDF is missing or refused, a link is
     /// not in it, or its chain's dynamics are singular.
-    #[error("{file}: {key}: {source}")]
+    #[error("{file}: {key}: {source}{hint}")]
     Robot {
         /// The scenario file.
         file: PathBuf,
@@ -80,6 +80,9 @@ pub enum ConfigError {
         key: &'static str,
         /// The loader's refusal, naming the URDF file and its element (boxed: it is large).
         source: Box<UrdfError>,
+        /// What to do, when the message alone does not say: for a relative path to no
+        /// file, how `robot.urdf` is resolved. Empty otherwise.
+        hint: String,
     },
     /// The chain does not fit the caller (its joint count).
     #[error(transparent)]
@@ -251,10 +254,19 @@ impl Scenario {
                 UrdfError::NotAncestor { .. } | UrdfError::NoJoints { .. } => "robot.base",
                 _ => "robot.urdf",
             };
+            let hint = if robot.urdf.is_relative() && !urdf.exists() {
+                format!(
+                    " (robot.urdf = {:?} is resolved against the scenario file's folder: give the path from there, or an absolute one)",
+                    robot.urdf.display().to_string()
+                )
+            } else {
+                String::new()
+            };
             ConfigError::Robot {
                 file: file.to_owned(),
                 key,
                 source: Box::new(source),
+                hint,
             }
         })
     }
