@@ -14,6 +14,7 @@ pub mod handshake;
 pub mod stats;
 pub mod timing;
 
+use crate::fault::Fault;
 use crate::step::Controller;
 use config::{DaemonArgs, DaemonConfig, Timing};
 use control_loop::{Freshness, Loop, Stop};
@@ -58,12 +59,17 @@ pub enum DaemonError {
     #[error("iceoryx2: {0}")]
     Open(#[from] OpenError),
     /// No plant answered within `--plant-timeout` (4).
-    #[error("no plant answered on prefix {prefix} within {seconds} s")]
+    #[error(
+        "no plant answered on prefix {prefix} within {seconds} s in the iceoryx2 namespace {}: start one there (`rac-plant --scenario … --prefix {prefix}`, or a bridge) before or within --plant-timeout; a plant started with another --ipc-root (or by another user) is in another namespace and cannot be seen",
+        root.display()
+    )]
     NoPlant {
         /// The prefix.
         prefix: String,
         /// The wait [s].
         seconds: f64,
+        /// The namespace root looked in.
+        root: std::path::PathBuf,
     },
     /// The plant is not the robot of the scenario (3).
     #[error("plant refused: {0}")]
@@ -74,7 +80,7 @@ pub enum DaemonError {
     /// The control thread failed (1).
     #[error("the control thread failed")]
     Thread,
-    /// The loop stopped on a fault, a lost or mismatched plant, or iceoryx2 (its status).
+    /// The loop stopped on a lost or mismatched plant, or iceoryx2 (its status).
     #[error("{0}")]
     Stopped(Stop),
     /// The run ended cleanly but beyond the scenario's end-of-run limits (5).
@@ -84,6 +90,14 @@ pub enum DaemonError {
         file: std::path::PathBuf,
         /// What was exceeded.
         findings: Vec<String>,
+    },
+    /// The loop stopped on a control fault (5), its joint named from the chain.
+    #[error("control fault: {}", fault.named(joints))]
+    Faulted {
+        /// The fault.
+        fault: Fault,
+        /// The chain's joint names, base → tip.
+        joints: Vec<String>,
     },
 }
 
@@ -107,6 +121,7 @@ impl HasExitStatus for DaemonError {
             Self::Mismatch(_) => ExitStatus::PeerMismatch,
             Self::Stopped(stop) => stop.exit_status(),
             Self::RunLimits { .. } => ExitStatus::Fault,
+            Self::Faulted { .. } => ExitStatus::Fault,
         }
     }
 }
@@ -121,25 +136,25 @@ pub fn run(args: &DaemonArgs) -> Result<(), DaemonError> {
     rt::init_logging(cfg.log_format);
     let scenario = Scenario::load(&cfg.scenario)?;
     let namespace = Namespace::open(cfg.ipc_root.as_deref())?;
-    if cfg.check_config {
-        info!(scenario = %cfg.scenario.display(), "configuration is valid");
-        return Ok(());
-    }
-    let stop = rt::signal::stop_flag().map_err(DaemonError::Signals)?;
     let joints = scenario.chain.dof();
-    model::with_dof!(joints, run_n(&cfg, &scenario, &namespace, &stop), otherwise {
+    model::with_dof!(joints, run_n(&cfg, &scenario, &namespace), otherwise {
         Err(DaemonError::Joints { joints })
     })
 }
 
+/// Builds the controller (so that `--check-config` judges all that a run would), then runs.
 fn run_n<const N: usize>(
     cfg: &DaemonConfig,
     scenario: &Scenario,
     namespace: &Namespace,
-    stop: &Arc<AtomicBool>,
 ) -> Result<(), DaemonError> {
     let chain = scenario.chain::<N>()?;
     let controller = Controller::new(chain.clone(), crate::scenario::settings(scenario, &chain)?);
+    if cfg.check_config {
+        info!(scenario = %cfg.scenario.display(), "configuration is valid");
+        return Ok(());
+    }
+    let stop = &rt::signal::stop_flag().map_err(DaemonError::Signals)?;
     // The record's writer thread starts here, before the control thread takes on its
     // real-time settings (a thread inherits them).
     let recording = match &cfg.record {
@@ -179,21 +194,28 @@ fn run_n<const N: usize>(
     // A run that saturated on most ticks or ended far from its goal says so, and fails
     // where the scenario asks (`[control.limits]`, `max_*`).
     let findings = crate::scenario::judge(&scenario.control.limits, &report.tracking);
-    report.log(cfg, recorded.as_ref(), &findings);
+    let joints = &scenario.chain.joint_names;
+    report.log(cfg, joints, recorded.as_ref(), &findings);
     if let Some(Err(e)) = recorded {
         return Err(e.into());
     }
-    match report.stop.exit_status() {
-        ExitStatus::Clean if findings.iter().any(|f| f.fails) => Err(DaemonError::RunLimits {
-            file: cfg.scenario.clone(),
-            findings: findings
-                .iter()
-                .filter(|f| f.fails)
-                .map(ToString::to_string)
-                .collect(),
+    match report.stop {
+        Stop::Fault(fault) => Err(DaemonError::Faulted {
+            fault,
+            joints: joints.clone(),
         }),
-        ExitStatus::Clean => Ok(()),
-        _ => Err(DaemonError::Stopped(report.stop)),
+        stop if stop.exit_status() == ExitStatus::Clean && findings.iter().any(|f| f.fails) => {
+            Err(DaemonError::RunLimits {
+                file: cfg.scenario.clone(),
+                findings: findings
+                    .iter()
+                    .filter(|f| f.fails)
+                    .map(ToString::to_string)
+                    .collect(),
+            })
+        }
+        stop if stop.exit_status() == ExitStatus::Clean => Ok(()),
+        stop => Err(DaemonError::Stopped(stop)),
     }
 }
 
@@ -262,11 +284,13 @@ struct Percentiles {
 }
 
 impl Report {
-    /// Logs how the run ended (and what it exceeded of `[control.limits]`) and, with
+    /// Logs how the run ended (a fault's joint by its name in `joints`; what it exceeded of
+    /// `[control.limits]`) and, with
     /// `--summary-json`, prints the summary.
     fn log(
         &self,
         cfg: &DaemonConfig,
+        joints: &[String],
         recorded: Option<&Result<RecordSummary, RecordError>>,
         findings: &[crate::scenario::Finding],
     ) {
@@ -291,7 +315,7 @@ impl Report {
                     overruns, late, reused, skipped, "duration reached; hold sent"
                 )
             }
-            Stop::Fault(f) => error!(ticks, "control fault: {f}; safe stop sent"),
+            Stop::Fault(f) => error!(ticks, "control fault: {}; safe stop sent", f.named(joints)),
             other => error!(ticks, "{other}"),
         }
         for f in findings {
@@ -355,6 +379,7 @@ fn control_thread<const N: usize>(
             return Err(DaemonError::NoPlant {
                 prefix: prefix.to_owned(),
                 seconds: cfg.plant_timeout,
+                root: namespace.root().to_owned(),
             });
         }
         Err(Wait::Port(e)) => return Err(e.into()),

@@ -367,12 +367,25 @@ mod tests {
     fn made_up(sweep: &Sweep) -> Vec<RunRecord> {
         use controller::fault::Stage;
         let faults = [
-            Fault::NonFiniteState { joint: 3 },
+            Fault::NonFiniteState {
+                joint: 3,
+                q: 0.25,
+                qd: f64::INFINITY,
+            },
             Fault::NonFinite {
                 stage: Stage::Solve,
             },
-            Fault::JointVelocityLimit { joint: 6 },
-            Fault::JointPositionLimit { joint: 0 },
+            Fault::JointVelocityLimit {
+                joint: 6,
+                qd: -4.5,
+                limit: 4.0,
+            },
+            Fault::JointPositionLimit {
+                joint: 0,
+                q: -3.25,
+                lower: -3.05,
+                upper: 3.05,
+            },
             Fault::StaleState { age_us: 12_345 },
             Fault::ClaimLost { session: u64::MAX },
             Fault::PlantFault { flags: 0xdead },
