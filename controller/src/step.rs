@@ -79,6 +79,14 @@ impl<const N: usize> Controller<N> {
         &self.settings
     }
 
+    /// Replaces the desired tip motion from the next step on (a new goal). The time base
+    /// stays the run's: a later step's `t` is still counted from the start of the run, so
+    /// a trajectory set at t₀ must be built for times from t₀ on. A latched fault stays
+    /// latched.
+    pub fn set_trajectory(&mut self, trajectory: Trajectory) {
+        self.settings.trajectory = trajectory;
+    }
+
     /// The latched fault, if any.
     #[must_use]
     pub fn fault(&self) -> Option<Fault> {

@@ -168,3 +168,29 @@ fn large_errors_saturate_at_the_effort_limits() {
         );
     }
 }
+
+#[test]
+fn a_new_trajectory_takes_effect_at_the_next_step() {
+    let mut c = controller(Law::Coupled(Gains::uniform(190.0, 6.0)), NO_LIMITS);
+    let held = c.step(&at_rest(), 0.0).unwrap();
+    assert!(held.tracking.position_norm() < 1e-12);
+    // The pose of another posture: the next step tracks it, its error is the offset.
+    let mut q = q0();
+    q[1] -= 0.1;
+    let goal = c.chain().forward_kinematics(&q);
+    c.set_trajectory(Trajectory::Hold(goal));
+    let cmd = c.step(&at_rest(), 0.005).unwrap();
+    assert_eq!(cmd.reference.pose, goal);
+    let offset = (model::udq::position(&goal) - model::udq::position(&held.pose)).norm();
+    assert!(offset > 0.01, "the goal moved {offset} m");
+    assert!((cmd.tracking.position_norm() - offset).abs() < 1e-12);
+    // A latched fault stays latched through a new trajectory.
+    let mut bad = at_rest();
+    bad.q[0] = f64::NAN;
+    assert!(c.step(&bad, 0.01).is_err());
+    c.set_trajectory(Trajectory::Hold(held.pose));
+    assert!(matches!(
+        c.step(&at_rest(), 0.015),
+        Err(Fault::NonFiniteState { joint: 0 })
+    ));
+}
