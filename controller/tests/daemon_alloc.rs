@@ -1,17 +1,21 @@
 //! The daemon's loop allocates nothing of its own: a counting allocator watches the
 //! control thread through a lockstep run against the real `rac-plant` (needs the
-//! workspace's binaries: `cargo test --workspace`). iceoryx2 0.10 itself allocates one
-//! small reference count per sample it sends (`ChunkMutSharedState`, upstream issue
-//! eclipse-iceoryx/iceoryx2#101), so the count must equal the samples sent, no more.
-//! (Connection set-up allocates too; the daemon does it before the loop, `Ports::connect`.)
-//! With an MCAP recording on, the loop's count is the same: it only pushes fixed-size
-//! entries into the preallocated queue; the writer thread (not counted) encodes them.
+//! workspace's binaries: `cargo test --workspace`), and through a real-time run whose
+//! states go stale. iceoryx2 0.10 itself allocates one small reference count per sample it
+//! sends (`ChunkMutSharedState`, upstream issue eclipse-iceoryx/iceoryx2#101), so the
+//! count must equal the samples sent, no more. (Connection set-up allocates too; the daemon
+//! does it before the loop, `Ports::connect`.) With an MCAP recording on, the loop's count
+//! is the same: it only pushes fixed-size entries into the preallocated queue; the writer
+//! thread (not counted) encodes them.
 
 use controller::daemon::config::{DaemonArgs, DaemonConfig, Timing};
 use controller::daemon::control_loop::{Loop, Stop};
 use controller::daemon::handshake;
+use controller::daemon::stale::Staleness;
+use controller::fault::Fault;
 use controller::step::Controller;
 use protocol::ipc::{ControllerPorts, Namespace};
+use protocol::plant_to_controller::RobotDescription;
 use record::{Columns, Header};
 use scenario::Scenario;
 use std::sync::atomic::AtomicBool;
@@ -31,47 +35,63 @@ fn recording_mcap_adds_no_allocation_to_the_loop() {
     allocations_of_a_run("daemon_alloc_mcap", true);
 }
 
-/// A 5 s lockstep run of the loop under the counting allocator, recording MCAP if
-/// `record`; checks the count and, recording, that every tick reached the file.
-fn allocations_of_a_run(test: &str, record: bool) {
+/// What a loop needs besides its ports: the real plant (started with `plant_args`), the
+/// checked settings, the controller and the plant's description.
+struct Setup {
+    plant: Proc,
+    cfg: DaemonConfig,
+    loaded: Scenario,
+    controller: Controller<7>,
+}
+
+fn setup(test: &str, plant_args: &[&str], args: DaemonArgs) -> Setup {
     let scenario = repo("configs/scenarios/paper.toml");
-    let prefix = prefix(test);
-    let mut plant = Proc::start(
-        &bin("rac-plant"),
-        &[
-            "--scenario",
-            scenario.to_str().unwrap(),
-            "--prefix",
-            &prefix,
-            "--lockstep",
-            "--duration",
-            "5",
-        ],
-        &scratch(test),
-        &[],
-    );
-    let args = DaemonArgs {
-        scenario: scenario.clone(),
-        prefix: Some(prefix.clone()),
-        timing: Some(Timing::Lockstep),
-        duration: Some(5.0),
-        ..DaemonArgs::default()
-    };
-    let cfg = DaemonConfig::resolve(&args).unwrap();
-    let loaded = Scenario::load(&scenario).unwrap();
+    let mut all = vec![
+        "--scenario",
+        scenario.to_str().unwrap(),
+        "--prefix",
+        args.prefix.as_deref().unwrap(),
+    ];
+    all.extend_from_slice(plant_args);
+    let plant = Proc::start(&bin("rac-plant"), &all, &scratch(test), &[]);
+    let cfg = DaemonConfig::resolve(&DaemonArgs { scenario, ..args }).unwrap();
+    let loaded = Scenario::load(&cfg.scenario).unwrap();
     let chain = loaded.chain::<7>().unwrap();
     let controller = Controller::new(
         chain.clone(),
         controller::scenario::settings(&loaded, &chain).unwrap(),
     );
-    let ports = ControllerPorts::open(&cfg.names, &Namespace::open(None).unwrap()).unwrap();
+    Setup {
+        plant,
+        cfg,
+        loaded,
+        controller,
+    }
+}
+
+/// The plant's description, then the ports connected, as the daemon does before its loop.
+fn shake_hands(ports: &ControllerPorts) -> RobotDescription {
     let stop = AtomicBool::new(false);
-    let description = handshake::wait_for_plant(&ports, Duration::from_secs(10), &stop)
+    let description = handshake::wait_for_plant(ports, Duration::from_secs(10), &stop)
         .expect("the plant's description");
-    // As the daemon does: connect to the plant's ports before the loop starts.
     ports.connect().unwrap();
+    description
+}
+
+/// A 5 s lockstep run of the loop under the counting allocator, recording MCAP if
+/// `record`; checks the count and, recording, that every tick reached the file.
+fn allocations_of_a_run(test: &str, record: bool) {
+    let args = DaemonArgs {
+        prefix: Some(prefix(test)),
+        timing: Some(Timing::Lockstep),
+        duration: Some(5.0),
+        ..DaemonArgs::default()
+    };
+    let mut s = setup(test, &["--lockstep", "--duration", "5"], args);
+    let ports = ControllerPorts::open(&s.cfg.names, &Namespace::open(None).unwrap()).unwrap();
+    let description = shake_hands(&ports);
     let file = scratch(test).join("run.mcap");
-    let header = Header::new(loaded.chain.joint_names.clone(), Columns::Tracking);
+    let header = Header::new(s.loaded.chain.joint_names.clone(), Columns::Tracking);
     let (recording, writer) = match record {
         true => {
             let (r, w) = record::start(&file, header, 4096).unwrap();
@@ -80,32 +100,111 @@ fn allocations_of_a_run(test: &str, record: bool) {
         false => (None, None),
     };
     let mut control = Loop::new(
-        &cfg,
+        &s.cfg,
         &ports,
-        controller,
-        loaded.control_period(),
+        s.controller,
+        s.loaded.control_period(),
         &description,
         recording,
     );
 
+    let stop = AtomicBool::new(false);
     let (stop, allocations) = test_support::alloc::count(|| control.run(&stop));
-    plant.wait(Duration::from_secs(30));
+    s.plant.wait(Duration::from_secs(30));
 
     assert_eq!(stop, Stop::Duration);
-    let (ticks, _, faults) = control.counters();
-    assert_eq!((ticks, faults), (1001, 0), "5 s of lockstep at 200 Hz");
+    let counters = control.counters();
+    assert_eq!(
+        (counters.ticks, counters.faults, counters.host_stalls),
+        (1001, 0, 0),
+        "5 s of lockstep at 200 Hz (no host stall is counted in lockstep)"
+    );
     assert_eq!(
         allocations,
         control.samples_sent(),
-        "allocations in {ticks} ticks beyond one per sample sent (a plant silent for 50 ms \
-         makes the loop clean up dead nodes, which allocates: did the machine stall?)"
+        "allocations in {} ticks beyond one per sample sent (a plant silent for 50 ms \
+         makes the loop clean up dead nodes, which allocates: did the machine stall?)",
+        counters.ticks
     );
     if let Some(writer) = writer {
         drop(control.recording.take());
         let summary = writer.finish().unwrap();
-        assert_eq!((summary.rows, summary.dropped), (ticks, 0));
+        assert_eq!((summary.rows, summary.dropped), (counters.ticks, 0));
         let recorded = record::mcap::read(&file).unwrap();
-        assert_eq!(recorded.rows.len() as u64, ticks);
+        assert_eq!(recorded.rows.len() as u64, counters.ticks);
         assert!(recorded.telemetry > 0, "telemetry recorded too");
     }
+}
+
+/// The stale-state path allocates nothing either. A controller-clocked run against the
+/// real-time `rac-plant`: after 1.5 s a shell stops the plant and this test process (the
+/// loop's) together for 150 ms, a host stall the loop rides through (the limit is 20
+/// periods, 100 ms, and the stall excuses up to 100 ms more), then, 1 s later, the plant
+/// alone until the loop faults on its stale state, the plant's. The dead-node clean-up
+/// that tells a dead plant from a stalled one comes after the loop
+/// ([`Loop::check_plant_lost`]), not in it.
+#[test]
+fn the_stale_state_path_allocates_nothing() {
+    let test = "daemon_alloc_stale";
+    let args = DaemonArgs {
+        prefix: Some(prefix(test)),
+        timing: Some(Timing::Controller),
+        duration: Some(20.0),
+        max_state_age_periods: Some(20.0),
+        ..DaemonArgs::default()
+    };
+    let s = setup(test, &["--command-timeout-periods", "100"], args);
+    let ports = ControllerPorts::open(&s.cfg.names, &Namespace::open(None).unwrap()).unwrap();
+    let description = shake_hands(&ports);
+    let mut control = Loop::new(
+        &s.cfg,
+        &ports,
+        s.controller,
+        s.loaded.control_period(),
+        &description,
+        None,
+    );
+    let (plant, me) = (s.plant.id(), std::process::id());
+    let script = format!(
+        "sleep 1.5; kill -STOP {plant} {me}; sleep 0.15; kill -CONT {plant} {me}; \
+         sleep 1; kill -STOP {plant}; sleep 2; kill -CONT {plant}"
+    );
+    let mut stopper = Proc::start(
+        std::path::Path::new("/bin/sh"),
+        &["-c", &script],
+        &scratch(test),
+        &[],
+    );
+
+    let stop = AtomicBool::new(false);
+    let (stop, allocations) = test_support::alloc::count(|| control.run(&stop));
+    let status = stopper.wait(Duration::from_secs(10));
+    assert!(status.success(), "the stopper: {}", stopper.log());
+
+    assert!(
+        matches!(stop, Stop::Fault(Fault::StaleState { .. })),
+        "{stop:?}"
+    );
+    assert!(
+        matches!(control.staleness(), Some(Staleness::Plant { .. })),
+        "{:?}",
+        control.staleness()
+    );
+    let counters = control.counters();
+    assert!(
+        counters.host_stalls >= 1,
+        "the 150 ms stop of both was counted: {counters:?}"
+    );
+    assert!(
+        counters.ticks > 400,
+        "the loop ran on after that stop: {counters:?}"
+    );
+    assert_eq!(
+        allocations,
+        control.samples_sent(),
+        "allocations in {} ticks beyond one per sample sent",
+        counters.ticks
+    );
+    // The plant was stopped, not gone: the stale state stays its fault.
+    assert_eq!(control.check_plant_lost(stop.clone()), stop);
 }

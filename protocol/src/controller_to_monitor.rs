@@ -228,6 +228,11 @@ pub struct Telemetry {
     /// States no tick stepped on (sequence gaps beyond the plant's states per control
     /// period).
     pub skipped_states: u64,
+    /// Host stalls: ticks the controller itself began more than a control period after it
+    /// could have, or ran longer than a period (the machine did not run it: on a guest
+    /// both processes stall together). A state made old by such a stall does not fault,
+    /// up to a bound (`protocol/RUNTIME.md` section 7). Not counted in lockstep.
+    pub host_stalls: u64,
     /// Faults raised since start (each latch counts once).
     pub fault_count: u64,
     /// `JointState::sequence` of the newest state the controller used; 0 = none.
@@ -285,6 +290,7 @@ impl Telemetry {
             late_states: 0,
             reused_states: 0,
             skipped_states: 0,
+            host_stalls: 0,
             fault_count: 0,
             last_state_sequence: 0,
             last_command_sequence: 0,

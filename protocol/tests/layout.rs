@@ -124,7 +124,7 @@ fn latency_stats_layout() {
 
 #[test]
 fn telemetry_layout() {
-    assert_layout!(Telemetry, size 352, align 8, {
+    assert_layout!(Telemetry, size 360, align 8, {
         sequence: 0 + 8,
         timestamp_ns: 8 + 8,
         controller_instance: 16 + 8,
@@ -135,22 +135,23 @@ fn telemetry_layout() {
         late_states: 56 + 8,
         reused_states: 64 + 8,
         skipped_states: 72 + 8,
-        fault_count: 80 + 8,
-        last_state_sequence: 88 + 8,
-        last_command_sequence: 96 + 8,
-        control_rate_hz: 104 + 8,
-        position_error_m: 112 + 8,
-        orientation_error_rad: 120 + 8,
-        tip_position_desired_m: 128 + 24,
-        tip_position_actual_m: 152 + 24,
-        wake_lateness: 176 + 40,
-        compute_time: 216 + 40,
-        state_age: 256 + 40,
-        state_to_torque: 296 + 40,
-        fault_code: 336 + 4,
-        faulted: 340 + 4,
-        timing_mode: 344 + 4,
-        law: 348 + 4,
+        host_stalls: 80 + 8,
+        fault_count: 88 + 8,
+        last_state_sequence: 96 + 8,
+        last_command_sequence: 104 + 8,
+        control_rate_hz: 112 + 8,
+        position_error_m: 120 + 8,
+        orientation_error_rad: 128 + 8,
+        tip_position_desired_m: 136 + 24,
+        tip_position_actual_m: 160 + 24,
+        wake_lateness: 184 + 40,
+        compute_time: 224 + 40,
+        state_age: 264 + 40,
+        state_to_torque: 304 + 40,
+        fault_code: 344 + 4,
+        faulted: 348 + 4,
+        timing_mode: 352 + 4,
+        law: 356 + 4,
     });
 }
 

@@ -88,6 +88,7 @@ fn freshness_reports_the_controllers_counts_for_every_mode() {
         let ticks = s["ticks"].as_u64().unwrap() + s["overruns"].as_u64().unwrap();
         assert!(ticks.abs_diff(300) <= 2, "{row}");
         assert!(s["late_states"].is_u64() && s["skipped_states"].is_u64());
+        assert!(s["host_stalls"].is_u64() && s["state_age_us"]["p99"].is_f64());
     }
 }
 

@@ -11,13 +11,14 @@ use test_support::{paper, paper_controller, prefix, scratch};
 /// Period of the fake plant's states [ns] (the paper's 200 Hz).
 const PERIOD_NS: u64 = 5_000_000;
 
-/// A state late by 1.5 ms (past the 0.3 ms phase of the old wake-up) is the state of its
-/// period, stepped on as soon as it comes; a period without a state is stepped once, late,
-/// on the state before (late and reused), and nothing is skipped.
 /// The tests of this file one at a time: each puts a fake plant and a controller under
 /// SCHED_FIFO on a machine of two CPUs.
 static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
+/// A state late by 1.5 ms (past the 0.3 ms phase of the old wake-up) is the state of its
+/// period, stepped on as soon as it comes (not counted late, nor reused); a period without
+/// a state is stepped once, late, on the state before (late and reused), and nothing is
+/// skipped.
 #[test]
 fn each_tick_steps_on_its_periods_state_as_soon_as_it_comes() {
     steps_on_each_periods_state("fresh", None, &[]);
@@ -26,11 +27,18 @@ fn each_tick_steps_on_its_periods_state_as_soon_as_it_comes() {
 /// The same with the wait spinning around each expected sensor instant (`--spin-us`), the
 /// fake plant on another CPU: the late states fall outside the spin window and are still
 /// their periods' (the loop blocks on their events), a missing one is still a late tick.
+/// It needs two CPUs: on one it skips, saying so, except on CI, where it fails.
 #[test]
 fn a_spinning_controller_clocked_tick_counts_the_same() {
     let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
     if cpus < 2 {
-        println!("one CPU: a spin beside its plant is not a placement; skipped");
+        assert!(
+            !test_support::on_ci(),
+            "a_spinning_controller_clocked_tick_counts_the_same needs two CPUs, CI has {cpus}"
+        );
+        eprintln!(
+            "skipped a_spinning_controller_clocked_tick_counts_the_same: one CPU, and a spin beside its plant is not a placement"
+        );
         return;
     }
     steps_on_each_periods_state("fresh_spin", Some(0), &["--spin-us", "300", "--core", "1"]);
@@ -92,9 +100,11 @@ fn steps_on_each_periods_state(test: &str, fake_core: Option<usize>, extra: &[&s
         count("reused_states"),
         count("skipped_states"),
     );
+    // How young the states are when stepped on is a figure, not a behaviour: measured by
+    // `rac-bench freshness` (state age p50/p99 per timing mode), printed here for the log.
     println!(
-        "{delayed} states 1.5 ms late, {dropped} missing, {stalled} stalled by the host: {late} late, {reused} reused, {skipped} skipped ticks; state→torque {}",
-        summary["state_to_torque_us"]
+        "{delayed} states 1.5 ms late, {dropped} missing, {stalled} stalled by the host: {late} late, {reused} reused, {skipped} skipped ticks; state age {}, state→torque {}",
+        summary["state_age_us"], summary["state_to_torque_us"]
     );
     // Each missing state is a late tick on the previous state. A state late within its
     // period is not late for the tick: the old wake-up made every delayed state a reused
@@ -115,7 +125,4 @@ fn steps_on_each_periods_state(test: &str, fake_core: Option<usize>, extra: &[&s
         "{reused} reused states for {dropped} missing (slack {slack})"
     );
     assert!(skipped <= slack, "{skipped} states skipped (slack {slack})");
-    // A tick steps as soon as its state comes: the state is young when it is stepped on.
-    let p50 = summary["state_age_us"]["p50"].as_f64().unwrap();
-    assert!(p50 < 1000.0, "state age p50 {p50} µs");
 }

@@ -173,6 +173,7 @@ fn publish(
         t.overruns = sequence / 10;
         (t.late_states, t.reused_states, t.skipped_states) =
             (sequence / 5, sequence / 6, sequence / 7);
+        t.host_stalls = sequence / 8;
         t.fault_count = 1;
         t.fault_code = 5;
         t.control_rate_hz = 200.0;
@@ -299,6 +300,7 @@ fn summary(run: &Run) -> Value {
         "late_states",
         "reused_states",
         "skipped_states",
+        "host_stalls",
         "faults",
         "wake_latency_us",
         "compute_us",
@@ -353,6 +355,7 @@ fn json_summary_and_interval_log_match_the_published_histograms() {
     assert_eq!(json["late_states"].as_u64(), Some(sequence / 5));
     assert_eq!(json["reused_states"].as_u64(), Some(sequence / 6));
     assert_eq!(json["skipped_states"].as_u64(), Some(sequence / 7));
+    assert_eq!(json["host_stalls"].as_u64(), Some(sequence / 8));
     assert_eq!(json["faults"].as_u64(), Some(1));
     let rate = json["rate_hz"].as_f64().unwrap();
     assert!(

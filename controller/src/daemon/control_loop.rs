@@ -1,12 +1,18 @@
 //! The control loop around the pure [`Controller::step`]: one [`Loop::tick`] takes a
 //! state, checks it, steps, publishes the torque and records the timings; the
 //! controller's [`Lifecycle`] with its plant; why the loop ends ([`Stop`]). The timing
-//! modes that call the tick are in [`super::timing`]. Nothing in a tick allocates, logs or
-//! waits for a subscriber.
+//! modes that call the tick are in [`super::timing`], their [`Schedule`] in
+//! [`super::schedule`]. Nothing in a tick allocates, logs or waits for a subscriber, a
+//! stale state included: whether a plant whose states went stale is gone (iceoryx2's
+//! dead-node clean-up, which allocates) is asked once the loop has stopped
+//! ([`Loop::check_plant_lost`]).
 
 use super::config::{DaemonConfig, Timing};
 use super::handshake::Mismatch;
+use super::schedule::{Schedule, Wake};
+use super::stale::{AgeLimit, Staleness};
 use super::stats::LoopTimes;
+use super::time::{Instant, Nanos};
 use crate::fault::Fault;
 use crate::law::Law;
 use crate::metrics::{TickFigures, TrackingStats, beyond_limits};
@@ -20,7 +26,7 @@ use protocol::controller_to_plant::{CommandFlags, Mode, TorqueCommand};
 use protocol::ipc::{ControllerPorts, PortError};
 use protocol::plant_to_controller::{self as wire, StatusFlags};
 use record::{Event, EventKind, Recording};
-use rt::{ExitStatus, monotonic_ns};
+use rt::ExitStatus;
 
 /// How long the controller may take to claim the plant's session [s of control, counted
 /// in commands sent × period]: a plant not in our session after this long refuses us, or
@@ -137,6 +143,20 @@ impl Stop {
     }
 }
 
+/// What the loop counts, since it started.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Counters {
+    /// Control ticks executed.
+    pub ticks: u64,
+    /// Deadlines missed ([`Schedule::overruns`]).
+    pub overruns: u64,
+    /// Faults latched.
+    pub faults: u64,
+    /// Host stalls seen ([`Schedule::host_stalls`]): ticks the controller itself began or
+    /// ran more than a control period late.
+    pub host_stalls: u64,
+}
+
 /// How fresh the states the ticks stepped on were.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Freshness {
@@ -182,25 +202,18 @@ impl Freshness {
 pub struct Loop<'a, const N: usize> {
     pub(super) ports: &'a ControllerPorts,
     controller: Controller<N>,
-    pub(super) period: f64,
-    pub(super) period_ns: u64,
-    pub(super) max_age_ns: u64,
-    pub(super) plant_timeout_ns: u64,
-    /// Busy wait for a state before blocking (plant-clocked and lockstep).
-    pub(super) spin: core::time::Duration,
+    /// The tick index, deadlines, overruns and host stalls.
+    pub(super) schedule: Schedule,
+    /// How old a state may be.
+    pub(super) age: AgeLimit,
     instance: u64,
     plant_instance: u64,
-    pub(super) timing: Timing,
-    start_ns: u64,
+    start: Instant,
     lifecycle: Lifecycle,
-    /// Deadline index: t = k·T.
-    pub(super) k: u64,
-    max_k: Option<u64>,
     ticks: u64,
-    pub(super) overruns: u64,
     faults: u64,
     /// Freshness of the states ticked on.
-    pub(super) freshness: Freshness,
+    freshness: Freshness,
     pub(super) command_sequence: u64,
     /// The session token we claim the plant with and command in (0: none offered yet).
     session: u64,
@@ -213,16 +226,25 @@ pub struct Loop<'a, const N: usize> {
     plant_faults: u32,
     /// The newest state's count of commands the plant ignored as not its session's.
     plant_foreign_commands: u64,
-    telemetry_period_ns: u64,
-    next_telemetry_ns: u64,
-    telemetry: Telemetry,
-    snapshot: Box<HistogramSnapshot>,
+    /// Why the state of the latched [`Fault::StaleState`] was stale.
+    staleness: Option<Staleness>,
+    /// Telemetry and histograms for monitors.
+    outbox: Outbox,
     /// Loop timing histograms.
     pub times: LoopTimes,
     /// Table 1's figures of the run so far.
     pub tracking: TrackingStats,
     /// The live time series, if recording.
     pub recording: Option<Recording>,
+}
+
+/// What the loop publishes for monitors: telemetry by the wall clock, whatever the tick
+/// rate (lockstep runs fast), each with the interval's histograms.
+struct Outbox {
+    period: Nanos,
+    next: Instant,
+    telemetry: Telemetry,
+    snapshot: Box<HistogramSnapshot>,
 }
 
 impl<'a, const N: usize> Loop<'a, N> {
@@ -243,8 +265,8 @@ impl<'a, const N: usize> Loop<'a, N> {
                 "more joints than the wire carries"
             )
         };
-        let start_ns = monotonic_ns();
-        let period_ns = (period * 1e9).round() as u64;
+        let start = Instant::now();
+        let start_ns = start.as_ns();
         let mut telemetry = Telemetry::zeroed();
         telemetry.controller_instance = start_ns ^ (u64::from(std::process::id()) << 32) | 1;
         telemetry.controller_start_ns = start_ns;
@@ -266,20 +288,21 @@ impl<'a, const N: usize> Loop<'a, N> {
         Self {
             ports,
             controller,
-            period,
-            period_ns,
-            max_age_ns: (cfg.max_state_age_periods * period * 1e9) as u64,
-            plant_timeout_ns: (cfg.plant_timeout * 1e9) as u64,
-            spin: cfg.spin,
+            schedule: Schedule::new(
+                cfg.timing,
+                period,
+                cfg.duration,
+                cfg.spin,
+                Nanos::from_ns((cfg.plant_timeout * 1e9) as u64),
+            ),
+            age: AgeLimit::new(Nanos::from_ns(
+                (cfg.max_state_age_periods * period * 1e9) as u64,
+            )),
             instance: telemetry.controller_instance,
             plant_instance,
-            timing: cfg.timing,
-            start_ns,
+            start,
             lifecycle: Lifecycle::WaitingForPlant,
-            k: 0,
-            max_k: cfg.duration.map(|d| (d / period).round() as u64),
             ticks: 0,
-            overruns: 0,
             faults: 0,
             freshness: Freshness::new(plant.sensor_rate_hz * period),
             command_sequence: 0,
@@ -288,20 +311,34 @@ impl<'a, const N: usize> Loop<'a, N> {
             last_state_sequence: 0,
             plant_faults: 0,
             plant_foreign_commands: 0,
-            telemetry_period_ns: (1e9 / cfg.telemetry_hz) as u64,
-            next_telemetry_ns: start_ns,
-            telemetry,
-            snapshot,
+            staleness: None,
+            outbox: Outbox {
+                period: Nanos::from_ns((1e9 / cfg.telemetry_hz) as u64),
+                next: start,
+                telemetry,
+                snapshot,
+            },
             times: LoopTimes::new(start_ns),
             tracking: TrackingStats::new(2.0, f64::INFINITY),
             recording,
         }
     }
 
-    /// Ticks, overruns, faults.
+    /// Ticks, overruns, faults and host stalls so far.
     #[must_use]
-    pub fn counters(&self) -> (u64, u64, u64) {
-        (self.ticks, self.overruns, self.faults)
+    pub fn counters(&self) -> Counters {
+        Counters {
+            ticks: self.ticks,
+            overruns: self.schedule.overruns(),
+            faults: self.faults,
+            host_stalls: self.schedule.host_stalls(),
+        }
+    }
+
+    /// Why the state of a latched stale-state fault was stale, and what to do.
+    #[must_use]
+    pub fn staleness(&self) -> Option<Staleness> {
+        self.staleness
     }
 
     /// Late, reused and skipped states so far.
@@ -319,7 +356,7 @@ impl<'a, const N: usize> Loop<'a, N> {
     /// Samples published so far: torque commands, telemetry and histogram snapshots.
     #[must_use]
     pub fn samples_sent(&self) -> u64 {
-        self.command_sequence + 2 * self.telemetry.sequence
+        self.command_sequence + 2 * self.outbox.telemetry.sequence
     }
 
     /// A stop for the signal or the end of the run, if either has come. A run whose
@@ -329,7 +366,7 @@ impl<'a, const N: usize> Loop<'a, N> {
         if stop.load(core::sync::atomic::Ordering::Relaxed) {
             return Err(Stop::Signal);
         }
-        if self.max_k.is_some_and(|m| self.k > m) {
+        if self.schedule.ended() {
             if matches!(
                 self.lifecycle,
                 Lifecycle::WaitingForPlant | Lifecycle::TakingOver
@@ -345,12 +382,12 @@ impl<'a, const N: usize> Loop<'a, N> {
 
     /// Checks a newly received state before it is used: its origin, its joint count, its
     /// sequence (growing; in lockstep a re-send repeats it: `Ok(false)`, skip it) and its
-    /// clock (not from the future). `now` is when it was received [ns].
+    /// clock (not from the future). `now` is when it was received.
     ///
     /// # Errors
     /// The [`Stop`] it calls for: another plant instance, another joint count, or a
     /// latched fault ([`Fault::StateSequence`], [`Fault::FutureState`]).
-    pub(super) fn accept(&mut self, state: &wire::JointState, now: u64) -> Result<bool, Stop> {
+    pub(super) fn accept(&mut self, state: &wire::JointState, now: Instant) -> Result<bool, Stop> {
         if state.plant_instance != self.plant_instance {
             return Err(Stop::PlantRestarted {
                 instance: state.plant_instance,
@@ -362,7 +399,8 @@ impl<'a, const N: usize> Loop<'a, N> {
                 described: N,
             }));
         }
-        if state.sequence == self.last_state_sequence && self.timing == Timing::Lockstep {
+        if state.sequence == self.last_state_sequence && self.schedule.timing() == Timing::Lockstep
+        {
             return Ok(false);
         }
         if state.sequence <= self.last_state_sequence {
@@ -375,11 +413,15 @@ impl<'a, const N: usize> Loop<'a, N> {
         self.plant_foreign_commands = state.foreign_commands;
         // Both processes share CLOCK_MONOTONIC: a state stamped later than its receipt
         // (beyond the publish/receive race) comes from a clock that cannot be trusted.
-        if state.timestamp_ns > now.saturating_add(FUTURE_TOLERANCE_NS) {
-            let now = monotonic_ns();
-            if state.timestamp_ns > now.saturating_add(FUTURE_TOLERANCE_NS) {
+        let (stamp, tolerance) = (
+            Instant::from_ns(state.timestamp_ns),
+            Nanos::from_ns(FUTURE_TOLERANCE_NS),
+        );
+        if stamp > now + tolerance {
+            let now = Instant::now();
+            if stamp > now + tolerance {
                 return Err(self.fault(Fault::FutureState {
-                    ahead_us: (state.timestamp_ns - now) / 1000,
+                    ahead_us: stamp.since(now).as_us(),
                 }));
             }
         }
@@ -397,24 +439,25 @@ impl<'a, const N: usize> Loop<'a, N> {
 
     /// Records an event at this tick's time, if recording (wait-free, no allocation).
     pub fn note(&mut self, kind: EventKind, text: core::fmt::Arguments<'_>) {
-        let t = self.k as f64 * self.period;
+        let t = self.schedule.time_s();
         if let Some(r) = &mut self.recording {
             r.push_event(&Event::new(t, kind, text));
         }
     }
 
-    /// Checks the state's freshness, plausibility and the plant's flags and session;
-    /// latches what is wrong (the step then returns it).
-    fn check_state(&mut self, state: &wire::JointState, age_ns: u64) -> Result<(), Stop> {
+    /// Checks the state's freshness (its `age` at a tick the controller began `stalled`
+    /// late), plausibility and the plant's flags and session; latches what is wrong (the
+    /// step then returns it).
+    fn check_state(&mut self, state: &wire::JointState, age: Nanos, stalled: Nanos) {
         // In lockstep the plant waits for each answer: wall-clock age means nothing there.
-        if age_ns > self.max_age_ns && self.timing != Timing::Lockstep {
-            // Dead or just late? A dead plant's notifier reports once dead nodes are cleaned.
-            self.ports.clean_up_dead_nodes();
-            if self.ports.state_events()?.peer_gone {
-                return Err(Stop::PlantLost(PlantLoss::NotifierGone));
+        if self.schedule.timing() != Timing::Lockstep
+            && let Err(why) = self.age.judge(age, stalled)
+        {
+            if self.controller.fault().is_none() {
+                self.staleness = Some(why);
             }
             self.controller.latch(Fault::StaleState {
-                age_us: age_ns / 1000,
+                age_us: age.as_us(),
             });
         }
         if let Some(joint) = self.implausible(state) {
@@ -427,7 +470,6 @@ impl<'a, const N: usize> Loop<'a, N> {
         if let Some(fault) = self.follow_session(state) {
             self.controller.latch(fault);
         }
-        Ok(())
     }
 
     /// The first joint whose measured state is far beyond what it can do: more than
@@ -476,7 +518,7 @@ impl<'a, const N: usize> Loop<'a, N> {
                 if state.session == 0 && state.session_offer != 0 {
                     self.session = state.session_offer;
                 }
-                let waited = self.command_sequence as f64 * self.period;
+                let waited = self.command_sequence as f64 * self.schedule.period_s();
                 match waited > TAKE_OVER_TIMEOUT_S {
                     true if state.session != 0 => Some(foreign),
                     true => Some(refused),
@@ -496,17 +538,20 @@ impl<'a, const N: usize> Loop<'a, N> {
         }
     }
 
-    /// One control tick on `state`, woken at `wake` [ns] `lateness` [ns] after its due time.
+    /// One control tick on `state`, woken as `wake` says (when, when it was due, how late
+    /// the controller itself was).
     #[inline]
-    pub fn tick(&mut self, state: &wire::JointState, wake: u64, lateness: u64) -> Result<(), Stop> {
+    pub fn tick(&mut self, state: &wire::JointState, wake: Wake) -> Result<(), Stop> {
+        self.freshness.late += u64::from(wake.late);
         let before = self.lifecycle;
-        let age = wake.saturating_sub(state.timestamp_ns);
-        self.check_state(state, age)?;
+        let stamp = Instant::from_ns(state.timestamp_ns);
+        let age = wake.at.since(stamp);
+        self.check_state(state, age, wake.stalled);
         let measured = ArmState {
             q: SVector::from_column_slice(&state.q[..N]),
             qd: SVector::from_column_slice(&state.qd[..N]),
         };
-        let t = self.k as f64 * self.period;
+        let t = self.schedule.time_s();
         let command = self.controller.step(&measured, t);
         if self.lifecycle == Lifecycle::WaitingForPlant {
             self.lifecycle = Lifecycle::TakingOver;
@@ -517,14 +562,15 @@ impl<'a, const N: usize> Loop<'a, N> {
         }
         let wire_cmd = self.command(state.sequence, &command);
         self.ports.send_command(&wire_cmd)?;
-        let sent = monotonic_ns();
+        let sent = Instant::now();
 
         // In Metric::ALL's order.
+        let commanded = Instant::from_ns(wire_cmd.timestamp_ns);
         let times = [
-            lateness,
-            wire_cmd.timestamp_ns - wake,
-            age,
-            wire_cmd.timestamp_ns.saturating_sub(state.timestamp_ns),
+            wake.lateness().as_ns(),
+            commanded.since(wake.at).as_ns(),
+            age.as_ns(),
+            commanded.since(stamp).as_ns(),
         ];
         for (m, ns) in Metric::ALL.into_iter().zip(times) {
             self.times.record(m, ns);
@@ -534,24 +580,29 @@ impl<'a, const N: usize> Loop<'a, N> {
             state.sequence,
             state.status.contains(StatusFlags::COMMAND_HELD),
         );
-        self.telemetry.last_state_sequence = state.sequence;
-        self.telemetry.last_command_sequence = self.command_sequence;
+        self.outbox.telemetry.last_state_sequence = state.sequence;
+        self.outbox.telemetry.last_command_sequence = self.command_sequence;
         match &command {
             Ok(c) => self.account(t, state.sequence, &measured, c, times),
             Err(f) => {
                 self.lifecycle = Lifecycle::Faulted;
                 self.faults += 1;
-                self.note(EventKind::Fault, format_args!("{f}"));
+                match (f, self.staleness) {
+                    (Fault::StaleState { .. }, Some(why)) => {
+                        self.note(EventKind::Fault, format_args!("{f}: {}", why.cause()));
+                    }
+                    _ => self.note(EventKind::Fault, format_args!("{f}")),
+                }
                 self.publish_telemetry(sent, Some(*f))?;
                 return Err(Stop::Fault(*f));
             }
         }
         // Telemetry by the wall clock, whatever the mode's tick rate (lockstep runs fast).
-        if sent >= self.next_telemetry_ns {
-            self.next_telemetry_ns = sent + self.telemetry_period_ns;
+        if sent >= self.outbox.next {
+            self.outbox.next = sent + self.outbox.period;
             self.publish_telemetry(sent, None)?;
         }
-        self.k += 1;
+        self.schedule.count_tick();
         Ok(())
     }
 
@@ -576,7 +627,7 @@ impl<'a, const N: usize> Loop<'a, N> {
             }
             Err(_) => cmd.set_mode(Mode::SafeStop),
         }
-        cmd.timestamp_ns = monotonic_ns();
+        cmd.timestamp_ns = Instant::now().as_ns();
         cmd
     }
 
@@ -605,12 +656,13 @@ impl<'a, const N: usize> Loop<'a, N> {
             beyond_position_limit,
             beyond_velocity_limit,
         });
-        self.telemetry.position_error_m = pos;
-        self.telemetry.orientation_error_rad = orient;
+        let telemetry = &mut self.outbox.telemetry;
+        telemetry.position_error_m = pos;
+        telemetry.orientation_error_rad = orient;
         let pd = model::udq::position(&c.reference.pose);
         let pc = model::udq::position(&c.pose);
-        self.telemetry.tip_position_desired_m = [pd.x, pd.y, pd.z];
-        self.telemetry.tip_position_actual_m = [pc.x, pc.y, pc.z];
+        telemetry.tip_position_desired_m = [pd.x, pd.y, pd.z];
+        telemetry.tip_position_actual_m = [pc.x, pc.y, pc.z];
         if let Some(r) = &mut self.recording {
             let mut row = c.to_row(t, state_sequence, measured);
             row.times_ns = times;
@@ -618,19 +670,28 @@ impl<'a, const N: usize> Loop<'a, N> {
         }
     }
 
-    /// Publishes telemetry and the interval's histograms.
+    /// Publishes telemetry stamped `now` and the interval's histograms.
     ///
     /// # Errors
     /// [`PortError`].
-    pub fn publish_telemetry(&mut self, now: u64, fault: Option<Fault>) -> Result<(), PortError> {
-        let t = &mut self.telemetry;
+    pub fn publish_telemetry(
+        &mut self,
+        now: Instant,
+        fault: Option<Fault>,
+    ) -> Result<(), PortError> {
+        let Outbox {
+            telemetry: t,
+            snapshot,
+            ..
+        } = &mut self.outbox;
         t.sequence += 1;
-        t.timestamp_ns = now;
+        t.timestamp_ns = now.as_ns();
         t.ticks = self.ticks;
-        t.overruns = self.overruns;
+        t.overruns = self.schedule.overruns();
         t.late_states = self.freshness.late;
         t.reused_states = self.freshness.reused;
         t.skipped_states = self.freshness.skipped;
+        t.host_stalls = self.schedule.host_stalls();
         t.fault_count = self.faults;
         if let Some(f) = fault.or(self.controller.fault()) {
             t.fault_code = f.code().into();
@@ -640,13 +701,13 @@ impl<'a, const N: usize> Loop<'a, N> {
         t.compute_time = self.times.stats(Metric::ComputeTime);
         t.state_age = self.times.stats(Metric::StateAge);
         t.state_to_torque = self.times.stats(Metric::StateToTorque);
-        self.snapshot.sequence = t.sequence;
-        self.times.take_interval(&mut self.snapshot, now);
+        snapshot.sequence = t.sequence;
+        self.times.take_interval(snapshot, now.as_ns());
         if let Some(r) = &mut self.recording {
-            r.push_telemetry(&self.telemetry);
+            r.push_telemetry(t);
         }
-        self.ports.send_telemetry(&self.telemetry)?;
-        self.ports.send_histograms(&self.snapshot)
+        self.ports.send_telemetry(t)?;
+        self.ports.send_histograms(snapshot)
     }
 
     /// Sends one last command in `mode` (hold or safe stop) answering the newest state.
@@ -658,14 +719,31 @@ impl<'a, const N: usize> Loop<'a, N> {
         let mut cmd = TorqueCommand::zeroed();
         self.command_sequence += 1;
         cmd.sequence = self.command_sequence;
-        cmd.state_sequence = self.telemetry.last_state_sequence;
+        cmd.state_sequence = self.outbox.telemetry.last_state_sequence;
         cmd.controller_instance = self.instance;
         cmd.session = self.session;
         cmd.joint_count = N as u32;
         cmd.set_mode(mode);
-        cmd.timestamp_ns = monotonic_ns();
+        cmd.timestamp_ns = Instant::now().as_ns();
         self.ports.send_command(&cmd)?;
-        self.publish_telemetry(monotonic_ns(), None)
+        self.publish_telemetry(Instant::now(), None)
+    }
+
+    /// `stop` as the run's end: a stale-state fault of a plant whose notifier is gone (it
+    /// exited or was killed) is the plant's loss, exit status 4. A dead plant's notifier
+    /// reports only once dead nodes are cleaned up, which allocates (about 85 µs): this
+    /// asks once, after the loop, never in a tick.
+    #[must_use]
+    pub fn check_plant_lost(&self, stop: Stop) -> Stop {
+        if !matches!(stop, Stop::Fault(Fault::StaleState { .. })) {
+            return stop;
+        }
+        self.ports.clean_up_dead_nodes();
+        match self.ports.state_events() {
+            Ok(events) if events.peer_gone => Stop::PlantLost(PlantLoss::NotifierGone),
+            Ok(_) => stop,
+            Err(e) => Stop::Ipc(e),
+        }
     }
 
     /// Keeps the ports open after the final command until a state shows that the plant
@@ -678,7 +756,7 @@ impl<'a, const N: usize> Loop<'a, N> {
     /// # Errors
     /// [`PortError`].
     pub fn await_delivery(&self) -> Result<(), PortError> {
-        let end = monotonic_ns().saturating_add(DELIVERY_WAIT_NS);
+        let end = Instant::now() + Nanos::from_ns(DELIVERY_WAIT_NS);
         let sent = self.command_sequence;
         loop {
             if let Some(s) = self.ports.newest_state()?
@@ -687,19 +765,18 @@ impl<'a, const N: usize> Loop<'a, N> {
             {
                 return Ok(());
             }
-            let left = end.saturating_sub(monotonic_ns());
-            if left == 0 {
+            let left = end.since(Instant::now());
+            if left == Nanos::ZERO {
                 return Ok(());
             }
-            self.ports
-                .wait_state_events(core::time::Duration::from_nanos(left))?;
+            self.ports.wait_state_events(left.into())?;
         }
     }
 
     /// Seconds since the loop started.
     #[must_use]
     pub fn uptime(&self) -> f64 {
-        (monotonic_ns() - self.start_ns) as f64 * 1e-9
+        Instant::now().since(self.start).as_secs_f64()
     }
 }
 

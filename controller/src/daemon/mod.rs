@@ -6,17 +6,24 @@
 //! - [`handshake`]: waiting for the plant's description and checking it;
 //! - [`control_loop`]: the tick around `Controller::step`, the lifecycle, why the loop ends;
 //! - [`timing`]: the timing modes that drive the tick;
+//! - [`schedule`]: the tick index, slots, deadlines, overruns and host stalls;
+//! - [`stale`]: how old a state may be, and the host stall it rides through;
+//! - [`time`]: instants and spans of the loop's clock;
 //! - [`stats`]: loop-timing histograms.
 
 pub mod config;
 pub mod control_loop;
 pub mod handshake;
+pub mod schedule;
+pub mod stale;
 pub mod stats;
+pub mod time;
 pub mod timing;
 
+use crate::fault::Fault;
 use crate::step::Controller;
 use config::{DaemonArgs, DaemonConfig, Timing};
-use control_loop::{Freshness, Loop, Stop};
+use control_loop::{Counters, Freshness, Loop, Stop};
 use core::time::Duration;
 use handshake::{Mismatch, Wait};
 use protocol::controller_to_monitor::Metric;
@@ -26,6 +33,7 @@ use record::{self, Attachment, Columns, EventKind, Header, RecordError, RecordSu
 use rt::{ExitStatus, HasExitStatus, RtRequired};
 use scenario::check::Invalid;
 use scenario::{ConfigError, Scenario};
+use stale::Staleness;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 use tracing::{error, info, warn};
@@ -77,6 +85,14 @@ pub enum DaemonError {
     /// The loop stopped on a fault, a lost or mismatched plant, or iceoryx2 (its status).
     #[error("{0}")]
     Stopped(Stop),
+    /// The loop stopped on a stale state (5): why it was stale, and what to do.
+    #[error("{stop}; {why}")]
+    Stale {
+        /// The stop (a [`Fault::StaleState`]).
+        stop: Stop,
+        /// Why.
+        why: Staleness,
+    },
 }
 
 impl From<PortError> for DaemonError {
@@ -97,7 +113,7 @@ impl HasExitStatus for DaemonError {
             Self::RealTime(_) => ExitStatus::RealTime,
             Self::NoPlant { .. } => ExitStatus::PeerLost,
             Self::Mismatch(_) => ExitStatus::PeerMismatch,
-            Self::Stopped(stop) => stop.exit_status(),
+            Self::Stopped(stop) | Self::Stale { stop, .. } => stop.exit_status(),
         }
     }
 }
@@ -171,8 +187,14 @@ fn run_n<const N: usize>(
     if let Some(Err(e)) = recorded {
         return Err(e.into());
     }
-    match report.stop.exit_status() {
-        ExitStatus::Clean => Ok(()),
+    match (report.stop.exit_status(), report.staleness) {
+        (ExitStatus::Clean, _) => Ok(()),
+        (_, Some(why)) if matches!(report.stop, Stop::Fault(Fault::StaleState { .. })) => {
+            Err(DaemonError::Stale {
+                stop: report.stop,
+                why,
+            })
+        }
         _ => Err(DaemonError::Stopped(report.stop)),
     }
 }
@@ -219,10 +241,10 @@ fn record_capacity(rate_hz: f64) -> usize {
 /// What the control thread hands back.
 struct Report {
     stop: Stop,
+    /// Why the state of a stale-state fault was stale.
+    staleness: Option<Staleness>,
     timing: Timing,
-    ticks: u64,
-    overruns: u64,
-    faults: u64,
+    counters: Counters,
     freshness: Freshness,
     rate_hz: f64,
     uptime_s: f64,
@@ -244,7 +266,12 @@ struct Percentiles {
 impl Report {
     /// Logs how the run ended and, with `--summary-json`, prints the summary.
     fn log(&self, cfg: &DaemonConfig, recorded: Option<&Result<RecordSummary, RecordError>>) {
-        let (ticks, overruns) = (self.ticks, self.overruns);
+        let Counters {
+            ticks,
+            overruns,
+            host_stalls,
+            ..
+        } = self.counters;
         let Freshness {
             late,
             reused,
@@ -255,18 +282,23 @@ impl Report {
             Stop::Signal => {
                 info!(
                     ticks,
-                    overruns, late, reused, skipped, "stopped by signal; safe stop sent"
+                    overruns,
+                    late,
+                    reused,
+                    skipped,
+                    host_stalls,
+                    "stopped by signal; safe stop sent"
                 )
             }
             Stop::Duration if self.timing == Timing::Lockstep => info!(ticks, "duration reached"),
             Stop::Duration => {
                 info!(
                     ticks,
-                    overruns, late, reused, skipped, "duration reached; hold sent"
+                    overruns, late, reused, skipped, host_stalls, "duration reached; hold sent"
                 )
             }
-            Stop::Fault(f) => error!(ticks, "control fault: {f}; safe stop sent"),
-            other => error!(ticks, "{other}"),
+            Stop::Fault(f) => error!(ticks, host_stalls, "control fault: {f}; safe stop sent"),
+            other => error!(ticks, host_stalls, "{other}"),
         }
         match (recorded, &cfg.record) {
             (Some(Ok(s)), Some(file)) if s.dropped > 0 => warn!(
@@ -280,8 +312,10 @@ impl Report {
         }
         if cfg.summary_json {
             let [wake, compute, age, to_torque] = self.latency;
+            let c = &self.counters;
             let summary = serde_json::json!({
-                "ticks": self.ticks, "overruns": self.overruns, "faults": self.faults,
+                "ticks": c.ticks, "overruns": c.overruns, "faults": c.faults,
+                "host_stalls": c.host_stalls,
                 "late_states": self.freshness.late, "reused_states": self.freshness.reused,
                 "skipped_states": self.freshness.skipped, "held_states": self.freshness.held,
                 "rate_hz": self.rate_hz, "uptime_s": self.uptime_s,
@@ -344,6 +378,7 @@ fn control_thread<const N: usize>(
     );
 
     let reason = control.run(stop);
+    let reason = control.check_plant_lost(reason);
     control.note(EventKind::Stop, format_args!("{reason}"));
     // A lockstep plant steps on the answer to its last state; a final command now would
     // overwrite that answer (the torque topic keeps only the newest sample).
@@ -360,7 +395,7 @@ fn control_thread<const N: usize>(
             warn!("could not wait for the plant after the final command: {e}");
         }
     }
-    let (ticks, overruns, faults) = control.counters();
+    let counters = control.counters();
     let freshness = control.freshness();
     let percentiles = |m| {
         let s = control.times.stats(m);
@@ -372,10 +407,9 @@ fn control_thread<const N: usize>(
         }
     };
     Ok(Report {
+        staleness: control.staleness(),
         timing: cfg.timing,
-        ticks,
-        overruns,
-        faults,
+        counters,
         freshness,
         rate_hz: 1.0 / period,
         uptime_s,

@@ -155,7 +155,7 @@ fn schemas(columns: Columns) -> Vec<(&'static str, &'static str, String)> {
             TELEMETRY,
             "rac.Telemetry",
             format!(
-                r#"{{"type":"object","properties":{{"timestamp":{TIME},"sequence":{{"type":"integer"}},"ticks":{{"type":"integer"}},"overruns":{{"type":"integer"}},"late_states":{{"type":"integer"}},"reused_states":{{"type":"integer"}},"skipped_states":{{"type":"integer"}},"fault_count":{{"type":"integer"}},"fault_code":{{"type":"integer"}},"position_error_m":{{"type":["number","null"]}},"orientation_error_rad":{{"type":["number","null"]}},"wake_lateness":{stats},"compute_time":{stats},"state_age":{stats},"state_to_torque":{stats}}},"required":["timestamp","sequence","ticks","overruns","fault_count","wake_lateness","compute_time","state_age","state_to_torque"]}}"#
+                r#"{{"type":"object","properties":{{"timestamp":{TIME},"sequence":{{"type":"integer"}},"ticks":{{"type":"integer"}},"overruns":{{"type":"integer"}},"late_states":{{"type":"integer"}},"reused_states":{{"type":"integer"}},"skipped_states":{{"type":"integer"}},"host_stalls":{{"type":"integer"}},"fault_count":{{"type":"integer"}},"fault_code":{{"type":"integer"}},"position_error_m":{{"type":["number","null"]}},"orientation_error_rad":{{"type":["number","null"]}},"wake_lateness":{stats},"compute_time":{stats},"state_age":{stats},"state_to_torque":{stats}}},"required":["timestamp","sequence","ticks","overruns","fault_count","wake_lateness","compute_time","state_age","state_to_torque"]}}"#
             ),
         ),
         (
@@ -471,13 +471,14 @@ impl McapSink {
         stamp(b, ns);
         let _ = write!(
             b,
-            r#","sequence":{},"ticks":{},"overruns":{},"late_states":{},"reused_states":{},"skipped_states":{},"fault_count":{},"fault_code":{},"position_error_m":"#,
+            r#","sequence":{},"ticks":{},"overruns":{},"late_states":{},"reused_states":{},"skipped_states":{},"host_stalls":{},"fault_count":{},"fault_code":{},"position_error_m":"#,
             t.sequence,
             t.ticks,
             t.overruns,
             t.late_states,
             t.reused_states,
             t.skipped_states,
+            t.host_stalls,
             t.fault_count,
             t.fault_code
         );

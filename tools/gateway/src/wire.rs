@@ -117,6 +117,7 @@ pub fn telemetry_json(t: &Telemetry, gateway_ns: u64) -> String {
         "late_states": t.late_states,
         "reused_states": t.reused_states,
         "skipped_states": t.skipped_states,
+        "host_stalls": t.host_stalls,
         "fault_count": t.fault_count,
         "last_state_sequence": t.last_state_sequence,
         "last_command_sequence": t.last_command_sequence,
@@ -451,6 +452,7 @@ fn telemetry(f: &Fields) -> Result<Telemetry, Refused> {
     t.late_states = f.u64("late_states")?;
     t.reused_states = f.u64("reused_states")?;
     t.skipped_states = f.u64("skipped_states")?;
+    t.host_stalls = f.u64("host_stalls")?;
     t.fault_count = f.u64("fault_count")?;
     t.last_state_sequence = f.u64("last_state_sequence")?;
     t.last_command_sequence = f.u64("last_command_sequence")?;
@@ -554,6 +556,7 @@ mod tests {
         t.controller_instance = 3;
         t.control_rate_hz = 200.0;
         t.ticks = 1234;
+        t.host_stalls = 3;
         t.timing_mode = 1;
         t.law = 2;
         t.compute_time.p99_ns = 12_345;

@@ -22,7 +22,7 @@ def telemetry(seq, ticks):
         "sequence": seq, "timestamp_ns": time.monotonic_ns(), "gateway_ns": time.monotonic_ns(),
         "controller_instance": 77, "controller_start_ns": 1, "plant_instance": 78,
         "ticks": ticks, "overruns": 0, "late_states": 0, "reused_states": 0,
-        "skipped_states": 0, "fault_count": 0, "last_state_sequence": ticks,
+        "skipped_states": 0, "host_stalls": 0, "fault_count": 0, "last_state_sequence": ticks,
         "last_command_sequence": ticks, "control_rate_hz": 200.0, "fault_code": 0,
         "faulted": False, "timing_mode": 1, "law": 1,
         "wake_lateness": dict(STATS), "compute_time": dict(STATS), "state_age": dict(STATS),

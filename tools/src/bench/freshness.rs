@@ -1,8 +1,11 @@
 //! `freshness`: does every tick answer the newest state? `rac-plant` in real time with
 //! `rac-controller`, controller-clocked and plant-clocked one after the other (and
 //! controller-clocked with a spin, the plant on the other core), each run a fixed number
-//! of ticks: the controller's own counts of late, reused and skipped states and its state
-//! → torque and state-age percentiles (`--summary-json`).
+//! of ticks: the controller's own counts of late, reused and skipped states and host
+//! stalls, and its state → torque and state-age percentiles (`--summary-json`). The state
+//! age is the figure of a tick that steps as soon as its state comes (well under a period:
+//! a tick that waited for its deadline would see half a period); `tools/tests/freshness.rs`
+//! checks the behaviour, this measures it.
 
 use super::*;
 
@@ -286,28 +289,31 @@ impl FreshnessReport {
         }
         let _ = writeln!(
             s,
-            "{:<20} {:>6} {:>5} {:>6} {:>7} {:>8}   {:>28}   {:>16}",
+            "{:<20} {:>6} {:>5} {:>6} {:>7} {:>8} {:>6}   {:>28}   {:>18}",
             "timing",
             "ticks",
             "late",
             "reused",
             "skipped",
             "overruns",
+            "stalls",
             "state→torque p50/p99/p99.9 µs",
-            "state age p50 µs"
+            "state age p50/p99 µs"
         );
         let line = |label: &str, d: &DaemonSummary| {
             format!(
-                "{label:<20} {:>6} {:>5} {:>6} {:>7} {:>8}   {:>9.1} {:>8.1} {:>9.1}   {:>16.1}\n",
+                "{label:<20} {:>6} {:>5} {:>6} {:>7} {:>8} {:>6}   {:>9.1} {:>8.1} {:>9.1}   {:>9.1} {:>8.1}\n",
                 d.ticks,
                 d.late_states,
                 d.reused_states,
                 d.skipped_states,
                 d.overruns,
+                d.host_stalls,
                 d.state_to_torque_us.p50,
                 d.state_to_torque_us.p99,
                 d.state_to_torque_us.p999,
-                d.state_age_us.p50
+                d.state_age_us.p50,
+                d.state_age_us.p99
             )
         };
         let mut modes: Vec<&str> = Vec::new();
@@ -331,17 +337,19 @@ impl FreshnessReport {
             let m = |f: fn(&DaemonSummary) -> f64| median(runs.iter().map(|d| f(d)).collect());
             let _ = writeln!(
                 s,
-                "{:<20} {:>6.0} {:>5.0} {:>6.0} {:>7.0} {:>8.0}   {:>9.1} {:>8.1} {:>9.1}   {:>16.1}",
+                "{:<20} {:>6.0} {:>5.0} {:>6.0} {:>7.0} {:>8.0} {:>6.0}   {:>9.1} {:>8.1} {:>9.1}   {:>9.1} {:>8.1}",
                 mode,
                 m(|d| d.ticks as f64),
                 m(|d| d.late_states as f64),
                 m(|d| d.reused_states as f64),
                 m(|d| d.skipped_states as f64),
                 m(|d| d.overruns as f64),
+                m(|d| d.host_stalls as f64),
                 m(|d| d.state_to_torque_us.p50),
                 m(|d| d.state_to_torque_us.p99),
                 m(|d| d.state_to_torque_us.p999),
                 m(|d| d.state_age_us.p50),
+                m(|d| d.state_age_us.p99),
             );
         }
         s

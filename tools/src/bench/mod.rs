@@ -445,6 +445,9 @@ pub struct DaemonSummary {
     pub reused_states: u64,
     /// States no tick stepped on.
     pub skipped_states: u64,
+    /// Ticks the controller itself began or ran a control period late (the host stalled
+    /// it).
+    pub host_stalls: u64,
     /// Faults.
     pub faults: u64,
     /// Why it stopped.

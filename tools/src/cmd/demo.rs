@@ -64,6 +64,7 @@ const STOP_GRACE: Duration = Duration::from_secs(5);
 struct ControllerSummary {
     ticks: u64,
     overruns: u64,
+    host_stalls: u64,
     faults: u64,
     tracking: Tracking,
 }
@@ -385,8 +386,8 @@ fn tracking_table(scenario: &Scenario, s: &ControllerSummary, duration: f64) -> 
         ));
     }
     out.push_str(&format!(
-        "ticks {}, overruns {}, faults {}",
-        s.ticks, s.overruns, s.faults
+        "ticks {}, overruns {}, host stalls {}, faults {}",
+        s.ticks, s.overruns, s.host_stalls, s.faults
     ));
     out
 }

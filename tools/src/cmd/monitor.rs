@@ -57,7 +57,7 @@ Exit status: 0 --duration reached or Ctrl-C (with --json the summary was printed
 silent for --exit-after-silence).
 
 --json prints one object: {\"ticks\",\"rate_hz\",\"overruns\",\"late_states\",\
-\"reused_states\",\"skipped_states\",\"faults\",\
+\"reused_states\",\"skipped_states\",\"host_stalls\",\"faults\",\
 \"wake_latency_us\":{\"p50\",\"p99\",\"p999\",\"max\"},\"compute_us\":{..},\
 \"state_to_torque_us\":{..},\"pos_err_m\",\"orient_err_rad\",\"counts\":{\"wake_lateness\",\
 \"compute_time\",\"state_age\",\"state_to_torque\"},\"snapshots\":{\"received\",\"lost\",\

@@ -104,9 +104,10 @@ pub fn render(prefix: &str, state: &MonitorState, silent_s: Option<f64>, origin:
     );
     let _ = writeln!(
         out,
-        "ticks    {}   overruns {}   states late {} reused {} skipped {}   faults {} (code {} {}){}",
+        "ticks    {}   overruns {}   host stalls {}   states late {} reused {} skipped {}   faults {} (code {} {}){}",
         t.ticks,
         t.overruns,
+        t.host_stalls,
         t.late_states,
         t.reused_states,
         t.skipped_states,
@@ -200,6 +201,7 @@ mod tests {
         assert!(render("rac", &state, None, "-").contains("waiting"));
         let mut t = Telemetry::zeroed();
         t.ticks = 1234;
+        t.host_stalls = 7;
         t.fault_count = 1;
         t.fault_code = 12;
         t.faulted = 1;
@@ -211,6 +213,7 @@ mod tests {
         let view = render("rac", &state, Some(2.0), "tcp/10.0.0.1:7447");
         for part in [
             "ticks    1234",
+            "host stalls 7",
             "code 12 ClaimLost",
             "LATCHED",
             "controller-clocked",

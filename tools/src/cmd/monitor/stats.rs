@@ -130,6 +130,9 @@ pub struct Summary {
     pub reused_states: u64,
     /// See `late_states`.
     pub skipped_states: u64,
+    /// Host stalls: ticks the controller began or ran a control period late (the
+    /// controller's newest counter).
+    pub host_stalls: u64,
     /// Faults raised since the controller started (its newest `fault_count`).
     pub faults: u64,
     /// Wake-up lateness, µs.
@@ -387,6 +390,7 @@ impl MonitorState {
             late_states: t.late_states,
             reused_states: t.reused_states,
             skipped_states: t.skipped_states,
+            host_stalls: t.host_stalls,
             faults: t.fault_count,
             wake_latency_us: latency(Metric::WakeLateness, &t.wake_lateness),
             compute_us: latency(Metric::ComputeTime, &t.compute_time),
