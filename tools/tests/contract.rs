@@ -7,7 +7,7 @@ use clap::Parser;
 use core::mem::{offset_of, size_of};
 use iceoryx2::prelude::ZeroCopySend;
 use protocol::controller_to_monitor::{
-    ControlLaw, HistogramSnapshot, LatencyStats, SparseHistogram, Telemetry, TimingMode,
+    ControlLaw, FaultCode, HistogramSnapshot, LatencyStats, SparseHistogram, Telemetry, TimingMode,
 };
 use protocol::controller_to_plant::{CommandFlags, Mode, TorqueCommand};
 use protocol::plant_to_controller::{
@@ -150,6 +150,8 @@ fn the_layout_tables_are_the_code() {
                 session,
                 session_offer,
                 foreign_commands,
+                session_holder,
+                contact_force,
                 q,
                 qd,
                 tau_measured,
@@ -253,6 +255,7 @@ fn the_flag_and_enum_tables_are_the_code() {
             ("TORQUE_MEASURED", s(StatusFlags::TORQUE_MEASURED)),
             ("HOLDING", s(StatusFlags::HOLDING)),
             ("COMMAND_HELD", s(StatusFlags::COMMAND_HELD)),
+            ("CONTACT", s(StatusFlags::CONTACT)),
         ],
     );
     let f = |f: FaultFlags| f.bits();
@@ -292,6 +295,7 @@ fn the_flag_and_enum_tables_are_the_code() {
             "PlantKind" => PlantKind::try_from(value).map(|m| format!("{m:?}")),
             "TimingMode" => TimingMode::try_from(value).map(|m| format!("{m:?}")),
             "ControlLaw" => ControlLaw::try_from(value).map(|m| format!("{m:?}")),
+            "FaultCode" => FaultCode::try_from(value).map(|m| format!("{m:?}")),
             other => panic!("unknown enum {other}"),
         };
         assert_eq!(debug.as_deref(), Ok(name.as_str()), "{row:?}");
