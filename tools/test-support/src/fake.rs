@@ -200,20 +200,26 @@ impl FakePlant {
 
     /// Plays an honest plant for one exchange: a claim (a `Torque` command carrying the
     /// offered token) opens the session in the next state. The commands received.
+    /// The session's holder, the claim's publisher, is echoed in every state after it
+    /// (`protocol/RUNTIME.md` section 5).
     pub fn follow_claims(&mut self) -> Vec<TorqueCommand> {
-        let commands = self.commands();
-        for c in &commands {
+        let mut commands = Vec::new();
+        self.ports
+            .receive_commands(|c, publisher| commands.push((*c, publisher)))
+            .expect("receive commands");
+        for (c, publisher) in &commands {
             if self.state.session == 0
                 && c.session == self.state.session_offer
                 && c.requests_leave_safe_state()
             {
                 self.state.session = c.session;
                 self.state.session_offer = 0;
+                self.state.set_session_holder(*publisher);
                 self.state.status = protocol::plant_to_controller::StatusFlags::EMPTY;
             }
             self.state.last_command_sequence = c.sequence;
         }
-        commands
+        commands.into_iter().map(|(c, _)| c).collect()
     }
 }
 
