@@ -36,7 +36,7 @@ macro_rules! assert_layout {
 #[test]
 fn constants_are_frozen() {
     assert_eq!(MAX_JOINTS, 12);
-    assert_eq!(PROTOCOL_VERSION, 4);
+    assert_eq!(PROTOCOL_VERSION, 5);
     assert_eq!(protocol::plant_to_controller::JOINT_NAME_CAPACITY, 64);
     assert_eq!(SPARSE_CAPACITY, 512);
     assert_eq!(METRIC_COUNT, 4);
