@@ -513,18 +513,19 @@ fn namespace() -> Result<Namespace, BenchError> {
     Namespace::open(None).map_err(|e| BenchError::Setup(e.to_string()))
 }
 
-/// The command answering state `sequence`, waiting until `deadline_ns` at most.
+/// The command answering state `sequence` and its publisher's id, waiting until
+/// `deadline_ns` at most.
 #[inline]
 fn answer_of(
     ports: &PlantPorts,
     sequence: u64,
     deadline_ns: u64,
-) -> Result<Option<TorqueCommand>, BenchError> {
+) -> Result<Option<(TorqueCommand, u128)>, BenchError> {
     loop {
         let mut answer = None;
-        ports.receive_commands(|c, _| {
+        ports.receive_commands(|c, publisher| {
             if c.state_sequence == sequence {
-                answer = Some(*c);
+                answer = Some((*c, publisher));
             }
         })?;
         if answer.is_some() {

@@ -316,12 +316,16 @@ fn ping_pong_n<const N: usize>(
             answer = answer_of(ports, k, monotonic_ns() + 100_000_000)?;
         }
         let t1 = monotonic_ns();
-        let Some(command) = answer else { continue };
+        let Some((command, publisher)) = answer else {
+            continue;
+        };
         if state.session == 0
             && command.session == state.session_offer
             && command.requests_leave_safe_state()
         {
+            // The session opens for the claim's publisher, echoed in every state.
             (state.session, state.session_offer) = (command.session, 0);
+            state.set_session_holder(publisher);
         }
         state.last_command_sequence = command.sequence;
         if command.mode() != Ok(Mode::Torque) {
