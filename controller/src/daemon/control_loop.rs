@@ -10,6 +10,7 @@
 use super::config::{DaemonConfig, Timing};
 use super::handshake::Mismatch;
 use super::schedule::{Schedule, Wake};
+use super::session::{Regressed, Session};
 use super::stale::{AgeLimit, Staleness};
 use super::stats::LoopTimes;
 use super::time::{Instant, Nanos};
@@ -207,7 +208,6 @@ pub struct Loop<'a, const N: usize> {
     /// How old a state may be.
     pub(super) age: AgeLimit,
     instance: u64,
-    plant_instance: u64,
     start: Instant,
     lifecycle: Lifecycle,
     ticks: u64,
@@ -215,17 +215,9 @@ pub struct Loop<'a, const N: usize> {
     /// Freshness of the states ticked on.
     freshness: Freshness,
     pub(super) command_sequence: u64,
-    /// The session token we claim the plant with and command in (0: none offered yet).
-    session: u64,
-    /// Our `torque_command` publisher's iceoryx2 id: the session is ours only while the
-    /// plant echoes it as the session's holder.
-    publisher: u128,
-    /// `sequence` of the newest state accepted.
-    last_state_sequence: u64,
-    /// The fault bits of the newest state ([`wire::JointState::faults`]).
-    plant_faults: u32,
-    /// The newest state's count of commands the plant ignored as not its session's.
-    plant_foreign_commands: u64,
+    /// The plant's session as its states tell it: the token, its holder, the newest
+    /// sequence.
+    session: Session,
     /// Why the state of the latched [`Fault::StaleState`] was stale.
     staleness: Option<Staleness>,
     /// Telemetry and histograms for monitors.
@@ -299,18 +291,13 @@ impl<'a, const N: usize> Loop<'a, N> {
                 (cfg.max_state_age_periods * period * 1e9) as u64,
             )),
             instance: telemetry.controller_instance,
-            plant_instance,
             start,
             lifecycle: Lifecycle::WaitingForPlant,
             ticks: 0,
             faults: 0,
             freshness: Freshness::new(plant.sensor_rate_hz * period),
             command_sequence: 0,
-            session: 0,
-            publisher: ports.command_publisher_id(),
-            last_state_sequence: 0,
-            plant_faults: 0,
-            plant_foreign_commands: 0,
+            session: Session::new(plant_instance, ports.command_publisher_id()),
             staleness: None,
             outbox: Outbox {
                 period: Nanos::from_ns((1e9 / cfg.telemetry_hz) as u64),
@@ -372,7 +359,7 @@ impl<'a, const N: usize> Loop<'a, N> {
                 Lifecycle::WaitingForPlant | Lifecycle::TakingOver
             ) {
                 return Err(self.fault(Fault::PlantFault {
-                    flags: self.plant_faults,
+                    flags: self.session.plant_faults(),
                 }));
             }
             return Err(Stop::Duration);
@@ -388,10 +375,8 @@ impl<'a, const N: usize> Loop<'a, N> {
     /// The [`Stop`] it calls for: another plant instance, another joint count, or a
     /// latched fault ([`Fault::StateSequence`], [`Fault::FutureState`]).
     pub(super) fn accept(&mut self, state: &wire::JointState, now: Instant) -> Result<bool, Stop> {
-        if state.plant_instance != self.plant_instance {
-            return Err(Stop::PlantRestarted {
-                instance: state.plant_instance,
-            });
+        if let Err(instance) = self.session.same_plant(state) {
+            return Err(Stop::PlantRestarted { instance });
         }
         if state.joint_count as usize != N {
             return Err(Stop::PlantMismatch(Mismatch::StateJointCount {
@@ -399,18 +384,14 @@ impl<'a, const N: usize> Loop<'a, N> {
                 described: N,
             }));
         }
-        if state.sequence == self.last_state_sequence && self.schedule.timing() == Timing::Lockstep
-        {
-            return Ok(false);
+        let lockstep = self.schedule.timing() == Timing::Lockstep;
+        match self.session.take_sequence(state, lockstep) {
+            Ok(true) => {}
+            Ok(false) => return Ok(false),
+            Err(Regressed { previous, got }) => {
+                return Err(self.fault(Fault::StateSequence { previous, got }));
+            }
         }
-        if state.sequence <= self.last_state_sequence {
-            return Err(self.fault(Fault::StateSequence {
-                previous: self.last_state_sequence,
-                got: state.sequence,
-            }));
-        }
-        self.last_state_sequence = state.sequence;
-        self.plant_foreign_commands = state.foreign_commands;
         // Both processes share CLOCK_MONOTONIC: a state stamped later than its receipt
         // (beyond the publish/receive race) comes from a clock that cannot be trusted.
         let (stamp, tolerance) = (
@@ -489,53 +470,17 @@ impl<'a, const N: usize> Loop<'a, N> {
             })
     }
 
-    /// The lifecycle's step on this state: claiming the plant's offered session, keeping
-    /// it; the fault if the plant refuses us or obeys someone else.
+    /// The lifecycle's step on this state ([`Session::follow`]): the fault if the plant
+    /// refuses us or obeys someone else.
     fn follow_session(&mut self, state: &wire::JointState) -> Option<Fault> {
-        let safe = state.status.contains(StatusFlags::SAFE_STATE);
-        self.plant_faults = state.faults.bits();
-        let refused = Fault::PlantFault {
-            flags: state.faults.bits(),
-        };
-        let foreign = Fault::ForeignSession {
-            session: state.session,
-        };
-        let ours = state.session_holder() == self.publisher;
-        match self.lifecycle {
-            Lifecycle::WaitingForPlant | Lifecycle::TakingOver => {
-                if self.session != 0 && state.session == self.session {
-                    if !ours {
-                        // Another publisher's claim of the offer we claimed was admitted.
-                        return Some(Fault::ClaimLost {
-                            session: state.session,
-                        });
-                    }
-                    self.lifecycle = Lifecycle::Active;
-                    return None;
-                }
-                // Not ours yet: take the plant's current offer (a new one after each
-                // session), until the take-over time is up.
-                if state.session == 0 && state.session_offer != 0 {
-                    self.session = state.session_offer;
-                }
-                let waited = self.command_sequence as f64 * self.schedule.period_s();
-                match waited > TAKE_OVER_TIMEOUT_S {
-                    true if state.session != 0 => Some(foreign),
-                    true => Some(refused),
-                    false => None,
-                }
-            }
-            Lifecycle::Active if state.session != self.session => {
-                Some(if state.session == 0 { refused } else { foreign })
-            }
-            Lifecycle::Active if !ours => Some(foreign),
-            // The plant applied a command we never sent.
-            Lifecycle::Active if state.last_command_sequence > self.command_sequence => {
-                Some(foreign)
-            }
-            Lifecycle::Active if safe || !state.faults.is_empty() => Some(refused),
-            Lifecycle::Active | Lifecycle::Faulted | Lifecycle::Stopping => None,
-        }
+        let (lifecycle, fault) = self.session.follow(
+            self.lifecycle,
+            state,
+            self.command_sequence,
+            self.schedule.period_s(),
+        );
+        self.lifecycle = lifecycle;
+        fault
     }
 
     /// One control tick on `state`, woken as `wake` says (when, when it was due, how late
@@ -613,7 +558,7 @@ impl<'a, const N: usize> Loop<'a, N> {
         cmd.sequence = self.command_sequence;
         cmd.state_sequence = state_sequence;
         cmd.controller_instance = self.instance;
-        cmd.session = self.session;
+        cmd.session = self.session.token();
         cmd.joint_count = N as u32;
         match step {
             Ok(c) => {
@@ -721,7 +666,7 @@ impl<'a, const N: usize> Loop<'a, N> {
         cmd.sequence = self.command_sequence;
         cmd.state_sequence = self.outbox.telemetry.last_state_sequence;
         cmd.controller_instance = self.instance;
-        cmd.session = self.session;
+        cmd.session = self.session.token();
         cmd.joint_count = N as u32;
         cmd.set_mode(mode);
         cmd.timestamp_ns = Instant::now().as_ns();
@@ -761,7 +706,7 @@ impl<'a, const N: usize> Loop<'a, N> {
         loop {
             if let Some(s) = self.ports.newest_state()?
                 && (s.last_command_sequence >= sent
-                    || s.foreign_commands > self.plant_foreign_commands)
+                    || s.foreign_commands > self.session.foreign_commands())
             {
                 return Ok(());
             }

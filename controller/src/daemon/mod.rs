@@ -7,6 +7,7 @@
 //! - [`control_loop`]: the tick around `Controller::step`, the lifecycle, why the loop ends;
 //! - [`timing`]: the timing modes that drive the tick;
 //! - [`schedule`]: the tick index, slots, deadlines, overruns and host stalls;
+//! - [`session`]: the plant's session as its states tell it (claim, holder, sequence);
 //! - [`stale`]: how old a state may be, and the host stall it rides through;
 //! - [`time`]: instants and spans of the loop's clock;
 //! - [`stats`]: loop-timing histograms.
@@ -15,6 +16,7 @@ pub mod config;
 pub mod control_loop;
 pub mod handshake;
 pub mod schedule;
+pub mod session;
 pub mod stale;
 pub mod stats;
 pub mod time;
