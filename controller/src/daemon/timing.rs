@@ -2,7 +2,10 @@
 //! (one tick per control period, woken by the period's state or by its deadline), and one
 //! tick per new state (plant-clocked, lockstep). Each waits as its [`Schedule`] says and
 //! calls [`Loop::tick`] until a [`Stop`]. The waits read the clock; the tick gets what
-//! they found as a [`Wake`](super::schedule::Wake).
+//! they found as a [`Wake`](super::schedule::Wake). One thing here allocates, never in a
+//! tick: a plant-clocked or lockstep wait that has had no state for `SILENT_PERIODS` (10)
+//! periods ends with iceoryx2's dead-node clean-up (about 85 µs), at most once per
+//! empty wait, so that a killed plant is found within `--plant-timeout`.
 //!
 //! [`Schedule`]: super::schedule::Schedule
 
