@@ -6,18 +6,26 @@
 //! - [`handshake`]: waiting for the plant's description and checking it;
 //! - [`control_loop`]: the tick around `Controller::step`, the lifecycle, why the loop ends;
 //! - [`timing`]: the timing modes that drive the tick;
+//! - [`schedule`]: the tick index, slots, deadlines, overruns and host stalls;
+//! - [`session`]: the plant's session as its states tell it (claim, holder, sequence);
+//! - [`stale`]: how old a state may be, and the host stall it rides through;
+//! - [`time`]: instants and spans of the loop's clock;
 //! - [`stats`]: loop-timing histograms.
 
 pub mod config;
 pub mod control_loop;
 pub mod handshake;
+pub mod schedule;
+pub mod session;
+pub mod stale;
 pub mod stats;
+pub mod time;
 pub mod timing;
 
 use crate::fault::Fault;
 use crate::step::Controller;
 use config::{DaemonArgs, DaemonConfig, Timing};
-use control_loop::{Freshness, Loop, Stop};
+use control_loop::{Counters, Freshness, Loop, Stop};
 use core::time::Duration;
 use handshake::{Mismatch, Wait};
 use protocol::controller_to_monitor::Metric;
@@ -27,6 +35,7 @@ use record::{self, Attachment, Columns, EventKind, Header, RecordError, RecordSu
 use rt::{ExitStatus, HasExitStatus, RtRequired};
 use scenario::check::Invalid;
 use scenario::{ConfigError, Scenario};
+use stale::Staleness;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 use tracing::{error, info, warn};
@@ -99,6 +108,14 @@ pub enum DaemonError {
         /// The chain's joint names, base → tip.
         joints: Vec<String>,
     },
+    /// The loop stopped on a stale state (5): why it was stale, and what to do.
+    #[error("{stop}; {why}")]
+    Stale {
+        /// The stop (a [`Fault::StaleState`]).
+        stop: Stop,
+        /// Why.
+        why: Staleness,
+    },
 }
 
 impl From<PortError> for DaemonError {
@@ -119,7 +136,7 @@ impl HasExitStatus for DaemonError {
             Self::RealTime(_) => ExitStatus::RealTime,
             Self::NoPlant { .. } => ExitStatus::PeerLost,
             Self::Mismatch(_) => ExitStatus::PeerMismatch,
-            Self::Stopped(stop) => stop.exit_status(),
+            Self::Stopped(stop) | Self::Stale { stop, .. } => stop.exit_status(),
             Self::RunLimits { .. } => ExitStatus::Fault,
             Self::Faulted { .. } => ExitStatus::Fault,
         }
@@ -199,12 +216,17 @@ fn run_n<const N: usize>(
     if let Some(Err(e)) = recorded {
         return Err(e.into());
     }
-    match report.stop {
-        Stop::Fault(fault) => Err(DaemonError::Faulted {
+    match (report.stop, report.staleness) {
+        (stop @ Stop::Fault(Fault::StaleState { .. }), Some(why)) => {
+            Err(DaemonError::Stale { stop, why })
+        }
+        (Stop::Fault(fault), _) => Err(DaemonError::Faulted {
             fault,
             joints: joints.clone(),
         }),
-        stop if stop.exit_status() == ExitStatus::Clean && findings.iter().any(|f| f.fails) => {
+        (stop, _)
+            if stop.exit_status() == ExitStatus::Clean && findings.iter().any(|f| f.fails) =>
+        {
             Err(DaemonError::RunLimits {
                 file: cfg.scenario.clone(),
                 findings: findings
@@ -214,8 +236,8 @@ fn run_n<const N: usize>(
                     .collect(),
             })
         }
-        stop if stop.exit_status() == ExitStatus::Clean => Ok(()),
-        stop => Err(DaemonError::Stopped(stop)),
+        (stop, _) if stop.exit_status() == ExitStatus::Clean => Ok(()),
+        (stop, _) => Err(DaemonError::Stopped(stop)),
     }
 }
 
@@ -261,10 +283,10 @@ fn record_capacity(rate_hz: f64) -> usize {
 /// What the control thread hands back.
 struct Report {
     stop: Stop,
+    /// Why the state of a stale-state fault was stale.
+    staleness: Option<Staleness>,
     timing: Timing,
-    ticks: u64,
-    overruns: u64,
-    faults: u64,
+    counters: Counters,
     freshness: Freshness,
     rate_hz: f64,
     uptime_s: f64,
@@ -294,7 +316,12 @@ impl Report {
         recorded: Option<&Result<RecordSummary, RecordError>>,
         findings: &[crate::scenario::Finding],
     ) {
-        let (ticks, overruns) = (self.ticks, self.overruns);
+        let Counters {
+            ticks,
+            overruns,
+            host_stalls,
+            ..
+        } = self.counters;
         let Freshness {
             late,
             reused,
@@ -305,18 +332,28 @@ impl Report {
             Stop::Signal => {
                 info!(
                     ticks,
-                    overruns, late, reused, skipped, "stopped by signal; safe stop sent"
+                    overruns,
+                    late,
+                    reused,
+                    skipped,
+                    host_stalls,
+                    "stopped by signal; safe stop sent"
                 )
             }
             Stop::Duration if self.timing == Timing::Lockstep => info!(ticks, "duration reached"),
             Stop::Duration => {
                 info!(
                     ticks,
-                    overruns, late, reused, skipped, "duration reached; hold sent"
+                    overruns, late, reused, skipped, host_stalls, "duration reached; hold sent"
                 )
             }
-            Stop::Fault(f) => error!(ticks, "control fault: {}; safe stop sent", f.named(joints)),
-            other => error!(ticks, "{other}"),
+            Stop::Fault(f) => error!(
+                ticks,
+                host_stalls,
+                "control fault: {}; safe stop sent",
+                f.named(joints)
+            ),
+            other => error!(ticks, host_stalls, "{other}"),
         }
         for f in findings {
             warn!(scenario = %cfg.scenario.display(), key = f.key, value = f.value, limit = f.limit, "{f}");
@@ -333,8 +370,10 @@ impl Report {
         }
         if cfg.summary_json {
             let [wake, compute, age, to_torque] = self.latency;
+            let c = &self.counters;
             let summary = serde_json::json!({
-                "ticks": self.ticks, "overruns": self.overruns, "faults": self.faults,
+                "ticks": c.ticks, "overruns": c.overruns, "faults": c.faults,
+                "host_stalls": c.host_stalls,
                 "late_states": self.freshness.late, "reused_states": self.freshness.reused,
                 "skipped_states": self.freshness.skipped, "held_states": self.freshness.held,
                 "rate_hz": self.rate_hz, "uptime_s": self.uptime_s,
@@ -402,6 +441,7 @@ fn control_thread<const N: usize>(
     );
 
     let reason = control.run(stop);
+    let reason = control.check_plant_lost(reason);
     control.note(EventKind::Stop, format_args!("{reason}"));
     // A lockstep plant steps on the answer to its last state; a final command now would
     // overwrite that answer (the torque topic keeps only the newest sample).
@@ -412,7 +452,7 @@ fn control_thread<const N: usize>(
         // No final command, but the last telemetry and histogram snapshot still go out:
         // telemetry is published by the wall clock, so without this the ticks since the
         // last publish (most of a fast lockstep run's) never reach the monitors.
-        if let Err(e) = control.publish_telemetry(rt::monotonic_ns(), None) {
+        if let Err(e) = control.publish_telemetry(time::Instant::now(), None) {
             warn!("could not publish the final telemetry: {e}");
         }
     } else {
@@ -425,7 +465,7 @@ fn control_thread<const N: usize>(
             warn!("could not wait for the plant after the final command: {e}");
         }
     }
-    let (ticks, overruns, faults) = control.counters();
+    let counters = control.counters();
     let freshness = control.freshness();
     let percentiles = |m| {
         let s = control.times.stats(m);
@@ -437,10 +477,9 @@ fn control_thread<const N: usize>(
         }
     };
     Ok(Report {
+        staleness: control.staleness(),
         timing: cfg.timing,
-        ticks,
-        overruns,
-        faults,
+        counters,
         freshness,
         rate_hz: 1.0 / period,
         uptime_s,

@@ -324,6 +324,7 @@ fn ping_pong_n<const N: usize>(
             && command.session == state.session_offer
             && command.requests_leave_safe_state()
         {
+            // The session opens for the claim's publisher, echoed in every state.
             (state.session, state.session_offer) = (command.session, 0);
             state.set_session_holder(publisher);
         }

@@ -67,6 +67,7 @@ const STOP_GRACE: Duration = Duration::from_secs(5);
 struct ControllerSummary {
     ticks: u64,
     overruns: u64,
+    host_stalls: u64,
     faults: u64,
     late_states: u64,
     reused_states: u64,
@@ -416,8 +417,14 @@ fn tracking_table(scenario: &Scenario, s: &ControllerSummary, duration: f64) -> 
         ));
     }
     out.push_str(&format!(
-        "ticks {}, overruns {}, faults {}; states late {}, reused {}, skipped {}\n",
-        s.ticks, s.overruns, s.faults, s.late_states, s.reused_states, s.skipped_states
+        "ticks {}, overruns {}, host stalls {}, faults {}; states late {}, reused {}, skipped {}\n",
+        s.ticks,
+        s.overruns,
+        s.host_stalls,
+        s.faults,
+        s.late_states,
+        s.reused_states,
+        s.skipped_states
     ));
     out.push_str(&legend(&TRACKING_LEGEND));
     out

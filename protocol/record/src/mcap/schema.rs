@@ -87,7 +87,7 @@ pub(super) fn schemas(columns: Columns) -> Vec<(&'static str, &'static str, Stri
             TELEMETRY,
             "rac.Telemetry",
             format!(
-                r#"{{"type":"object","properties":{{"timestamp":{TIME},"sequence":{{"type":"integer"}},"ticks":{{"type":"integer"}},"overruns":{{"type":"integer"}},"late_states":{{"type":"integer"}},"reused_states":{{"type":"integer"}},"skipped_states":{{"type":"integer"}},"fault_count":{{"type":"integer"}},"fault_code":{{"type":"integer"}},"position_error_m":{{"type":["number","null"]}},"orientation_error_rad":{{"type":["number","null"]}},"wake_lateness":{stats},"compute_time":{stats},"state_age":{stats},"state_to_torque":{stats}}},"required":["timestamp","sequence","ticks","overruns","fault_count","wake_lateness","compute_time","state_age","state_to_torque"]}}"#
+                r#"{{"type":"object","properties":{{"timestamp":{TIME},"sequence":{{"type":"integer"}},"ticks":{{"type":"integer"}},"overruns":{{"type":"integer"}},"late_states":{{"type":"integer"}},"reused_states":{{"type":"integer"}},"skipped_states":{{"type":"integer"}},"host_stalls":{{"type":"integer"}},"fault_count":{{"type":"integer"}},"fault_code":{{"type":"integer"}},"position_error_m":{{"type":["number","null"]}},"orientation_error_rad":{{"type":["number","null"]}},"wake_lateness":{stats},"compute_time":{stats},"state_age":{stats},"state_to_torque":{stats}}},"required":["timestamp","sequence","ticks","overruns","fault_count","wake_lateness","compute_time","state_age","state_to_torque"]}}"#
             ),
         ),
         (

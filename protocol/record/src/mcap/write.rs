@@ -311,13 +311,14 @@ impl McapSink {
         stamp(b, ns);
         let _ = write!(
             b,
-            r#","sequence":{},"ticks":{},"overruns":{},"late_states":{},"reused_states":{},"skipped_states":{},"fault_count":{},"fault_code":{},"position_error_m":"#,
+            r#","sequence":{},"ticks":{},"overruns":{},"late_states":{},"reused_states":{},"skipped_states":{},"host_stalls":{},"fault_count":{},"fault_code":{},"position_error_m":"#,
             t.sequence,
             t.ticks,
             t.overruns,
             t.late_states,
             t.reused_states,
             t.skipped_states,
+            t.host_stalls,
             t.fault_count,
             t.fault_code
         );
