@@ -9,6 +9,8 @@
 //! | [`plant_to_controller`] | plant → controller | [`JointState`], [`RobotDescription`] | every sensor period; once at start (handshake) |
 //! | [`controller_to_plant`] | controller → plant | [`TorqueCommand`] | every control tick |
 //! | [`controller_to_monitor`] | controller → monitor | [`Telemetry`], [`HistogramSnapshot`] | ≈ 10 Hz |
+//! | [`client_to_controller`] | goal client → controller | [`GoalRequest`] | whenever a client sends a goal or a setpoint |
+//! | [`controller_to_client`] | controller → goal clients | [`GoalStatus`] | each step of a goal's life |
 //! | [`service`] | — | [`ServiceNames`], [`Topic`], event ids | set-up |
 //!
 //! [`JointState`]: plant_to_controller::JointState
@@ -16,6 +18,8 @@
 //! [`TorqueCommand`]: controller_to_plant::TorqueCommand
 //! [`Telemetry`]: controller_to_monitor::Telemetry
 //! [`HistogramSnapshot`]: controller_to_monitor::HistogramSnapshot
+//! [`GoalRequest`]: client_to_controller::GoalRequest
+//! [`GoalStatus`]: controller_to_client::GoalStatus
 //! [`ServiceNames`]: service::ServiceNames
 //! [`Topic`]: service::Topic
 //!
@@ -68,7 +72,10 @@
 extern crate std;
 
 mod flags;
+mod wire_enum;
 
+pub mod client_to_controller;
+pub mod controller_to_client;
 pub mod controller_to_monitor;
 pub mod controller_to_plant;
 pub mod hash;

@@ -9,6 +9,8 @@
 //! | `<prefix>/robot_description` | publish-subscribe | [`RobotDescription`] | plant → controller |
 //! | `<prefix>/telemetry` | publish-subscribe | [`Telemetry`] | controller → monitor |
 //! | `<prefix>/histograms` | publish-subscribe | [`HistogramSnapshot`] | controller → monitor |
+//! | `<prefix>/goal_request` | publish-subscribe | [`GoalRequest`] | goal clients → controller |
+//! | `<prefix>/goal_status` | publish-subscribe | [`GoalStatus`] | controller → goal clients |
 //! | `<prefix>/<topic>/event` | event | — ([`event_id`]) | the same sender → receiver: wake-up |
 //!
 //! Publish-subscribe does not wake anyone: the sender of a topic also notifies its event
@@ -33,6 +35,8 @@
 //! [`TorqueCommand`]: crate::controller_to_plant::TorqueCommand
 //! [`Telemetry`]: crate::controller_to_monitor::Telemetry
 //! [`HistogramSnapshot`]: crate::controller_to_monitor::HistogramSnapshot
+//! [`GoalRequest`]: crate::client_to_controller::GoalRequest
+//! [`GoalStatus`]: crate::controller_to_client::GoalStatus
 
 use core::fmt;
 
@@ -78,16 +82,23 @@ pub enum Topic {
     /// [`HistogramSnapshot`](crate::controller_to_monitor::HistogramSnapshot), controller →
     /// monitor, with each telemetry sample.
     Histograms,
+    /// [`GoalRequest`](crate::client_to_controller::GoalRequest), goal clients →
+    /// controller.
+    GoalRequest,
+    /// [`GoalStatus`](crate::controller_to_client::GoalStatus), controller → goal clients.
+    GoalStatus,
 }
 
 impl Topic {
     /// Every topic.
-    pub const ALL: [Topic; 5] = [
+    pub const ALL: [Topic; 7] = [
         Topic::JointState,
         Topic::TorqueCommand,
         Topic::RobotDescription,
         Topic::Telemetry,
         Topic::Histograms,
+        Topic::GoalRequest,
+        Topic::GoalStatus,
     ];
 
     /// The name segment after the prefix.
@@ -99,6 +110,8 @@ impl Topic {
             Topic::RobotDescription => "robot_description",
             Topic::Telemetry => "telemetry",
             Topic::Histograms => "histograms",
+            Topic::GoalRequest => "goal_request",
+            Topic::GoalStatus => "goal_status",
         }
     }
 
@@ -151,6 +164,28 @@ impl Topic {
             Topic::Histograms => Qos {
                 history_size: 0,
                 subscriber_max_buffer_size: 16,
+                enable_safe_overflow: true,
+                max_publishers: 1,
+                max_subscribers: 16,
+            },
+            // Up to 8 clients at once; the controller drains every request (it wakes on the
+            // event, and looks at least every millisecond), 64 buffered cover a burst of
+            // 6.4 ms at 10 kHz. Overflow drops the oldest (a client never blocks): the
+            // controller sees the gap in the client's sequence and says so in a status. The
+            // controller and one observer.
+            Topic::GoalRequest => Qos {
+                history_size: 0,
+                subscriber_max_buffer_size: 64,
+                enable_safe_overflow: true,
+                max_publishers: 8,
+                max_subscribers: 2,
+            },
+            // A client that subscribes after sending (or `rac goal-status`) still gets the
+            // last 16 statuses; 64 buffered for a client reading at 1 kHz through a
+            // burst. The controller never blocks. Up to 16 clients and observers.
+            Topic::GoalStatus => Qos {
+                history_size: 16,
+                subscriber_max_buffer_size: 64,
                 enable_safe_overflow: true,
                 max_publishers: 1,
                 max_subscribers: 16,

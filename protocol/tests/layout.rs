@@ -11,6 +11,8 @@ use protocol::controller_to_monitor::{
     HistogramSnapshot, LatencyStats, METRIC_COUNT, Metric, SPARSE_CAPACITY, SparseHistogram,
     Telemetry,
 };
+use protocol::client_to_controller::{GoalPose, GoalRequest, MAX_WAYPOINTS, RequestFlags};
+use protocol::controller_to_client::{GoalStatus, MESSAGE_CAPACITY};
 use protocol::controller_to_plant::{CommandFlags, TorqueCommand};
 use protocol::plant_to_controller::{FaultFlags, JointState, RobotDescription, StatusFlags};
 use protocol::{MAX_JOINTS, PROTOCOL_VERSION};
@@ -36,7 +38,9 @@ macro_rules! assert_layout {
 #[test]
 fn constants_are_frozen() {
     assert_eq!(MAX_JOINTS, 12);
-    assert_eq!(PROTOCOL_VERSION, 4);
+    assert_eq!(PROTOCOL_VERSION, 5);
+    assert_eq!(MAX_WAYPOINTS, 16);
+    assert_eq!(MESSAGE_CAPACITY, 160);
     assert_eq!(protocol::plant_to_controller::JOINT_NAME_CAPACITY, 64);
     assert_eq!(SPARSE_CAPACITY, 512);
     assert_eq!(METRIC_COUNT, 4);
@@ -48,6 +52,7 @@ fn flags_are_one_u32() {
         (size_of::<StatusFlags>(), align_of::<StatusFlags>()),
         (size_of::<FaultFlags>(), align_of::<FaultFlags>()),
         (size_of::<CommandFlags>(), align_of::<CommandFlags>()),
+        (size_of::<RequestFlags>(), align_of::<RequestFlags>()),
     ] {
         assert_eq!((size, align), (4, 4));
     }
@@ -89,6 +94,64 @@ fn torque_command_layout() {
         mode: 140 + 4,
         flags: 144 + 4,
         reserved: 148 + 4,
+    });
+}
+
+#[test]
+fn goal_pose_layout() {
+    assert_layout!(GoalPose, size 56, align 8, {
+        position: 0 + 24,
+        orientation: 24 + 32,
+    });
+}
+
+#[test]
+fn goal_request_layout() {
+    assert_layout!(GoalRequest, size 1240, align 8, {
+        sequence: 0 + 8,
+        timestamp_ns: 8 + 8,
+        client_instance: 16 + 8,
+        goal_id: 24 + 8,
+        controller_instance: 32 + 8,
+        target_client: 40 + 8,
+        target_goal: 48 + 8,
+        kind: 56 + 4,
+        frame: 60 + 4,
+        flags: 64 + 4,
+        pose_count: 68 + 4,
+        max_velocity: 72 + 16,
+        max_acceleration: 88 + 16,
+        max_jerk: 104 + 16,
+        twist: 120 + 48,
+        accel: 168 + 48,
+        poses: 216 + 896,
+        durations: 1112 + 128,
+    });
+}
+
+#[test]
+fn goal_status_layout() {
+    assert_layout!(GoalStatus, size 288, align 8, {
+        sequence: 0 + 8,
+        timestamp_ns: 8 + 8,
+        controller_instance: 16 + 8,
+        client_instance: 24 + 8,
+        goal_id: 32 + 8,
+        request_sequence: 40 + 8,
+        time_s: 48 + 8,
+        value: 56 + 8,
+        lower: 64 + 8,
+        upper: 72 + 8,
+        progress: 80 + 8,
+        remaining_s: 88 + 8,
+        duration_s: 96 + 8,
+        state: 104 + 4,
+        reason: 108 + 4,
+        kind: 112 + 4,
+        index: 116 + 4,
+        waypoint: 120 + 4,
+        reserved: 124 + 4,
+        message: 128 + 160,
     });
 }
 
@@ -211,6 +274,10 @@ fn type_names_are_frozen_and_versioned() {
             <StatusFlags as ZeroCopySend>::type_name(),
             <FaultFlags as ZeroCopySend>::type_name(),
             <CommandFlags as ZeroCopySend>::type_name(),
+            <GoalRequest as ZeroCopySend>::type_name(),
+            <GoalPose as ZeroCopySend>::type_name(),
+            <RequestFlags as ZeroCopySend>::type_name(),
+            <GoalStatus as ZeroCopySend>::type_name(),
         ]
     };
     assert_eq!(
@@ -226,6 +293,10 @@ fn type_names_are_frozen_and_versioned() {
             "rac::protocol::v5::StatusFlags",
             "rac::protocol::v5::FaultFlags",
             "rac::protocol::v5::CommandFlags",
+            "rac::protocol::v5::GoalRequest",
+            "rac::protocol::v5::GoalPose",
+            "rac::protocol::v5::RequestFlags",
+            "rac::protocol::v5::GoalStatus",
         ]
     );
     let versioned = format!("rac::protocol::v{PROTOCOL_VERSION}::");
@@ -298,6 +369,70 @@ fn flag_bits_and_enum_values_are_frozen() {
         [ControlLaw::Coupled as u32, ControlLaw::Decoupled as u32],
         [1, 2]
     );
+
+    use protocol::client_to_controller::{Frame, GoalKind};
+    use protocol::controller_to_client::{GoalState, ReasonCode};
+    assert_eq!(RequestFlags::APPEND.bits(), 1 << 0);
+    assert_eq!(RequestFlags::BLEND.bits(), 1 << 1);
+    assert_eq!(RequestFlags::HAS_TWIST.bits(), 1 << 2);
+    assert_eq!(RequestFlags::HAS_ACCEL.bits(), 1 << 3);
+    assert_eq!(RequestFlags::ALL.bits(), 0xf);
+    assert_eq!(
+        GoalKind::ALL.iter().map(|k| *k as u32).collect::<Vec<_>>(),
+        [1, 2, 3, 4, 5, 6]
+    );
+    assert_eq!(
+        GoalKind::ALL.iter().map(|k| k.name()).collect::<Vec<_>>(),
+        ["MoveTo", "Waypoints", "Stream", "Hold", "Stop", "Cancel"]
+    );
+    assert_eq!(
+        Frame::ALL.iter().map(|f| (*f as u32, f.name())).collect::<Vec<_>>(),
+        [(1, "Base"), (2, "Relative"), (3, "Tool")]
+    );
+    assert_eq!(
+        GoalState::ALL.iter().map(|s| (*s as u32, s.name())).collect::<Vec<_>>(),
+        [
+            (1, "Accepted"),
+            (2, "Rejected"),
+            (3, "Active"),
+            (4, "Reached"),
+            (5, "Preempted"),
+            (6, "Canceled"),
+            (7, "Aborted"),
+            (8, "SetpointRefused")
+        ]
+    );
+    let reasons: Vec<(u32, &str)> = ReasonCode::ALL.iter().map(|r| (*r as u32, r.name())).collect();
+    assert_eq!(
+        reasons,
+        [
+            (1, "NotFinite"),
+            (2, "NotUnitQuaternion"),
+            (3, "LimitNotPositive"),
+            (4, "LimitAboveMaximum"),
+            (5, "OutsideWorkspace"),
+            (6, "DurationNotPositive"),
+            (7, "DurationTooShort"),
+            (8, "JointPositionLimit"),
+            (9, "JointVelocityLimit"),
+            (10, "Unreachable"),
+            (11, "QueueFull"),
+            (12, "ProfileFailed"),
+            (13, "TimeBackwards"),
+            (14, "Busy"),
+            (15, "Superseded"),
+            (16, "RequestsLost"),
+            (17, "GoalsDisabled"),
+            (18, "InvalidRequest"),
+            (19, "NotRunning"),
+            (20, "OtherController"),
+            (21, "UnknownGoal"),
+            (22, "DuplicateGoal"),
+            (23, "StreamTimeout"),
+            (24, "ControllerFault"),
+            (25, "ControllerStopped"),
+        ]
+    );
 }
 
 /// `zeroed()` really is all-zero bytes, so `loan_uninit().write_payload(T::zeroed())` and
@@ -317,6 +452,10 @@ fn zeroed_is_all_zero_bytes() {
             .all(|&b| b == 0)
     );
     assert!(bytes_of(&Telemetry::zeroed()).iter().all(|&b| b == 0));
+    assert!(bytes_of(&GoalRequest::zeroed()).iter().all(|&b| b == 0));
+    assert!(bytes_of(&GoalStatus::zeroed()).iter().all(|&b| b == 0));
+    assert_eq!(GoalRequest::default(), GoalRequest::zeroed());
+    assert_eq!(GoalStatus::default(), GoalStatus::zeroed());
     assert!(
         bytes_of(&HistogramSnapshot::zeroed())
             .iter()

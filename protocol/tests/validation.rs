@@ -37,7 +37,7 @@ fn mode_refuses_unknown_values() {
     let message = Mode::try_from(9).unwrap_err().to_string();
     assert_eq!(
         message,
-        "unknown TorqueCommand mode value 9 on the wire (protocol version 4)"
+        "unknown TorqueCommand mode value 9 on the wire (protocol version 5)"
     );
 }
 
@@ -250,7 +250,7 @@ fn description_validation_finds_each_problem() {
     assert_eq!(d.validate(), Err(DescriptionError::Version { found: 1 }));
     assert_eq!(
         d.validate().unwrap_err().to_string(),
-        "plant speaks protocol version 1, this build speaks 4"
+        "plant speaks protocol version 1, this build speaks 5"
     );
 
     let mut d = panda();
@@ -324,6 +324,8 @@ fn service_names_follow_the_prefix() {
         (Topic::RobotDescription, "rac/ur5e/robot_description"),
         (Topic::Telemetry, "rac/ur5e/telemetry"),
         (Topic::Histograms, "rac/ur5e/histograms"),
+        (Topic::GoalRequest, "rac/ur5e/goal_request"),
+        (Topic::GoalStatus, "rac/ur5e/goal_status"),
     ];
     assert_eq!(expect.map(|(t, _)| t), Topic::ALL, "every topic, in order");
     for (topic, data) in expect {
@@ -418,6 +420,8 @@ fn qos_is_frozen() {
     assert_eq!(Topic::RobotDescription.qos(), qos(1, 1, 1, 8));
     assert_eq!(Topic::Telemetry.qos(), qos(1, 16, 1, 16));
     assert_eq!(Topic::Histograms.qos(), qos(0, 16, 1, 16));
+    assert_eq!(Topic::GoalRequest.qos(), qos(0, 64, 8, 2));
+    assert_eq!(Topic::GoalStatus.qos(), qos(16, 64, 1, 16));
 }
 
 #[test]

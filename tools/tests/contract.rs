@@ -6,6 +6,8 @@
 use clap::Parser;
 use core::mem::{offset_of, size_of};
 use iceoryx2::prelude::ZeroCopySend;
+use protocol::client_to_controller::{Frame, GoalKind, GoalPose, GoalRequest, RequestFlags};
+use protocol::controller_to_client::{GoalState, GoalStatus, ReasonCode};
 use protocol::controller_to_monitor::{
     ControlLaw, HistogramSnapshot, LatencyStats, SparseHistogram, Telemetry, TimingMode,
 };
@@ -76,6 +78,8 @@ fn the_service_table_is_the_code() {
             Topic::RobotDescription => type_name::<RobotDescription>(),
             Topic::Telemetry => type_name::<Telemetry>(),
             Topic::Histograms => type_name::<HistogramSnapshot>(),
+            Topic::GoalRequest => type_name::<GoalRequest>(),
+            Topic::GoalStatus => type_name::<GoalStatus>(),
         };
         assert!(
             payload.ends_with(&format!("::{}", row[1])),
@@ -203,6 +207,69 @@ fn the_layout_tables_are_the_code() {
             ]
         ),
     );
+    check_layout::<GoalRequest>(
+        &doc,
+        "GoalRequest",
+        fields!(
+            GoalRequest,
+            GoalRequest::zeroed(),
+            [
+                sequence,
+                timestamp_ns,
+                client_instance,
+                goal_id,
+                controller_instance,
+                target_client,
+                target_goal,
+                kind,
+                frame,
+                flags,
+                pose_count,
+                max_velocity,
+                max_acceleration,
+                max_jerk,
+                twist,
+                accel,
+                poses,
+                durations
+            ]
+        ),
+    );
+    check_layout::<GoalPose>(
+        &doc,
+        "GoalPose",
+        fields!(GoalPose, GoalPose::zeroed(), [position, orientation]),
+    );
+    check_layout::<GoalStatus>(
+        &doc,
+        "GoalStatus",
+        fields!(
+            GoalStatus,
+            GoalStatus::zeroed(),
+            [
+                sequence,
+                timestamp_ns,
+                controller_instance,
+                client_instance,
+                goal_id,
+                request_sequence,
+                time_s,
+                value,
+                lower,
+                upper,
+                progress,
+                remaining_s,
+                duration_s,
+                state,
+                reason,
+                kind,
+                index,
+                waypoint,
+                reserved,
+                message
+            ]
+        ),
+    );
     for (name, size) in [
         (type_name::<Telemetry>(), size_of::<Telemetry>()),
         (type_name::<LatencyStats>(), size_of::<LatencyStats>()),
@@ -296,6 +363,43 @@ fn the_flag_and_enum_tables_are_the_code() {
         };
         assert_eq!(debug.as_deref(), Ok(name.as_str()), "{row:?}");
     }
+
+    let r = |f: RequestFlags| f.bits();
+    check_flags(
+        &doc,
+        "`RequestFlags` (`GoalRequest::flags`",
+        RequestFlags::ALL.bits(),
+        &[
+            ("APPEND", r(RequestFlags::APPEND)),
+            ("BLEND", r(RequestFlags::BLEND)),
+            ("HAS_TWIST", r(RequestFlags::HAS_TWIST)),
+            ("HAS_ACCEL", r(RequestFlags::HAS_ACCEL)),
+        ],
+    );
+    let rows = table(&doc, "The goal enums");
+    for row in &rows {
+        let value = number(&row[1]) as u32;
+        let name = row[2].split([':', ' ']).next().unwrap().to_string();
+        let named = match row[0].as_str() {
+            "GoalKind" => GoalKind::try_from(value).map(GoalKind::name),
+            "Frame" => Frame::try_from(value).map(Frame::name),
+            "GoalState" => GoalState::try_from(value).map(GoalState::name),
+            other => panic!("unknown enum {other}"),
+        };
+        assert_eq!(named, Ok(name.as_str()), "{row:?}");
+    }
+    let documented = GoalKind::ALL.len() + Frame::ALL.len() + GoalState::ALL.len();
+    assert_eq!(rows.len(), documented, "every goal enum value documented");
+    let reasons = table(&doc, "### Reason codes");
+    let got: Vec<(u32, String)> = reasons
+        .iter()
+        .map(|r| (number(&r[0]) as u32, r[1].clone()))
+        .collect();
+    let want: Vec<(u32, String)> = ReasonCode::ALL
+        .iter()
+        .map(|c| (*c as u32, c.name().to_string()))
+        .collect();
+    assert_eq!(got, want, "the reason codes table");
 }
 
 #[test]

@@ -1,7 +1,8 @@
 //! The role ports (feature `ipc`, std): the one way every process opens the protocol's
 //! iceoryx2 services. A plant (the simulator, a bridge, a test's fake plant) opens
 //! [`PlantPorts`], a controller (the daemon, a test's fake controller) [`ControllerPorts`],
-//! an observer (the monitor) [`MonitorPorts`]; each with the settings of [`Topic::qos`] and
+//! an observer (the monitor) [`MonitorPorts`], a goal client [`ClientPorts`] and the
+//! controller's goal thread [`GoalPorts`]; each with the settings of [`Topic::qos`] and
 //! the event ids of [`event_id`](crate::service::event_id), on the node named for its role.
 //! `protocol/RUNTIME.md` states the same settings for implementers in other languages.
 //!
@@ -15,16 +16,20 @@
 //!
 //! [`Topic::qos`]: crate::service::Topic::qos
 
+mod client;
 mod controller;
 mod error;
+mod goals;
 mod monitor;
 mod namespace;
 mod plant;
 mod services;
 mod wait;
 
+pub use client::{CLIENT_NODE, ClientPorts};
 pub use controller::ControllerPorts;
 pub use error::{OpenError, PortError};
+pub use goals::{GOALS_NODE, GoalPorts};
 pub use monitor::MonitorPorts;
 pub use namespace::{Namespace, NamespaceError, default_root};
 pub use plant::PlantPorts;
