@@ -10,6 +10,7 @@
 //! | 4 | peer lost or absent | no plant answered or it went silent; no robot; no controller for the monitor |
 //! | 5 | fault | a control fault latched; the robot refused or faulted (e.g. `--move-to-start` failed) |
 //! | 6 | real time | `--require-rt` and a real-time setting could not be applied |
+//! | 7 | superseded | a goal command's goal was preempted or canceled by another request before it was reached |
 
 use std::process::ExitCode;
 
@@ -31,11 +32,13 @@ pub enum ExitStatus {
     Fault = 5,
     /// 6: a required real-time setting could not be applied.
     RealTime = 6,
+    /// 7: a goal was preempted or canceled by another request before it was reached.
+    Superseded = 7,
 }
 
 impl ExitStatus {
     /// Every status, in table order.
-    pub const ALL: [Self; 7] = [
+    pub const ALL: [Self; 8] = [
         Self::Clean,
         Self::Runtime,
         Self::Config,
@@ -43,6 +46,7 @@ impl ExitStatus {
         Self::PeerLost,
         Self::Fault,
         Self::RealTime,
+        Self::Superseded,
     ];
 
     /// The number the process exits with.
