@@ -79,6 +79,13 @@ impl<const N: usize> Controller<N> {
         &self.settings
     }
 
+    /// The desired tip motion, to change while the controller runs (goals given at run
+    /// time: a plan is valid from its last change on, so change it at the time of the next
+    /// step). Changing it allocates nothing.
+    pub fn trajectory_mut(&mut self) -> &mut Trajectory {
+        &mut self.settings.trajectory
+    }
+
     /// The latched fault, if any.
     #[must_use]
     pub fn fault(&self) -> Option<Fault> {
