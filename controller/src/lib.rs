@@ -10,6 +10,8 @@
 //! - [`plan`]: the screw-motion planner for goals given at run time (screw interpolation,
 //!   jerk-limited time-optimal profiles from rsruckig, stop and preemption, waypoints,
 //!   streamed setpoints, refusals before the arm moves);
+//! - [`goal`]: goals given at run time on the control loop's side: the resolved request
+//!   the loop applies, and the executor that applies it to the trajectory at a tick;
 //! - [`law`]: the coupled law (eq 35) and the decoupled law (eq 39), task-space
 //!   accelerations from pose and twist errors;
 //! - [`torque`]: the torque law (eq 2) with damped least squares, a null-space posture task
@@ -27,6 +29,7 @@
 #[cfg(feature = "daemon")]
 pub mod daemon;
 pub mod fault;
+pub mod goal;
 pub mod law;
 pub mod metrics;
 pub mod plan;

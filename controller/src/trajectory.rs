@@ -118,6 +118,12 @@ impl ScrewMotion {
         })
     }
 
+    /// The screw as a motion per radian of θ [rad; m], in B about B's origin.
+    #[must_use]
+    pub fn screw(&self) -> &Motion {
+        &self.screw
+    }
+
     /// θ, θ̇, θ̈ of the cubic at time t [s].
     #[must_use]
     pub fn angle(&self, t: f64) -> (f64, f64, f64) {

@@ -132,6 +132,56 @@ impl Plan {
         }
     }
 
+    /// A motion given otherwise (the scenario's screw motion) handed over at time `t` [s]:
+    /// at `base` now, moving along the constant body screw `body` (per unit of σ, in
+    /// `base`'s tip frame: x(σ) = base ⊗ exp(σ·body/2)) at σ = 0 with `state`'s rate σ̇
+    /// [1/s] and acceleration σ̈ [1/s²], and stopping along it time-optimally within
+    /// `limits` (rsruckig brakes first where the state is beyond them). Pose, twist and
+    /// acceleration continue those of the motion handed over.
+    ///
+    /// # Errors
+    /// [`Refusal::NotFinite`] for a non-finite input, [`Refusal::LimitNotPositive`],
+    /// [`Refusal::ProfileFailed`].
+    pub fn stopping(
+        t: f64,
+        base: Pose,
+        body: &Motion,
+        state: &PathState,
+        limits: &MotionLimits,
+        profiler: &mut Profiler,
+    ) -> Result<Self, Refusal> {
+        if !(t.is_finite()
+            && udq::is_finite(&base)
+            && body.is_finite()
+            && state.rate.is_finite()
+            && state.accel.is_finite())
+        {
+            return Err(Refusal::NotFinite { field: Field::Time });
+        }
+        check::limits(limits, &UNBOUNDED)?;
+        let mut plan = Self::hold(base, t);
+        let Some(on_path) = limits.on_path(body.lin.norm(), body.ang.norm()) else {
+            return Ok(plan);
+        };
+        let from = PathState {
+            s: 0.0,
+            rate: state.rate,
+            accel: state.accel,
+            jerk: 0.0,
+        };
+        let scaling = profiler.to_rest(t, &from, &on_path)?;
+        let path = ScrewPath::between(&Pose::identity(), &udq::exp(body));
+        plan.layers[0] = Layer {
+            path,
+            scaling,
+            limits: on_path,
+            blended: false,
+        };
+        plan.ends[0] = base * path.pose(scaling.final_value());
+        plan.len = 1;
+        Ok(plan)
+    }
+
     /// The desired motion at time `t` [s] (meaningful from the last change on).
     #[must_use]
     pub fn sample(&self, t: f64) -> Reference {

@@ -80,6 +80,8 @@ pub struct Follower {
     time: f64,
     /// The newest setpoint, its twist and acceleration resolved, and its arrival time.
     last: Option<(Setpoint, f64)>,
+    /// Halted ([`Follower::halt`]): the target is at rest at this pose.
+    halted: Option<Pose>,
 }
 
 /// Per-axis bound that keeps a 3-vector's magnitude within `magnitude`.
@@ -93,15 +95,7 @@ impl Follower {
     pub fn new(pose: Pose, t: f64, settings: StreamSettings) -> Self {
         let mut input = InputParameter::new(None);
         input.synchronization = Synchronization::None;
-        let l = &settings.limits;
-        for axis in 0..6 {
-            let pick =
-                |b: &super::Bound| per_axis(if axis < 3 { b.rotation } else { b.translation });
-            input.max_velocity[axis] = pick(&l.velocity);
-            input.max_acceleration[axis] = pick(&l.acceleration);
-            input.max_jerk[axis] = pick(&l.jerk);
-        }
-        Self {
+        let mut follower = Self {
             otg: Ruckig::new(None, 1e-3),
             input,
             trajectory: RuckigTrajectory::new(None),
@@ -114,7 +108,53 @@ impl Follower {
             },
             time: t,
             last: None,
+            halted: None,
+        };
+        let at_rest = follower.reference;
+        follower.restart(&at_rest, t, settings);
+        follower
+    }
+
+    /// Starts over from `reference` at time `t` [s] with `settings`, without allocating:
+    /// a new stream that takes over from a moving reference (its pose, twist and
+    /// acceleration), so the switch is continuous; until a setpoint comes the target is
+    /// rest at `reference`'s pose.
+    pub fn restart(&mut self, reference: &Reference, t: f64, settings: StreamSettings) {
+        let l = &settings.limits;
+        for axis in 0..6 {
+            let pick =
+                |b: &super::Bound| per_axis(if axis < 3 { b.rotation } else { b.translation });
+            self.input.max_velocity[axis] = pick(&l.velocity);
+            self.input.max_acceleration[axis] = pick(&l.acceleration);
+            self.input.max_jerk[axis] = pick(&l.jerk);
         }
+        self.settings = settings;
+        self.initial = reference.pose;
+        self.reference = *reference;
+        self.time = t;
+        self.last = None;
+        self.halted = None;
+    }
+
+    /// Ends the stream at time `t` [s]: from now on the target is at rest where the newest
+    /// setpoint is predicted to be now (the reference comes to a jerk-limited rest about
+    /// it, as when the setpoints stop), and later setpoints are for the caller to refuse.
+    pub fn halt(&mut self, t: f64) {
+        if self.halted.is_none() {
+            self.halted = Some(self.target(t.max(self.time)).pose);
+        }
+    }
+
+    /// The settings the stream is followed with.
+    #[must_use]
+    pub fn settings(&self) -> &StreamSettings {
+        &self.settings
+    }
+
+    /// When the newest setpoint arrived [s], if one did.
+    #[must_use]
+    pub fn last_arrival(&self) -> Option<f64> {
+        self.last.map(|(_, at)| at)
     }
 
     /// The reference at the last update.
@@ -229,6 +269,13 @@ impl Follower {
     /// The target at time `t` [s]: the newest setpoint predicted (ω constant plus ω̇·τ)
     /// up to the horizon, at rest after it.
     fn target(&self, t: f64) -> Reference {
+        if let Some(pose) = self.halted {
+            return Reference {
+                pose,
+                twist: Motion::ZERO,
+                accel: Motion::ZERO,
+            };
+        }
         let Some((s, at)) = self.last else {
             return Reference {
                 pose: self.initial,

@@ -94,6 +94,10 @@ pub(crate) enum Entry {
 pub(crate) trait Sink: Send {
     /// Encodes one entry.
     fn put(&mut self, entry: &Entry) -> std::io::Result<()>;
+    /// Encodes one goal entry (a format without goal channels ignores it).
+    fn goal(&mut self, _entry: &crate::goals::GoalEntry) -> std::io::Result<()> {
+        Ok(())
+    }
     /// A batch of entries ended: what the format can make durable now goes to the file.
     fn batch(&mut self) -> std::io::Result<()>;
     /// Completes the file (MCAP: its summary) and syncs it.

@@ -24,6 +24,7 @@
 
 mod csv;
 mod entry;
+pub mod goals;
 mod json;
 mod live;
 pub mod mcap;
@@ -31,7 +32,8 @@ mod tf;
 
 pub use csv::{read_csv, write_csv};
 pub use entry::{EVENT_TEXT, Event, EventKind};
-pub use live::{RecordSummary, RecordWriter, Recording, start};
+pub use goals::{Applied, GoalRecording};
+pub use live::{RecordSummary, RecordWriter, Recording, start, start_with_goals};
 
 use protocol::MAX_JOINTS;
 use std::collections::BTreeMap;

@@ -4,6 +4,7 @@
 
 use crate::csv::CsvSink;
 use crate::entry::{Entry, Event, Sink};
+use crate::goals::{GoalEntry, GoalRecording};
 use crate::{Header, RecordError, Row};
 use protocol::controller_to_monitor::Telemetry;
 use std::io::BufWriter;
@@ -16,10 +17,10 @@ use std::time::Duration;
 /// How long the writer thread sleeps when the queue is empty.
 const WRITER_PERIOD: Duration = Duration::from_millis(10);
 
-struct Shared {
+pub(crate) struct Shared {
     done: AtomicBool,
     failed: AtomicBool,
-    dropped: AtomicU64,
+    pub(crate) dropped: AtomicU64,
 }
 
 /// The loop's side of a live recording: a wait-free push of fixed-size entries.
@@ -97,6 +98,35 @@ pub fn start(
     header: Header,
     capacity: usize,
 ) -> Result<(Recording, RecordWriter), RecordError> {
+    let (recording, _, writer) = start_queues(file, header, capacity, 0)?;
+    Ok((recording, writer))
+}
+
+/// As [`start`], with two goal queues of `goal_capacity` entries each: one for the
+/// control loop (the goals it applied), one for the goal thread (the statuses it
+/// published); `crate::goals`.
+///
+/// # Errors
+/// As [`start`].
+pub fn start_with_goals(
+    file: &Path,
+    header: Header,
+    capacity: usize,
+    goal_capacity: usize,
+) -> Result<(Recording, [GoalRecording; 2], RecordWriter), RecordError> {
+    let (recording, goals, writer) = start_queues(file, header, capacity, goal_capacity.max(1))?;
+    let [applied, statuses] = goals.ok_or(RecordError::Thread)?;
+    Ok((recording, [applied, statuses], writer))
+}
+
+type Queues = (Recording, Option<[GoalRecording; 2]>, RecordWriter);
+
+fn start_queues(
+    file: &Path,
+    header: Header,
+    capacity: usize,
+    goal_capacity: usize,
+) -> Result<Queues, RecordError> {
     header.check()?;
     let io = |e: std::io::Error| RecordError::Io {
         file: file.to_owned(),
@@ -114,13 +144,24 @@ pub fn start(
         failed: AtomicBool::new(false),
         dropped: AtomicU64::new(0),
     });
+    let mut goal_consumers = Vec::new();
+    let goals = (goal_capacity > 0).then(|| {
+        [(); 2].map(|()| {
+            let (producer, consumer) = rtrb::RingBuffer::new(goal_capacity);
+            goal_consumers.push(consumer);
+            GoalRecording {
+                producer,
+                shared: Arc::clone(&shared),
+            }
+        })
+    });
     let writer_shared = Arc::clone(&shared);
     let path = file.to_owned();
     let thread = std::thread::Builder::new()
         .name("rac-record".into())
         .spawn(move || {
             let mut rows = 0;
-            write_all(sink, consumer, &writer_shared, &mut rows).map(|()| rows).map_err(|e| {
+            write_all(sink, consumer, goal_consumers, &writer_shared, &mut rows).map(|()| rows).map_err(|e| {
                 writer_shared.failed.store(true, Ordering::Relaxed);
                 let e = RecordError::Io { file: path, reason: e.to_string() };
                 tracing::error!(
@@ -136,6 +177,7 @@ pub fn start(
             producer,
             shared: Arc::clone(&shared),
         },
+        goals,
         RecordWriter { thread, shared },
     ))
 }
@@ -144,6 +186,7 @@ pub fn start(
 fn write_all(
     mut sink: Box<dyn Sink>,
     mut consumer: rtrb::Consumer<Entry>,
+    mut goals: Vec<rtrb::Consumer<GoalEntry>>,
     shared: &Shared,
     rows: &mut u64,
 ) -> std::io::Result<()> {
@@ -155,13 +198,19 @@ fn write_all(
             *rows += u64::from(matches!(entry, Entry::Tick(_)));
             wrote = true;
         }
+        for queue in &mut goals {
+            while let Ok(entry) = queue.pop() {
+                sink.goal(&entry)?;
+                wrote = true;
+            }
+        }
         // Each batch reaches the file at once (MCAP: its chunks, at most every
         // `mcap::CHUNK_PERIOD`), so a full disk shows within a writer period, not at the
         // end of the run.
         if wrote {
             sink.batch()?;
         }
-        if done && consumer.is_empty() {
+        if done && consumer.is_empty() && goals.iter().all(rtrb::Consumer::is_empty) {
             return sink.finish();
         }
         if !wrote {

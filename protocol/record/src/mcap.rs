@@ -15,6 +15,8 @@
 //! | [`EVENTS`] | `foxglove.Log` | event | lifecycle changes, faults, the stop |
 //! | [`TELEMETRY`] | `rac.Telemetry` | 10 Hz | the counters and latency percentiles the monitor sees |
 //! | [`ROBOT_DESCRIPTION`] | `std_msgs/msg/String` | once | the URDF |
+//! | [`APPLIED`](crate::goals::APPLIED) | `rac.GoalApplied` | goal | a goal the loop applied: its tick's `t` [s], its latency [ns], the resolved request ([`crate::goals`]) |
+//! | [`STATUS`](crate::goals::STATUS) | `rac.GoalStatus` | status | a goal status the controller published (every field of `GoalStatus`) |
 //!
 //! "tick" rows are a controller's ([`Columns::Tracking`]); a plant's rows have the first
 //! two topics only. Every message's `log_time` and `publish_time` are the row's time `t`
@@ -30,10 +32,12 @@
 //! mid-run leaves a file readable up to its last closed chunk.
 
 use crate::entry::{Entry, Event, EventKind, Sink};
+use crate::goals::{self, Applied, GoalEntry};
 use crate::json::{array, latency, names, number, stamp, twist, wxyz, xyz};
 use crate::tf::LinkFrames;
 use crate::{Attachment, Columns, Header, RecordError, Row};
 use mcap::records::{MessageHeader, Metadata, Record};
+use protocol::controller_to_client::GoalStatus;
 use protocol::controller_to_monitor::Telemetry;
 use serde_json::Value;
 use std::borrow::Cow;
@@ -165,6 +169,7 @@ fn schemas(columns: Columns) -> Vec<(&'static str, &'static str, String)> {
         ),
         (TF_STATIC, "foxglove.FrameTransforms", frame_transforms(&v3, &q)),
     ]);
+    all.extend(goals::schemas());
     all
 }
 
@@ -190,6 +195,8 @@ pub(crate) struct McapSink {
     rows: u32,
     events: u32,
     telemetry: u32,
+    applied: u32,
+    statuses: u32,
     /// The newest row's time [ns]: the stamp of telemetry.
     now_ns: u64,
     /// The frame the tip poses are in, as a JSON string.
@@ -263,6 +270,8 @@ impl McapSink {
             rows: 0,
             events: 0,
             telemetry: 0,
+            applied: 0,
+            statuses: 0,
             now_ns: 0,
             base,
             links: None,
@@ -509,6 +518,23 @@ impl Sink for McapSink {
         }
     }
 
+    fn goal(&mut self, entry: &GoalEntry) -> std::io::Result<()> {
+        self.buf.clear();
+        let (topic, seq, ns) = match entry {
+            GoalEntry::Applied(a) => {
+                goals::encode_applied(&mut self.buf, a);
+                self.applied = self.applied.wrapping_add(1);
+                (goals::APPLIED, self.applied - 1, time_ns(a.t))
+            }
+            GoalEntry::Status(s) => {
+                goals::encode_status(&mut self.buf, s);
+                self.statuses = self.statuses.wrapping_add(1);
+                (goals::STATUS, self.statuses - 1, time_ns(s.time_s))
+            }
+        };
+        self.emit(topic, seq, ns)
+    }
+
     fn batch(&mut self) -> std::io::Result<()> {
         if self.last_chunk.elapsed() >= CHUNK_PERIOD {
             self.last_chunk = Instant::now();
@@ -548,6 +574,10 @@ pub struct Recorded {
     pub events: Vec<(f64, String, String)>,
     /// Telemetry messages.
     pub telemetry: usize,
+    /// The goals the control loop applied, in order.
+    pub goals: Vec<Applied>,
+    /// The goal statuses published, in order.
+    pub statuses: Vec<GoalStatus>,
     /// `None` if the file is complete; else why reading stopped early (a file cut off
     /// mid-run: what came before is in `rows`).
     pub truncated: Option<String>,
@@ -589,6 +619,8 @@ pub fn read(file: &Path) -> Result<Recorded, RecordError> {
         header,
         events: reader.events,
         telemetry: reader.telemetry,
+        goals: reader.goals,
+        statuses: reader.statuses,
         truncated,
     })
 }
@@ -600,6 +632,8 @@ struct Reader {
     rows: Vec<Row>,
     events: Vec<(f64, String, String)>,
     telemetry: usize,
+    goals: Vec<Applied>,
+    statuses: Vec<GoalStatus>,
 }
 
 impl Reader {
@@ -666,6 +700,14 @@ impl Reader {
             return Ok(());
         }
         if topic == ROBOT_DESCRIPTION || topic == TF_STATIC {
+            return Ok(());
+        }
+        if topic == goals::APPLIED {
+            self.goals.push(goals::decode_applied(v)?);
+            return Ok(());
+        }
+        if topic == goals::STATUS {
+            self.statuses.push(goals::decode_status(v)?);
             return Ok(());
         }
         let r = self

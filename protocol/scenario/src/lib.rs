@@ -22,6 +22,7 @@
 //! rate_hz = 200.0
 //! [trajectory]                   # the desired tip motion (`trajectory`)
 //! kind = "hold"
+//! [goals]                        # what goals at run time may ask (`goals`), optional
 //! [plant]                        # the simulator's (`plant`), optional
 //! [mujoco]                       # the MuJoCo plant's (`mujoco`), optional
 //! [run]                          # optional
@@ -30,14 +31,16 @@
 
 pub mod check;
 pub mod control;
+pub mod goals;
 pub mod mujoco;
 pub mod plant;
 pub mod trajectory;
 
 pub use control::{ControlConfig, Gain, LawKind, LimitsConfig, NullSpaceConfig};
+pub use goals::{GoalsConfig, GoalsSection};
 pub use mujoco::{MujocoConfig, MujocoSection};
 pub use plant::{IntegratorKind, MismatchConfig, PlantConfig};
-pub use trajectory::TrajectoryConfig;
+pub use trajectory::{TrajectoryConfig, WaypointConfig};
 
 use check::{Invalid, Origin, Range};
 use model::urdf::{ChainDescription, UrdfError};
@@ -91,6 +94,8 @@ struct Sections {
     run: RunConfig,
     control: ControlConfig,
     trajectory: TrajectoryConfig,
+    #[serde(default)]
+    goals: GoalsSection,
     #[serde(default)]
     plant: PlantConfig,
     #[serde(default)]
@@ -153,6 +158,8 @@ pub struct Scenario {
     pub control: ControlConfig,
     /// `[trajectory]`.
     pub trajectory: TrajectoryConfig,
+    /// `[goals]` (its defaults when absent).
+    pub goals: GoalsSection,
     /// `[plant]` (its defaults when absent).
     pub plant: PlantConfig,
     /// `[mujoco]`, if given.
@@ -215,7 +222,8 @@ impl Scenario {
             initial: sections.initial,
             run: sections.run,
             control: sections.control,
-            trajectory: sections.trajectory,
+            trajectory: sections.trajectory.resolve(file)?,
+            goals: sections.goals,
             plant: sections.plant,
             mujoco: sections.mujoco,
             chain,
@@ -306,6 +314,7 @@ impl Scenario {
         }
         self.control.check(self)?;
         self.trajectory.check(self)?;
+        self.goals.check(self)?;
         self.plant.check(self)?;
         if self.mujoco.is_some() {
             MujocoConfig::resolve(self)?;
