@@ -5,6 +5,7 @@
 //! waits for a subscriber.
 
 use super::config::{DaemonConfig, Timing};
+use super::goals::hook::GoalLoop;
 use super::handshake::Mismatch;
 use super::stats::LoopTimes;
 use crate::fault::Fault;
@@ -223,6 +224,8 @@ pub struct Loop<'a, const N: usize> {
     pub tracking: TrackingStats,
     /// The live time series, if recording.
     pub recording: Option<Recording>,
+    /// Goals given at run time (`super::goals`), if taken.
+    goals: Option<GoalLoop>,
 }
 
 impl<'a, const N: usize> Loop<'a, N> {
@@ -295,6 +298,27 @@ impl<'a, const N: usize> Loop<'a, N> {
             times: LoopTimes::new(start_ns),
             tracking: TrackingStats::new(2.0, f64::INFINITY),
             recording,
+            goals: None,
+        }
+    }
+
+    /// The loop taking goals through `goals` (`super::goals`).
+    #[must_use]
+    pub fn with_goals(mut self, mut goals: GoalLoop) -> Self {
+        goals.introduce(self.instance, self.period);
+        self.goals = Some(goals);
+        self
+    }
+
+    /// The loop ended for `reason`: every live goal is aborted.
+    pub fn finish_goals(&mut self, reason: &Stop) {
+        let t = self.k as f64 * self.period;
+        if let Some(g) = &mut self.goals {
+            let fault = match reason {
+                Stop::Fault(f) => Some(u32::from(f.code())),
+                _ => None,
+            };
+            g.finish(t, fault);
         }
     }
 
@@ -507,7 +531,13 @@ impl<'a, const N: usize> Loop<'a, N> {
             qd: SVector::from_column_slice(&state.qd[..N]),
         };
         let t = self.k as f64 * self.period;
+        if let Some(g) = &mut self.goals {
+            g.before_step(&mut self.controller, t, &measured.q, wake);
+        }
         let command = self.controller.step(&measured, t);
+        if let Some(g) = &mut self.goals {
+            g.after_step(&self.controller, t, &measured.q, &command);
+        }
         if self.lifecycle == Lifecycle::WaitingForPlant {
             self.lifecycle = Lifecycle::TakingOver;
         }

@@ -6,10 +6,12 @@
 //! - [`handshake`]: waiting for the plant's description and checking it;
 //! - [`control_loop`]: the tick around `Controller::step`, the lifecycle, why the loop ends;
 //! - [`timing`]: the timing modes that drive the tick;
+//! - [`goals`]: goals given at run time: the goal thread and the loop's side of it;
 //! - [`stats`]: loop-timing histograms.
 
 pub mod config;
 pub mod control_loop;
+pub mod goals;
 pub mod handshake;
 pub mod stats;
 pub mod timing;
@@ -134,14 +136,46 @@ fn run_n<const N: usize>(
     // The record's writer thread starts here, before the control thread takes on its
     // real-time settings (a thread inherits them).
     let recording = match &cfg.record {
-        Some(file) => Some(record::start(
+        Some(file) => Some(record::start_with_goals(
             file,
             record_header(cfg, scenario, controller.settings().law.name())?,
             record_capacity(scenario.control.rate_hz),
+            GOAL_RECORD_CAPACITY,
         )?),
         None => None,
     };
-    let (recording, writer) = recording.unzip();
+    let (recording, goal_recordings, writer) = match recording {
+        Some((r, [applied, statuses], w)) => (Some(r), Some((applied, statuses)), Some(w)),
+        None => (None, None, None),
+    };
+    let (applied, statuses) = goal_recordings.unzip();
+    // Goals: the goal thread opens its ports first (a failure stops the start here).
+    let (loop_link, desk_link) = goals::link::link(&controller.settings().trajectory);
+    let done = Arc::new(AtomicBool::new(false));
+    let goal_thread = goals::thread::spawn(goals::thread::Context {
+        names: cfg.names,
+        namespace: namespace.clone(),
+        checker: goals::check::Checker::new(
+            chain.clone(),
+            scenario.chain.joint_names.clone(),
+            crate::scenario::bounds(scenario),
+            crate::scenario::default_limits(scenario),
+            crate::scenario::follow_settings(scenario),
+            crate::scenario::goal_settings(scenario),
+        ),
+        accept: scenario.goals.resolve().accept,
+        link: desk_link,
+        recording: statuses,
+        done: Arc::clone(&done),
+    })?;
+    let goal_loop = goals::hook::GoalLoop::new(
+        crate::goal::Executor::new(
+            crate::scenario::goal_settings(scenario),
+            crate::scenario::idle(scenario),
+        ),
+        loop_link,
+        applied,
+    );
     let (thread_cfg, control_hz, names) = (
         cfg.clone(),
         scenario.control.rate_hz,
@@ -149,7 +183,7 @@ fn run_n<const N: usize>(
     );
     let thread_stop = Arc::clone(stop);
     let namespace = namespace.clone();
-    let mut report = std::thread::Builder::new()
+    let report = std::thread::Builder::new()
         .name("rac-control".into())
         .spawn(move || {
             control_thread(
@@ -158,13 +192,23 @@ fn run_n<const N: usize>(
                 controller,
                 &names,
                 control_hz,
-                recording,
+                (recording, goal_loop),
                 &thread_stop,
             )
         })
         .map_err(|_| DaemonError::Thread)?
         .join()
-        .map_err(|_| DaemonError::Thread)??;
+        .map_err(|_| DaemonError::Thread);
+    done.store(true, std::sync::atomic::Ordering::Release);
+    let goals = goal_thread.join().map_err(|_| DaemonError::Thread)?;
+    let mut report = report??;
+    report.goals = match goals {
+        Ok(summary) => Some(summary),
+        Err(e) => {
+            warn!("the goal thread failed: {e}");
+            None
+        }
+    };
     drop(report.recording.take());
     let recorded = writer.map(record::RecordWriter::finish);
     report.log(cfg, recorded.as_ref());
@@ -211,6 +255,9 @@ fn record_header(
     Ok(header)
 }
 
+/// Goal entries each goal queue of a recording holds (applied goals; statuses).
+const GOAL_RECORD_CAPACITY: usize = 4096;
+
 /// Rows the record queue holds: two seconds of ticks, at least 4096.
 fn record_capacity(rate_hz: f64) -> usize {
     ((2.0 * rate_hz) as usize).max(4096)
@@ -230,6 +277,8 @@ struct Report {
     /// Per [`Metric::ALL`].
     latency: [Percentiles; 4],
     recording: Option<Recording>,
+    /// What the goal thread counted (`None`: it failed).
+    goals: Option<goals::thread::GoalSummary>,
 }
 
 /// One loop-timing metric as the summary prints it [µs].
@@ -289,6 +338,7 @@ impl Report {
                 "tracking": self.tracking,
                 "wake_latency_us": wake, "compute_us": compute,
                 "state_age_us": age, "state_to_torque_us": to_torque,
+                "goals": self.goals,
                 "record": match recorded {
                     Some(Ok(s)) => serde_json::json!({ "rows": s.rows, "dropped": s.dropped }),
                     Some(Err(e)) => serde_json::json!({ "error": e.to_string() }),
@@ -307,7 +357,7 @@ fn control_thread<const N: usize>(
     controller: Controller<N>,
     names: &[String],
     control_hz: f64,
-    recording: Option<Recording>,
+    (recording, goals): (Option<Recording>, goals::hook::GoalLoop),
     stop: &AtomicBool,
 ) -> Result<Report, DaemonError> {
     let _rt = rt::thread::apply_or_warn(&cfg.rt, cfg.require_rt)?;
@@ -333,7 +383,8 @@ fn control_thread<const N: usize>(
     };
     ports.connect()?;
     let law = controller.settings().law.name();
-    let mut control = Loop::new(cfg, &ports, controller, period, &description, recording);
+    let mut control =
+        Loop::new(cfg, &ports, controller, period, &description, recording).with_goals(goals);
     info!(
         law,
         rate_hz = 1.0 / period,
@@ -344,6 +395,7 @@ fn control_thread<const N: usize>(
     );
 
     let reason = control.run(stop);
+    control.finish_goals(&reason);
     control.note(EventKind::Stop, format_args!("{reason}"));
     // A lockstep plant steps on the answer to its last state; a final command now would
     // overwrite that answer (the torque topic keeps only the newest sample).
@@ -383,5 +435,6 @@ fn control_thread<const N: usize>(
         latency: Metric::ALL.map(percentiles),
         stop: reason,
         recording: control.recording.take(),
+        goals: None,
     })
 }

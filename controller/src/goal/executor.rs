@@ -25,7 +25,7 @@ use crate::plan::stream::{Follower, Setpoint, StreamSettings};
 use crate::plan::Profiler;
 use crate::trajectory::{Reference, ScrewMotion, Trajectory};
 use model::udq::{self, Pose};
-use protocol::client_to_controller::{GoalKind, MAX_WAYPOINTS, RequestFlags};
+use protocol::client_to_controller::{GoalKind, GoalRequest, MAX_WAYPOINTS, RequestFlags};
 
 /// Most goals live at once: the plan's 16 segments, a stop, and room for goals that add
 /// no segment (already there) until their report.
@@ -370,37 +370,20 @@ impl Executor {
     ) {
         let key = op.key();
         let abort = |refusal| report(t, key, kind, What::Aborted(Why::Refusal(refusal)));
-        let (goals, n) = match goals(&op.request) {
-            Ok(g) => g,
-            Err(refusal) => return out(abort(refusal)),
-        };
         let append = op.request.flags.contains(RequestFlags::APPEND);
-        let blend = op.request.flags.contains(RequestFlags::BLEND);
         if !self.has_room(usize::from(append) + 1) {
             return out(report(t, key, kind, What::Aborted(Why::TooManyGoals)));
         }
-        let mut next = match self.plan(trajectory, t) {
-            Ok(p) => *p,
+        let (next, kept) = match self.plan(trajectory, t) {
+            Ok(p) => {
+                let plan = *p;
+                match self.next_plan(&plan, t, &op.request) {
+                    Ok(n) => n,
+                    Err(refusal) => return out(abort(refusal)),
+                }
+            }
             Err(refusal) => return out(abort(refusal)),
         };
-        // The segments that stay before the new ones: after the fold (those at rest by t
-        // leave), all of them when appending, the moving ones (which stop) when replacing.
-        let folded = next.segments().skip_while(|s| s.end <= t);
-        let kept = if append {
-            folded.count()
-        } else {
-            folded.take_while(|s| s.start <= t).count()
-        };
-        let done = if append {
-            goals[..n]
-                .iter()
-                .try_for_each(|g| next.append(t, g, blend, &mut self.profiler))
-        } else {
-            next.replace(t, &goals[..n], blend, &mut self.profiler)
-        };
-        if let Err(refusal) = done {
-            return out(abort(refusal));
-        }
         if !append {
             self.end_all(t, What::Preempted, out);
         }
@@ -415,6 +398,61 @@ impl Executor {
         self.push(live);
         *trajectory = Trajectory::Planned(next);
         self.changed = true;
+    }
+
+    /// `plan` with a `MoveTo` or `Waypoints` request applied at `t` (replacing what moves
+    /// and is queued, or appended), and how many of its segments come before the new ones.
+    fn next_plan(
+        &mut self,
+        plan: &Plan,
+        t: f64,
+        request: &GoalRequest,
+    ) -> Result<(Plan, usize), Refusal> {
+        let (goals, n) = goals(request)?;
+        let append = request.flags.contains(RequestFlags::APPEND);
+        let blend = request.flags.contains(RequestFlags::BLEND);
+        let mut next = *plan;
+        // The segments that stay before the new ones: after the fold (those at rest by t
+        // leave), all of them when appending, the moving ones (which stop) when replacing.
+        let folded = next.segments().skip_while(|s| s.end <= t);
+        let kept = if append {
+            folded.count()
+        } else {
+            folded.take_while(|s| s.start <= t).count()
+        };
+        if append {
+            for g in &goals[..n] {
+                next.append(t, g, blend, &mut self.profiler)?;
+            }
+        } else {
+            next.replace(t, &goals[..n], blend, &mut self.profiler)?;
+        }
+        Ok((next, kept))
+    }
+
+    /// The plan applying `op` (a `MoveTo`, `Waypoints`, `Stop`, `Hold` or `Cancel`) to
+    /// `trajectory` at `t` [s] would give, changing nothing live: the goal thread's view of
+    /// what the loop will make of a goal, to check it. A stream is taken as at rest at its
+    /// reference's pose (the loop brings it to rest first).
+    ///
+    /// # Errors
+    /// The planner's [`Refusal`].
+    pub fn predict(&mut self, trajectory: &Trajectory, t: f64, op: &Op) -> Result<Plan, Refusal> {
+        let mut base = match trajectory {
+            Trajectory::Stream(r) => Trajectory::Hold(r.pose),
+            other => *other,
+        };
+        let plan = *self.plan(&mut base, t)?;
+        match op.request.kind() {
+            Ok(GoalKind::MoveTo | GoalKind::Waypoints) => {
+                self.next_plan(&plan, t, &op.request).map(|(p, _)| p)
+            }
+            _ => {
+                let mut next = plan;
+                next.stop(t, &mut self.profiler)?;
+                Ok(next)
+            }
+        }
     }
 
     /// The trajectory as a plan, made one at `t` if it is not: a hold holds, the screw

@@ -1,0 +1,178 @@
+//! The control loop's side of goals ([`GoalLoop`]): before the step it takes at most
+//! [`OPS_PER_TICK`] goals and the newest stream setpoint, in the goal thread's order, and
+//! applies them to the controller's trajectory ([`Executor`]); after the step it publishes
+//! the tick (and the trajectory when it changed) for the goal thread. Wait-free, no
+//! allocation, no lock, no log, no clock read (the tick's wake-up time comes in).
+
+use super::link::{FromLoop, LoopLink, OPS_PER_TICK, Running, Shape, Tick};
+use crate::goal::{Executor, Op, Report, Why};
+use crate::step::{Command, Controller};
+use nalgebra::SVector;
+use record::{Applied, GoalRecording};
+
+/// Goals in the control loop.
+pub struct GoalLoop {
+    executor: Executor,
+    link: LoopLink,
+    /// The tick's state as published (its fields updated in place).
+    tick: Tick,
+    /// `order` of the newest stream setpoint applied.
+    last_setpoint: u64,
+    recording: Option<GoalRecording>,
+}
+
+/// Where a report goes: the link's queue (a full one drops and counts it).
+fn send(link: &mut LoopLink, what: FromLoop) {
+    if link.reports.push(what).is_err() {
+        link.dropped += 1;
+    }
+}
+
+impl GoalLoop {
+    /// The loop's side of `link`, applying goals with `executor`, recording what it
+    /// applied into `recording` if given.
+    #[must_use]
+    pub fn new(executor: Executor, link: LoopLink, recording: Option<GoalRecording>) -> Self {
+        let tick = *link.tick.input_buffer();
+        Self {
+            executor,
+            link,
+            tick,
+            last_setpoint: 0,
+            recording,
+        }
+    }
+
+    /// Tells the goal thread which controller this is and its control period [s], before
+    /// the first tick.
+    pub fn introduce(&mut self, controller_instance: u64, period: f64) {
+        self.tick.controller_instance = controller_instance;
+        self.tick.period = period;
+        self.link.tick.write(self.tick);
+    }
+
+    /// Reports dropped because the goal thread fell behind (never expected: it drains
+    /// at least every millisecond).
+    #[must_use]
+    pub fn dropped_reports(&self) -> u64 {
+        self.link.dropped
+    }
+
+    /// Before the step of the tick at `t` [s] on `q`, woken at `wake_ns`: the first tick
+    /// starts an idle trajectory at the measured tip pose; the tick's goals are applied in
+    /// order, then time-driven events happen.
+    pub fn before_step<const N: usize>(
+        &mut self,
+        controller: &mut Controller<N>,
+        t: f64,
+        q: &SVector<f64, N>,
+        wake_ns: u64,
+    ) {
+        if self.tick.ticks == 0 {
+            let tip = controller.chain().forward_kinematics(q);
+            self.executor.start(controller.trajectory_mut(), t, &tip);
+        }
+        let newest = *self.link.setpoints.read();
+        let mut setpoint = (newest.order > self.last_setpoint).then_some(newest);
+        let mut taken = 0;
+        loop {
+            let next = self.link.ops.peek().ok().map(|op| op.order);
+            let op = match (next, setpoint) {
+                // The setpoint came first: it goes before the next goal.
+                (Some(order), Some(s)) if s.order < order => setpoint.take().map(|_| s),
+                (Some(_), _) if taken < OPS_PER_TICK => {
+                    taken += 1;
+                    self.link.ops.pop().ok()
+                }
+                // Goals before the setpoint wait for the next tick: so does the setpoint.
+                (Some(_), _) => None,
+                (None, Some(s)) => setpoint.take().map(|_| s),
+                (None, None) => None,
+            };
+            let Some(op) = op else { break };
+            self.apply(controller, t, &op, wake_ns);
+        }
+        let link = &mut self.link;
+        self.executor
+            .advance(controller.trajectory_mut(), t, &mut |r: Report| {
+                send(link, FromLoop::Report(r));
+            });
+    }
+
+    fn apply<const N: usize>(
+        &mut self,
+        controller: &mut Controller<N>,
+        t: f64,
+        op: &Op,
+        wake_ns: u64,
+    ) {
+        let link = &mut self.link;
+        self.executor
+            .apply(controller.trajectory_mut(), t, op, &mut |r: Report| {
+                send(link, FromLoop::Report(r));
+            });
+        let latency_ns = wake_ns.saturating_sub(op.request.timestamp_ns);
+        send(
+            link,
+            FromLoop::Applied {
+                order: op.order,
+                latency_ns,
+            },
+        );
+        if let Some(r) = &mut self.recording {
+            r.push_applied(&Applied {
+                t,
+                latency_ns,
+                request: op.request,
+            });
+        }
+        if op.request.kind == protocol::client_to_controller::GoalKind::Stream as u32 {
+            self.last_setpoint = self.last_setpoint.max(op.order);
+        }
+        self.tick.taken = self.tick.taken.max(op.order);
+    }
+
+    /// After the step of the tick at `t` [s] on `q`: publishes the trajectory if it
+    /// changed, then the tick.
+    pub fn after_step<const N: usize>(
+        &mut self,
+        controller: &Controller<N>,
+        t: f64,
+        q: &SVector<f64, N>,
+        step: &Result<Command<N>, crate::fault::Fault>,
+    ) {
+        if self.executor.take_changed() {
+            self.link.shape.write(Shape {
+                trajectory: controller.settings().trajectory,
+            });
+        }
+        let tick = &mut self.tick;
+        tick.ticks += 1;
+        tick.t = t;
+        tick.q[..N].copy_from_slice(q.as_slice());
+        tick.streaming = self.executor.streaming();
+        match step {
+            Ok(c) => {
+                tick.reference = c.reference;
+                tick.running = Running::Running;
+            }
+            Err(f) => tick.running = Running::Faulted(f.code().into()),
+        }
+        self.link.tick.write(*tick);
+    }
+
+    /// The loop ended at `t` [s] (a fault's code, or `None`): every live goal is aborted,
+    /// and the goal thread learns that the loop runs no more.
+    pub fn finish(&mut self, t: f64, fault: Option<u32>) {
+        let why = fault.map_or(Why::Stopped, Why::Fault);
+        let link = &mut self.link;
+        self.executor.abort_all(t, why, &mut |r: Report| {
+            send(link, FromLoop::Report(r));
+        });
+        self.tick.running = match fault {
+            Some(code) => Running::Faulted(code),
+            None => Running::Stopped,
+        };
+        self.link.tick.write(self.tick);
+    }
+}

@@ -1,0 +1,682 @@
+//! The goal thread (`protocol/RUNTIME.md`, "Goals"): wakes on the request event (and at
+//! least every millisecond), reads every request waiting, checks them in order, hands the
+//! accepted ones to the control loop, turns what the loop reports into statuses, and
+//! publishes them (with an `Active` status of each moving goal every 100 ms). It allocates
+//! and logs as it likes: it is not the real-time thread.
+
+use super::check::Checker;
+use super::link::{DeskLink, FromLoop, OP_QUEUE, Running, Tick};
+use super::status::{Rejection, set_reason, status};
+use crate::goal::{self, GoalKey, Op, Report, What};
+use crate::plan::limits::MotionLimits;
+use crate::trajectory::Trajectory;
+use model::udq::Pose;
+use protocol::client_to_controller::{GoalKind, GoalRequest, MAX_WAYPOINTS, RequestFlags};
+use protocol::controller_to_client::{GoalState, GoalStatus, ReasonCode};
+use protocol::ipc::{GoalPorts, Namespace, OpenError, PortError};
+use protocol::service::ServiceNames;
+use record::GoalRecording;
+use std::collections::{HashMap, HashSet, VecDeque};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+use tracing::{debug, info, warn};
+
+/// How often an `Active` status of each moving goal is published.
+pub const PROGRESS_PERIOD: Duration = Duration::from_millis(100);
+/// The longest the thread sleeps without looking at its requests and reports.
+pub const POLL: Duration = Duration::from_millis(1);
+/// Goal ids remembered per controller run (to refuse one used again); clients remembered
+/// (their last sequence). The oldest are forgotten beyond.
+const REMEMBERED: usize = 65_536;
+
+/// What the goal thread works with.
+pub struct Context<const N: usize> {
+    /// The service names (the prefix).
+    pub names: ServiceNames,
+    /// The iceoryx2 namespace.
+    pub namespace: Namespace,
+    /// The checks.
+    pub checker: Checker<N>,
+    /// `goals.accept`.
+    pub accept: bool,
+    /// The goal thread's ends of the link to the loop.
+    pub link: DeskLink,
+    /// Where its statuses are recorded, if recording.
+    pub recording: Option<GoalRecording>,
+    /// Set once the control loop has ended and reported its last.
+    pub done: Arc<AtomicBool>,
+}
+
+/// Percentiles of the goal latency [µs].
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct Latency {
+    /// Goals measured.
+    pub count: u64,
+    /// Median [µs].
+    pub p50: f64,
+    /// 99th percentile [µs].
+    pub p99: f64,
+    /// Largest [µs].
+    pub max: f64,
+}
+
+/// What the goal thread counted over the run.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct GoalSummary {
+    /// Requests read.
+    pub requests: u64,
+    /// Goals accepted (a stream once).
+    pub accepted: u64,
+    /// Requests rejected.
+    pub rejected: u64,
+    /// Stream setpoints handed to the loop.
+    pub setpoints: u64,
+    /// Requests lost before they were read (gaps in the clients' sequences).
+    pub lost: u64,
+    /// From a request's stamp to the wake-up of the tick that applied it.
+    pub latency_us: Latency,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Tracked {
+    kind: u32,
+    active: bool,
+    start: f64,
+    end: f64,
+    segments: usize,
+    ends: [f64; MAX_WAYPOINTS],
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Stream {
+    key: GoalKey,
+    anchor: Pose,
+    limits: MotionLimits,
+    ended: bool,
+}
+
+struct Desk<const N: usize> {
+    ports: GoalPorts,
+    link: DeskLink,
+    checker: Checker<N>,
+    accept: bool,
+    recording: Option<GoalRecording>,
+    /// `order` of the last goal or setpoint handed to the loop.
+    order: u64,
+    /// The trajectory as predicted after the last goal handed over, while the loop has not
+    /// taken it yet.
+    mirror: Option<Trajectory>,
+    stream: Option<Stream>,
+    tracked: HashMap<GoalKey, Tracked>,
+    seen: HashSet<GoalKey>,
+    seen_order: VecDeque<GoalKey>,
+    clients: HashMap<u64, u64>,
+    clients_order: VecDeque<u64>,
+    sequence: u64,
+    latency: hdrhistogram::Histogram<u64>,
+    summary: GoalSummary,
+    tick: Tick,
+    last_progress: Instant,
+}
+
+/// Starts the goal thread on `ctx`; returns once its ports are open.
+///
+/// # Errors
+/// [`OpenError`] if the goal services cannot be opened (the thread has ended then).
+pub fn spawn<const N: usize>(
+    ctx: Context<N>,
+) -> Result<std::thread::JoinHandle<Result<GoalSummary, PortError>>, OpenError> {
+    let (opened, wait) = std::sync::mpsc::sync_channel(1);
+    let handle = std::thread::Builder::new()
+        .name("rac-goals".into())
+        .spawn(move || {
+            let ports = match GoalPorts::open(&ctx.names, &ctx.namespace) {
+                Ok(p) => {
+                    let _ = opened.send(Ok(()));
+                    p
+                }
+                Err(e) => {
+                    let _ = opened.send(Err(e));
+                    return Ok(GoalSummary::default());
+                }
+            };
+            Desk::new(ports, ctx.link, ctx.checker, ctx.accept, ctx.recording).run(&ctx.done)
+        })
+        .map_err(|_| OpenError::Missing {
+            service: "the goal thread".into(),
+        })?;
+    match wait.recv() {
+        Ok(Ok(())) => Ok(handle),
+        Ok(Err(e)) => Err(e),
+        Err(_) => Err(OpenError::Missing {
+            service: "the goal thread".into(),
+        }),
+    }
+}
+
+fn replaces(request: &GoalRequest, kind: GoalKind, stream: Option<&Stream>) -> bool {
+    match kind {
+        GoalKind::Waypoints => !request.flags.contains(RequestFlags::APPEND),
+        GoalKind::Stream => stream.is_none_or(|s| s.key != GoalKey::of(request)),
+        _ => true,
+    }
+}
+
+impl<const N: usize> Desk<N> {
+    fn new(
+        ports: GoalPorts,
+        mut link: DeskLink,
+        checker: Checker<N>,
+        accept: bool,
+        recording: Option<GoalRecording>,
+    ) -> Self {
+        let tick = *link.tick.read();
+        Self {
+            ports,
+            link,
+            checker,
+            accept,
+            recording,
+            order: 0,
+            mirror: None,
+            stream: None,
+            tracked: HashMap::new(),
+            seen: HashSet::new(),
+            seen_order: VecDeque::new(),
+            clients: HashMap::new(),
+            clients_order: VecDeque::new(),
+            sequence: 0,
+            latency: hdrhistogram::Histogram::new_with_bounds(
+                super::super::stats::LOWEST_NS,
+                super::super::stats::HIGHEST_NS,
+                3,
+            )
+            .expect("valid histogram bounds"),
+            summary: GoalSummary::default(),
+            tick,
+            last_progress: Instant::now(),
+        }
+    }
+
+    fn run(mut self, done: &AtomicBool) -> Result<GoalSummary, PortError> {
+        loop {
+            let finishing = done.load(Ordering::Acquire);
+            if !finishing {
+                self.ports.wait_for_request(POLL)?;
+            }
+            self.tick = *self.link.tick.read();
+            self.drain_reports()?;
+            let mut batch = Vec::new();
+            while let Some(r) = self.ports.next_request()? {
+                batch.push(r);
+            }
+            if !batch.is_empty() {
+                self.batch(&batch)?;
+            }
+            if self.last_progress.elapsed() >= PROGRESS_PERIOD {
+                self.last_progress = Instant::now();
+                self.progress()?;
+            }
+            if finishing {
+                self.tick = *self.link.tick.read();
+                self.drain_reports()?;
+                break;
+            }
+        }
+        let h = &self.latency;
+        if !h.is_empty() {
+            let us = |ns: u64| ns as f64 / 1e3;
+            self.summary.latency_us = Latency {
+                count: h.len(),
+                p50: us(h.value_at_quantile(0.5)),
+                p99: us(h.value_at_quantile(0.99)),
+                max: us(h.max()),
+            };
+        }
+        let s = &self.summary;
+        info!(
+            requests = s.requests,
+            accepted = s.accepted,
+            rejected = s.rejected,
+            setpoints = s.setpoints,
+            lost = s.lost,
+            "goals"
+        );
+        Ok(self.summary)
+    }
+
+    /// Publishes `s` at `time_s` on the run clock [s].
+    fn publish(&mut self, mut s: GoalStatus, time_s: f64) -> Result<(), PortError> {
+        self.sequence += 1;
+        s.sequence = self.sequence;
+        s.timestamp_ns = rt::monotonic_ns();
+        s.controller_instance = self.tick.controller_instance;
+        s.time_s = time_s;
+        if let Some(r) = &mut self.recording {
+            r.push_status(&s);
+        }
+        self.ports.publish(&s)
+    }
+
+    fn reject(&mut self, request: &GoalRequest, r: &Rejection) -> Result<(), PortError> {
+        self.summary.rejected += 1;
+        debug!(
+            client = request.client_instance,
+            goal = request.goal_id,
+            reason = r.code.name(),
+            "goal rejected: {}",
+            r.message
+        );
+        let mut s = status(GoalKey::of(request), request.kind, GoalState::Rejected);
+        s.kind = request.kind().map_or(0, u32::from);
+        s.request_sequence = request.sequence;
+        set_reason(&mut s, r);
+        self.publish(s, self.tick.t)
+    }
+
+    fn remember(&mut self, key: GoalKey) {
+        if self.seen.insert(key) {
+            self.seen_order.push_back(key);
+            if self.seen_order.len() > REMEMBERED
+                && let Some(old) = self.seen_order.pop_front()
+            {
+                self.seen.remove(&old);
+            }
+        }
+    }
+
+    /// The sequence, integer fields and state checks every request passes first.
+    fn admit(&mut self, r: &GoalRequest) -> Result<Option<GoalKind>, PortError> {
+        self.summary.requests += 1;
+        if r.client_instance != 0 {
+            let last = self.clients.insert(r.client_instance, r.sequence);
+            match last {
+                None => {
+                    self.clients_order.push_back(r.client_instance);
+                    if self.clients_order.len() > REMEMBERED
+                        && let Some(old) = self.clients_order.pop_front()
+                    {
+                        self.clients.remove(&old);
+                    }
+                }
+                Some(last) if r.sequence <= last => {
+                    self.clients.insert(r.client_instance, last);
+                    let why = Rejection::new(
+                        ReasonCode::InvalidRequest,
+                        format!("sequence {} did not grow (the last was {last})", r.sequence),
+                    )
+                    .value(r.sequence as f64);
+                    self.reject(r, &why)?;
+                    return Ok(None);
+                }
+                Some(last) if r.sequence > last + 1 => self.lost(r, last)?,
+                Some(_) => {}
+            }
+        }
+        let refuse = |code, message: String| Some(Rejection::new(code, message));
+        let why = match r.check() {
+            Err(e) => refuse(ReasonCode::InvalidRequest, e.to_string()),
+            Ok(_) if r.controller_instance != 0
+                && r.controller_instance != self.tick.controller_instance =>
+            {
+                refuse(
+                    ReasonCode::OtherController,
+                    format!(
+                        "the request is for controller {:#x}, this is {:#x}",
+                        r.controller_instance, self.tick.controller_instance
+                    ),
+                )
+            }
+            Ok(_) if !self.accept => refuse(
+                ReasonCode::GoalsDisabled,
+                "the scenario accepts no goals (goals.accept = false)".into(),
+            ),
+            Ok(_) if self.tick.running != Running::Running => refuse(
+                ReasonCode::NotRunning,
+                match self.tick.running {
+                    Running::NotYet => "the control loop has not started yet".into(),
+                    Running::Faulted(_) => "the controller faulted".into(),
+                    _ => "the controller is stopping".into(),
+                },
+            ),
+            Ok(kind) => return Ok(Some(kind)),
+        };
+        if let Some(why) = why {
+            self.reject(r, &why)?;
+        }
+        Ok(None)
+    }
+
+    /// Requests after `last` up to `r` were lost.
+    fn lost(&mut self, r: &GoalRequest, last: u64) -> Result<(), PortError> {
+        let gap = r.sequence - last - 1;
+        self.summary.lost += gap;
+        warn!(
+            client = r.client_instance,
+            lost = gap,
+            "goal requests lost: the client sent faster than the controller read"
+        );
+        let mut s = status(
+            GoalKey {
+                client: r.client_instance,
+                goal: 0,
+            },
+            0,
+            GoalState::Rejected,
+        );
+        s.request_sequence = last + 1;
+        let why = Rejection::new(
+            ReasonCode::RequestsLost,
+            format!(
+                "{gap} requests lost (sequence {} to {}): sent faster than the controller reads",
+                last + 1,
+                r.sequence - 1
+            ),
+        )
+        .value(gap as f64);
+        set_reason(&mut s, &why);
+        s.index = u32::try_from(gap).unwrap_or(u32::MAX);
+        self.summary.rejected += 1;
+        self.publish(s, self.tick.t)
+    }
+
+    fn batch(&mut self, batch: &[GoalRequest]) -> Result<(), PortError> {
+        let mut admitted = Vec::with_capacity(batch.len());
+        for r in batch {
+            if let Some(kind) = self.admit(r)? {
+                admitted.push((*r, kind));
+            }
+        }
+        let last_replacing = admitted
+            .iter()
+            .rposition(|(r, k)| replaces(r, *k, self.stream.as_ref()));
+        for (i, (r, kind)) in admitted.iter().enumerate() {
+            let later_setpoint = *kind == GoalKind::Stream
+                && admitted[i + 1..]
+                    .iter()
+                    .any(|(o, k)| *k == GoalKind::Stream && GoalKey::of(o) == GoalKey::of(r));
+            if later_setpoint {
+                continue; // newest wins
+            }
+            match last_replacing {
+                Some(j) if i < j && matches!(kind, GoalKind::MoveTo | GoalKind::Waypoints) => {
+                    let by = admitted[j].0.sequence;
+                    let why = Rejection::new(
+                        ReasonCode::Superseded,
+                        format!("request {by} of the same batch replaced it before it was checked"),
+                    )
+                    .value(by as f64);
+                    self.reject(r, &why)?;
+                }
+                _ => self.handle(r, *kind)?,
+            }
+        }
+        Ok(())
+    }
+
+    /// The trajectory a new goal applies to, and when the loop will apply it: the loop's
+    /// own (or, while goals handed over are not taken yet, as predicted after them).
+    fn base(&mut self) -> (Trajectory, f64) {
+        if self.tick.taken >= self.order {
+            self.mirror = None;
+        }
+        let base = match self.mirror {
+            Some(m) => m,
+            None if self.tick.streaming => Trajectory::Stream(self.tick.reference),
+            None => self.link.shape.read().trajectory,
+        };
+        let mut t = self.tick.t + self.tick.period;
+        if let Trajectory::Planned(p) = &base {
+            t = t.max(p.changed());
+        }
+        (base, t)
+    }
+
+    fn handle(&mut self, r: &GoalRequest, kind: GoalKind) -> Result<(), PortError> {
+        let key = GoalKey::of(r);
+        if kind == GoalKind::Stream {
+            return self.setpoint(r, key);
+        }
+        if self.seen.contains(&key) {
+            let why = Rejection::new(
+                ReasonCode::DuplicateGoal,
+                format!("goal id {} was used before by this client", key.goal),
+            )
+            .value(key.goal as f64);
+            return self.reject(r, &why);
+        }
+        self.remember(key);
+        if kind == GoalKind::Cancel {
+            let target = GoalKey {
+                client: match r.target_client {
+                    0 => r.client_instance,
+                    c => c,
+                },
+                goal: r.target_goal,
+            };
+            if !self.tracked.contains_key(&target) {
+                let why = crate::goal::Why::UnknownGoal(target);
+                return self.reject(r, &Rejection::of_why(&why, self.checker.names()));
+            }
+        }
+        let resolved = match self.checker.resolve(r, &self.tick.reference.pose) {
+            Ok(resolved) => resolved,
+            Err(why) => return self.reject(r, &why),
+        };
+        let (base, t) = self.base();
+        let op = Op {
+            order: self.order + 1,
+            request: resolved,
+        };
+        let q = self.tick.q;
+        let plan = match self.checker.plan(&op, &base, t, &q) {
+            Ok(p) => p,
+            Err(why) => return self.reject(r, &why),
+        };
+        if self.link.ops.push(op).is_err() {
+            let why = Rejection::new(
+                ReasonCode::Busy,
+                format!("{OP_QUEUE} goals wait for the control loop already"),
+            )
+            .value(OP_QUEUE as f64);
+            return self.reject(r, &why);
+        }
+        self.order += 1;
+        self.mirror = Some(Trajectory::Planned(plan));
+        if let Some(s) = &mut self.stream {
+            s.ended = true;
+        }
+        let end = plan.end_time();
+        self.accepted(r, key, t, end)
+    }
+
+    fn accepted(&mut self, r: &GoalRequest, key: GoalKey, t: f64, end: f64) -> Result<(), PortError> {
+        self.summary.accepted += 1;
+        debug!(client = key.client, goal = key.goal, kind = r.kind, "goal accepted");
+        self.tracked.insert(
+            key,
+            Tracked {
+                kind: r.kind,
+                active: false,
+                start: t,
+                end,
+                segments: 0,
+                ends: [0.0; MAX_WAYPOINTS],
+            },
+        );
+        let mut s = status(key, r.kind, GoalState::Accepted);
+        s.request_sequence = r.sequence;
+        if end.is_finite() {
+            s.duration_s = (end - t).max(0.0);
+            s.remaining_s = s.duration_s;
+        }
+        self.publish(s, self.tick.t)
+    }
+
+    fn setpoint(&mut self, r: &GoalRequest, key: GoalKey) -> Result<(), PortError> {
+        let current = self.stream.filter(|s| s.key == key);
+        if let Some(s) = current {
+            if s.ended {
+                return Ok(()); // an ended stream's setpoints: its final status was sent
+            }
+            let checked = self
+                .checker
+                .resolve(r, &s.anchor)
+                .and_then(|resolved| self.checker.setpoint(&resolved, &s.limits).map(|()| resolved));
+            return match checked {
+                Ok(resolved) => {
+                    self.hand_setpoint(resolved);
+                    Ok(())
+                }
+                Err(why) => {
+                    let mut st = status(key, r.kind, GoalState::SetpointRefused);
+                    st.request_sequence = r.sequence;
+                    set_reason(&mut st, &why);
+                    self.publish(st, self.tick.t)
+                }
+            };
+        }
+        if self.seen.contains(&key) {
+            let why = Rejection::new(
+                ReasonCode::DuplicateGoal,
+                format!("goal id {} was used before by this client", key.goal),
+            )
+            .value(key.goal as f64);
+            return self.reject(r, &why);
+        }
+        self.remember(key);
+        let anchor = self.tick.reference.pose;
+        let checked = self.checker.resolve(r, &anchor).and_then(|resolved| {
+            let limits = goal::limits(&resolved);
+            self.checker
+                .setpoint(&resolved, &limits)
+                .map(|()| (resolved, limits))
+        });
+        let (resolved, limits) = match checked {
+            Ok(x) => x,
+            Err(why) => return self.reject(r, &why),
+        };
+        self.stream = Some(Stream {
+            key,
+            anchor,
+            limits,
+            ended: false,
+        });
+        self.hand_setpoint(resolved);
+        self.mirror = Some(Trajectory::Stream(self.tick.reference));
+        self.accepted(r, key, self.tick.t + self.tick.period, f64::INFINITY)
+    }
+
+    fn hand_setpoint(&mut self, resolved: GoalRequest) {
+        self.order += 1;
+        self.summary.setpoints += 1;
+        self.link.setpoints.write(Op {
+            order: self.order,
+            request: resolved,
+        });
+    }
+
+    fn drain_reports(&mut self) -> Result<(), PortError> {
+        while let Ok(m) = self.link.reports.pop() {
+            match m {
+                FromLoop::Applied { latency_ns, .. } => {
+                    self.latency.saturating_record(latency_ns.max(1));
+                }
+                FromLoop::Report(r) => self.report(&r)?,
+            }
+        }
+        Ok(())
+    }
+
+    fn report(&mut self, r: &Report) -> Result<(), PortError> {
+        let kind = r.kind as u32;
+        let state = match r.what {
+            What::Started { .. } => GoalState::Active,
+            What::Reached => GoalState::Reached,
+            What::Preempted => GoalState::Preempted,
+            What::Canceled => GoalState::Canceled,
+            What::Aborted(_) => GoalState::Aborted,
+            What::SetpointRefused(_) => GoalState::SetpointRefused,
+        };
+        let mut s = status(r.key, kind, state);
+        if let What::Started {
+            start,
+            end,
+            segments,
+            ends,
+        } = r.what
+        {
+            let tracked = self.tracked.entry(r.key).or_insert(Tracked {
+                kind,
+                active: true,
+                start,
+                end,
+                segments,
+                ends,
+            });
+            (tracked.active, tracked.start, tracked.end) = (true, start, end);
+            (tracked.segments, tracked.ends) = (segments, ends);
+            if end.is_finite() {
+                s.duration_s = end - start;
+                s.remaining_s = (end - r.t).max(0.0);
+            }
+            s.waypoint = u32::from(segments > 0);
+        }
+        match r.what {
+            What::Aborted(why) => set_reason(&mut s, &Rejection::of_why(&why, self.checker.names())),
+            What::SetpointRefused(refusal) => {
+                set_reason(&mut s, &Rejection::of(&refusal, self.checker.names()));
+            }
+            _ => {}
+        }
+        if state.is_final() {
+            if let Some(t) = self.tracked.remove(&r.key)
+                && state == GoalState::Reached
+            {
+                s.progress = 1.0;
+                if t.end.is_finite() {
+                    s.duration_s = t.end - t.start;
+                }
+            }
+            if let Some(stream) = &mut self.stream
+                && stream.key == r.key
+            {
+                stream.ended = true;
+            }
+        }
+        self.publish(s, r.t)
+    }
+
+    /// An `Active` status of every moving goal, at the newest tick's time.
+    fn progress(&mut self) -> Result<(), PortError> {
+        let t = self.tick.t;
+        let statuses: Vec<GoalStatus> = self
+            .tracked
+            .iter()
+            .filter(|(_, g)| g.active)
+            .map(|(key, g)| {
+                let mut s = status(*key, g.kind, GoalState::Active);
+                if g.end.is_finite() {
+                    let span = g.end - g.start;
+                    s.progress = if span > 0.0 {
+                        ((t - g.start) / span).clamp(0.0, 1.0)
+                    } else {
+                        1.0
+                    };
+                    s.remaining_s = (g.end - t).max(0.0);
+                    s.duration_s = span;
+                }
+                if g.segments > 0 {
+                    let passed = g.ends[..g.segments].iter().filter(|&&e| e <= t).count();
+                    s.waypoint = (passed + 1).min(g.segments) as u32;
+                }
+                s
+            })
+            .collect();
+        for s in statuses {
+            self.publish(s, t)?;
+        }
+        Ok(())
+    }
+}
