@@ -109,3 +109,135 @@ fn allocations_of_a_run(test: &str, record: bool) {
         assert!(recorded.telemetry > 0, "telemetry recorded too");
     }
 }
+
+/// With goals arriving: the goal thread runs beside the loop and a client floods it with
+/// `MoveTo` goals (about 10 kHz, back and forth by 2 cm) through the real iceoryx2
+/// services. The loop applies what the thread hands it and still allocates only what
+/// iceoryx2 allocates per sample it sends; the flood is absorbed by the thread (goals it
+/// cannot queue are refused with `Busy`, never by blocking the loop).
+#[test]
+fn goals_arriving_add_no_allocation_to_the_loop() {
+    use controller::daemon::goals::{check::Checker, hook::GoalLoop, link, thread};
+    use controller::scenario as sc;
+    use protocol::client_to_controller::{Frame, GoalKind, GoalPose, GoalRequest};
+    use protocol::ipc::ClientPorts;
+    use std::sync::Arc;
+    use std::sync::atomic::Ordering;
+
+    let test = "daemon_alloc_goals";
+    let scenario = repo("configs/scenarios/paper_idle.toml");
+    let prefix = prefix(test);
+    let mut plant = Proc::start(
+        &bin("rac-plant"),
+        &[
+            "--scenario",
+            scenario.to_str().unwrap(),
+            "--prefix",
+            &prefix,
+            "--lockstep",
+            "--duration",
+            "5",
+        ],
+        &scratch(test),
+        &[],
+    );
+    let args = DaemonArgs {
+        scenario: scenario.clone(),
+        prefix: Some(prefix.clone()),
+        timing: Some(Timing::Lockstep),
+        duration: Some(5.0),
+        ..DaemonArgs::default()
+    };
+    let cfg = DaemonConfig::resolve(&args).unwrap();
+    let s = Scenario::load(&scenario).unwrap();
+    let chain = s.chain::<7>().unwrap();
+    let controller = Controller::new(chain.clone(), sc::settings(&s, &chain).unwrap());
+    let namespace = Namespace::open(None).unwrap();
+    let (loop_link, desk_link) = link::link(&controller.settings().trajectory);
+    let done = Arc::new(AtomicBool::new(false));
+    let goal_thread = thread::spawn(thread::Context {
+        names: cfg.names.clone(),
+        namespace: namespace.clone(),
+        checker: Checker::new(
+            chain.clone(),
+            s.chain.joint_names.clone(),
+            sc::bounds(&s),
+            sc::default_limits(&s),
+            sc::follow_settings(&s),
+            sc::goal_settings(&s),
+        ),
+        accept: true,
+        link: desk_link,
+        recording: None,
+        done: Arc::clone(&done),
+    })
+    .unwrap();
+    let goals = GoalLoop::new(
+        controller::goal::Executor::new(sc::goal_settings(&s), sc::idle(&s)),
+        loop_link,
+        None,
+    );
+    // The client: its own thread (not counted), until the loop ends.
+    let client_done = Arc::clone(&done);
+    let names = cfg.names.clone();
+    let client_ns = namespace.clone();
+    let client = std::thread::spawn(move || {
+        let ports = ClientPorts::open(&names, &client_ns).unwrap();
+        let mut sent = 0u64;
+        while !client_done.load(Ordering::Acquire) {
+            sent += 1;
+            let mut r = GoalRequest::zeroed();
+            r.sequence = sent;
+            r.client_instance = 0x600d;
+            r.goal_id = sent;
+            r.timestamp_ns = rt::monotonic_ns();
+            r.kind = GoalKind::MoveTo.into();
+            r.frame = Frame::Relative.into();
+            r.pose_count = 1;
+            let dz = if sent % 2 == 0 { 0.02 } else { -0.02 };
+            r.poses[0] = GoalPose {
+                position: [0.0, 0.0, dz],
+                orientation: [1.0, 0.0, 0.0, 0.0],
+            };
+            ports.send(&r).unwrap();
+            std::thread::sleep(Duration::from_micros(100));
+        }
+        sent
+    });
+
+    let ports = ControllerPorts::open(&cfg.names, &namespace).unwrap();
+    let stop = AtomicBool::new(false);
+    let description = handshake::wait_for_plant(&ports, Duration::from_secs(10), &stop)
+        .expect("the plant's description");
+    ports.connect().unwrap();
+    let mut control = Loop::new(
+        &cfg,
+        &ports,
+        controller,
+        s.control_period(),
+        &description,
+        None,
+    )
+    .with_goals(goals);
+    let (stop, allocations) = test_support::alloc::count(|| control.run(&stop));
+    control.finish_goals(&stop);
+    done.store(true, Ordering::Release);
+    plant.wait(Duration::from_secs(30));
+    let sent = client.join().unwrap();
+    let summary = goal_thread.join().unwrap().unwrap();
+
+    assert_eq!(stop, Stop::Duration);
+    let (ticks, _, faults) = control.counters();
+    assert_eq!((ticks, faults), (1001, 0), "5 s of lockstep at 200 Hz");
+    assert!(sent > 100, "the client sent {sent} goals");
+    assert!(
+        summary.accepted > 10 && summary.latency_us.count > 10,
+        "goals reached the loop: {summary:?}"
+    );
+    assert_eq!(
+        allocations,
+        control.samples_sent(),
+        "allocations in {ticks} ticks with goals arriving ({summary:?}) beyond one per \
+         sample sent"
+    );
+}

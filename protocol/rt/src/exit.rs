@@ -11,6 +11,8 @@
 //! | 5 | fault | a control fault latched; the robot refused or faulted (e.g. `--move-to-start` failed) |
 //! | 6 | real time | `--require-rt` and a real-time setting could not be applied |
 //! | 7 | superseded | a goal command's goal was preempted or canceled by another request before it was reached |
+//! | 8 | rejected | the controller refused a goal command's goal before the arm moved (the reason code and value printed) |
+//! | 9 | aborted | a goal command's goal ended without being reached: a fault, the controller's end, a stream's timeout |
 
 use std::process::ExitCode;
 
@@ -34,11 +36,15 @@ pub enum ExitStatus {
     RealTime = 6,
     /// 7: a goal was preempted or canceled by another request before it was reached.
     Superseded = 7,
+    /// 8: the controller refused a goal before the arm moved.
+    Rejected = 8,
+    /// 9: a goal ended without being reached (a fault, the controller's end, a timeout).
+    Aborted = 9,
 }
 
 impl ExitStatus {
     /// Every status, in table order.
-    pub const ALL: [Self; 8] = [
+    pub const ALL: [Self; 10] = [
         Self::Clean,
         Self::Runtime,
         Self::Config,
@@ -47,6 +53,8 @@ impl ExitStatus {
         Self::Fault,
         Self::RealTime,
         Self::Superseded,
+        Self::Rejected,
+        Self::Aborted,
     ];
 
     /// The number the process exits with.

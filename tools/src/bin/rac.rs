@@ -3,7 +3,10 @@
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
-use tools::cmd::{accuracy, demo, model, monitor, replay, report, sim, sweep};
+use protocol::client_to_controller::GoalKind;
+use tools::cmd::{
+    accuracy, demo, goal_status, goto, model, monitor, replay, report, sim, stop, sweep,
+};
 
 #[derive(Parser)]
 #[command(
@@ -38,6 +41,15 @@ enum Command {
     Replay(replay::ReplayArgs),
     /// Watch a running controller: loop rate, faults, timing percentiles, tracking errors.
     Monitor(monitor::MonitorArgs),
+    /// Send the running controller a goal: move the tip to a pose (base frame, relative to
+    /// the reference, or in the tool frame), optionally waiting until it is reached.
+    Goto(goto::GotoArgs),
+    /// Stop the arm smoothly along its current path (what is queued is dropped).
+    Stop(stop::StopArgs),
+    /// Bring the arm to rest smoothly along its current path and hold there.
+    Hold(stop::StopArgs),
+    /// Print the goal statuses the running controller publishes.
+    GoalStatus(goal_status::GoalStatusArgs),
 }
 
 fn main() -> ExitCode {
@@ -50,5 +62,9 @@ fn main() -> ExitCode {
         Command::Replay(args) => rt::exit::exit(replay::run(&args)),
         Command::Demo(args) => demo::main(&args),
         Command::Monitor(args) => monitor::main(&args),
+        Command::Goto(args) => rt::exit::exit(goto::run(&args)),
+        Command::Stop(args) => rt::exit::exit(stop::run(GoalKind::Stop, &args)),
+        Command::Hold(args) => rt::exit::exit(stop::run(GoalKind::Hold, &args)),
+        Command::GoalStatus(args) => rt::exit::exit(goal_status::run(&args)),
     }
 }

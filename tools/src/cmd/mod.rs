@@ -3,9 +3,12 @@
 
 pub mod accuracy;
 pub mod demo;
+pub mod goal_status;
+pub mod goto;
 pub mod model;
 pub mod monitor;
 pub mod replay;
 pub mod report;
 pub mod sim;
+pub mod stop;
 pub mod sweep;

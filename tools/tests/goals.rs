@@ -1,0 +1,405 @@
+//! Goals end to end (`protocol/RUNTIME.md`, section 11): the real `rac-plant` and
+//! `rac-controller` on the paper's arm started idle (`configs/scenarios/paper_idle.toml`),
+//! goals sent with the real `rac goto` / `rac stop` (and, for the refusals a command line
+//! cannot make, by this test through the protocol's own client ports), the controller's
+//! MCAP recording read back to see what the arm did. Needs the workspace's binaries built
+//! in the same profile (`cargo build --release -p controller -p plant -p tools`).
+//! The tests run one at a time: each starts real-time processes.
+
+use nalgebra::{UnitQuaternion, Vector3};
+use protocol::client_to_controller::{GoalKind, GoalPose, GoalRequest};
+use protocol::controller_to_client::{GoalState, GoalStatus};
+use protocol::ipc::{ClientPorts, Namespace};
+use protocol::service::ServiceNames;
+use record::Row;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+use test_support::{Proc, STALL_TOLERANT, bin, prefix, repo, scratch};
+
+static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
+
+/// The control period of the scenario [s].
+const DT: f64 = 0.005;
+
+/// A plant and an idle controller recording MCAP, on a prefix of the test's own.
+struct Run {
+    prefix: String,
+    record: PathBuf,
+    plant: Proc,
+    controller: Proc,
+}
+
+fn idle_scenario() -> PathBuf {
+    repo("configs/scenarios/paper_idle.toml")
+}
+
+impl Run {
+    /// Starts both processes on `scenario` for `duration` seconds of control.
+    fn start(test: &str, scenario: &Path, duration: f64) -> Self {
+        let (prefix, dir) = (prefix(test), scratch(test));
+        let record = dir.join("run.mcap");
+        let s = scenario.to_str().unwrap();
+        let plant = Proc::start(
+            &bin("rac-plant"),
+            &[
+                "--scenario",
+                s,
+                "--prefix",
+                &prefix,
+                "--command-timeout-periods",
+                STALL_TOLERANT,
+            ],
+            &dir,
+            &[],
+        );
+        let controller = Proc::start(
+            &bin("rac-controller"),
+            &[
+                "--scenario",
+                s,
+                "--prefix",
+                &prefix,
+                "--max-state-age-periods",
+                STALL_TOLERANT,
+                "--duration",
+                &duration.to_string(),
+                "--record",
+                record.to_str().unwrap(),
+            ],
+            &dir,
+            &[],
+        );
+        Self {
+            prefix,
+            record,
+            plant,
+            controller,
+        }
+    }
+
+    /// `rac VERB ARGS --prefix P`, to its end.
+    fn rac(&self, verb: &str, args: &[&str]) -> Output {
+        self.command(verb, args).output().unwrap()
+    }
+
+    /// `rac VERB ARGS --prefix P`, started.
+    fn spawn(&self, verb: &str, args: &[&str]) -> Child {
+        self.command(verb, args)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap()
+    }
+
+    fn command(&self, verb: &str, args: &[&str]) -> Command {
+        let mut c = Command::new(bin("rac"));
+        c.arg(verb)
+            .args(args)
+            .args(["--prefix", &self.prefix, "--connect", "10"]);
+        c
+    }
+
+    /// Waits for the controller's end (clean) and reads its recording.
+    fn finish(mut self) -> record::mcap::Recorded {
+        let status = self.controller.wait(Duration::from_secs(60));
+        assert!(status.success(), "controller: {status}\n{}", self.controller.log());
+        self.plant.terminate();
+        record::mcap::read(&self.record).unwrap()
+    }
+}
+
+/// The exit status and the output of a `rac` command, for messages.
+fn said(o: &Output) -> String {
+    format!(
+        "status {:?}\nstdout: {}\nstderr: {}",
+        o.status.code(),
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+fn position(pose: &[f64; 7]) -> Vector3<f64> {
+    Vector3::new(pose[0], pose[1], pose[2])
+}
+
+fn rotation(pose: &[f64; 7]) -> UnitQuaternion<f64> {
+    UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+        pose[3], pose[4], pose[5], pose[6],
+    ))
+}
+
+/// The final statuses of the recording, by goal id.
+fn final_of(statuses: &[GoalStatus], goal: u64) -> Vec<GoalStatus> {
+    statuses
+        .iter()
+        .filter(|s| s.goal_id == goal && s.state().is_ok_and(GoalState::is_final))
+        .copied()
+        .collect()
+}
+
+/// The row at or after `t` [s].
+fn row_at(rows: &[Row], t: f64) -> &Row {
+    rows.iter()
+        .find(|r| r.t >= t - 1e-9)
+        .unwrap_or_else(|| panic!("no row at t = {t} s (the run ended at {})", rows.last().unwrap().t))
+}
+
+/// Asserts the desired motion has no step: its position moves at most `v` [m/s] and its
+/// velocity at most `a` [m/s²] per control period (with a margin for the blend of a
+/// preemption), tick to tick.
+fn assert_no_step(rows: &[Row], v: f64, a: f64) {
+    for (k, w) in rows.windows(2).enumerate() {
+        let dp = (position(&w[1].desired) - position(&w[0].desired)).norm();
+        let dv = (Vector3::from_column_slice(&w[1].desired_twist[3..])
+            - Vector3::from_column_slice(&w[0].desired_twist[3..]))
+        .norm();
+        assert!(
+            dp <= 2.0 * v * DT,
+            "tick {k} (t = {} s): the reference jumped {dp} m",
+            w[1].t
+        );
+        assert!(
+            dv <= 2.0 * a * DT,
+            "tick {k} (t = {} s): the reference's velocity jumped {dv} m/s",
+            w[1].t
+        );
+    }
+}
+
+#[test]
+fn an_idle_arm_holds_then_reaches_a_goto_within_a_millimetre() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let run = Run::start("goals_reach", &idle_scenario(), 8.0);
+    std::thread::sleep(Duration::from_secs(2));
+    let out = run.rac(
+        "goto",
+        &["--relative", "0.05", "-0.03", "0.04", "--wait", "--timeout", "10"],
+    );
+    assert_eq!(out.status.code(), Some(0), "rac goto: {}", said(&out));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("reached"));
+    let rec = run.finish();
+
+    let first = rec.goals.first().expect("the loop applied the goal");
+    assert_eq!(rec.goals.len(), 1);
+    // Idle: before the goal the reference is the first tick's tip pose, still; the arm
+    // holds it.
+    let start = rec.rows[0].desired;
+    let before: Vec<&Row> = rec.rows.iter().filter(|r| r.t < first.t).collect();
+    assert!(before.len() > 200, "{} ticks idle", before.len());
+    for r in &before {
+        assert_eq!(r.desired, start, "t = {} s: the idle reference moved", r.t);
+        assert!(
+            (position(&r.actual) - position(&start)).norm() < 1e-3,
+            "t = {} s: the idle arm drifted",
+            r.t
+        );
+    }
+    // Reached: within 1 mm and 0.01 rad of the goal by the planned end + 0.5 s.
+    let goal = position(&start) + Vector3::new(0.05, -0.03, 0.04);
+    let reached = final_of(&rec.statuses, first.request.goal_id);
+    assert_eq!(reached.len(), 1);
+    assert_eq!(reached[0].state(), Ok(GoalState::Reached));
+    let end = row_at(&rec.rows, reached[0].time_s + 0.5);
+    let (dp, dr) = (
+        (position(&end.actual) - goal).norm(),
+        rotation(&end.actual).angle_to(&rotation(&start)),
+    );
+    assert!(dp < 1e-3 && dr < 0.01, "at t = {} s: {dp} m, {dr} rad off", end.t);
+    assert!((position(&end.desired) - goal).norm() < 1e-9);
+    assert_no_step(&rec.rows, 0.1, 0.5);
+}
+
+#[test]
+fn a_goal_preempted_mid_motion_leaves_no_step_in_the_reference() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let run = Run::start("goals_preempt", &idle_scenario(), 12.0);
+    std::thread::sleep(Duration::from_secs(2));
+    let first = run.spawn(
+        "goto",
+        &["--relative", "0.15", "0", "0", "--duration", "4", "--wait"],
+    );
+    std::thread::sleep(Duration::from_millis(1500));
+    let second = run.rac("goto", &["--relative", "0", "0.1", "0", "--wait"]);
+    let first = first.wait_with_output().unwrap();
+    assert_eq!(first.status.code(), Some(7), "the preempted goto: {}", said(&first));
+    assert_eq!(second.status.code(), Some(0), "the second goto: {}", said(&second));
+    let rec = run.finish();
+
+    assert_eq!(rec.goals.len(), 2);
+    let preempted = final_of(&rec.statuses, rec.goals[0].request.goal_id);
+    assert_eq!(preempted[0].state(), Ok(GoalState::Preempted));
+    // The reference was moving when the second goal came.
+    let at = row_at(&rec.rows, rec.goals[1].t);
+    assert!(
+        Vector3::from_column_slice(&at.desired_twist[3..]).norm() > 0.01,
+        "the first goal was moving at the preemption"
+    );
+    // Default limits: 0.1 m/s, 0.5 m/s².
+    assert_no_step(&rec.rows, 0.1, 0.5);
+}
+
+/// A raw client of the goal services, for the requests `rac goto` cannot make.
+struct Raw {
+    ports: ClientPorts,
+    instance: u64,
+    sequence: u64,
+}
+
+impl Raw {
+    fn open(prefix: &str) -> Self {
+        let names = ServiceNames::new(prefix).unwrap();
+        let ports = ClientPorts::open(&names, &Namespace::open(None).unwrap()).unwrap();
+        Self {
+            ports,
+            instance: 0x7e57,
+            sequence: 0,
+        }
+    }
+
+    /// Sends `r` as goal `goal` (sequence `skip` further than the next) and returns the
+    /// first status naming `answer_goal`.
+    fn ask(&mut self, mut r: GoalRequest, goal: u64, skip: u64, answer_goal: u64) -> GoalStatus {
+        self.sequence += 1 + skip;
+        r.sequence = self.sequence;
+        r.client_instance = self.instance;
+        r.goal_id = goal;
+        r.timestamp_ns = rt::monotonic_ns();
+        self.ports.send(&r).unwrap();
+        let end = Instant::now() + Duration::from_secs(3);
+        while Instant::now() < end {
+            while let Some(s) = self.ports.next_status().unwrap() {
+                if s.client_instance == self.instance && s.goal_id == answer_goal {
+                    return s;
+                }
+            }
+            self.ports.wait_for_status(Duration::from_millis(10)).unwrap();
+        }
+        panic!("no status for goal {answer_goal}");
+    }
+}
+
+fn move_to(dz: f64) -> GoalRequest {
+    let mut r = GoalRequest::zeroed();
+    r.kind = GoalKind::MoveTo.into();
+    r.frame = protocol::client_to_controller::Frame::Relative.into();
+    r.pose_count = 1;
+    r.poses[0] = GoalPose {
+        position: [0.0, 0.0, dz],
+        orientation: [1.0, 0.0, 0.0, 0.0],
+    };
+    r
+}
+
+#[test]
+fn every_refusal_has_its_code_and_the_arm_does_not_move() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let run = Run::start("goals_refusals", &idle_scenario(), 12.0);
+    std::thread::sleep(Duration::from_secs(2));
+    let far = ["0.8", "-1.2", "0.8", "--quat", "1", "0", "0", "0"];
+    // Through `rac goto`: exit status 8 and the reason code in the message.
+    let by_command: [(u32, Vec<&str>); 8] = [
+        (1, vec!["--relative", "0", "0", "nan"]),
+        (2, vec!["--relative", "0", "0", "0.01", "--quat", "1", "1", "0", "0"]),
+        (3, vec!["--relative", "0", "0", "0.01", "--max-vel=-1"]),
+        (4, vec!["--relative", "0", "0", "0.01", "--max-vel", "5"]),
+        (5, vec!["--relative", "0", "0", "5"]),
+        (7, vec!["--relative", "0", "0", "0.1", "--duration", "0.01"]),
+        (10, far.to_vec()),
+        (20, vec!["--relative", "0", "0", "0.01", "--controller", "0x5"]),
+    ];
+    for (code, args) in &by_command {
+        let out = run.rac("goto", args);
+        assert_eq!(out.status.code(), Some(8), "goto {args:?}: {}", said(&out));
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            err.contains(&format!("(reason {code} ")),
+            "goto {args:?}: expected reason {code}: {err}"
+        );
+    }
+    // Through the protocol's ports: what the command line does not send.
+    let mut raw = Raw::open(&run.prefix);
+    let mut negative = move_to(0.01);
+    negative.durations[0] = -1.0;
+    let mut unknown_kind = move_to(0.01);
+    unknown_kind.kind = 99;
+    let mut cancel = GoalRequest::zeroed();
+    cancel.kind = GoalKind::Cancel.into();
+    cancel.target_goal = 12_345;
+    let cases: [(u32, GoalRequest, u64, u64, u64); 6] = [
+        (6, negative, 1, 0, 1),
+        (18, unknown_kind, 2, 0, 2),
+        (21, cancel, 3, 0, 3),
+        // Rejected (outside the workspace), then the same id again: a duplicate.
+        (5, move_to(5.0), 4, 0, 4),
+        (22, move_to(0.01), 4, 0, 4),
+        // Two requests lost before this one: one status names the gap (goal 0).
+        (16, move_to(5.0), 5, 2, 0),
+    ];
+    for (code, request, goal, skip, answer) in cases {
+        let s = raw.ask(request, goal, skip, answer);
+        assert_eq!(
+            (s.state(), s.reason),
+            (Ok(GoalState::Rejected), code),
+            "expected reason {code}: {}",
+            s.message()
+        );
+        assert!(!s.message().is_empty(), "reason {code} has a message");
+    }
+    drop(raw);
+    let rec = run.finish();
+
+    assert!(rec.goals.is_empty(), "no goal reached the loop");
+    assert!(
+        !rec.statuses
+            .iter()
+            .any(|s| s.state() == Ok(GoalState::Accepted)),
+        "nothing was accepted"
+    );
+    let start = rec.rows[0].desired;
+    for r in &rec.rows {
+        assert_eq!(r.desired, start, "t = {} s: the reference moved", r.t);
+        assert!((position(&r.actual) - position(&start)).norm() < 1e-3);
+    }
+}
+
+#[test]
+fn stop_brings_a_moving_goal_to_rest_and_the_goto_says_it_was_canceled() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let run = Run::start("goals_stop", &idle_scenario(), 10.0);
+    std::thread::sleep(Duration::from_secs(2));
+    let moving = run.spawn(
+        "goto",
+        &["--relative", "0.15", "0", "0", "--duration", "4", "--wait"],
+    );
+    std::thread::sleep(Duration::from_millis(1500));
+    let stop = run.rac("stop", &["--wait"]);
+    assert_eq!(stop.status.code(), Some(0), "rac stop: {}", said(&stop));
+    let moving = moving.wait_with_output().unwrap();
+    assert_eq!(moving.status.code(), Some(7), "the stopped goto: {}", said(&moving));
+    let rec = run.finish();
+    let last = rec.rows.last().unwrap();
+    assert!(
+        Vector3::from_column_slice(&last.desired_twist[3..]).norm() < 1e-9,
+        "at rest at the end"
+    );
+    let start = position(&rec.rows[0].desired);
+    let stopped = (position(&last.desired) - start).norm();
+    assert!(
+        stopped > 0.01 && stopped < 0.15 - 0.01,
+        "stopped on the way, {stopped} m from the start"
+    );
+    assert_no_step(&rec.rows, 0.1, 0.5);
+}
+
+#[test]
+fn no_controller_is_exit_status_4() {
+    let out = Command::new(bin("rac"))
+        .args(["goto", "--relative", "0", "0", "0.01", "--connect", "0.2"])
+        .args(["--prefix", &prefix("goals_none")])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(4), "{}", said(&out));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no controller"));
+}
