@@ -7,12 +7,12 @@
 use core::mem::{align_of, offset_of, size_of};
 
 use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
+use protocol::client_to_controller::{GoalPose, GoalRequest, MAX_WAYPOINTS, RequestFlags};
+use protocol::controller_to_client::{GoalStatus, MESSAGE_CAPACITY};
 use protocol::controller_to_monitor::{
     HistogramSnapshot, LatencyStats, METRIC_COUNT, Metric, SPARSE_CAPACITY, SparseHistogram,
     Telemetry,
 };
-use protocol::client_to_controller::{GoalPose, GoalRequest, MAX_WAYPOINTS, RequestFlags};
-use protocol::controller_to_client::{GoalStatus, MESSAGE_CAPACITY};
 use protocol::controller_to_plant::{CommandFlags, TorqueCommand};
 use protocol::plant_to_controller::{FaultFlags, JointState, RobotDescription, StatusFlags};
 use protocol::{MAX_JOINTS, PROTOCOL_VERSION};
@@ -386,11 +386,17 @@ fn flag_bits_and_enum_values_are_frozen() {
         ["MoveTo", "Waypoints", "Stream", "Hold", "Stop", "Cancel"]
     );
     assert_eq!(
-        Frame::ALL.iter().map(|f| (*f as u32, f.name())).collect::<Vec<_>>(),
+        Frame::ALL
+            .iter()
+            .map(|f| (*f as u32, f.name()))
+            .collect::<Vec<_>>(),
         [(1, "Base"), (2, "Relative"), (3, "Tool")]
     );
     assert_eq!(
-        GoalState::ALL.iter().map(|s| (*s as u32, s.name())).collect::<Vec<_>>(),
+        GoalState::ALL
+            .iter()
+            .map(|s| (*s as u32, s.name()))
+            .collect::<Vec<_>>(),
         [
             (1, "Accepted"),
             (2, "Rejected"),
@@ -402,7 +408,10 @@ fn flag_bits_and_enum_values_are_frozen() {
             (8, "SetpointRefused")
         ]
     );
-    let reasons: Vec<(u32, &str)> = ReasonCode::ALL.iter().map(|r| (*r as u32, r.name())).collect();
+    let reasons: Vec<(u32, &str)> = ReasonCode::ALL
+        .iter()
+        .map(|r| (*r as u32, r.name()))
+        .collect();
     assert_eq!(
         reasons,
         [

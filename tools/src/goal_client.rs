@@ -93,7 +93,7 @@ pub enum GoalError {
     #[error(transparent)]
     Port(#[from] PortError),
     /// The controller refused the goal before the arm moved.
-    #[error("goal {goal} rejected: {}", describe(.status))]
+    #[error("goal {goal} rejected: {}", reason(.status))]
     Rejected {
         /// The goal's id.
         goal: u64,
@@ -109,7 +109,7 @@ pub enum GoalError {
         status: Box<GoalStatus>,
     },
     /// It ended without being reached.
-    #[error("goal {goal} aborted: {}", describe(.status))]
+    #[error("goal {goal} aborted: {}", reason(.status))]
     Aborted {
         /// The goal's id.
         goal: u64,
@@ -147,17 +147,26 @@ pub fn describe(s: &GoalStatus) -> String {
     let mut out = s
         .state()
         .map_or_else(|e| e.to_string(), |st| st.name().to_lowercase());
-    if let Ok(Some(reason)) = s.reason() {
-        let _ = write!(
-            out,
-            " (reason {} {}, value {}): {}",
-            reason as u32,
-            reason.name(),
-            s.value,
-            s.message()
-        );
+    if s.reason != 0 {
+        let _ = write!(out, " ({})", reason(s));
     }
     out
+}
+
+/// A status's reason: `reason CODE NAME, value V: MESSAGE` (`no reason` without one).
+#[must_use]
+pub fn reason(s: &GoalStatus) -> String {
+    match s.reason() {
+        Ok(Some(r)) => format!(
+            "reason {} {}, value {}: {}",
+            r as u32,
+            r.name(),
+            s.value,
+            s.message()
+        ),
+        Ok(None) => "no reason".into(),
+        Err(e) => e.to_string(),
+    }
 }
 
 /// A status as one JSON object.
@@ -215,8 +224,7 @@ impl GoalClient {
                 Err(e) => return Err(GoalError::Open(e)),
             }
         };
-        let instance =
-            (rt::monotonic_ns() ^ (u64::from(std::process::id()) << 32)) | 1;
+        let instance = (rt::monotonic_ns() ^ (u64::from(std::process::id()) << 32)) | 1;
         Ok(Self {
             ports,
             instance,

@@ -109,7 +109,7 @@ pub fn replay(file: &Path, scenario: Option<&Path>) -> Result<ReplayReport, Repl
         )));
     }
     let joints = loaded.chain.dof();
-    let first_difference = model::with_dof!(joints, compare(&loaded, &recorded.rows), otherwise {
+    let first_difference = model::with_dof!(joints, compare(&loaded, &recorded.rows, &recorded.goals), otherwise {
         return Err(refuse(format!("{joints} joints: a chain has 1 to 12")))
     })?;
     Ok(ReplayReport {
@@ -158,10 +158,14 @@ fn missing_rows(recorded: &Recorded) -> u64 {
         .sum()
 }
 
-/// Steps a fresh controller on every row; the first difference.
+/// Steps a fresh controller on every row, applying the recorded goals at the ticks the
+/// loop applied them, as the daemon's goal hook does (an idle trajectory started at the
+/// first row's tip pose; the tick's goals in order, then the executor's time-driven
+/// events; `controller::daemon::goals::hook`); the first difference.
 fn compare<const N: usize>(
     scenario: &Scenario,
     rows: &[Row],
+    goals: &[record::Applied],
 ) -> Result<Option<Difference>, ConfigError> {
     let chain = scenario.chain::<N>()?;
     let names = scenario.chain.joint_names.clone();
@@ -169,11 +173,29 @@ fn compare<const N: usize>(
         chain.clone(),
         controller::scenario::settings(scenario, &chain)?,
     );
+    let mut executor = controller::goal::Executor::new(
+        controller::scenario::goal_settings(scenario),
+        controller::scenario::idle(scenario),
+    );
+    let mut goals = goals.iter().enumerate().peekable();
+    let mut ignore = |_: controller::goal::Report| {};
     for (tick, r) in rows.iter().enumerate() {
         let state = ArmState {
             q: SVector::<f64, N>::from_column_slice(&r.q[..N]),
             qd: SVector::<f64, N>::from_column_slice(&r.qd[..N]),
         };
+        if tick == 0 {
+            let tip = controller.chain().forward_kinematics(&state.q);
+            executor.start(controller.trajectory_mut(), r.t, &tip);
+        }
+        while let Some((i, g)) = goals.next_if(|(_, g)| g.t <= r.t) {
+            let op = controller::goal::Op {
+                order: i as u64 + 1,
+                request: g.request,
+            };
+            executor.apply(controller.trajectory_mut(), r.t, &op, &mut ignore);
+        }
+        executor.advance(controller.trajectory_mut(), r.t, &mut ignore);
         let diff = |what: String, recorded: f64, replayed: f64, fault: Option<String>| {
             Some(Difference {
                 tick,

@@ -36,41 +36,45 @@ fn idle_scenario() -> PathBuf {
 }
 
 impl Run {
-    /// Starts both processes on `scenario` for `duration` seconds of control.
+    /// Starts both processes on `scenario` for `duration` seconds of control, in real
+    /// time.
     fn start(test: &str, scenario: &Path, duration: f64) -> Self {
+        Self::start_as(test, scenario, duration, false)
+    }
+
+    /// As [`start`](Self::start), in lockstep if `lockstep` (the plant steps once per
+    /// command, the controller as fast as the CPU allows).
+    fn start_as(test: &str, scenario: &Path, duration: f64, lockstep: bool) -> Self {
         let (prefix, dir) = (prefix(test), scratch(test));
         let record = dir.join("run.mcap");
         let s = scenario.to_str().unwrap();
-        let plant = Proc::start(
-            &bin("rac-plant"),
-            &[
-                "--scenario",
-                s,
-                "--prefix",
-                &prefix,
-                "--command-timeout-periods",
-                STALL_TOLERANT,
-            ],
-            &dir,
-            &[],
-        );
-        let controller = Proc::start(
-            &bin("rac-controller"),
-            &[
-                "--scenario",
-                s,
-                "--prefix",
-                &prefix,
-                "--max-state-age-periods",
-                STALL_TOLERANT,
-                "--duration",
-                &duration.to_string(),
-                "--record",
-                record.to_str().unwrap(),
-            ],
-            &dir,
-            &[],
-        );
+        let mut plant_args = vec![
+            "--scenario",
+            s,
+            "--prefix",
+            &prefix,
+            "--command-timeout-periods",
+            STALL_TOLERANT,
+        ];
+        let duration = duration.to_string();
+        let mut controller_args = vec![
+            "--scenario",
+            s,
+            "--prefix",
+            &prefix,
+            "--max-state-age-periods",
+            STALL_TOLERANT,
+            "--duration",
+            &duration,
+            "--record",
+            record.to_str().unwrap(),
+        ];
+        if lockstep {
+            plant_args.push("--lockstep");
+            controller_args.extend(["--timing", "lockstep"]);
+        }
+        let plant = Proc::start(&bin("rac-plant"), &plant_args, &dir, &[]);
+        let controller = Proc::start(&bin("rac-controller"), &controller_args, &dir, &[]);
         Self {
             prefix,
             record,
@@ -104,7 +108,11 @@ impl Run {
     /// Waits for the controller's end (clean) and reads its recording.
     fn finish(mut self) -> record::mcap::Recorded {
         let status = self.controller.wait(Duration::from_secs(60));
-        assert!(status.success(), "controller: {status}\n{}", self.controller.log());
+        assert!(
+            status.success(),
+            "controller: {status}\n{}",
+            self.controller.log()
+        );
         self.plant.terminate();
         record::mcap::read(&self.record).unwrap()
     }
@@ -130,20 +138,26 @@ fn rotation(pose: &[f64; 7]) -> UnitQuaternion<f64> {
     ))
 }
 
-/// The final statuses of the recording, by goal id.
-fn final_of(statuses: &[GoalStatus], goal: u64) -> Vec<GoalStatus> {
+/// The final statuses of the recording of the goal a request names.
+fn final_of(statuses: &[GoalStatus], request: &GoalRequest) -> Vec<GoalStatus> {
     statuses
         .iter()
-        .filter(|s| s.goal_id == goal && s.state().is_ok_and(GoalState::is_final))
+        .filter(|s| {
+            (s.client_instance, s.goal_id) == (request.client_instance, request.goal_id)
+                && s.state().is_ok_and(GoalState::is_final)
+        })
         .copied()
         .collect()
 }
 
 /// The row at or after `t` [s].
 fn row_at(rows: &[Row], t: f64) -> &Row {
-    rows.iter()
-        .find(|r| r.t >= t - 1e-9)
-        .unwrap_or_else(|| panic!("no row at t = {t} s (the run ended at {})", rows.last().unwrap().t))
+    rows.iter().find(|r| r.t >= t - 1e-9).unwrap_or_else(|| {
+        panic!(
+            "no row at t = {t} s (the run ended at {})",
+            rows.last().unwrap().t
+        )
+    })
 }
 
 /// Asserts the desired motion has no step: its position moves at most `v` [m/s] and its
@@ -173,21 +187,82 @@ fn an_idle_arm_holds_then_reaches_a_goto_within_a_millimetre() {
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let run = Run::start("goals_reach", &idle_scenario(), 8.0);
     std::thread::sleep(Duration::from_secs(2));
-    let out = run.rac(
-        "goto",
-        &["--relative", "0.05", "-0.03", "0.04", "--wait", "--timeout", "10"],
+    reach(run, 200);
+}
+
+#[test]
+fn in_lockstep_an_idle_arm_reaches_a_goto_and_the_replay_is_bit_identical() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    // 60 s of control: the goto arrives whenever its process is up (the loop runs as
+    // fast as the CPU allows); what it checks does not depend on when.
+    let run = Run::start_as("goals_lockstep", &idle_scenario(), 60.0, true);
+    let file = run.record.clone();
+    let rows = reach(run, 1);
+    let replayed = tools::replay::replay(&file, None).unwrap();
+    assert!(
+        replayed.first_difference.is_none(),
+        "replay differs: {:?}",
+        replayed.first_difference
     );
+    assert_eq!(replayed.ticks, rows);
+}
+
+/// Sends a relative goto to `run`'s idle arm, waits for it, and checks the recording:
+/// at least `idle_ticks` ticks idle at the first tick's pose, the goal reached within
+/// 1 mm and 0.01 rad by its planned end + 0.5 s, no step. Returns the rows recorded.
+fn reach(run: Run, idle_ticks: usize) -> usize {
+    let goto = || {
+        run.rac(
+            "goto",
+            &[
+                "--relative",
+                "0.05",
+                "-0.03",
+                "0.04",
+                "--wait",
+                "--timeout",
+                "10",
+            ],
+        )
+    };
+    let mut out = goto();
+    // Before the loop's first tick (the controller waits for its plant) a goal is refused
+    // with `NotRunning`: a client tries again.
+    let not_running = |o: &Output| String::from_utf8_lossy(&o.stderr).contains("reason 19 ");
+    for _ in 0..100 {
+        if !not_running(&out) {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+        out = goto();
+    }
     assert_eq!(out.status.code(), Some(0), "rac goto: {}", said(&out));
     assert!(String::from_utf8_lossy(&out.stdout).contains("reached"));
     let rec = run.finish();
 
     let first = rec.goals.first().expect("the loop applied the goal");
-    assert_eq!(rec.goals.len(), 1);
+    let applied: Vec<(f64, u64, u64, u32)> = rec
+        .goals
+        .iter()
+        .map(|g| {
+            (
+                g.t,
+                g.request.client_instance,
+                g.request.goal_id,
+                g.request.kind,
+            )
+        })
+        .collect();
+    assert_eq!(
+        applied.len(),
+        1,
+        "applied (t, client, goal, kind): {applied:?}"
+    );
     // Idle: before the goal the reference is the first tick's tip pose, still; the arm
     // holds it.
     let start = rec.rows[0].desired;
     let before: Vec<&Row> = rec.rows.iter().filter(|r| r.t < first.t).collect();
-    assert!(before.len() > 200, "{} ticks idle", before.len());
+    assert!(before.len() >= idle_ticks, "{} ticks idle", before.len());
     for r in &before {
         assert_eq!(r.desired, start, "t = {} s: the idle reference moved", r.t);
         assert!(
@@ -198,7 +273,7 @@ fn an_idle_arm_holds_then_reaches_a_goto_within_a_millimetre() {
     }
     // Reached: within 1 mm and 0.01 rad of the goal by the planned end + 0.5 s.
     let goal = position(&start) + Vector3::new(0.05, -0.03, 0.04);
-    let reached = final_of(&rec.statuses, first.request.goal_id);
+    let reached = final_of(&rec.statuses, &first.request);
     assert_eq!(reached.len(), 1);
     assert_eq!(reached[0].state(), Ok(GoalState::Reached));
     let end = row_at(&rec.rows, reached[0].time_s + 0.5);
@@ -206,9 +281,14 @@ fn an_idle_arm_holds_then_reaches_a_goto_within_a_millimetre() {
         (position(&end.actual) - goal).norm(),
         rotation(&end.actual).angle_to(&rotation(&start)),
     );
-    assert!(dp < 1e-3 && dr < 0.01, "at t = {} s: {dp} m, {dr} rad off", end.t);
+    assert!(
+        dp < 1e-3 && dr < 0.01,
+        "at t = {} s: {dp} m, {dr} rad off",
+        end.t
+    );
     assert!((position(&end.desired) - goal).norm() < 1e-9);
     assert_no_step(&rec.rows, 0.1, 0.5);
+    rec.rows.len()
 }
 
 #[test]
@@ -223,12 +303,32 @@ fn a_goal_preempted_mid_motion_leaves_no_step_in_the_reference() {
     std::thread::sleep(Duration::from_millis(1500));
     let second = run.rac("goto", &["--relative", "0", "0.1", "0", "--wait"]);
     let first = first.wait_with_output().unwrap();
-    assert_eq!(first.status.code(), Some(7), "the preempted goto: {}", said(&first));
-    assert_eq!(second.status.code(), Some(0), "the second goto: {}", said(&second));
+    assert_eq!(
+        first.status.code(),
+        Some(7),
+        "the preempted goto: {}",
+        said(&first)
+    );
+    assert_eq!(
+        second.status.code(),
+        Some(0),
+        "the second goto: {}",
+        said(&second)
+    );
+    let file = run.record.clone();
     let rec = run.finish();
 
+    // The replay applies the recorded goals at their ticks: every torque bit for bit.
+    let replayed = tools::replay::replay(&file, None).unwrap();
+    assert!(
+        replayed.first_difference.is_none(),
+        "replay differs: {:?}",
+        replayed.first_difference
+    );
+    assert_eq!(replayed.ticks, rec.rows.len());
+
     assert_eq!(rec.goals.len(), 2);
-    let preempted = final_of(&rec.statuses, rec.goals[0].request.goal_id);
+    let preempted = final_of(&rec.statuses, &rec.goals[0].request);
     assert_eq!(preempted[0].state(), Ok(GoalState::Preempted));
     // The reference was moving when the second goal came.
     let at = row_at(&rec.rows, rec.goals[1].t);
@@ -274,7 +374,9 @@ impl Raw {
                     return s;
                 }
             }
-            self.ports.wait_for_status(Duration::from_millis(10)).unwrap();
+            self.ports
+                .wait_for_status(Duration::from_millis(10))
+                .unwrap();
         }
         panic!("no status for goal {answer_goal}");
     }
@@ -301,20 +403,26 @@ fn every_refusal_has_its_code_and_the_arm_does_not_move() {
     // Through `rac goto`: exit status 8 and the reason code in the message.
     let by_command: [(u32, Vec<&str>); 8] = [
         (1, vec!["--relative", "0", "0", "nan"]),
-        (2, vec!["--relative", "0", "0", "0.01", "--quat", "1", "1", "0", "0"]),
+        (
+            2,
+            vec!["--relative", "0", "0", "0.01", "--quat", "1", "1", "0", "0"],
+        ),
         (3, vec!["--relative", "0", "0", "0.01", "--max-vel=-1"]),
         (4, vec!["--relative", "0", "0", "0.01", "--max-vel", "5"]),
         (5, vec!["--relative", "0", "0", "5"]),
         (7, vec!["--relative", "0", "0", "0.1", "--duration", "0.01"]),
         (10, far.to_vec()),
-        (20, vec!["--relative", "0", "0", "0.01", "--controller", "0x5"]),
+        (
+            20,
+            vec!["--relative", "0", "0", "0.01", "--controller", "0x5"],
+        ),
     ];
     for (code, args) in &by_command {
         let out = run.rac("goto", args);
         assert_eq!(out.status.code(), Some(8), "goto {args:?}: {}", said(&out));
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(
-            err.contains(&format!("(reason {code} ")),
+            err.contains(&format!("rejected: reason {code} ")),
             "goto {args:?}: expected reason {code}: {err}"
         );
     }
@@ -377,7 +485,12 @@ fn stop_brings_a_moving_goal_to_rest_and_the_goto_says_it_was_canceled() {
     let stop = run.rac("stop", &["--wait"]);
     assert_eq!(stop.status.code(), Some(0), "rac stop: {}", said(&stop));
     let moving = moving.wait_with_output().unwrap();
-    assert_eq!(moving.status.code(), Some(7), "the stopped goto: {}", said(&moving));
+    assert_eq!(
+        moving.status.code(),
+        Some(7),
+        "the stopped goto: {}",
+        said(&moving)
+    );
     let rec = run.finish();
     let last = rec.rows.last().unwrap();
     assert!(
@@ -402,4 +515,63 @@ fn no_controller_is_exit_status_4() {
         .unwrap();
     assert_eq!(out.status.code(), Some(4), "{}", said(&out));
     assert!(String::from_utf8_lossy(&out.stderr).contains("no controller"));
+}
+
+/// Who may send goals: only the robot's user. As root, the test runs `rac goto` as
+/// `nobody` (`setpriv`): pointed at root's namespace it is refused (exit 2: the root is
+/// not its own, and it cannot open it); in its own namespace it finds no controller
+/// (exit 4); the arm does not move. Skipped when not root (failed on CI).
+#[test]
+fn a_goal_from_another_user_is_refused_and_the_arm_does_not_move() {
+    // SAFETY: geteuid has no preconditions and cannot fail.
+    if unsafe { libc::geteuid() } != 0 {
+        assert!(
+            !test_support::on_ci(),
+            "on CI this test must run as root (it runs a client as another user)"
+        );
+        eprintln!("skipped: not root, cannot run a client as another user");
+        return;
+    }
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let run = Run::start("goals_other_user", &idle_scenario(), 6.0);
+    std::thread::sleep(Duration::from_secs(2));
+    let root = protocol::ipc::default_root();
+    let as_nobody = |extra: &[&str]| {
+        Command::new("setpriv")
+            .args(["--reuid=65534", "--regid=65534", "--clear-groups"])
+            .arg(bin("rac"))
+            .args([
+                "goto",
+                "--relative",
+                "0",
+                "0",
+                "0.05",
+                "--wait",
+                "--connect",
+                "1",
+            ])
+            .args(["--prefix", &run.prefix])
+            .args(extra)
+            .env_remove("XDG_RUNTIME_DIR")
+            .output()
+            .unwrap()
+    };
+    let theirs = as_nobody(&["--ipc-root", root.to_str().unwrap()]);
+    assert_eq!(
+        theirs.status.code(),
+        Some(2),
+        "into root's namespace: {}",
+        said(&theirs)
+    );
+    let own = as_nobody(&[]);
+    assert_eq!(
+        own.status.code(),
+        Some(4),
+        "in its own namespace: {}",
+        said(&own)
+    );
+    let rec = run.finish();
+    assert!(rec.goals.is_empty() && rec.statuses.is_empty());
+    let start = rec.rows[0].desired;
+    assert!(rec.rows.iter().all(|r| r.desired == start));
 }

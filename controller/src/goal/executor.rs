@@ -17,12 +17,12 @@
 //! reads a clock: the tick's time comes in.
 
 use super::{GoalKey, Op, Report, What, Why, goals, limits, setpoint};
+use crate::plan::Profiler;
 use crate::plan::limits::MotionLimits;
 use crate::plan::queue::Plan;
 use crate::plan::refusal::Refusal;
 use crate::plan::scaling::PathState;
 use crate::plan::stream::{Follower, Setpoint, StreamSettings};
-use crate::plan::Profiler;
 use crate::trajectory::{Reference, ScrewMotion, Trajectory};
 use model::udq::{self, Pose};
 use protocol::client_to_controller::{GoalKind, GoalRequest, MAX_WAYPOINTS, RequestFlags};
@@ -185,7 +185,12 @@ impl Executor {
                 if queued || self.find(target).is_some() {
                     self.stop(trajectory, t, key, kind, out);
                 } else {
-                    out(report(t, key, kind, What::Aborted(Why::UnknownGoal(target))));
+                    out(report(
+                        t,
+                        key,
+                        kind,
+                        What::Aborted(Why::UnknownGoal(target)),
+                    ));
                 }
             }
             GoalKind::Hold | GoalKind::Stop => self.stop(trajectory, t, key, kind, out),
@@ -284,12 +289,23 @@ impl Executor {
         }
     }
 
-    fn stream(&mut self, trajectory: &mut Trajectory, t: f64, op: &Op, out: &mut impl FnMut(Report)) {
+    fn stream(
+        &mut self,
+        trajectory: &mut Trajectory,
+        t: f64,
+        op: &Op,
+        out: &mut impl FnMut(Report),
+    ) {
         let key = op.key();
         let sp = match setpoint(&op.request) {
             Ok(sp) => sp,
             Err(refusal) => {
-                out(report(t, key, GoalKind::Stream, What::SetpointRefused(refusal)));
+                out(report(
+                    t,
+                    key,
+                    GoalKind::Stream,
+                    What::SetpointRefused(refusal),
+                ));
                 return;
             }
         };
@@ -301,7 +317,12 @@ impl Executor {
             }
             current => {
                 if !self.has_room(1) {
-                    out(report(t, key, GoalKind::Stream, What::Aborted(Why::TooManyGoals)));
+                    out(report(
+                        t,
+                        key,
+                        GoalKind::Stream,
+                        What::Aborted(Why::TooManyGoals),
+                    ));
                     return;
                 }
                 // Take over from the reference as it is at this tick (an old stream's

@@ -252,7 +252,12 @@ fn appended_waypoints_start_when_the_queue_before_them_ends() {
     append.flags = RequestFlags::APPEND;
     run.tick(&[append]);
     let first_end = match run.reports[0].what {
-        What::Started { end, segments, ends, .. } => {
+        What::Started {
+            end,
+            segments,
+            ends,
+            ..
+        } => {
             assert_eq!(segments, 2);
             assert_eq!(ends[1], end);
             end
@@ -269,7 +274,10 @@ fn appended_waypoints_start_when_the_queue_before_them_ends() {
         .find(|r| r.key.goal == 2)
         .map(|r| r.t)
         .unwrap();
-    assert!((started_2 - first_end).abs() <= T, "{started_2} {first_end}");
+    assert!(
+        (started_2 - first_end).abs() <= T,
+        "{started_2} {first_end}"
+    );
     assert!(distance(&r.pose, &c).0 < 1e-9);
     assert_continuous(&run);
 }
@@ -385,7 +393,8 @@ fn cancels_stops_and_aborts() {
         &[shifted(&x0, [0.0, 0.2, 0.0], 0.0)],
     )]);
     let mut out = Vec::new();
-    run.ex.abort_all(run.t(), Why::Stopped, &mut |r| out.push(r));
+    run.ex
+        .abort_all(run.t(), Why::Stopped, &mut |r| out.push(r));
     assert_eq!(out.len(), 1);
     assert_eq!(out[0].what, What::Aborted(Why::Stopped));
     assert_eq!(run.ex.live(), 0);
@@ -402,7 +411,15 @@ fn an_idle_start_holds_the_first_tip_pose_and_bad_ops_abort() {
     let mut bad = request(GoalKind::MoveTo, 1, &[tip]);
     bad.poses[0].orientation = [0.0, 2.0, 0.0, 0.0];
     let mut out = Vec::new();
-    ex.apply(&mut traj, 0.0, &Op { order: 1, request: bad }, &mut |r| out.push(r));
+    ex.apply(
+        &mut traj,
+        0.0,
+        &Op {
+            order: 1,
+            request: bad,
+        },
+        &mut |r| out.push(r),
+    );
     assert!(matches!(
         out[0].what,
         What::Aborted(Why::Refusal(Refusal::NotUnitQuaternion { .. }))

@@ -254,7 +254,11 @@ fn floats(v: &Value, key: &str, dst: &mut [f64]) -> Result<(), String> {
         .as_array()
         .ok_or(format!("{key}: expected an array"))?;
     if a.len() != dst.len() {
-        return Err(format!("{key}: expected {} values, got {}", dst.len(), a.len()));
+        return Err(format!(
+            "{key}: expected {} values, got {}",
+            dst.len(),
+            a.len()
+        ));
     }
     for (d, x) in dst.iter_mut().zip(a) {
         *d = match x {

@@ -144,9 +144,12 @@ fn parse_csv(text: &str) -> Result<Vec<WaypointConfig>, String> {
         let record = record.map_err(|e| format!("line {line}: {e}"))?;
         let mut v = [0.0f64; 8];
         for (k, (dst, field)) in v.iter_mut().zip(record.iter()).enumerate() {
-            *dst = field
-                .parse()
-                .map_err(|_| format!("line {line}: {}: expected a number, got {field:?}", CSV_HEADER[k]))?;
+            *dst = field.parse().map_err(|_| {
+                format!(
+                    "line {line}: {}: expected a number, got {field:?}",
+                    CSV_HEADER[k]
+                )
+            })?;
         }
         let t = v[0];
         if !(t.is_finite() && t > before) {
@@ -278,8 +281,11 @@ impl TrajectoryConfig {
             return Ok(self);
         };
         if !waypoints.is_empty() {
-            return Err(crate::check::Origin::key(scenario, "trajectory.file")
-                .invalid("give the waypoints in the file or under trajectory.waypoints, not both"))?;
+            return Err(
+                crate::check::Origin::key(scenario, "trajectory.file").invalid(
+                    "give the waypoints in the file or under trajectory.waypoints, not both",
+                ),
+            )?;
         }
         let path = scenario.parent().unwrap_or(Path::new(".")).join(&file);
         let (waypoints, _) = read_waypoints(&path).map_err(|e| ConfigError::Read {

@@ -2,8 +2,8 @@
 //! controller, run the whole system (`tools::cmd`, one module per verb).
 
 use clap::{Parser, Subcommand};
-use std::process::ExitCode;
 use protocol::client_to_controller::GoalKind;
+use std::process::ExitCode;
 use tools::cmd::{
     accuracy, demo, goal_status, goto, model, monitor, replay, report, sim, stop, sweep,
 };

@@ -123,11 +123,7 @@ pub fn request(args: &GotoArgs) -> Result<GoalRequest, GoalError> {
 pub fn run(args: &GotoArgs) -> Result<(), GoalError> {
     let request = request(args)?;
     let mut client = GoalClient::open(&args.target)?;
-    let s = client.run(
-        request,
-        args.wait,
-        Duration::from_secs_f64(args.timeout),
-    )?;
+    let s = client.run(request, args.wait, Duration::from_secs_f64(args.timeout))?;
     if !args.target.json {
         println!(
             "goal {} {} at t = {:.3} s (planned {:.3} s)",

@@ -37,7 +37,13 @@ pub fn run(kind: GoalKind, args: &StopArgs) -> Result<(), GoalError> {
     let mut client = GoalClient::open(&args.target)?;
     let s = client.run(request, args.wait, Duration::from_secs_f64(args.timeout))?;
     if !args.target.json {
-        println!("{} {} {} at t = {:.3} s", kind.name().to_lowercase(), s.goal_id, describe(&s), s.time_s);
+        println!(
+            "{} {} {} at t = {:.3} s",
+            kind.name().to_lowercase(),
+            s.goal_id,
+            describe(&s),
+            s.time_s
+        );
     }
     Ok(())
 }

@@ -9,11 +9,11 @@
 
 use super::status::Rejection;
 use crate::goal::{self, Executor, GoalSettings, Op};
+use crate::plan::Plan;
 use crate::plan::check::{self, Bounds};
 use crate::plan::feasible::{Follow, follow};
 use crate::plan::limits::MotionLimits;
 use crate::plan::refusal::{Field, Limit, Refusal};
-use crate::plan::Plan;
 use crate::trajectory::Trajectory;
 use model::Chain;
 use model::screw::Motion;
@@ -173,7 +173,13 @@ impl<const N: usize> Checker<N> {
     ///
     /// # Errors
     /// The planner's refusal, or the first joint or tip error of following it.
-    pub fn plan(&mut self, op: &Op, base: &Trajectory, t: f64, q: &[f64]) -> Result<Plan, Rejection> {
+    pub fn plan(
+        &mut self,
+        op: &Op,
+        base: &Trajectory,
+        t: f64,
+        q: &[f64],
+    ) -> Result<Plan, Rejection> {
         let plan = self
             .predictor
             .predict(base, t, op)

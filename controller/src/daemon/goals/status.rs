@@ -131,7 +131,9 @@ impl Rejection {
             Why::StreamTimeout { since, timeout } => {
                 let mut r = Self::new(
                     ReasonCode::StreamTimeout,
-                    format!("no setpoint for {since:.3} s (timeout {timeout} s): holding the last pose"),
+                    format!(
+                        "no setpoint for {since:.3} s (timeout {timeout} s): holding the last pose"
+                    ),
                 )
                 .value(since);
                 r.upper = timeout;
@@ -157,10 +159,7 @@ impl Rejection {
             .value(target.goal as f64),
             Why::TooManyGoals => Self::new(
                 ReasonCode::QueueFull,
-                format!(
-                    "{} goals are live already",
-                    crate::goal::LIVE_CAPACITY
-                ),
+                format!("{} goals are live already", crate::goal::LIVE_CAPACITY),
             )
             .value(crate::goal::LIVE_CAPACITY as f64),
         }
@@ -205,18 +204,22 @@ mod tests {
         let names: Vec<String> = (1..=7).map(|i| format!("j{i}")).collect();
         let rej = Rejection::of(&r, &names);
         assert_eq!(rej.code, ReasonCode::JointPositionLimit);
-        assert_eq!((rej.value, rej.lower, rej.upper, rej.index), (-3.2, -3.059, 3.059, 7));
-        assert!(rej.message.contains("'j7'") && rej.message.contains("-3.2"), "{}", rej.message);
+        assert_eq!(
+            (rej.value, rej.lower, rej.upper, rej.index),
+            (-3.2, -3.059, 3.059, 7)
+        );
+        assert!(
+            rej.message.contains("'j7'") && rej.message.contains("-3.2"),
+            "{}",
+            rej.message
+        );
         for code in 1..=13u16 {
             let wire = ReasonCode::try_from(u32::from(code)).unwrap();
             assert_eq!(wire as u32, u32::from(code));
         }
         let named = [
             (Refusal::ProfileFailed, ReasonCode::ProfileFailed),
-            (
-                Refusal::QueueFull { capacity: 16 },
-                ReasonCode::QueueFull,
-            ),
+            (Refusal::QueueFull { capacity: 16 }, ReasonCode::QueueFull),
             (
                 Refusal::TimeBackwards {
                     time: 1.0,

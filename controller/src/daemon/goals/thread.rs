@@ -317,8 +317,9 @@ impl<const N: usize> Desk<N> {
         let refuse = |code, message: String| Some(Rejection::new(code, message));
         let why = match r.check() {
             Err(e) => refuse(ReasonCode::InvalidRequest, e.to_string()),
-            Ok(_) if r.controller_instance != 0
-                && r.controller_instance != self.tick.controller_instance =>
+            Ok(_)
+                if r.controller_instance != 0
+                    && r.controller_instance != self.tick.controller_instance =>
             {
                 refuse(
                     ReasonCode::OtherController,
@@ -491,9 +492,20 @@ impl<const N: usize> Desk<N> {
         self.accepted(r, key, t, end)
     }
 
-    fn accepted(&mut self, r: &GoalRequest, key: GoalKey, t: f64, end: f64) -> Result<(), PortError> {
+    fn accepted(
+        &mut self,
+        r: &GoalRequest,
+        key: GoalKey,
+        t: f64,
+        end: f64,
+    ) -> Result<(), PortError> {
         self.summary.accepted += 1;
-        debug!(client = key.client, goal = key.goal, kind = r.kind, "goal accepted");
+        debug!(
+            client = key.client,
+            goal = key.goal,
+            kind = r.kind,
+            "goal accepted"
+        );
         self.tracked.insert(
             key,
             Tracked {
@@ -520,10 +532,11 @@ impl<const N: usize> Desk<N> {
             if s.ended {
                 return Ok(()); // an ended stream's setpoints: its final status was sent
             }
-            let checked = self
-                .checker
-                .resolve(r, &s.anchor)
-                .and_then(|resolved| self.checker.setpoint(&resolved, &s.limits).map(|()| resolved));
+            let checked = self.checker.resolve(r, &s.anchor).and_then(|resolved| {
+                self.checker
+                    .setpoint(&resolved, &s.limits)
+                    .map(|()| resolved)
+            });
             return match checked {
                 Ok(resolved) => {
                     self.hand_setpoint(resolved);
@@ -624,7 +637,9 @@ impl<const N: usize> Desk<N> {
             s.waypoint = u32::from(segments > 0);
         }
         match r.what {
-            What::Aborted(why) => set_reason(&mut s, &Rejection::of_why(&why, self.checker.names())),
+            What::Aborted(why) => {
+                set_reason(&mut s, &Rejection::of_why(&why, self.checker.names()))
+            }
             What::SetpointRefused(refusal) => {
                 set_reason(&mut s, &Rejection::of(&refusal, self.checker.names()));
             }
