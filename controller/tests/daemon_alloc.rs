@@ -156,7 +156,7 @@ fn goals_arriving_add_no_allocation_to_the_loop() {
     let (loop_link, desk_link) = link::link(&controller.settings().trajectory);
     let done = Arc::new(AtomicBool::new(false));
     let goal_thread = thread::spawn(thread::Context {
-        names: cfg.names.clone(),
+        names: cfg.names,
         namespace: namespace.clone(),
         checker: Checker::new(
             chain.clone(),
@@ -179,7 +179,7 @@ fn goals_arriving_add_no_allocation_to_the_loop() {
     );
     // The client: its own thread (not counted), until the loop ends.
     let client_done = Arc::clone(&done);
-    let names = cfg.names.clone();
+    let names = cfg.names;
     let client_ns = namespace.clone();
     let client = std::thread::spawn(move || {
         let ports = ClientPorts::open(&names, &client_ns).unwrap();
@@ -194,7 +194,7 @@ fn goals_arriving_add_no_allocation_to_the_loop() {
             r.kind = GoalKind::MoveTo.into();
             r.frame = Frame::Relative.into();
             r.pose_count = 1;
-            let dz = if sent % 2 == 0 { 0.02 } else { -0.02 };
+            let dz = if sent.is_multiple_of(2) { 0.02 } else { -0.02 };
             r.poses[0] = GoalPose {
                 position: [0.0, 0.0, dz],
                 orientation: [1.0, 0.0, 0.0, 0.0],

@@ -84,11 +84,11 @@ pub enum GoalError {
         /// How long [s].
         waited: f64,
         /// What opening said.
-        cause: OpenError,
+        cause: Box<OpenError>,
     },
     /// Opening failed otherwise.
     #[error(transparent)]
-    Open(OpenError),
+    Open(Box<OpenError>),
     /// Sending or receiving failed.
     #[error(transparent)]
     Port(#[from] PortError),
@@ -216,12 +216,12 @@ impl GoalClient {
                         return Err(GoalError::NoController {
                             prefix: target.prefix.clone(),
                             waited: target.connect,
-                            cause,
+                            cause: Box::new(cause),
                         });
                     }
                     std::thread::sleep(RETRY);
                 }
-                Err(e) => return Err(GoalError::Open(e)),
+                Err(e) => return Err(GoalError::Open(Box::new(e))),
             }
         };
         let instance = (rt::monotonic_ns() ^ (u64::from(std::process::id()) << 32)) | 1;

@@ -154,7 +154,7 @@ pub fn goals(request: &GoalRequest) -> Result<([Goal; MAX_WAYPOINTS], usize), Re
     for (i, (p, g)) in poses.iter().zip(out.iter_mut()).enumerate() {
         g.pose = check::pose(&p.position, &p.orientation)?;
         g.duration = match request.durations[i] {
-            d if d == 0.0 => None,
+            0.0 => None,
             d if d > 0.0 => Some(d),
             value => return Err(Refusal::DurationNotPositive { value }),
         };

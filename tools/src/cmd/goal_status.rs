@@ -1,6 +1,8 @@
-//! `rac goal-status`: print the goal statuses a controller publishes (every client's), the
-//! last 16 sent before it started and those that come for `--duration` seconds
-//! (`protocol/RUNTIME.md`, section 11). It sends nothing.
+//! `rac goal-status`: print the goal statuses a controller publishes (every client's) for
+//! `--duration` seconds (`protocol/RUNTIME.md`, section 11). It sends nothing. The last
+//! 16 statuses sent before it started come too, but only with the controller's next
+//! status (iceoryx2 hands a new subscriber the history when the publisher next sends):
+//! while no goal is moving, a short `--duration` prints nothing.
 //!
 //! Exit statuses: 0 done; 2 bad arguments; 4 no controller; 1 other failures.
 
@@ -36,9 +38,9 @@ pub fn run(args: &GoalStatusArgs) -> Result<(), GoalError> {
         OpenError::Missing { .. } => GoalError::NoController {
             prefix: args.target.prefix.clone(),
             waited: 0.0,
-            cause,
+            cause: Box::new(cause),
         },
-        e => GoalError::Open(e),
+        e => GoalError::Open(Box::new(e)),
     })?;
     let end = Instant::now() + Duration::from_secs_f64(args.duration);
     loop {
