@@ -575,3 +575,62 @@ fn a_goal_from_another_user_is_refused_and_the_arm_does_not_move() {
     let start = rec.rows[0].desired;
     assert!(rec.rows.iter().all(|r| r.desired == start));
 }
+
+#[test]
+fn rac_waypoints_goes_through_a_files_poses() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    // The idle pose: the tip at [initial] q.
+    let s = scenario::Scenario::load(&idle_scenario()).unwrap();
+    let chain = s.chain::<7>().unwrap();
+    let q0 = nalgebra::SVector::<f64, 7>::from_column_slice(&s.initial.q);
+    let tip = chain.forward_kinematics(&q0);
+    let p0 = model::udq::position(&tip);
+    let r0 = tip.rotation();
+    let dir = scratch("goals_waypoints_file");
+    let file = dir.join("poses.toml");
+    let line = |dx: f64, dy: f64| {
+        format!(
+            "[[waypoints]]\nposition = [{}, {}, {}]\nquaternion = [{}, {}, {}, {}]\n",
+            p0.x + dx,
+            p0.y + dy,
+            p0.z,
+            r0.w,
+            r0.i,
+            r0.j,
+            r0.k
+        )
+    };
+    std::fs::write(&file, line(0.03, 0.0) + &line(0.03, 0.03)).unwrap();
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, "[[waypoints]]\nposition = [0, 0]\n").unwrap();
+
+    let run = Run::start("goals_waypoints", &idle_scenario(), 10.0);
+    std::thread::sleep(Duration::from_secs(2));
+    let refused = run.rac("waypoints", &[bad.to_str().unwrap()]);
+    assert_eq!(
+        refused.status.code(),
+        Some(2),
+        "a bad file: {}",
+        said(&refused)
+    );
+    assert!(String::from_utf8_lossy(&refused.stderr).contains("bad.toml"));
+    let out = run.rac("waypoints", &[file.to_str().unwrap(), "--wait"]);
+    assert_eq!(out.status.code(), Some(0), "rac waypoints: {}", said(&out));
+    let rec = run.finish();
+
+    assert_eq!(rec.goals.len(), 1);
+    let reached = final_of(&rec.statuses, &rec.goals[0].request);
+    assert_eq!(reached[0].state(), Ok(GoalState::Reached));
+    let goal = p0 + Vector3::new(0.03, 0.03, 0.0);
+    let end = row_at(&rec.rows, reached[0].time_s + 0.5);
+    assert!((position(&end.desired) - goal).norm() < 1e-9);
+    assert!((position(&end.actual) - goal).norm() < 1e-3);
+    // It went through the first waypoint: some tick's reference is there.
+    let first = p0 + Vector3::new(0.03, 0.0, 0.0);
+    assert!(
+        rec.rows
+            .iter()
+            .any(|r| (position(&r.desired) - first).norm() < 1e-6)
+    );
+    assert_no_step(&rec.rows, 0.1, 0.5);
+}

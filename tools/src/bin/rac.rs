@@ -5,7 +5,7 @@ use clap::{Parser, Subcommand};
 use protocol::client_to_controller::GoalKind;
 use std::process::ExitCode;
 use tools::cmd::{
-    accuracy, demo, goal_status, goto, model, monitor, replay, report, sim, stop, sweep,
+    accuracy, demo, goal_status, goto, model, monitor, replay, report, sim, stop, sweep, waypoints,
 };
 
 #[derive(Parser)]
@@ -44,6 +44,9 @@ enum Command {
     /// Send the running controller a goal: move the tip to a pose (base frame, relative to
     /// the reference, or in the tool frame), optionally waiting until it is reached.
     Goto(goto::GotoArgs),
+    /// Send the running controller a list of waypoints (a TOML or CSV file), replacing
+    /// what moves or appended behind it.
+    Waypoints(waypoints::WaypointsArgs),
     /// Stop the arm smoothly along its current path (what is queued is dropped).
     Stop(stop::StopArgs),
     /// Bring the arm to rest smoothly along its current path and hold there.
@@ -63,6 +66,7 @@ fn main() -> ExitCode {
         Command::Demo(args) => demo::main(&args),
         Command::Monitor(args) => monitor::main(&args),
         Command::Goto(args) => rt::exit::exit(goto::run(&args)),
+        Command::Waypoints(args) => rt::exit::exit(waypoints::run(&args)),
         Command::Stop(args) => rt::exit::exit(stop::run(GoalKind::Stop, &args)),
         Command::Hold(args) => rt::exit::exit(stop::run(GoalKind::Hold, &args)),
         Command::GoalStatus(args) => rt::exit::exit(goal_status::run(&args)),

@@ -12,3 +12,4 @@ pub mod report;
 pub mod sim;
 pub mod stop;
 pub mod sweep;
+pub mod waypoints;
