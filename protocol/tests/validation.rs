@@ -324,6 +324,8 @@ fn service_names_follow_the_prefix() {
         (Topic::RobotDescription, "rac/ur5e/robot_description"),
         (Topic::Telemetry, "rac/ur5e/telemetry"),
         (Topic::Histograms, "rac/ur5e/histograms"),
+        (Topic::GoalRequest, "rac/ur5e/goal_request"),
+        (Topic::GoalStatus, "rac/ur5e/goal_status"),
     ];
     assert_eq!(expect.map(|(t, _)| t), Topic::ALL, "every topic, in order");
     for (topic, data) in expect {
@@ -418,6 +420,8 @@ fn qos_is_frozen() {
     assert_eq!(Topic::RobotDescription.qos(), qos(1, 1, 1, 8));
     assert_eq!(Topic::Telemetry.qos(), qos(1, 16, 1, 16));
     assert_eq!(Topic::Histograms.qos(), qos(0, 16, 1, 16));
+    assert_eq!(Topic::GoalRequest.qos(), qos(0, 64, 8, 2));
+    assert_eq!(Topic::GoalStatus.qos(), qos(16, 64, 1, 16));
 }
 
 #[test]

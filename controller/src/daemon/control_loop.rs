@@ -8,6 +8,7 @@
 //! ([`Loop::check_plant_lost`]).
 
 use super::config::{DaemonConfig, Timing};
+use super::goals::hook::GoalLoop;
 use super::handshake::Mismatch;
 use super::schedule::{Schedule, Wake};
 use super::session::{Regressed, Session};
@@ -228,6 +229,8 @@ pub struct Loop<'a, const N: usize> {
     pub tracking: TrackingStats,
     /// The live time series, if recording.
     pub recording: Option<Recording>,
+    /// Goals given at run time (`super::goals`), if taken.
+    goals: Option<GoalLoop>,
 }
 
 /// What the loop publishes for monitors: telemetry by the wall clock, whatever the tick
@@ -308,6 +311,27 @@ impl<'a, const N: usize> Loop<'a, N> {
             times: LoopTimes::new(start_ns),
             tracking: TrackingStats::new(2.0, f64::INFINITY),
             recording,
+            goals: None,
+        }
+    }
+
+    /// The loop taking goals through `goals` (`super::goals`).
+    #[must_use]
+    pub fn with_goals(mut self, mut goals: GoalLoop) -> Self {
+        goals.introduce(self.instance, self.schedule.period_s());
+        self.goals = Some(goals);
+        self
+    }
+
+    /// The loop ended for `reason`: every live goal is aborted.
+    pub fn finish_goals(&mut self, reason: &Stop) {
+        let t = self.schedule.time_s();
+        if let Some(g) = &mut self.goals {
+            let fault = match reason {
+                Stop::Fault(f) => Some(u32::from(f.code())),
+                _ => None,
+            };
+            g.finish(t, fault);
         }
     }
 
@@ -497,7 +521,13 @@ impl<'a, const N: usize> Loop<'a, N> {
             qd: SVector::from_column_slice(&state.qd[..N]),
         };
         let t = self.schedule.time_s();
+        if let Some(g) = &mut self.goals {
+            g.before_step(&mut self.controller, t, &measured.q, wake.at.as_ns());
+        }
         let command = self.controller.step(&measured, t);
+        if let Some(g) = &mut self.goals {
+            g.after_step(&self.controller, t, &measured.q, &command);
+        }
         if self.lifecycle == Lifecycle::WaitingForPlant {
             self.lifecycle = Lifecycle::TakingOver;
         }

@@ -146,7 +146,10 @@ fn publisher_refusal(
     }
     let role = match topic {
         Topic::JointState | Topic::RobotDescription => "plant",
-        Topic::TorqueCommand | Topic::Telemetry | Topic::Histograms => "controller",
+        Topic::TorqueCommand | Topic::Telemetry | Topic::Histograms | Topic::GoalStatus => {
+            "controller"
+        }
+        Topic::GoalRequest => "goal client",
     };
     let who = if holders.is_empty() {
         "its process unknown".into()

@@ -2,8 +2,11 @@
 //! controller, run the whole system (`tools::cmd`, one module per verb).
 
 use clap::{Parser, Subcommand};
+use protocol::client_to_controller::GoalKind;
 use std::process::ExitCode;
-use tools::cmd::{accuracy, demo, model, monitor, replay, report, sim, sweep};
+use tools::cmd::{
+    accuracy, demo, goal_status, goto, model, monitor, replay, report, sim, stop, sweep, waypoints,
+};
 
 #[derive(Parser)]
 #[command(
@@ -38,6 +41,18 @@ enum Command {
     Replay(replay::ReplayArgs),
     /// Watch a running controller: loop rate, faults, timing percentiles, tracking errors.
     Monitor(monitor::MonitorArgs),
+    /// Send the running controller a goal: move the tip to a pose (base frame, relative to
+    /// the reference, or in the tool frame), optionally waiting until it is reached.
+    Goto(goto::GotoArgs),
+    /// Send the running controller a list of waypoints (a TOML or CSV file), replacing
+    /// what moves or appended behind it.
+    Waypoints(waypoints::WaypointsArgs),
+    /// Stop the arm smoothly along its current path (what is queued is dropped).
+    Stop(stop::StopArgs),
+    /// Bring the arm to rest smoothly along its current path and hold there.
+    Hold(stop::StopArgs),
+    /// Print the goal statuses the running controller publishes.
+    GoalStatus(goal_status::GoalStatusArgs),
 }
 
 fn main() -> ExitCode {
@@ -50,5 +65,10 @@ fn main() -> ExitCode {
         Command::Replay(args) => rt::exit::exit(replay::run(&args)),
         Command::Demo(args) => demo::main(&args),
         Command::Monitor(args) => monitor::main(&args),
+        Command::Goto(args) => rt::exit::exit(goto::run(&args)),
+        Command::Waypoints(args) => rt::exit::exit(waypoints::run(&args)),
+        Command::Stop(args) => rt::exit::exit(stop::run(GoalKind::Stop, &args)),
+        Command::Hold(args) => rt::exit::exit(stop::run(GoalKind::Hold, &args)),
+        Command::GoalStatus(args) => rt::exit::exit(goal_status::run(&args)),
     }
 }

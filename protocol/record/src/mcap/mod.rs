@@ -15,6 +15,8 @@
 //! | [`EVENTS`] | `foxglove.Log` | event | lifecycle changes, faults, the stop |
 //! | [`TELEMETRY`] | `rac.Telemetry` | 10 Hz | the counters and latency percentiles the monitor sees |
 //! | [`ROBOT_DESCRIPTION`] | `std_msgs/msg/String` | once | the URDF |
+//! | [`APPLIED`](crate::goals::APPLIED) | `rac.GoalApplied` | goal | a goal the loop applied: its tick's `t` [s], its latency [ns], the resolved request ([`crate::goals`]) |
+//! | [`STATUS`](crate::goals::STATUS) | `rac.GoalStatus` | status | a goal status the controller published (every field of `GoalStatus`) |
 //!
 //! "tick" rows are a controller's ([`Columns::Tracking`]); a plant's rows have the first
 //! two topics only. Every message's `log_time` and `publish_time` are the row's time `t`

@@ -13,7 +13,9 @@ use super::{
     COMMAND, EVENTS, JOINT_STATES, ROBOT_DESCRIPTION, TELEMETRY, TF, TF_STATIC, TIMING, TIP_ACTUAL,
     TIP_DESIRED, TIP_TWIST, TRACKING, schemas,
 };
+use crate::goals::{self, Applied};
 use crate::{Attachment, Columns, Damage, Header, RecordError, Row};
+use protocol::controller_to_client::GoalStatus;
 use serde_json::Value;
 use std::collections::BTreeMap;
 use std::io::Read as _;
@@ -33,6 +35,10 @@ pub struct Recorded {
     /// The controller's counters in the last telemetry message (the controller publishes
     /// one as it stops), if any.
     pub last_telemetry: Option<Counters>,
+    /// The goals the control loop applied, in order.
+    pub goals: Vec<Applied>,
+    /// The goal statuses published, in order.
+    pub statuses: Vec<GoalStatus>,
     /// `None` if the file is whole; from [`read_prefix`], where and why reading stopped
     /// (what came before is in `rows`).
     pub truncated: Option<Damage>,
@@ -136,6 +142,8 @@ fn read_file(file: &Path, allow_truncated: bool) -> Result<Recorded, RecordError
         events: reader.events,
         telemetry: reader.telemetry,
         last_telemetry: reader.last_telemetry,
+        goals: reader.goals,
+        statuses: reader.statuses,
         truncated: damage,
     })
 }
@@ -178,6 +186,8 @@ struct Reader {
     events: Vec<(f64, String, String)>,
     telemetry: usize,
     last_telemetry: Option<Counters>,
+    goals: Vec<Applied>,
+    statuses: Vec<GoalStatus>,
     /// Messages of the once-only topics seen.
     once: u8,
 }
@@ -365,6 +375,20 @@ impl Reader {
                 faults: count("fault_count")?,
             });
             self.telemetry += 1;
+            return Ok(());
+        }
+        if topic == goals::APPLIED {
+            if seq as usize != self.goals.len() {
+                return Err(format!("expected applied goal {}", self.goals.len()));
+            }
+            self.goals.push(goals::decode_applied(v)?);
+            return Ok(());
+        }
+        if topic == goals::STATUS {
+            if seq as usize != self.statuses.len() {
+                return Err(format!("expected goal status {}", self.statuses.len()));
+            }
+            self.statuses.push(goals::decode_status(v)?);
             return Ok(());
         }
         // The once-only topics.

@@ -97,6 +97,7 @@ pub(super) fn schemas(columns: Columns) -> Vec<(&'static str, &'static str, Stri
         ),
         (TF_STATIC, "foxglove.FrameTransforms", frame_transforms(&v3, &q)),
     ]);
+    all.extend(crate::goals::schemas());
     all
 }
 

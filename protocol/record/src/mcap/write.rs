@@ -8,6 +8,7 @@ use super::{
     TF_STATIC, TIMING, TIP_ACTUAL, TIP_DESIRED, TIP_TWIST, TRACKING, URDF_MEDIA_TYPE,
 };
 use crate::entry::{Entry, Event, EventKind, Sink};
+use crate::goals::{self, GoalEntry};
 use crate::json::{array, latency, names, number, stamp, twist, wxyz, xyz};
 use crate::tf::LinkFrames;
 use crate::{Columns, Header, Row};
@@ -30,6 +31,8 @@ pub(crate) struct McapSink {
     rows: u32,
     events: u32,
     telemetry: u32,
+    applied: u32,
+    statuses: u32,
     /// The newest row's time [ns]: the stamp of telemetry.
     now_ns: u64,
     /// The frame the tip poses are in, as a JSON string.
@@ -103,6 +106,8 @@ impl McapSink {
             rows: 0,
             events: 0,
             telemetry: 0,
+            applied: 0,
+            statuses: 0,
             now_ns: 0,
             base,
             links: None,
@@ -356,6 +361,23 @@ impl Sink for McapSink {
             Entry::Event(e) => self.event(e),
             Entry::Telemetry(t) => self.telemetry(t),
         }
+    }
+
+    fn goal(&mut self, entry: &GoalEntry) -> std::io::Result<()> {
+        self.buf.clear();
+        let (topic, seq, ns) = match entry {
+            GoalEntry::Applied(a) => {
+                goals::encode_applied(&mut self.buf, a);
+                self.applied = self.applied.wrapping_add(1);
+                (goals::APPLIED, self.applied - 1, time_ns(a.t))
+            }
+            GoalEntry::Status(s) => {
+                goals::encode_status(&mut self.buf, s);
+                self.statuses = self.statuses.wrapping_add(1);
+                (goals::STATUS, self.statuses - 1, time_ns(s.time_s))
+            }
+        };
+        self.emit(topic, seq, ns)
     }
 
     fn batch(&mut self) -> std::io::Result<()> {
