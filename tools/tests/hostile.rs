@@ -247,10 +247,17 @@ fn of_two_claims_of_one_offer_the_loser_knows_it_lost() {
         }
         // Hand it back, and claim the next offer from the second publisher at once.
         first.send_copy(command(&held, Mode::Hold)).unwrap();
+        let rogues = [first.id().value(), second.id().value()];
+        let (mut sessions, mut rogue_held) = (0u64, 0u64);
         let run_end = Instant::now() + Duration::from_secs(4);
         while Instant::now() < run_end {
             match states.state().unwrap() {
                 Some(s) if s.session_offer != 0 || s.session != 0 => {
+                    // A session after the handed-back one (its states may still come).
+                    if s.session != 0 && s.session != held.session {
+                        sessions += 1;
+                        rogue_held += u64::from(rogues.contains(&s.session_holder()));
+                    }
                     second.send_copy(command(&s, Mode::Torque)).unwrap();
                 }
                 _ => std::thread::sleep(Duration::from_micros(200)),
@@ -259,11 +266,14 @@ fn of_two_claims_of_one_offer_the_loser_knows_it_lost() {
         let status = c.wait(Duration::from_secs(30));
         let log = c.log();
         if status.success() {
+            // The plant obeyed the controller: no state of a session named a rogue's
+            // publisher as its holder. (Not the tracking error: the rogue's 0.3 s of zero
+            // torque let the arm fall, and 2 s may not recover that under load.)
             let s = summary(&mut c);
-            let t = &s["tracking"];
-            assert!(
-                t["final_pos_err_m"].as_f64().unwrap() < 5e-3,
-                "attempt {attempt}: exit 0 but the arm did not follow the controller: {s}\n{log}"
+            assert!(sessions > 0, "attempt {attempt}: no session seen\n{log}");
+            assert_eq!(
+                rogue_held, 0,
+                "attempt {attempt}: exit 0 but {rogue_held} of {sessions} session states named a rogue as the holder: {s}\n{log}"
             );
             won += 1;
         } else {
