@@ -47,8 +47,10 @@ pub enum Fault {
         /// Joint index, base → tip from 0.
         joint: usize,
         /// Its measured position.
+        #[cfg_attr(feature = "std", serde(with = "nonfinite"))]
         q: f64,
         /// Its measured velocity.
+        #[cfg_attr(feature = "std", serde(with = "nonfinite"))]
         qd: f64,
     },
     /// A value computed in the control step is NaN or infinite.
@@ -61,8 +63,10 @@ pub enum Fault {
         /// Joint index, base → tip from 0.
         joint: usize,
         /// Its measured velocity.
+        #[cfg_attr(feature = "std", serde(with = "nonfinite"))]
         qd: f64,
         /// The reflex's limit on |q̇| (the scale times the URDF's).
+        #[cfg_attr(feature = "std", serde(with = "nonfinite"))]
         limit: f64,
     },
     /// A joint is further than `control.limits.position_margin` outside its URDF limits.
@@ -70,10 +74,13 @@ pub enum Fault {
         /// Joint index, base → tip from 0.
         joint: usize,
         /// Its measured position.
+        #[cfg_attr(feature = "std", serde(with = "nonfinite"))]
         q: f64,
         /// The lowest position the reflex accepts (the URDF's lower limit − the margin).
+        #[cfg_attr(feature = "std", serde(with = "nonfinite"))]
         lower: f64,
         /// The highest (the URDF's upper limit + the margin).
+        #[cfg_attr(feature = "std", serde(with = "nonfinite"))]
         upper: f64,
     },
     /// The newest joint state is older than allowed.
@@ -109,8 +116,10 @@ pub enum Fault {
         /// Joint index, base → tip from 0.
         joint: usize,
         /// Its measured position.
+        #[cfg_attr(feature = "std", serde(with = "nonfinite"))]
         q: f64,
         /// Its measured velocity.
+        #[cfg_attr(feature = "std", serde(with = "nonfinite"))]
         qd: f64,
     },
     /// A state's sequence did not grow.
@@ -257,6 +266,44 @@ impl<S: AsRef<str>> fmt::Display for Named<'_, S> {
         let i = self.fault.joint().unwrap_or(0);
         let name = self.names.get(i).map(AsRef::as_ref);
         self.fault.write(f, &Labelled(i, name))
+    }
+}
+
+/// serde for a fault's measured values and limits, exact for every `f64`: JSON has no NaN
+/// or infinity, so those are written as the strings `"NaN"`, `"inf"` and `"-inf"` (a
+/// `NonFiniteState` fault carries them; a sweep's shard files must round-trip them).
+#[cfg(feature = "std")]
+mod nonfinite {
+    use serde::Deserialize as _;
+    use serde::de::Error as _;
+
+    pub(super) fn serialize<S: serde::Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
+        match *v {
+            v if v.is_finite() => s.serialize_f64(v),
+            v if v.is_nan() => s.serialize_str("NaN"),
+            v if v > 0.0 => s.serialize_str("inf"),
+            _ => s.serialize_str("-inf"),
+        }
+    }
+
+    pub(super) fn deserialize<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+        #[derive(serde::Deserialize)]
+        #[serde(untagged)]
+        enum Repr {
+            Number(f64),
+            Text(String),
+        }
+        match Repr::deserialize(d)? {
+            Repr::Number(v) => Ok(v),
+            Repr::Text(t) => match t.as_str() {
+                "NaN" => Ok(f64::NAN),
+                "inf" => Ok(f64::INFINITY),
+                "-inf" => Ok(f64::NEG_INFINITY),
+                _ => Err(D::Error::custom(format!(
+                    "expected a number, \"NaN\", \"inf\" or \"-inf\", got {t:?}"
+                ))),
+            },
+        }
     }
 }
 

@@ -342,6 +342,12 @@ fn a_file_cut_anywhere_is_refused_and_its_prefix_is_whole_rows() {
         .nth(3)
         .unwrap();
     let rows_end = at + len;
+    // Where the `rac` metadata record (opcode 0x0C) ends: a cut before it keeps nothing.
+    let header_end = records(bytes)
+        .into_iter()
+        .find(|r| r.1 == 0x0C)
+        .map(|(at, _, len)| at + len)
+        .unwrap();
     let mut cuts: Vec<usize> = (0..n).step_by(n / 173).collect();
     cuts.extend([n / 2, n - 1, n - 8, n - 9, 7, 8, 9]);
     for cut in cuts {
@@ -359,7 +365,10 @@ fn a_file_cut_anywhere_is_refused_and_its_prefix_is_whole_rows() {
                 assert_eq!(kept.truncated.as_ref().map(|d| d.offset), Some(offset));
             }
             // Cut before the `rac` metadata: nothing to keep.
-            Err(e) => assert!(cut < 9000, "cut at {cut}: {e}"),
+            Err(e) => assert!(
+                cut < header_end,
+                "cut at {cut} (the header ends at {header_end}): {e}"
+            ),
         }
     }
     let (_, prefix) = read_bytes("half.mcap", &bytes[..n / 2]);
