@@ -211,8 +211,9 @@ impl Controller {
 /// Returns a dict: `joints` (names), `period` [s], one array per column of the run's CSV
 /// (`t` (T,), `state_sequence`, `desired`, `actual` (T, 7), `pose_error`,
 /// `velocity_error`, `desired_twist`, `actual_twist` (T, 6), `q`, `qd`, `tau` (T, n),
-/// `saturated` (T,)), of the TRUE state and tip; `summary` and `fault`, what `rac sim`
-/// prints, parsed; `json`, that text itself.
+/// `saturated` (T,)), of the TRUE state and tip; `summary`, `fault` and `beyond_limits`
+/// (the joints that left their URDF limits), what `rac sim` prints, parsed; `json`, that
+/// text itself.
 ///
 /// Raises ConfigError (a file, key or override), RunError (the simulation failed).
 #[pyfunction]
@@ -227,15 +228,14 @@ pub fn simulate<'py>(
     let log = py
         .detach(|| closed_loop::run(&s))
         .map_err(|e| errors::by_status(&tools::cmd::sim::SimError::from(e)))?;
-    let summary = log.summary((window_from, s.duration()));
-    let fault = log.fault.map(|(t, f)| format!("t = {t:.3} s: {f}"));
-    let json = serde_json::json!({ "summary": summary, "fault": fault }).to_string();
+    let json = tools::cmd::sim::outcome(&s, &log, window_from).to_string();
     let d = recording::rows_dict(py, &log.rows, log.joints.len(), Columns::Tracking)?;
     d.set_item("joints", log.joints.clone())?;
     d.set_item("period", log.period)?;
     let parsed = py.import("json")?.call_method1("loads", (&json,))?;
     d.set_item("summary", parsed.get_item("summary")?)?;
     d.set_item("fault", parsed.get_item("fault")?)?;
+    d.set_item("beyond_limits", parsed.get_item("beyond_limits")?)?;
     d.set_item("json", json)?;
     Ok(d)
 }

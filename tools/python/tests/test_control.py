@@ -34,7 +34,8 @@ def test_simulate_is_rac_sim_to_the_last_digit(root, binary, tmp_path, overrides
     printed = rac_sim(binary, scenario, tmp_path / "run.csv", *flags)
     run = udq_rac.simulate(scenario, **overrides)
     assert run["json"] == printed
-    assert {"summary": run["summary"], "fault": run["fault"]} == json.loads(printed)
+    assert {"summary": run["summary"], "fault": run["fault"],
+            "beyond_limits": run["beyond_limits"]} == json.loads(printed)
 
     names, data = csv_columns(tmp_path / "run.csv")
     n = len(run["joints"])

@@ -73,12 +73,16 @@ pub fn run(args: &SimArgs) -> Result<(), SimError> {
     if let Some(file) = &args.csv {
         record::write_csv(file, &log.header(), &log.rows)?;
     }
-    let summary = log.summary((args.from, s.duration()));
+    println!("{}", outcome(&s, &log, args.from));
+    Ok(())
+}
+
+/// What `rac sim` prints of the run `log` of scenario `s`, measured from `window_from` [s]:
+/// `{"summary":…,"fault":…,"beyond_limits":[…]}` (also `udq_rac.simulate`'s `json`).
+#[must_use]
+pub fn outcome(s: &Scenario, log: &closed_loop::RunLog, window_from: f64) -> serde_json::Value {
+    let summary = log.summary((window_from, s.duration()));
     let fault = log.fault.map(|(t, f)| format!("t = {t:.3} s: {f}"));
     let beyond = crate::excursion::excursions(&log.rows, &log.joints, &s.chain.joints);
-    println!(
-        "{}",
-        serde_json::json!({ "summary": summary, "fault": fault, "beyond_limits": beyond })
-    );
-    Ok(())
+    serde_json::json!({ "summary": summary, "fault": fault, "beyond_limits": beyond })
 }

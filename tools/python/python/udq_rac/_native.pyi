@@ -134,6 +134,7 @@ class Run(TypedDict, total=False):
     saturated: npt.NDArray[np.uint32]
     summary: Dict[str, Any]
     fault: Optional[str]
+    beyond_limits: List[Dict[str, Any]]
     json: str
 
 def simulate(
