@@ -79,10 +79,11 @@ def test_the_controller_stepped_from_python_gives_the_run_s_torques(root):
 def test_a_fault_latches_until_cleared(root):
     c = udq_rac.Controller.from_scenario(root / "configs/scenarios/paper.toml")
     q = np.zeros(7)
-    with pytest.raises(udq_rac.FaultError, match="joint 2: measured position or velocity is not finite"):
+    # Joints counted from 1, as the URDF's names do (the third joint, index 2).
+    with pytest.raises(udq_rac.FaultError, match="joint 3: measured position or velocity is not finite"):
         c.step(q, [0, 0, np.inf, 0, 0, 0, 0], 0.0)
-    assert c.fault == "joint 2: measured position or velocity is not finite"
-    with pytest.raises(udq_rac.FaultError, match="joint 2"):
+    assert c.fault == "joint 3: measured position or velocity is not finite (q = 0, q̇ = inf)"
+    with pytest.raises(udq_rac.FaultError, match="joint 3"):
         c.step(q, q, 0.005)  # latched: a good state does not clear it
     c.clear_fault()
     assert c.fault is None and np.isfinite(c.step(q, q, 0.005)["tau"]).all()
