@@ -4,10 +4,10 @@
 
 use super::Namespace;
 use super::error::{OpenError, PortError};
-use super::services::{event, node, observe, publisher};
+use super::services::{listener, node, notifier, observe, publisher};
 use crate::client_to_controller::GoalRequest;
 use crate::controller_to_client::GoalStatus;
-use crate::service::{ServiceNames, Topic, event_id};
+use crate::service::{ServiceNames, Topic};
 use core::time::Duration;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
@@ -47,26 +47,13 @@ impl ClientPorts {
                 service: names.data(Topic::GoalStatus).to_string(),
                 cause,
             })?;
-        let status_events = event(&node, names, Topic::GoalStatus)?
-            .listener_builder()
-            .create()
-            .map_err(|cause| OpenError::Listener {
-                service: names.event(Topic::GoalStatus).to_string(),
-                cause,
-            })?;
+        let status_events = listener(&node, names, Topic::GoalStatus)?;
         let requests = publisher(
             &observe::<GoalRequest>(&node, names, Topic::GoalRequest)?,
             names,
             Topic::GoalRequest,
         )?;
-        let request_events = event(&node, names, Topic::GoalRequest)?
-            .notifier_builder()
-            .default_event_id(EventId::new(event_id::NEW_SAMPLE))
-            .create()
-            .map_err(|cause| OpenError::Notifier {
-                service: names.event(Topic::GoalRequest).to_string(),
-                cause,
-            })?;
+        let request_events = notifier(&node, names, Topic::GoalRequest)?;
         Ok(Self {
             _node: node,
             requests,

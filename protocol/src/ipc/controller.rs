@@ -3,12 +3,12 @@
 
 use super::Namespace;
 use super::error::{OpenError, PortError};
-use super::services::{event, node, publish_subscribe, publisher};
+use super::services::{listener, node, notifier, publish_subscribe, publisher};
 use super::{CONTROLLER_NODE, PeerEvents};
 use crate::controller_to_monitor::{HistogramSnapshot, Telemetry};
 use crate::controller_to_plant::TorqueCommand;
 use crate::plant_to_controller::{JointState, RobotDescription};
-use crate::service::{ServiceNames, Topic, event_id};
+use crate::service::{ServiceNames, Topic};
 use core::time::Duration;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
@@ -60,26 +60,13 @@ impl ControllerPorts {
             .buffer_size(Topic::JointState.qos().subscriber_max_buffer_size)
             .create()
             .map_err(subscriber(Topic::JointState))?;
-        let state_events = event(&node, names, Topic::JointState)?
-            .listener_builder()
-            .create()
-            .map_err(|cause| OpenError::Listener {
-                service: names.event(Topic::JointState).to_string(),
-                cause,
-            })?;
+        let state_events = listener(&node, names, Topic::JointState)?;
         let command = publisher(
             &publish_subscribe::<TorqueCommand>(&node, names, Topic::TorqueCommand)?,
             names,
             Topic::TorqueCommand,
         )?;
-        let command_events = event(&node, names, Topic::TorqueCommand)?
-            .notifier_builder()
-            .default_event_id(EventId::new(event_id::NEW_SAMPLE))
-            .create()
-            .map_err(|cause| OpenError::Notifier {
-                service: names.event(Topic::TorqueCommand).to_string(),
-                cause,
-            })?;
+        let command_events = notifier(&node, names, Topic::TorqueCommand)?;
         let telemetry = publisher(
             &publish_subscribe::<Telemetry>(&node, names, Topic::Telemetry)?,
             names,

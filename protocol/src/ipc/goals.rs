@@ -3,10 +3,10 @@
 
 use super::Namespace;
 use super::error::{OpenError, PortError};
-use super::services::{event, node, publish_subscribe, publisher};
+use super::services::{listener, node, notifier, publish_subscribe, publisher};
 use crate::client_to_controller::GoalRequest;
 use crate::controller_to_client::GoalStatus;
-use crate::service::{ServiceNames, Topic, event_id};
+use crate::service::{ServiceNames, Topic};
 use core::time::Duration;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
@@ -45,26 +45,13 @@ impl GoalPorts {
                 service: names.data(Topic::GoalRequest).to_string(),
                 cause,
             })?;
-        let request_events = event(&node, names, Topic::GoalRequest)?
-            .listener_builder()
-            .create()
-            .map_err(|cause| OpenError::Listener {
-                service: names.event(Topic::GoalRequest).to_string(),
-                cause,
-            })?;
+        let request_events = listener(&node, names, Topic::GoalRequest)?;
         let statuses = publisher(
             &publish_subscribe::<GoalStatus>(&node, names, Topic::GoalStatus)?,
             names,
             Topic::GoalStatus,
         )?;
-        let status_events = event(&node, names, Topic::GoalStatus)?
-            .notifier_builder()
-            .default_event_id(EventId::new(event_id::NEW_SAMPLE))
-            .create()
-            .map_err(|cause| OpenError::Notifier {
-                service: names.event(Topic::GoalStatus).to_string(),
-                cause,
-            })?;
+        let status_events = notifier(&node, names, Topic::GoalStatus)?;
         Ok(Self {
             _node: node,
             requests,

@@ -4,10 +4,10 @@
 use super::Namespace;
 use super::PLANT_NODE;
 use super::error::{OpenError, PortError};
-use super::services::{event, node, publish_subscribe, publisher};
+use super::services::{listener, node, notifier, publish_subscribe, publisher};
 use crate::controller_to_plant::TorqueCommand;
 use crate::plant_to_controller::{JointState, RobotDescription};
-use crate::service::{ServiceNames, Topic, event_id};
+use crate::service::{ServiceNames, Topic};
 use core::time::Duration;
 use iceoryx2::port::listener::{Listener, ListenerWaitError};
 use iceoryx2::port::notifier::Notifier;
@@ -44,14 +44,7 @@ impl PlantPorts {
             names,
             Topic::JointState,
         )?;
-        let state_event = event(&node, names, Topic::JointState)?
-            .notifier_builder()
-            .default_event_id(EventId::new(event_id::NEW_SAMPLE))
-            .create()
-            .map_err(|cause| OpenError::Notifier {
-                service: names.event(Topic::JointState).to_string(),
-                cause,
-            })?;
+        let state_event = notifier(&node, names, Topic::JointState)?;
         let description = publisher(
             &publish_subscribe::<RobotDescription>(&node, names, Topic::RobotDescription)?,
             names,
@@ -65,13 +58,7 @@ impl PlantPorts {
                 service: names.data(Topic::TorqueCommand).to_string(),
                 cause,
             })?;
-        let command_event = event(&node, names, Topic::TorqueCommand)?
-            .listener_builder()
-            .create()
-            .map_err(|cause| OpenError::Listener {
-                service: names.event(Topic::TorqueCommand).to_string(),
-                cause,
-            })?;
+        let command_event = listener(&node, names, Topic::TorqueCommand)?;
         Ok(Self {
             _node: node,
             state,

@@ -5,6 +5,8 @@ use super::Namespace;
 use super::error::OpenError;
 use crate::service::{Qos, ServiceNames, Topic, event_id};
 use core::fmt::Debug;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::{Publisher, PublisherCreateError};
 use iceoryx2::prelude::*;
 use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError;
@@ -161,6 +163,37 @@ pub(crate) fn observe<T: Debug + ZeroCopySend + 'static>(
             },
         })?;
     verify(factory, service, topic)
+}
+
+/// A listener on the event service of `topic` (the waiting side of its wake-ups).
+pub(crate) fn listener(
+    node: &Node<ipc::Service>,
+    names: &ServiceNames,
+    topic: Topic,
+) -> Result<Listener<ipc::Service>, OpenError> {
+    event(node, names, topic)?
+        .listener_builder()
+        .create()
+        .map_err(|cause| OpenError::Listener {
+            service: names.event(topic).to_string(),
+            cause,
+        })
+}
+
+/// A notifier on the event service of `topic`, notifying [`event_id::NEW_SAMPLE`].
+pub(crate) fn notifier(
+    node: &Node<ipc::Service>,
+    names: &ServiceNames,
+    topic: Topic,
+) -> Result<Notifier<ipc::Service>, OpenError> {
+    event(node, names, topic)?
+        .notifier_builder()
+        .default_event_id(EventId::new(event_id::NEW_SAMPLE))
+        .create()
+        .map_err(|cause| OpenError::Notifier {
+            service: names.event(topic).to_string(),
+            cause,
+        })
 }
 
 /// Opens (or creates) the event service of `topic` with the protocol's event ids.
