@@ -23,8 +23,10 @@
 //! setpoint's plus the correction's, each within the limits (so within twice the limits
 //! while a jump is being smoothed; the tests measure it).
 //!
-//! A setpoint is predicted at most `horizon` past its arrival; after that the target is at
-//! rest at that predicted pose, so a stream that stops comes to a jerk-limited rest there
+//! A setpoint is predicted at most `horizon` past its arrival, or 1.5 times the interval
+//! between the arrivals of the last two setpoints if that is longer (at most half the
+//! timeout), so a stream slower than the control rate is predicted across its gaps; after
+//! that the target is at rest at that predicted pose, so a stream that stops comes to a jerk-limited rest there
 //! and holds it. [`Follower::timed_out`] tells when no setpoint came for `timeout` (the
 //! stream is over: a status for whoever sends it). Stepping allocates nothing
 //! (`tests/plan_alloc.rs`): rsruckig's error path (which formats a message) is not taken,
@@ -60,10 +62,11 @@ pub struct Setpoint {
 pub struct StreamSettings {
     /// Limits of the reference (tip frame, see [`MotionLimits`]).
     pub limits: MotionLimits,
-    /// Longest prediction of a setpoint past its arrival [s] (covers sender jitter).
+    /// Shortest longest prediction of a setpoint past its arrival [s] (covers sender
+    /// jitter; a slower stream is predicted longer, see the module).
     pub horizon: f64,
-    /// After this long without a setpoint the stream is over [s] (the arm holds already
-    /// from `horizon` on).
+    /// After this long without a setpoint the stream is over [s] (the reference comes to
+    /// a jerk-limited rest from the horizon on).
     pub timeout: f64,
 }
 
@@ -82,6 +85,8 @@ pub struct Follower {
     last: Option<(Setpoint, f64)>,
     /// Halted ([`Follower::halt`]): the target is at rest at this pose.
     halted: Option<Pose>,
+    /// How long past its arrival the newest setpoint is predicted [s] (see the module).
+    horizon: f64,
 }
 
 /// Per-axis bound that keeps a 3-vector's magnitude within `magnitude`.
@@ -109,6 +114,7 @@ impl Follower {
             time: t,
             last: None,
             halted: None,
+            horizon: settings.horizon,
         };
         let at_rest = follower.reference;
         follower.restart(&at_rest, t, settings);
@@ -134,6 +140,7 @@ impl Follower {
         self.time = t;
         self.last = None;
         self.halted = None;
+        self.horizon = settings.horizon;
     }
 
     /// Ends the stream at time `t` [s]: from now on the target is at rest where the newest
@@ -247,14 +254,23 @@ impl Follower {
                     _ => t - at,
                 };
                 if dt > 0.0 {
-                    udq::adjoint(&prev.pose, &udq::log(&(prev.pose.conjugate() * s.pose)))
-                        * (1.0 / dt)
+                    let estimated =
+                        udq::adjoint(&prev.pose, &udq::log(&(prev.pose.conjugate() * s.pose)))
+                            * (1.0 / dt);
+                    self.within_velocity_limits(&s.pose, estimated)
                 } else {
                     prev.twist.unwrap_or_default()
                 }
             }
             _ => Motion::ZERO,
         });
+        if let Some((_, at)) = self.last {
+            let gap = t - at;
+            if gap <= self.settings.timeout {
+                let longest = (0.5 * self.settings.timeout).max(self.settings.horizon);
+                self.horizon = (1.5 * gap).clamp(self.settings.horizon, longest);
+            }
+        }
         self.last = Some((
             Setpoint {
                 twist: Some(twist),
@@ -266,9 +282,36 @@ impl Follower {
         Ok(())
     }
 
+    /// `twist` (in B, of the tip at `pose`) scaled down, direction kept, until its
+    /// tip-frame magnitudes are within the velocity limits: a twist estimated from two
+    /// setpoints whose stamps are close (a burst, a sender's coarse clock) would otherwise
+    /// predict the stream far past where it goes.
+    fn within_velocity_limits(&self, pose: &Pose, twist: Motion) -> Motion {
+        let v = &self.settings.limits.velocity;
+        let m = udq::adjoint_inv(pose, &twist);
+        let (lin, ang) = (m.lin.norm(), m.ang.norm());
+        let scale = [(lin, v.translation), (ang, v.rotation)]
+            .iter()
+            .filter(|(value, max)| value > max)
+            .map(|(value, max)| max / value)
+            .fold(1.0, f64::min);
+        twist * scale
+    }
+
     /// The target at time `t` [s]: the newest setpoint predicted (ω constant plus ω̇·τ)
     /// up to the horizon, at rest after it.
     fn target(&self, t: f64) -> Reference {
+        self.target_in(t, t)
+    }
+
+    /// The target at time `t` [s] as it moves at time `regime` (≥ `t`): predicted if
+    /// `regime` is within the horizon of the setpoint's arrival, else at rest at the
+    /// horizon's pose. A step reads the correction against the target as it moves over
+    /// the whole step, so a target that comes to rest within the step leaves no twist
+    /// behind in the correction (read against the moving target, the correction would keep
+    /// the target's twist, reversed, and the reference would run away from a stream whose
+    /// setpoints come less often than the horizon).
+    fn target_in(&self, t: f64, regime: f64) -> Reference {
         if let Some(pose) = self.halted {
             return Reference {
                 pose,
@@ -284,9 +327,8 @@ impl Follower {
             };
         };
         let (twist, accel) = (s.twist.unwrap_or_default(), s.accel.unwrap_or_default());
-        let tau = t - at;
-        let moving = tau <= self.settings.horizon;
-        let tau = tau.min(self.settings.horizon);
+        let moving = regime - at <= self.horizon;
+        let tau = if moving { t - at } else { self.horizon };
         let pose = udq::exp(&(twist * tau + accel * (0.5 * tau * tau))) * s.pose;
         if moving {
             Reference {
@@ -305,7 +347,7 @@ impl Follower {
 
     /// One step of `dt` [s] from the last reference toward the target.
     fn step(&mut self, dt: f64) -> Result<(), Refusal> {
-        let before = self.target(self.time);
+        let before = self.target_in(self.time, self.time + dt);
         let r = &self.reference;
         // The correction D = y* ⊗ x_r with its own twist w and acceleration α (x_r = y ⊗ D,
         // inverting [`compose`]), then c and its rates to first order in c.
@@ -477,6 +519,78 @@ mod tests {
         assert!(lag <= 3.0, "{lag}");
     }
 
+    /// Setpoints 15, 20 and 25 ms apart (66.7, 50 and 40 Hz), longer than the horizon
+    /// (10 ms): between them the target comes to rest, and the next one moves it on. The
+    /// reference stays within a tenth of a setpoint interval's travel of the stream, never runs
+    /// away (it did, by 0.17-0.79 m in a second, while the correction was read against the
+    /// target still moving: the target's twist stayed in the correction, reversed).
+    #[test]
+    fn a_stream_slower_than_the_horizon_is_followed_without_running_away() {
+        for every in [3u32, 4, 5] {
+            for full in [false, true] {
+                let mut f = Follower::new(stream(0.0).pose, 0.0, settings());
+                let mut worst: f64 = 0.0;
+                for n in 0..800u32 {
+                    let t = f64::from(n) * T;
+                    let y = stream(t);
+                    let sp = (n % every == 0).then_some(Setpoint {
+                        pose: y.pose,
+                        twist: full.then_some(y.twist),
+                        accel: full.then_some(y.accel),
+                        stamp: Some(t),
+                    });
+                    let r = f.update(t, sp.as_ref()).unwrap();
+                    if t > 1.0 {
+                        worst = worst.max((r.point().position - y.point().position).norm());
+                    }
+                }
+                // Against a tenth of the travel over one interval at the stream's top
+                // speed (0.14 m/s); seen: 0.11-0.25 mm for poses alone, under 1 µm with
+                // their twist (and 15-48 mm before the fix).
+                let travel = 0.14 * f64::from(every) * T;
+                std::println!(
+                    "setpoints every {every} ticks (twist: {full}): {:.2} mm off, {:.2} mm travel",
+                    worst * 1e3,
+                    travel * 1e3
+                );
+                assert!(
+                    worst < 0.1 * travel,
+                    "every {every}, full {full}: {worst} m"
+                );
+            }
+        }
+    }
+
+    /// Two setpoints 2 cm apart whose stamps differ by a microsecond (a burst): the twist
+    /// estimated from them (20 km/s) is brought within the velocity limits, so the target
+    /// is predicted at most the limit's speed times the horizon past the second.
+    #[test]
+    fn a_twist_estimated_from_close_stamps_is_held_to_the_limits() {
+        let x0 = stream(0.0).pose;
+        let mut f = Follower::new(x0, 0.0, settings());
+        let at = |dz: f64, stamp: f64| Setpoint {
+            pose: udq::from_position_rotation(
+                udq::position(&x0) + Vector3::new(0.0, 0.0, dz),
+                x0.rotation(),
+            ),
+            twist: None,
+            accel: None,
+            stamp: Some(stamp),
+        };
+        f.update(T, Some(&at(0.0, 1.0))).unwrap();
+        f.update(2.0 * T, Some(&at(0.02, 1.0 + 1e-6))).unwrap();
+        let (_, twist) = f.last.map(|(s, _)| (s.pose, s.twist.unwrap())).unwrap();
+        let v = udq::adjoint_inv(&f.last.unwrap().0.pose, &twist).lin.norm();
+        let max = settings().limits.velocity.translation;
+        assert!((v - max).abs() < 1e-12, "{v} against {max}");
+        // Followed to rest at most max·horizon past the second setpoint.
+        for n in 3..200 {
+            f.update(f64::from(n) * T, None).unwrap();
+        }
+        let past = udq::position(&f.reference().pose).z - udq::position(&x0).z - 0.02;
+        assert!(past.abs() <= max * settings().horizon + 1e-9, "{past}");
+    }
+
     #[test]
     fn a_stream_that_stops_holds_the_last_pose() {
         let stop = 2.0;
@@ -488,14 +602,30 @@ mod tests {
         let predicted = stream(stop + settings().horizon).point().position;
         let held = (last.point().position - predicted).norm();
         assert!(held < 0.2e-3, "{held}");
-        // At rest well within the timeout after the stream stopped.
+        // It comes to rest there without a step in its twist (per tick at most the
+        // acceleration limits' magnitudes times T: the stream's own acceleration and the
+        // correction's, each within the limits), about the timeout later.
+        let l = settings().limits;
+        let step = out
+            .windows(2)
+            .filter(|w| w[0].0 >= stop)
+            .map(|w| {
+                let d = udq::adjoint_inv(&w[1].1.pose, &(w[1].1.twist - w[0].1.twist));
+                (d.lin.norm() / (l.acceleration.translation * T))
+                    .max(d.ang.norm() / (l.acceleration.rotation * T))
+            })
+            .fold(0.0, f64::max);
         let rest = out
             .iter()
             .find(|(t, r)| *t > stop && r.twist.to_vector().norm() < 1e-9)
             .unwrap()
             .0;
-        std::println!("a stream that stops: at rest {:.3} s later", rest - stop);
-        assert!(rest - stop < settings().timeout, "{rest}");
+        std::println!(
+            "a stream that stops: at rest {:.3} s later, largest twist step {step:.2} of a·T",
+            rest - stop
+        );
+        assert!(step <= 2.0, "{step}");
+        assert!(rest - stop < 1.5 * settings().timeout, "{rest}");
     }
 
     #[test]
