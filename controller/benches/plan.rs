@@ -4,6 +4,10 @@
 //! rsruckig profile), and checking a 2-3 s path with differential IK at 5 ms steps.
 //!
 //! `cargo bench -p controller --bench plan`
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: an unwrap is its assertion (clippy.toml's allow-unwrap-in-tests covers #[test] functions, not their helpers)"
+)]
 
 use controller::plan::feasible::{Follow, follow};
 use controller::plan::stream::{Follower, Setpoint, StreamSettings};

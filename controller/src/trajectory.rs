@@ -161,7 +161,10 @@ impl ScrewMotion {
 /// What the tip should do.
 // The plan is inline (about 11 kB) so that the step reads it without indirection and
 // without `alloc`; settings are built once, not copied per tick.
-#[allow(clippy::large_enum_variant)]
+#[expect(
+    clippy::large_enum_variant,
+    reason = "the plan is inline: no indirection, no alloc in the step"
+)]
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Trajectory {
     /// Move along a screw motion.

@@ -7,6 +7,10 @@
 //! does it before the loop, `Ports::connect`.) With an MCAP recording on, the loop's count
 //! is the same: it only pushes fixed-size entries into the preallocated queue; the writer
 //! thread (not counted) encodes them.
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: an unwrap is its assertion (clippy.toml's allow-unwrap-in-tests covers #[test] functions, not their helpers)"
+)]
 
 use controller::daemon::config::{DaemonArgs, DaemonConfig, Timing};
 use controller::daemon::control_loop::{Loop, Stop};

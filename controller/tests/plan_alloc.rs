@@ -4,6 +4,10 @@
 //! would be), and stepping the streamed-setpoint follower. A counting allocator watches;
 //! the profiler and follower are made before counting (their one allocation), and their
 //! first calculations are counted too.
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: an unwrap is its assertion (clippy.toml's allow-unwrap-in-tests covers #[test] functions, not their helpers)"
+)]
 
 use controller::law::{Gains, Law};
 use controller::plan::stream::{Follower, Setpoint, StreamSettings};

@@ -1,5 +1,9 @@
 //! The control step's contract: a non-finite input or intermediate value is a fault,
 //! never a non-finite torque; faults latch until cleared; reflexes fire; torques saturate.
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: an unwrap is its assertion (clippy.toml's allow-unwrap-in-tests covers #[test] functions, not their helpers)"
+)]
 
 use controller::fault::{Fault, Stage};
 use controller::law::{Gains, Law};

@@ -2,6 +2,10 @@
 //! frame, different recursions): ABA(q, q̇, RNEA(q, q̇, q̈)) = q̈ on Baxter and on a prismatic/continuous arm, with
 //! armature against (H + diag(armature))·q̈ + C·q̇ + G = τ, and forward dynamics allocates
 //! nothing.
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: an unwrap is its assertion (clippy.toml's allow-unwrap-in-tests covers #[test] functions, not their helpers)"
+)]
 
 use model::Chain;
 use model::urdf::ChainDescription;

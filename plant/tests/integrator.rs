@@ -6,6 +6,10 @@
 //! Euler-trapezoid predictor and a corrector, two ABA calls) converges at second order or
 //! better on the lossless arm, the Euler steps at first, and one step of it errs by O(h⁴)
 //! in position and O(h³) in velocity, the Euler-trapezoid step's by O(h³) and O(h²).
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: an unwrap is its assertion (clippy.toml's allow-unwrap-in-tests covers #[test] functions, not their helpers)"
+)]
 
 mod common;
 

@@ -5,6 +5,10 @@
 //! Set-up (`Endpoint::open`, which also connects to the controller's ports) may allocate.
 //! In the loop the only allocations are iceoryx2 0.10's own: one `Rc` per loaned sample,
 //! i.e. per state sent.
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: an unwrap is its assertion (clippy.toml's allow-unwrap-in-tests covers #[test] functions, not their helpers)"
+)]
 
 use core::sync::atomic::{AtomicBool, Ordering};
 use core::time::Duration;

@@ -6,6 +6,10 @@
 //!
 //! Every test uses its own prefix `rac/test/<pid>/<name>`, so tests run in parallel. Timing
 //! bounds are generous (the machines stall for tens of ms now and then).
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: an unwrap is its assertion (clippy.toml's allow-unwrap-in-tests covers #[test] functions, not their helpers)"
+)]
 
 mod common;
 

@@ -4,6 +4,10 @@
 //! controller on another thread. The handshake says "hardware bridge" with the robot's
 //! rates; the plant answers at the robot's rate, leaves its safe state on request, and the
 //! watchdog fires when the controller goes silent.
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: an unwrap is its assertion (clippy.toml's allow-unwrap-in-tests covers #[test] functions, not their helpers)"
+)]
 
 mod common;
 

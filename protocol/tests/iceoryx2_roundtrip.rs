@@ -5,6 +5,10 @@
 //! Besides the round trip itself this file is a worked example of the iceoryx2 calls the
 //! daemons need: QoS from `Topic::qos`, event services with the protocol's event ids, a
 //! WaitSet with a notification and a deadline, history for the handshake.
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: an unwrap is its assertion (clippy.toml's allow-unwrap-in-tests covers #[test] functions, not their helpers)"
+)]
 
 use core::fmt::Debug;
 use core::time::Duration;

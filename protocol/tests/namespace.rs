@@ -2,6 +2,10 @@
 //! makes owner-only for iceoryx2, and the roots it refuses. The tests that act as another
 //! user run the real binaries (`tools/tests/hostile.rs`); here another user's files are
 //! made by root with `chown`, where the test runs as root.
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: an unwrap is its assertion (clippy.toml's allow-unwrap-in-tests covers #[test] functions, not their helpers)"
+)]
 
 use protocol::ipc::{Namespace, NamespaceError, PLANT_NODE, node};
 use std::os::unix::fs::{MetadataExt, PermissionsExt};

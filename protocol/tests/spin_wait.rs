@@ -5,6 +5,10 @@
 //! costs no system call); what must not follow is a wait that returns at once on that stale
 //! wake-up, or one that misses a sample published while it blocks, with or without a spin.
 //! The durations asserted are the waits' own timeouts, with wide margins, not speeds.
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: an unwrap is its assertion (clippy.toml's allow-unwrap-in-tests covers #[test] functions, not their helpers)"
+)]
 
 use core::time::Duration;
 use std::sync::mpsc;

@@ -1,5 +1,9 @@
 //! The validation helpers: enum conversions, joint names and their hash, the description
 //! check, finiteness, flags, service names and QoS, and the sparse histogram helpers.
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: an unwrap is its assertion (clippy.toml's allow-unwrap-in-tests covers #[test] functions, not their helpers)"
+)]
 
 use protocol::controller_to_monitor::{
     ControlLaw, HistogramSnapshot, Metric, SPARSE_CAPACITY, SnapshotError, SparseHistogram,

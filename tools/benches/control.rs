@@ -2,6 +2,10 @@
 //! for both laws on Baxter, and the in-process simulation speed of the paper scenario.
 //!
 //! `cargo bench -p tools --bench control`
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: an unwrap is its assertion (clippy.toml's allow-unwrap-in-tests covers #[test] functions, not their helpers)"
+)]
 
 use controller::law::{Gains, Law};
 use controller::step::Controller;

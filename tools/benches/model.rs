@@ -3,6 +3,10 @@
 //!
 //! `cargo bench -p tools --bench model`; compare with pinocchio's C++ on the same
 //! machine in the same hour (`docs/performance.md` says how it was built and run).
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: an unwrap is its assertion (clippy.toml's allow-unwrap-in-tests covers #[test] functions, not their helpers)"
+)]
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::SVector;

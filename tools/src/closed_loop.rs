@@ -147,8 +147,8 @@ fn parts<const N: usize>(
     s: &Scenario,
 ) -> Result<(Controller<N>, SimulatedArm<N>, Vec<Limits>), RunError> {
     let chain = s.chain::<N>()?;
-    let settings = controller::scenario::settings(&s, &chain)?;
-    let arm = SimulatedArm::<N>::from_scenario(&s)?;
+    let settings = controller::scenario::settings(s, &chain)?;
+    let arm = SimulatedArm::<N>::from_scenario(s)?;
     let limits = chain.limits().to_vec();
     Ok((Controller::new(chain, settings), arm, limits))
 }

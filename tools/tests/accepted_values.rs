@@ -1,6 +1,10 @@
 //! `docs/usage.md`, "Accepted values", and the code agree: each range the table gives is
 //! the constant the process checks with; and every binary that reads a scenario gives the
 //! same verdict on each key's edges (issue 22).
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: an unwrap is its assertion (clippy.toml's allow-unwrap-in-tests covers #[test] functions, not their helpers)"
+)]
 
 use model::number::Number;
 use scenario::check::Range;

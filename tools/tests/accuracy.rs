@@ -5,6 +5,10 @@
 //! order, does not on the exact model. (On the exact model at the sweep's best gains,
 //! 2154/88, the fast step is 17 % off: errors of 3e-5 m; `docs/performance.md`.)
 //! Deterministic, so these are behaviour tests, not timing tests.
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: an unwrap is its assertion (clippy.toml's allow-unwrap-in-tests covers #[test] functions, not their helpers)"
+)]
 
 use scenario::Scenario;
 use scenario::{Gain, LawKind};

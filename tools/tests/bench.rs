@@ -2,6 +2,10 @@
 //! binaries and reports what it says it measures (counts, not times: times belong to the
 //! benchmarks themselves). A benchmark that no longer speaks the protocol (as `roundtrip`
 //! once did, after the session rules came in) fails here instead of on a user's machine.
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: an unwrap is its assertion (clippy.toml's allow-unwrap-in-tests covers #[test] functions, not their helpers)"
+)]
 
 use std::process::Command;
 use test_support::{bin, scratch};

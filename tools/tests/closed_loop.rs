@@ -1,6 +1,10 @@
 //! The paper's experiment in simulation (in-process closed loop, no IPC): convergence and
 //! tracking of both laws, the effect of the control rate, the error dynamics of eq 36,
 //! determinism, and that every declared mismatch changes the result.
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: an unwrap is its assertion (clippy.toml's allow-unwrap-in-tests covers #[test] functions, not their helpers)"
+)]
 
 use model::udq;
 use nalgebra::{UnitQuaternion, Vector3};

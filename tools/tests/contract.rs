@@ -2,6 +2,10 @@
 //! language takes from the document — service settings, event ids, layouts, type names,
 //! flag bits, enum values, the hash example, limits, time constants, defaults and exit
 //! statuses — is read out of its tables and compared with the code.
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: an unwrap is its assertion (clippy.toml's allow-unwrap-in-tests covers #[test] functions, not their helpers)"
+)]
 
 use clap::Parser;
 use core::mem::{offset_of, size_of};

@@ -2,6 +2,10 @@
 //! "Timing modes"): a fake plant publishes at 200 Hz on its own absolute schedule, some
 //! states late within the period, some periods without a state, and the real
 //! `rac-controller` counts what it stepped on.
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: an unwrap is its assertion (clippy.toml's allow-unwrap-in-tests covers #[test] functions, not their helpers)"
+)]
 
 use protocol::plant_to_controller::StatusFlags;
 use std::time::Duration;

@@ -4,6 +4,10 @@
 //! in-process without a non-finite torque, a recording read allocates a bound set by its
 //! size and its rows are finite (`test_support::fuzz`; corpus in `tools/fuzz/`, seeds also
 //! the shipped scenarios and recordings the real binaries make).
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: an unwrap is its assertion (clippy.toml's allow-unwrap-in-tests covers #[test] functions, not their helpers)"
+)]
 
 use scenario::Scenario;
 use std::alloc::{GlobalAlloc, Layout, System};

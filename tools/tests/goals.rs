@@ -5,6 +5,10 @@
 //! MCAP recording read back to see what the arm did. Needs the workspace's binaries built
 //! in the same profile (`cargo build --release -p controller -p plant -p tools`).
 //! The tests run one at a time: each starts real-time processes.
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: an unwrap is its assertion (clippy.toml's allow-unwrap-in-tests covers #[test] functions, not their helpers)"
+)]
 
 use nalgebra::{UnitQuaternion, Vector3};
 use protocol::client_to_controller::{GoalKind, GoalPose, GoalRequest};

@@ -3,6 +3,10 @@
 //! namespace another user prepared. Each attack must end in a refusal or a fault with the
 //! documented exit status (`protocol/RUNTIME.md`, "Exit statuses"), the arm in its safe
 //! state and nothing applied from the intruder. One test at a time, as in `e2e.rs`.
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: an unwrap is its assertion (clippy.toml's allow-unwrap-in-tests covers #[test] functions, not their helpers)"
+)]
 
 use protocol::controller_to_plant::Mode;
 use protocol::ipc::{MonitorPorts, Namespace};

@@ -3,6 +3,10 @@
 //! that the plant crate does not depend on the controller crate). Its published states and
 //! its record equal the in-process closed loop's (measure, step, advance for T), and a
 //! second run is identical.
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: an unwrap is its assertion (clippy.toml's allow-unwrap-in-tests covers #[test] functions, not their helpers)"
+)]
 
 use core::time::Duration;
 use model::ArmState;

@@ -1,5 +1,9 @@
 //! `rac model` on chains of every supported length (1 to 12 joints, generated here), and
 //! its refusal of longer ones.
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: an unwrap is its assertion (clippy.toml's allow-unwrap-in-tests covers #[test] functions, not their helpers)"
+)]
 
 use std::path::PathBuf;
 use std::process::Command;

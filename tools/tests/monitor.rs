@@ -6,6 +6,10 @@
 //! interval, what a 200 Hz loop records in 100 ms). So the monitor's decoding and statistics
 //! are checked against known inputs. Every test uses its own prefix
 //! `rac/test/<pid>/<name>`, so tests run side by side.
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: an unwrap is its assertion (clippy.toml's allow-unwrap-in-tests covers #[test] functions, not their helpers)"
+)]
 
 use std::io::Read;
 use std::process::{Child, Command, ExitStatus, Stdio};

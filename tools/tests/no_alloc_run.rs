@@ -1,6 +1,10 @@
 //! Zero allocations over all control steps of a full 20 s paper run: a counting global
 //! allocator watches the whole loop (sensor, control step, logging into a preallocated
 //! log, plant integration), and the figures-only loop every `rac sweep` run uses.
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: an unwrap is its assertion (clippy.toml's allow-unwrap-in-tests covers #[test] functions, not their helpers)"
+)]
 
 use controller::metrics::TrackingStats;
 use controller::step::Controller;

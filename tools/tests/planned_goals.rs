@@ -6,6 +6,10 @@
 //! reached within 1 mm and 0.01 rad 0.5 s after its planned end; the reference never
 //! steps (per tick its pose, tip-frame twist and acceleration change by at most what the
 //! limits allow) and stays within the limits; with both laws.
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: an unwrap is its assertion (clippy.toml's allow-unwrap-in-tests covers #[test] functions, not their helpers)"
+)]
 
 use controller::law::{Gains, Law};
 use controller::plan::feasible::{Follow, follow};

@@ -1,6 +1,10 @@
 //! `rac sweep` through the command a user types: a small sweep (3 × 3 gains per law, 2
 //! draws, 2 s) gives byte-identical files on 1 and 2 threads, reports both laws with their
 //! best gains and an edge flag, and a bad sweep file is refused naming the file and key.
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: an unwrap is its assertion (clippy.toml's allow-unwrap-in-tests covers #[test] functions, not their helpers)"
+)]
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};

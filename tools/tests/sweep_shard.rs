@@ -2,6 +2,10 @@
 //! split three ways (one run per thread) and two ways, merged, gives the same `runs.csv`,
 //! `summary.json` and `pareto.png` as one local run, byte for byte; a missing shard is
 //! refused naming what is missing (exit status 2).
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: an unwrap is its assertion (clippy.toml's allow-unwrap-in-tests covers #[test] functions, not their helpers)"
+)]
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};

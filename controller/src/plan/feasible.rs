@@ -142,7 +142,8 @@ pub fn follow<const N: usize>(
     }
 }
 
-#[cfg(all(test, feature = "std"))]
+#[cfg(test)]
+#[cfg(feature = "std")]
 mod tests {
     use super::*;
     use crate::plan::limits::{Bound, MotionLimits};

@@ -22,7 +22,7 @@ pub struct FakeArgs {
     /// Scenario file: the simulated arm (its chain names the limb's joints) and q₀.
     #[arg(long)]
     pub scenario: PathBuf,
-    /// The limb the arm is (topics /robot/limb/<side>/…).
+    /// The limb the arm is (topics `/robot/limb/<side>/…`).
     #[arg(long, default_value = "right")]
     pub side: String,
     /// Leave this joint out of the joint states (repeat for more): a robot that lacks it.

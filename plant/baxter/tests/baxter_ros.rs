@@ -11,6 +11,10 @@
 //! workspace's binaries (`cargo test --workspace`). Bounds are generous: this checks
 //! behaviour; the figures are printed (`--nocapture`) and measured by the ignored
 //! `measure_*` test.
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: an unwrap is its assertion (clippy.toml's allow-unwrap-in-tests covers #[test] functions, not their helpers)"
+)]
 
 use baxter::BaxterDriver;
 use baxter::config::BridgeFile;

@@ -5,6 +5,10 @@
 //! master (`rosmaster`) and no robot, the bridge says it waits for the robot's joint states,
 //! and a signal ends that wait too. The ROS client's own bounds (a master that drips, a
 //! publisher whose handshake drips) are tested in `plant/ros1/tests/bounded.rs`.
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: an unwrap is its assertion (clippy.toml's allow-unwrap-in-tests covers #[test] functions, not their helpers)"
+)]
 
 use std::net::{SocketAddr, TcpListener, TcpStream};
 use std::sync::{Arc, Mutex};

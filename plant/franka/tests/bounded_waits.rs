@@ -4,6 +4,10 @@
 //! bridge ends within half a second of it), and an address where nothing listens (said so,
 //! with what to check). No simulator needed: the server is a `TcpListener` of the test.
 //! A robot that stops answering commands in the middle of a run is in `franky_sim.rs`.
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: an unwrap is its assertion (clippy.toml's allow-unwrap-in-tests covers #[test] functions, not their helpers)"
+)]
 
 use std::net::{SocketAddr, TcpListener, TcpStream};
 use std::path::PathBuf;

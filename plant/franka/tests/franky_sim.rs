@@ -18,6 +18,10 @@
 //! state-age limit are stall tolerant (100 ms) as in the other system tests. Figures are
 //! printed (`--nocapture`), not asserted; `measure_a_minute_of_the_screw_scenario` (ignored)
 //! measures the latency over 60 s.
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: an unwrap is its assertion (clippy.toml's allow-unwrap-in-tests covers #[test] functions, not their helpers)"
+)]
 
 use nalgebra::SVector;
 use protocol::controller_to_plant::Mode;

@@ -4,6 +4,10 @@
 //! on (`configs/scenarios/paper_mujoco.toml`).
 //!
 //! `cargo bench -p mujoco-plant --features mujoco --bench physics`
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: an unwrap is its assertion (clippy.toml's allow-unwrap-in-tests covers #[test] functions, not their helpers)"
+)]
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use mujoco_plant::driver::MujocoDriver;

@@ -3,6 +3,10 @@
 //! tip pose agree with `model`'s CRBA, RNEA and FK at random states to round-off. The
 //! two are independent: MuJoCo's URDF import and its own recursive algorithms in world
 //! coordinates against the project's dual-quaternion screws in the base frame.
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: an unwrap is its assertion (clippy.toml's allow-unwrap-in-tests covers #[test] functions, not their helpers)"
+)]
 
 #[cfg(not(feature = "mujoco"))]
 #[test]

@@ -5,6 +5,10 @@
 //! the time as they were; a non-finite torque is refused; the loop's calls make no
 //! allocation (Rust's, counted here; MuJoCo's own `mj_step` works in its preallocated
 //! arena).
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: an unwrap is its assertion (clippy.toml's allow-unwrap-in-tests covers #[test] functions, not their helpers)"
+)]
 
 #[cfg(not(feature = "mujoco"))]
 #[test]

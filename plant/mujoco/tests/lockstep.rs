@@ -8,6 +8,10 @@
 //!
 //! Needs the workspace's binaries built in the same profile (`cargo test --workspace
 //! --all-features` builds them).
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: an unwrap is its assertion (clippy.toml's allow-unwrap-in-tests covers #[test] functions, not their helpers)"
+)]
 
 #[cfg(not(feature = "mujoco"))]
 #[test]

@@ -4,6 +4,10 @@
 //! and a restart on the same prefix works; killing the controller sends the plant to its
 //! safe state and a new controller takes over. Needs the workspace's binaries built in the
 //! same profile. The tests run one at a time: each starts real-time processes.
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: an unwrap is its assertion (clippy.toml's allow-unwrap-in-tests covers #[test] functions, not their helpers)"
+)]
 
 #[cfg(not(feature = "mujoco"))]
 #[test]

@@ -4,6 +4,10 @@
 //! the arm moved between them, drawing the same time twice gives the same picture, the
 //! plant's CSV of the same run gives the same picture as the controller's MCAP, and a
 //! time outside the record is refused (exit status 2). Headless: MuJoCo renders through EGL (Mesa's software device here).
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: an unwrap is its assertion (clippy.toml's allow-unwrap-in-tests covers #[test] functions, not their helpers)"
+)]
 
 use std::process::Command;
 use std::time::Duration;

@@ -5,6 +5,10 @@
 //! and a publisher whose TCPROS handshake drips (its connection is dropped within the
 //! bound). The binaries that use the client (`rac-baxter-bridge`, `rac-fake-baxter`) are
 //! tested against the same master in `plant/baxter/tests/bounded_waits.rs`.
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: an unwrap is its assertion (clippy.toml's allow-unwrap-in-tests covers #[test] functions, not their helpers)"
+)]
 
 use ros1::msg::JointState;
 use ros1::node::CALL_TIMEOUT;

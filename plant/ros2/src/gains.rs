@@ -17,7 +17,7 @@
 //! simulator's per-joint PD): a joint's damping acts on the others through the coupled
 //! inertia, so D_ii·T/H_ii says nothing about stability; with D_ii = 0.25·H_ii/T on
 //! Baxter's arm the damped arm oscillated and reached the effort limits within 2 s in the
-//! tests ([`tests`] shows it on a two-joint inertia). With the inertia weighting every mode
+//! tests (`tests` shows it on a two-joint inertia). With the inertia weighting every mode
 //! is the unit-mass case, simulated with a zero-order hold and d periods of delay: a =
 //! 0.25 is stable up to 5 periods, a = 0.5 (the most accepted) up to 2; the hold at ω·T
 //! = 0.1, ζ = 1 up to 5, at the largest accepted ω·T = 0.2 up to 3.

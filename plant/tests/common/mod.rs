@@ -1,6 +1,11 @@
 //! Shared by the plant's integration tests: the paper scenario, a fake controller's
 //! script, small conversions.
-#![allow(dead_code, unused_imports)] // each test binary uses a part
+#![allow(
+    clippy::unwrap_used,
+    dead_code,
+    unused_imports,
+    reason = "each test binary uses a part; an unwrap is a test's assertion"
+)]
 
 use model::{ArmState, Chain};
 use nalgebra::SVector;

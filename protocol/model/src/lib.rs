@@ -11,7 +11,7 @@
 //! - [`chain`], [`kinematics`], [`dynamics`], [`terms`]: the chain and what is evaluated on
 //!   it, [`ArmState`] the joint state it is evaluated at;
 //! - [`number`]: numbers as refusals show them;
-//! - with `std`: [`urdf`] (the chain between two links of a URDF file) and [`file`] (the
+//! - with `std`: [`urdf`] (the chain between two links of a URDF file) and [`file`](mod@file) (the
 //!   bounded read of a text file).
 //!
 //! The scenario file is the `scenario` crate's, the recording of a run the `record`

@@ -1,5 +1,9 @@
 //! The URDF loader: what it folds and merges, and the errors it gives for files it
 //! must refuse (each names the file and the element at fault).
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: an unwrap is its assertion (clippy.toml's allow-unwrap-in-tests covers #[test] functions, not their helpers)"
+)]
 
 mod common;
 use common::repo;

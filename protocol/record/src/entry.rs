@@ -80,7 +80,10 @@ impl core::fmt::Write for Event {
 /// One thing the loop records.
 #[derive(Clone, Copy, Debug)]
 // Fixed size by design: boxing the row would allocate in the loop.
-#[allow(clippy::large_enum_variant)]
+#[expect(
+    clippy::large_enum_variant,
+    reason = "fixed size: boxing the row would allocate in the loop"
+)]
 pub(crate) enum Entry {
     /// A tick (or a plant's published state).
     Tick(Row),

@@ -33,7 +33,10 @@ pub struct Applied {
 /// One goal entry for the writer.
 #[derive(Clone, Copy, Debug)]
 // Fixed size by design: the loop must not allocate.
-#[allow(clippy::large_enum_variant)]
+#[expect(
+    clippy::large_enum_variant,
+    reason = "fixed size: the loop must not allocate"
+)]
 pub(crate) enum GoalEntry {
     /// A goal applied.
     Applied(Applied),

@@ -1,5 +1,9 @@
 //! The scenario's `[mujoco]` section: its defaults follow `[plant]`, and every bad value is
 //! refused with the file, the key and what was expected.
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: an unwrap is its assertion (clippy.toml's allow-unwrap-in-tests covers #[test] functions, not their helpers)"
+)]
 
 use scenario::Scenario;
 use scenario::mujoco::{Integrator, MujocoConfig};

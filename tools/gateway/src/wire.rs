@@ -239,7 +239,10 @@ impl Tracking {
 // A few messages a second, each moved once into the monitor's feed: boxing the telemetry
 // (352 bytes) would only add an allocation per message.
 #[derive(Debug, Clone, PartialEq)]
-#[allow(clippy::large_enum_variant)]
+#[expect(
+    clippy::large_enum_variant,
+    reason = "a few messages a second: boxing would add an allocation each"
+)]
 pub enum Message {
     /// Telemetry (tracking fields NaN: they come on their own key).
     Telemetry(Telemetry),

@@ -8,6 +8,10 @@
 //! --workspace` or the workspace's test command) and this crate's `zenoh` feature;
 //! without root or the venv it skips, except on CI.
 //!
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: an unwrap is its assertion (clippy.toml's allow-unwrap-in-tests covers #[test] functions, not their helpers)"
+)]
 #![cfg(feature = "zenoh")]
 
 use serde_json::Value;

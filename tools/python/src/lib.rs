@@ -5,14 +5,14 @@
 //! with the GIL released. Frames and units as in the `model` crate: the chain's base frame
 //! B, SI units; 6-vectors [angular; linear] unless a docstring says otherwise.
 //!
-//! - [`array`]: numpy in and out;
-//! - [`errors`]: the exceptions, carrying what `rac` prints;
-//! - [`chain`]: `Chain` (FK, Jacobians, J̇q̇, H, C·q̇, G, RNEA, ABA);
-//! - [`udq`]: `UDQ`, unit dual quaternions (one or a batch);
-//! - [`control`]: `Controller` (the pure step), `simulate` (what `rac sim` runs);
-//! - [`sweep`]: the sweep, whole or by shards;
-//! - [`monitor`]: `Monitor`, what `rac monitor` reads of a running controller;
-//! - [`recording`]: recordings (CSV, MCAP) read back into arrays.
+//! - `array`: numpy in and out;
+//! - `errors`: the exceptions, carrying what `rac` prints;
+//! - `chain`: `Chain` (FK, Jacobians, J̇q̇, H, C·q̇, G, RNEA, ABA);
+//! - `udq`: `UDQ`, unit dual quaternions (one or a batch);
+//! - `control`: `Controller` (the pure step), `simulate` (what `rac sim` runs);
+//! - `sweep`: the sweep, whole or by shards;
+//! - `monitor`: `Monitor`, what `rac monitor` reads of a running controller;
+//! - `recording`: recordings (CSV, MCAP) read back into arrays.
 
 mod array;
 mod chain;

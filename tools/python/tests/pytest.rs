@@ -4,6 +4,10 @@
 //! `tools/setup` (target/ext/venv: pytest, numpy, pinocchio, example-robot-data, ray,
 //! matplotlib, mcap). The project's binaries are this profile's. Fails when pytest fails
 //! (or collects nothing); without the venv it skips with a note, except under CI=true.
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: an unwrap is its assertion (clippy.toml's allow-unwrap-in-tests covers #[test] functions, not their helpers)"
+)]
 
 use std::path::{Path, PathBuf};
 use std::process::Command;

@@ -55,7 +55,10 @@ pub struct RoundtripReport {
 ///
 /// # Errors
 /// [`BenchError::Setup`] for a bad scenario or output directory.
-#[allow(clippy::too_many_arguments)]
+#[expect(
+    clippy::too_many_arguments,
+    reason = "one argument per flag of the bench's command line"
+)]
 pub fn roundtrip_config(
     machine: &Machine,
     scenario: &Path,

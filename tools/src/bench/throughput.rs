@@ -108,7 +108,10 @@ pub struct ThroughputReport {
 ///
 /// # Errors
 /// [`BenchError::Setup`] for a bad scenario or output directory.
-#[allow(clippy::too_many_arguments)]
+#[expect(
+    clippy::too_many_arguments,
+    reason = "one argument per flag of the bench's command line"
+)]
 pub fn throughput_config(
     machine: &Machine,
     scenario: &Path,
@@ -407,8 +410,8 @@ fn timed_loop<const N: usize>(
     let setup = |e: scenario::ConfigError| BenchError::Setup(e.to_string());
     for _ in 0..runs {
         let chain = s.chain::<N>().map_err(setup)?;
-        let settings = controller::scenario::settings(&s, &chain).map_err(setup)?;
-        let mut arm = SimulatedArm::<N>::from_scenario(&s).map_err(setup)?;
+        let settings = controller::scenario::settings(s, &chain).map_err(setup)?;
+        let mut arm = SimulatedArm::<N>::from_scenario(s).map_err(setup)?;
         let mut ctl = Controller::new(chain, settings);
         timed_run(
             &mut ctl,

@@ -59,7 +59,10 @@ pub struct WakeupReport {
 ///
 /// # Errors
 /// [`BenchError::Setup`] for a bad scenario, output directory or core.
-#[allow(clippy::too_many_arguments)]
+#[expect(
+    clippy::too_many_arguments,
+    reason = "one argument per flag of the bench's command line"
+)]
 pub fn wakeup_config(
     machine: &Machine,
     scenario: &Path,

@@ -22,7 +22,6 @@ Exit status: 0 reached (with --wait) or accepted, 1 runtime failure or no final 
 within --timeout, 2 bad arguments, 4 no controller on the prefix, 7 preempted or canceled \
 by another request, 8 rejected before the arm moved, 9 aborted (a fault, the controller's \
 end).")]
-#[allow(clippy::struct_excessive_bools)]
 pub struct GotoArgs {
     /// The tip's position [m] (x y z), in the frame the flags choose.
     #[arg(num_args = 3, value_names = ["X", "Y", "Z"], allow_negative_numbers = true, required = true)]
@@ -43,7 +42,7 @@ pub struct GotoArgs {
     /// How long the motion takes [s] (within the limits; default: as fast as they allow).
     #[arg(long, value_parser = seconds, conflicts_with_all = ["max_vel", "max_acc", "max_jerk"])]
     pub duration: Option<f64>,
-    /// Largest tip velocity: TRANSLATION[,ROTATION] [m/s, rad/s] (0: the scenario's default).
+    /// Largest tip velocity: TRANSLATION or TRANSLATION,ROTATION [m/s, rad/s] (0: the scenario's default).
     #[arg(long, value_parser = pair)]
     pub max_vel: Option<[f64; 2]>,
     /// Largest tip acceleration [m/s², rad/s²], likewise.

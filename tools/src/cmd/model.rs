@@ -49,7 +49,10 @@ pub struct PoseOut {
 }
 
 /// Everything at one state; matrices are lists of rows.
-#[allow(non_snake_case)]
+#[expect(
+    non_snake_case,
+    reason = "the paper's symbols as the JSON keys (J, H, G)"
+)]
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 pub struct StateOut {
     /// Tip pose.

@@ -220,7 +220,10 @@ pub fn run(
 #[derive(Debug)]
 // A few samples a second, moved once or twice each: boxing the telemetry (352 bytes)
 // would only add an allocation per sample.
-#[allow(clippy::large_enum_variant)]
+#[expect(
+    clippy::large_enum_variant,
+    reason = "a few samples a second: boxing would add an allocation each"
+)]
 pub enum Sample {
     /// A telemetry sample.
     Telemetry(Telemetry),

@@ -265,8 +265,9 @@ impl StateWatch {
     /// If they do not appear in time.
     #[must_use]
     pub fn new(p: &str) -> Self {
-        let namespace = Namespace::open(None).unwrap();
-        let mut ports = MonitorPorts::new(&ServiceNames::new(p).unwrap(), &namespace).unwrap();
+        let namespace = Namespace::open(None).expect("the user's iceoryx2 namespace");
+        let names = ServiceNames::new(p).expect("a valid test prefix");
+        let mut ports = MonitorPorts::new(&names, &namespace).expect("the monitor's ports");
         let end = Instant::now() + Duration::from_secs(10);
         while let Err(e) = ports.watch_states() {
             assert!(Instant::now() < end, "plant services never appeared: {e}");
@@ -286,7 +287,7 @@ impl StateWatch {
     ) -> Option<JointState> {
         let end = Instant::now() + timeout;
         while Instant::now() < end {
-            while let Some(s) = self.ports.state().unwrap() {
+            while let Some(s) = self.ports.state().expect("the joint_state subscriber") {
                 if pred(&s) {
                     return Some(s);
                 }

@@ -1,5 +1,9 @@
 //! Robots and states shared by the integration tests.
-#![allow(dead_code)]
+#![allow(
+    clippy::unwrap_used,
+    dead_code,
+    reason = "each test binary uses a part; an unwrap is a test's assertion"
+)]
 
 use model::Chain;
 use model::urdf::ChainDescription;

@@ -6,7 +6,7 @@
 //! |---|---|---|---|
 //! | [`JOINT_STATES`] | `sensor_msgs/msg/JointState` (its fields, as JSON) | row | measured q [rad or m], q̇ [rad/s or m/s]; `header.stamp` the row's time |
 //! | [`COMMAND`] | `rac.TorqueCommand` | row | τ [N·m or N] (controller: commanded; plant: applied), the saturation bits and the saturated joints' names, the state's `state_sequence`, the row's time `t` [s] exactly (the stamps are whole nanoseconds) |
-//! | [`TF`] | `foxglove.FrameTransforms` | tick | base → `tip_desired`, base → `tip_actual` (base: the chain's base link, [`BASE_FRAME`] without one), and every joint of the chain: its parent link → its child link at the row's q ([`tf`](super::tf)) |
+//! | [`TF`] | `foxglove.FrameTransforms` | tick | base → `tip_desired`, base → `tip_actual` (base: the chain's base link, [`BASE_FRAME`] without one), and every joint of the chain: its parent link → its child link at the row's q (`tf`) |
 //! | [`TF_STATIC`] | `foxglove.FrameTransforms` | once | every other URDF joint (fixed, or off the chain and locked at 0): parent link → child link, stamped 0 |
 //! | [`TIP_DESIRED`], [`TIP_ACTUAL`] | `foxglove.PoseInFrame` | tick | the tip poses in `base` [m] |
 //! | [`TIP_TWIST`] | `rac.TipTwist` | tick | desired and measured tip-point twists (angular [rad/s], linear [m/s], base frame) |
@@ -18,13 +18,13 @@
 //! | [`APPLIED`](crate::goals::APPLIED) | `rac.GoalApplied` | goal | a goal the loop applied: its tick's `t` [s], its latency [ns], the resolved request ([`crate::goals`]) |
 //! | [`STATUS`](crate::goals::STATUS) | `rac.GoalStatus` | status | a goal status the controller published (every field of `GoalStatus`) |
 //!
-//! "tick" rows are a controller's ([`Columns::Tracking`]); a plant's rows have the first
+//! "tick" rows are a controller's ([`Columns::Tracking`](crate::Columns::Tracking)); a plant's rows have the first
 //! two topics only. Every message's `log_time` and `publish_time` are the row's time `t`
 //! [ns] on the run's clock (t = 0 at the first tick), so two lockstep runs of one scenario
 //! give the same messages on every topic but [`TIMING`] and [`TELEMETRY`], whose figures
 //! are wall-clock times (how long a tick took, latency percentiles); its `sequence` is
 //! the row's index, on every per-row topic. The `rac`
-//! metadata record holds the header ([`Header::metadata`], `joints` as a JSON array,
+//! metadata record holds the header ([`Header::metadata`](crate::Header::metadata), `joints` as a JSON array,
 //! `columns`); attachments hold the URDF and the scenario.
 //!
 //! Numbers are written as Rust's `{:e}` (shortest round-trip) and read back with
