@@ -29,7 +29,7 @@ use std::time::Duration;
 /// `rac-plant`'s flags.
 #[derive(Args, Debug, Clone)]
 pub struct PlantArgs {
-    /// Scenario file (TOML): robot, initial state, [plant] physics and mismatch, control rate.
+    /// Scenario file (TOML): robot, initial state, `[plant]` physics and mismatch, control rate.
     #[arg(long)]
     pub scenario: PathBuf,
     /// Lockstep: advance one control period per command answering the last state
@@ -65,6 +65,11 @@ pub struct PlantArgs {
     /// Damping ratio of the safe modes: K_d = 2 ζ √(K_p H_ii(q0)).
     #[arg(long, default_value_t = DEFAULT_DAMPING_RATIO)]
     pub damping_ratio: f64,
+    /// Serve on after a controller ends its run cleanly (its final `Hold` at the end of
+    /// its `--duration`), for the next controller. Without it the plant exits 0 then, saying
+    /// so; a lost or faulted controller (the safe state) never ends the plant.
+    #[arg(long)]
+    pub keep_serving: bool,
     /// The flags of every plant process.
     #[command(flatten)]
     pub process: ProcessArgs,
@@ -73,7 +78,7 @@ pub struct PlantArgs {
 /// The flags every plant process takes (`rac-plant`, `rac-mujoco-plant`, the bridges).
 #[derive(Args, Debug, Clone)]
 pub struct ProcessArgs {
-    /// Service-name prefix: services are <prefix>/joint_state, <prefix>/torque_command, …
+    /// Service-name prefix: services are `<prefix>/joint_state`, `<prefix>/torque_command`, …
     #[arg(long, default_value = DEFAULT_PREFIX)]
     pub prefix: String,
     /// The iceoryx2 root directory (default: under the user's runtime directory; see
@@ -304,8 +309,9 @@ fn check(args: &PlantArgs, s: &Scenario, physics_rate: f64) -> Result<Checked, I
     })
 }
 
-/// Runs `rac-plant` to its end: `Ok` for a clean stop (a signal, `--duration`, or
-/// `--check-config` passed).
+/// Runs `rac-plant` to its end: `Ok` for a clean stop (a signal, `--duration`, the
+/// controller's clean end of its session without `--keep-serving`, or `--check-config`
+/// passed).
 ///
 /// # Errors
 /// [`ProcessError`], whose exit status the process exits with.
@@ -425,6 +431,7 @@ pub fn serve<const N: usize, D: Driver<N>>(
     };
     let (recording, writer) = recording.unzip();
     let mut endpoint = Endpoint::open(driver, &config, recording)?;
+    endpoint.end_with_session(!args.keep_serving);
     // Real-time settings after the set-up, so that mlockall locks everything allocated.
     let _rt = rt::thread::apply_or_warn(&args.process.rt.options(), args.process.rt.require_rt)?;
     let report = endpoint.run(&stop)?;
@@ -459,6 +466,10 @@ fn log_report(r: &RunReport, lockstep: bool) {
     let reason = match r.stop {
         PlantStop::Signal => "signal",
         PlantStop::Duration => "duration reached",
+        PlantStop::SessionEnded => {
+            "the controller ended its session cleanly (a Hold at the end of its run); \
+             --keep-serving serves the next controller instead"
+        }
     };
     let rate = if r.wall_time > 0.0 {
         r.steps as f64 / r.wall_time

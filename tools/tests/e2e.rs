@@ -3,6 +3,10 @@
 //! same profile (`cargo test --workspace` builds them). The tests run one at a time: each
 //! starts real-time processes, and on two cores they would only disturb each other.
 //! Timing thresholds belong in benchmarks (`rac-bench`); the bounds here are generous.
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: an unwrap is its assertion (clippy.toml's allow-unwrap-in-tests covers #[test] functions, not their helpers)"
+)]
 
 use protocol::plant_to_controller::{FaultFlags, StatusFlags};
 use std::path::{Path, PathBuf};
@@ -537,4 +541,76 @@ fn the_demo_puts_the_plant_on_another_cpu_and_spins_for_its_states() {
         assert!(!line("controller").contains("spinning"), "{out}");
     }
     assert!(out.contains("faults 0"), "{out}");
+}
+
+/// Without `--duration` or `--keep-serving`, `rac-plant` serves until a controller ends its
+/// run cleanly: a controller killed with SIGKILL (lost: the watchdog's safe state) or
+/// stopped with SIGTERM (a `SafeStop`) leaves it serving, in its safe state, for the next
+/// one; a controller that reaches its `--duration` (its final `Hold`) ends it, with exit
+/// status 0 and a message saying so.
+#[test]
+fn the_plant_ends_when_its_controller_ends_its_run_cleanly() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let (p, dir) = (prefix("session_end"), scratch("session_end"));
+    let scenario = paper();
+    let scenario = scenario.to_str().expect("a UTF-8 path");
+    let tolerant = test_support::STALL_TOLERANT;
+    let plant_args = [
+        "--scenario",
+        scenario,
+        "--prefix",
+        &p,
+        "--command-timeout-periods",
+        tolerant,
+    ];
+    let mut pl = start("rac-plant", &plant_args, &dir);
+    let watch = StateWatch::new(&p);
+    let active = |watch: &StateWatch| {
+        watch
+            .until(Duration::from_secs(10), |s| {
+                !s.status.contains(StatusFlags::SAFE_STATE)
+            })
+            .expect("the controller takes over");
+    };
+    let safe = |watch: &StateWatch, fault: FaultFlags| {
+        let s = watch
+            .until(Duration::from_secs(5), |s| {
+                s.status.contains(StatusFlags::SAFE_STATE)
+            })
+            .expect("the plant enters its safe state");
+        assert!(s.faults.contains(fault), "{:?}", s.faults);
+    };
+
+    let mut c = paper_controller(&p, &dir, &[]);
+    active(&watch);
+    c.kill9();
+    safe(&watch, FaultFlags::COMMAND_TIMEOUT);
+    std::thread::sleep(Duration::from_millis(500));
+    assert!(
+        pl.try_wait().is_none(),
+        "a lost controller ended the plant:\n{}",
+        pl.log()
+    );
+
+    let mut c = paper_controller(&p, &dir, &[]);
+    active(&watch);
+    c.signal(libc::SIGTERM);
+    assert!(c.wait(Duration::from_secs(10)).success(), "{}", c.log());
+    safe(&watch, FaultFlags::SAFE_STOP_REQUESTED);
+    std::thread::sleep(Duration::from_millis(500));
+    assert!(
+        pl.try_wait().is_none(),
+        "a safe stop ended the plant:\n{}",
+        pl.log()
+    );
+
+    let mut c = paper_controller(&p, &dir, &["--duration", "1"]);
+    assert!(c.wait(Duration::from_secs(30)).success(), "{}", c.log());
+    let status = pl.wait(Duration::from_secs(5));
+    let log = pl.log();
+    assert_eq!(status.code(), Some(0), "{log}");
+    assert!(
+        log.contains("the controller ended its session cleanly"),
+        "{log}"
+    );
 }

@@ -50,6 +50,9 @@ impl<const N: usize, D: Driver<N>> Endpoint<'_, N, D> {
                     let reading = self.driver.read();
                     self.publish(&reading, reading.time_ns as f64 * 1e-9)?;
                     next_sensor_ns += sensor_ns;
+                    if self.session_ended() {
+                        return Ok(PlantStop::SessionEnded);
+                    }
                 }
                 if end_ns.is_some_and(|end| loop_ns >= end) {
                     return Ok(PlantStop::Duration);
@@ -107,6 +110,9 @@ impl<const N: usize, D: Driver<N>> Endpoint<'_, N, D> {
                 }
                 continue;
             }
+            if self.session_ended() {
+                return Ok(PlantStop::SessionEnded);
+            }
             let now = monotonic_ns();
             if self.supervisor.phase() != Phase::Safe && now - published_at >= timeout_ns {
                 let outcome = self.supervisor.fault(FaultFlags::COMMAND_TIMEOUT);
@@ -160,6 +166,9 @@ impl<const N: usize, D: Driver<N>> Endpoint<'_, N, D> {
             }
             let reading = self.driver.read();
             self.publish(&reading, reading.time_ns as f64 * 1e-9)?;
+            if self.session_ended() {
+                return Ok(PlantStop::SessionEnded);
+            }
             if end_ns.is_some_and(|end| monotonic_ns() - start_ns >= end) {
                 return Ok(PlantStop::Duration);
             }

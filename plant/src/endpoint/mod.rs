@@ -1,7 +1,7 @@
 //! The protocol side of a plant process, shared by every [`Driver`]: the plant's role
 //! ports ([`PlantPorts`]) under the prefix, the [`RobotDescription`] handshake, joint states
 //! out and torque commands in, the [`Supervisor`] (safe-state rules, watchdog) and the
-//! loops ([`loops`]). `protocol/RUNTIME.md` is the contract; this module is its plant side.
+//! loops (`loops`). `protocol/RUNTIME.md` is the contract; this module is its plant side.
 //!
 //! # Loops
 //! - **Real time** ([`Pacing::RealTime`], stepped drivers): one iteration per physics step
@@ -38,8 +38,10 @@
 //! On SIGINT/SIGTERM (the `stop` flag) or after `duration` of plant time: real time stops
 //! once the state at plant time `duration` is published; lockstep publishes states
 //! k = 0..=K, K = round(`duration`/T) (the `tools::closed_loop` tick count is K+1), applies
-//! the answer to state K and stops without publishing state K+1. The driver is left in its
-//! safe mode. If a lockstep step fails in the driver (the simulation diverged), the state
+//! the answer to state K and stops without publishing state K+1. With
+//! [`Endpoint::end_with_session`] (`rac-plant`'s default), also once the controller ends its
+//! session with a `Hold` (its clean end), [`SESSION_END_LINGER`] after it. The driver is left
+//! in its safe mode. If a lockstep step fails in the driver (the simulation diverged), the state
 //! published next has the same plant time and `NON_FINITE_STATE`.
 //!
 //! # Inside the loops
@@ -68,6 +70,13 @@ use protocol::plant_to_controller::{
 use protocol::service::ServiceNames;
 use record::{Recording, Row};
 use rt::monotonic_ns;
+
+/// How long a plant that ends with its session ([`Endpoint::end_with_session`]) goes on
+/// publishing after the controller's `Hold`: longer than the controller waits for a state
+/// showing its final command (`DELIVERY_WAIT_NS`, 100 ms), so that it sees it delivered
+/// before the plant's ports close.
+pub const SESSION_END_LINGER: Duration = Duration::from_millis(200);
+const SESSION_END_LINGER_NS: u64 = SESSION_END_LINGER.as_nanos() as u64;
 
 /// How often lockstep re-sends an unanswered state.
 pub const LOCKSTEP_RESEND: Duration = Duration::from_millis(100);
@@ -122,6 +131,10 @@ pub enum PlantStop {
     Signal,
     /// `duration` of plant time reached.
     Duration,
+    /// The controller ended its session with a `Hold` (how it ends a run cleanly, at the
+    /// end of its `--duration`) and [`SESSION_END_LINGER`] has passed; only with
+    /// [`Endpoint::end_with_session`].
+    SessionEnded,
 }
 
 /// Percentiles of the real-time loop's wake-up lateness [ns].
@@ -319,6 +332,11 @@ pub struct Endpoint<'a, const N: usize, D: Driver<N>> {
     /// `SafeStop` or `Hold`) are ignored and counted like any other, but not warned about:
     /// they are expected, not another controller's.
     last_session: (u64, u64, u128),
+    /// End the run once a controller's `Hold` ends its session ([`PlantStop::SessionEnded`]).
+    end_with_session: bool,
+    /// When a `Hold` of the session was applied [ns, monotonic]: the run ends with the first
+    /// state sent [`SESSION_END_LINGER`] after it.
+    session_held_at: Option<u64>,
 }
 
 impl<'a, const N: usize, D: Driver<N>> Endpoint<'a, N, D> {
@@ -395,6 +413,8 @@ impl<'a, const N: usize, D: Driver<N>> Endpoint<'a, N, D> {
             pending: None,
             foreign_logged: false,
             last_session: (0, 0, 0),
+            end_with_session: false,
+            session_held_at: None,
         };
         // Start in the safe state: the driver's safe mode, `SAFE_STATE` without a fault.
         endpoint.sync_driver(false);
@@ -409,6 +429,16 @@ impl<'a, const N: usize, D: Driver<N>> Endpoint<'a, N, D> {
             "plant started, in its safe state until a controller asks to leave it"
         );
         Ok(endpoint)
+    }
+
+    /// Ends [`run`](Self::run) with [`PlantStop::SessionEnded`] once a controller ends its
+    /// session with a `Hold` (its clean end), at the first state sent
+    /// [`SESSION_END_LINGER`] after it (the states before show the `Hold` applied in
+    /// `last_command_sequence`, holding). A session that ends otherwise (a
+    /// lost controller's watchdog, a `SafeStop`, a fault) leaves the plant in its safe state,
+    /// serving the next controller. Off by default (a hardware bridge serves on).
+    pub fn end_with_session(&mut self, on: bool) {
+        self.end_with_session = on;
     }
 
     /// The loop of `config.pacing` until `stop` is set or `config.duration` of plant time
@@ -561,6 +591,9 @@ impl<'a, const N: usize, D: Driver<N>> Endpoint<'a, N, D> {
 
     fn on_command(&mut self, (command, publisher): &(TorqueCommand, u128)) -> Outcome {
         let outcome = self.supervisor.on_command(command, *publisher);
+        if outcome.fresh && self.supervisor.phase() == Phase::Hold {
+            self.session_held_at.get_or_insert_with(monotonic_ns);
+        }
         if self.supervisor.session() != 0 {
             self.last_session = (
                 self.supervisor.session(),
@@ -570,6 +603,15 @@ impl<'a, const N: usize, D: Driver<N>> Endpoint<'a, N, D> {
         }
         self.after(outcome, Some(command));
         outcome
+    }
+
+    /// The run ends here: a `Hold` ended the session at least [`SESSION_END_LINGER`] ago
+    /// (states have been sent since).
+    fn session_ended(&self) -> bool {
+        self.end_with_session
+            && self
+                .session_held_at
+                .is_some_and(|t| monotonic_ns().saturating_sub(t) >= SESSION_END_LINGER_NS)
     }
 
     fn on_iteration(&mut self) {

@@ -104,10 +104,13 @@ pub fn paper() -> PathBuf {
 pub const STALL_TOLERANT: &str = "20";
 
 /// `rac-plant` on the paper scenario and prefix `p` with a stall-tolerant watchdog, its
-/// log in `dir`.
+/// log in `dir`; with `--keep-serving`, since the tests watch the plant, or run another
+/// controller on it, after a controller's clean end.
 #[must_use]
 pub fn paper_plant(p: &str, dir: &Path, extra: &[&str]) -> Proc {
-    paper_process("rac-plant", "--command-timeout-periods", p, dir, extra)
+    let mut args = vec!["--keep-serving"];
+    args.extend_from_slice(extra);
+    paper_process("rac-plant", "--command-timeout-periods", p, dir, &args)
 }
 
 /// `rac-controller` on the paper scenario and prefix `p` with a stall-tolerant state-age
