@@ -123,6 +123,25 @@ pub enum ReportError {
     /// A time series cannot be written or read.
     #[error(transparent)]
     Record(#[from] RecordError),
+    /// `rac report --from`: the recording has no tick in the measures' window (a run shorter
+    /// than `--window-from`, or one cut before it), so there is nothing to measure.
+    #[error(
+        "{file}: no ticks in the window t > {window_from} s (--window-from): its {rows} whole ticks end at t = {end:.3} s{why}; \
+         give a --window-from below {end:.3}, or record a longer run"
+    )]
+    EmptyWindow {
+        /// The recording.
+        file: PathBuf,
+        /// The window's start [s].
+        window_from: f64,
+        /// The whole ticks read.
+        rows: usize,
+        /// The time of the last of them [s] (0 without any).
+        end: f64,
+        /// Where reading stopped, for a cut or damaged file read with `--allow-truncated`
+        /// (", where the file is cut: byte …"), else empty.
+        why: String,
+    },
 }
 
 impl ReportConfig {

@@ -10,6 +10,10 @@
 //! byte (`--allow-truncated`: the whole ticks before it). The arm's per-link TF is checked
 //! against pinocchio (`fixtures/check_tf.py`), the PlotJuggler layout
 //! (`docs/plotjuggler/paper.xml`) against the series of a real recording.
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: an unwrap is its assertion (clippy.toml's allow-unwrap-in-tests covers #[test] functions, not their helpers)"
+)]
 
 use serde_json::Value;
 use std::path::{Path, PathBuf};
@@ -826,15 +830,27 @@ fn a_damaged_or_cut_recording_makes_both_verbs_exit_2_naming_the_byte() {
         );
     }
 
-    // The cut file, told to use what it holds.
+    // The cut file, told to use what it holds. The report's window (t > 2 s by default)
+    // lies beyond the cut: nothing to measure, said so (was: NaN RMSE, exit 0).
     let cut = r.dir.join("half.mcap");
     let [(report_code, report, err), (replay_code, replay, err2)] =
         both_verbs(&cut, &r.dir, &["--allow-truncated"]);
     assert_eq!(
         (report_code, replay_code),
-        (Some(0), Some(0)),
+        (Some(2), Some(0)),
         "{report}{err}{replay}{err2}"
     );
+    assert!(
+        err.contains("half.mcap")
+            && err.contains("no ticks in the window t > 2 s (--window-from)")
+            && err.contains(&format!("where the file is cut (byte {cut_record}"))
+            && !report.contains("NaN"),
+        "{report}{err}"
+    );
+    // From t > 0.5 s, it measures the whole ticks before the cut.
+    let [(report_code, report, err), _] =
+        both_verbs(&cut, &r.dir, &["--allow-truncated", "--window-from", "0.5"]);
+    assert_eq!(report_code, Some(0), "{report}{err}");
     let used: usize = report
         .lines()
         .find_map(|l| {
@@ -875,6 +891,8 @@ fn a_damaged_or_cut_recording_makes_both_verbs_exit_2_naming_the_byte() {
             "--no-files",
             "--json",
             "--allow-truncated",
+            "--window-from",
+            "0.5",
         ],
         &r.dir,
     );

@@ -47,7 +47,7 @@ pub struct ReportArgs {
 impl HasExitStatus for ReportError {
     fn exit_status(&self) -> ExitStatus {
         match self {
-            Self::Config(_) => ExitStatus::Config,
+            Self::Config(_) | Self::EmptyWindow { .. } => ExitStatus::Config,
             Self::Record(
                 RecordError::Format { .. } | RecordError::Mcap { .. } | RecordError::Damaged { .. },
             ) => ExitStatus::Config,
@@ -119,6 +119,22 @@ fn measure(
 ) -> Result<(Recorded, Option<record::Damage>), ReportError> {
     let (header, rows, truncated) = read_recording(file, allow_truncated)?;
     let end = rows.last().map_or(0.0, |r| r.t);
+    // The window of `TrackingStats`: t > from (to within 1e-9 s).
+    if !rows.iter().any(|r| r.t > window_from + 1e-9) {
+        return Err(ReportError::EmptyWindow {
+            file: file.to_path_buf(),
+            window_from,
+            rows: rows.len(),
+            end,
+            why: truncated
+                .as_ref()
+                .map(|d| {
+                    let how = if d.cut { "cut" } else { "damaged" };
+                    format!(", where the file is {how} ({d})")
+                })
+                .unwrap_or_default(),
+        });
+    }
     let joints = recorded_joints(file, &header)?;
     let limits: Option<Vec<model::Limits>> = joints
         .as_ref()
@@ -338,10 +354,10 @@ fn recorded_null_space(header: &record::Header) -> Option<bool> {
     )
 }
 
-/// The chain's URDF limits, from the recording alone ([`recorded_joints`]).
+/// The chain's URDF limits, from the recording alone (its URDF and links).
 ///
 /// # Errors
-/// As [`recorded_joints`].
+/// As for the recording's joints: none without its URDF and links.
 pub fn recorded_limits(
     file: &Path,
     header: &record::Header,
