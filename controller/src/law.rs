@@ -67,6 +67,27 @@ pub struct TipMotion {
 /// Coupled law (eq 35, as printed): with x_e = x_d·x_c* (sign fixed), A = Ad(x_e*)·ω_d and
 /// ω_e = A − ω_c (eq 32),
 /// a_cmd = K_p·2ln x_e + K_v·ω_e + ω_c ×ₘ A + Ad(x_e*)·ω̇_d, a spatial acceleration.
+///
+/// With the tip at rest 1 cm short of the goal along x and no rotation error, the
+/// coupled law asks for K_p times the error, as the decoupled law does (2 ln x_e of a
+/// pure translation is [0; t]; at rest the tip-point and spatial forms agree):
+///
+/// ```
+/// # use controller::law::{coupled, decoupled, Gains, TipMotion};
+/// # use controller::trajectory::Reference;
+/// # use model::screw::Motion;
+/// # use model::udq::{self, Pose};
+/// # use nalgebra::{UnitQuaternion, Vector3};
+/// let gains = Gains::uniform(100.0, 20.0);
+/// let goal = udq::from_position_rotation(Vector3::new(0.01, 0.0, 0.0), UnitQuaternion::identity());
+/// let desired = Reference { pose: goal, twist: Motion::ZERO, accel: Motion::ZERO };
+/// let tip = TipMotion { pose: Pose::identity(), twist: Motion::ZERO };
+/// let a = coupled(&gains, &desired, &tip);
+/// assert!(a.ang.norm() < 1e-15);
+/// assert!((a.lin - Vector3::new(1.0, 0.0, 0.0)).norm() < 1e-12, "{a:?}");
+/// let b = decoupled(&gains, &desired, &tip);
+/// assert!((a.lin - b.lin).norm() < 1e-12 && b.ang.norm() < 1e-15);
+/// ```
 #[must_use]
 pub fn coupled(gains: &Gains, desired: &Reference, tip: &TipMotion) -> Motion {
     let xe = udq::canonical(&(desired.pose * tip.pose.conjugate()));

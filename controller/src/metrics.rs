@@ -117,6 +117,21 @@ pub struct TrackingSummary {
 
 impl TrackingStats {
     /// Table 1's window t ∈ (`from`, `to`] [s]; whole-run counts cover every tick.
+    ///
+    /// The tick at t = 1 s counts towards the run's figures but not the window's RMSE;
+    /// a window without a tick has none (NaN):
+    ///
+    /// ```
+    /// # use controller::metrics::{TickFigures, TrackingStats};
+    /// let mut stats = TrackingStats::new(2.0, 4.0);
+    /// for (t, e) in [(1.0, 1.0), (3.0, 0.3), (4.0, 0.4)] {
+    ///     stats.add(&TickFigures { t, position_error: e, ..TickFigures::default() });
+    /// }
+    /// let s = stats.summary();
+    /// assert!((s.rmse_pos_m - ((0.09 + 0.16) / 2.0_f64).sqrt()).abs() < 1e-15);
+    /// assert_eq!((s.ticks, s.final_pos_err_m), (3, 0.4));
+    /// assert!(TrackingStats::new(5.0, 6.0).summary().rmse_pos_m.is_nan());
+    /// ```
     #[must_use]
     pub fn new(from: f64, to: f64) -> Self {
         Self {

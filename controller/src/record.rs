@@ -7,6 +7,21 @@ use model::udq::{self, Pose};
 use record::Row;
 
 /// Position [m] and orientation (w, x, y, z) of `x`, with w ≥ 0.
+///
+/// `x` and `−x` are one pose; the row is the same for both:
+///
+/// ```
+/// # use controller::record::pose_row;
+/// # use model::udq;
+/// # use nalgebra::{UnitQuaternion, Vector3};
+/// let r = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 0.5);
+/// let x = udq::from_position_rotation(Vector3::new(0.1, 0.2, 0.3), r);
+/// let minus = model::udq::Pose::new_unchecked(-x.into_inner());
+/// let row = pose_row(&x);
+/// assert_eq!(row, pose_row(&minus));
+/// assert!(row[..3].iter().zip([0.1, 0.2, 0.3]).all(|(a, b)| (a - b).abs() < 1e-15));
+/// assert!(row[3] > 0.0 && (row[6] - (0.25_f64).sin()).abs() < 1e-15);
+/// ```
 #[must_use]
 pub fn pose_row(x: &Pose) -> [f64; 7] {
     let x = udq::canonical(x);

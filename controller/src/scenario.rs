@@ -21,6 +21,21 @@ use scenario::{ConfigError, LawKind, LimitsConfig, Scenario, TrajectoryConfig, W
 
 /// The controller settings of scenario `s` on `chain` (for the initial tip pose of a hold).
 ///
+/// The paper scenario: the coupled law at K_p = 190, K_v = 6, damped least squares with
+/// μ = 1e-3 and no posture task:
+///
+/// ```
+/// # use controller::law::Law;
+/// # use scenario::Scenario;
+/// let file = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/scenarios/paper.toml");
+/// let s = Scenario::load(&file).unwrap();
+/// let settings = controller::scenario::settings(&s, &s.chain::<7>().unwrap()).unwrap();
+/// let Law::Coupled(gains) = settings.law else { panic!("{:?}", settings.law) };
+/// assert_eq!((gains.kp[0], gains.kv[5]), (190.0, 6.0));
+/// assert_eq!(settings.damping, 1e-3);
+/// assert!(settings.null_space.is_none() && !controller::scenario::idle(&s));
+/// ```
+///
 /// # Errors
 /// [`ConfigError::Invalid`] if the screw motion cannot be built.
 pub fn settings<const N: usize>(

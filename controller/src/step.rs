@@ -112,6 +112,58 @@ impl<const N: usize> Controller<N> {
 
     /// One control step at time `t` [s] since the start of the trajectory. Once a fault
     /// is latched every step returns it until [`Controller::clear_fault`].
+    ///
+    /// A pendulum (one hinge about y, a 1 kg rod with its centre of mass 0.5 m out) held
+    /// where it is, at rest: no error, so the torque is the one that holds it against
+    /// gravity, G = −m·g·l = −4.905 N·m. A NaN in the measured state faults the step,
+    /// naming the joint, and the fault latches:
+    ///
+    /// ```
+    /// # use model::chain::{Chain, Joint, JointKind, Limits};
+    /// # use model::inertia::RigidBody;
+    /// # use nalgebra::{Isometry3, Matrix3, Vector3};
+    /// # let joint = Joint {
+    /// #     kind: JointKind::Revolute,
+    /// #     origin: Isometry3::identity(),
+    /// #     axis: Vector3::y(),
+    /// #     limits: Limits { lower: -3.0, upper: 3.0, velocity: 2.0, effort: 50.0 },
+    /// #     damping: 0.0,
+    /// #     friction: 0.0,
+    /// # };
+    /// # let rod = RigidBody {
+    /// #     mass: 1.0,
+    /// #     com: Vector3::new(0.5, 0.0, 0.0),
+    /// #     inertia: Matrix3::from_diagonal_element(0.01),
+    /// # };
+    /// # let pendulum = Chain::new([joint], [rod], Isometry3::translation(1.0, 0.0, 0.0)).unwrap();
+    /// # use controller::fault::Fault;
+    /// # use controller::law::{Gains, Law};
+    /// # use controller::step::{Controller, SafetyLimits, Settings};
+    /// # use controller::trajectory::Trajectory;
+    /// # use model::ArmState;
+    /// # use nalgebra::SVector;
+    /// let rest = ArmState { q: SVector::zeros(), qd: SVector::zeros() };
+    /// let settings = Settings {
+    ///     law: Law::Coupled(Gains::uniform(190.0, 6.0)),
+    ///     trajectory: Trajectory::Hold(pendulum.forward_kinematics(&rest.q)),
+    ///     damping: 1e-3,
+    ///     null_space: None,
+    ///     limits: SafetyLimits { velocity_scale: None, position_margin: None },
+    /// };
+    /// let mut controller = Controller::new(pendulum, settings);
+    /// let command = controller.step(&rest, 0.0).unwrap();
+    /// assert!((command.tau[0] - -4.905).abs() < 1e-9, "{}", command.tau);
+    /// assert_eq!(command.saturated, 0);
+    ///
+    /// let broken = ArmState { q: SVector::from([f64::NAN]), ..rest };
+    /// assert!(matches!(
+    ///     controller.step(&broken, 0.005),
+    ///     Err(Fault::NonFiniteState { joint: 0, .. })
+    /// ));
+    /// assert!(controller.step(&rest, 0.010).is_err(), "latched");
+    /// controller.clear_fault();
+    /// assert!(controller.step(&rest, 0.015).is_ok());
+    /// ```
     pub fn step(&mut self, state: &ArmState<N>, t: f64) -> Result<Command<N>, Fault> {
         if let Some(f) = self.fault {
             return Err(f);

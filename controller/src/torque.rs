@@ -59,6 +59,17 @@ impl<const N: usize> NullSpaceTask<N> {
 
 /// Clamps τ to the effort limits (joints with a zero limit are not clamped) and returns
 /// the clamped torques with a bit set for every joint that was saturated.
+///
+/// ```
+/// # use controller::torque::saturate;
+/// # use model::Limits;
+/// # use nalgebra::SVector;
+/// let limit = |effort| Limits { lower: -1.0, upper: 1.0, velocity: 1.0, effort };
+/// let limits = [limit(10.0), limit(10.0), limit(0.0)];
+/// let (tau, saturated) = saturate(&SVector::from([12.0, -3.0, 500.0]), &limits);
+/// assert_eq!(tau, SVector::from([10.0, -3.0, 500.0]));
+/// assert_eq!(saturated, 0b001);
+/// ```
 #[must_use]
 pub fn saturate<const N: usize>(
     tau: &SVector<f64, N>,

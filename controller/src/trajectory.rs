@@ -147,6 +147,27 @@ impl ScrewMotion {
     }
 
     /// The desired motion at time t [s].
+    ///
+    /// A quarter turn about the vertical line through (1, 0, 0) m in 2 s, from the origin:
+    /// at rest at both ends, at 3π/8 rad/s halfway (the cubic's peak, 1.5 × the mean):
+    ///
+    /// ```
+    /// # use controller::trajectory::{ScrewMotion, TrajectoryError};
+    /// # use model::udq::{self, Pose};
+    /// # use nalgebra::Vector3;
+    /// # use core::f64::consts::{FRAC_PI_2, PI};
+    /// let point = Vector3::new(1.0, 0.0, 0.0);
+    /// let turn = ScrewMotion::new(point, Vector3::z(), 0.0, Pose::identity(), (0.0, FRAC_PI_2), 2.0)
+    ///     .unwrap();
+    /// let end = turn.sample(2.0);
+    /// assert!((udq::position(&end.pose) - Vector3::new(1.0, -1.0, 0.0)).norm() < 1e-15);
+    /// assert_eq!(end.twist.ang, Vector3::zeros());
+    /// let half = turn.sample(1.0);
+    /// assert!((half.twist.ang.z - 3.0 * PI / 8.0).abs() < 1e-15);
+    ///
+    /// let never = ScrewMotion::new(point, Vector3::z(), 0.0, Pose::identity(), (0.0, 1.0), 0.0);
+    /// assert_eq!(never.unwrap_err(), TrajectoryError::Duration);
+    /// ```
     #[must_use]
     pub fn sample(&self, t: f64) -> Reference {
         let (theta, rate, accel) = self.angle(t);

@@ -38,6 +38,13 @@ impl Instant {
     }
 
     /// The span from `earlier` to this instant; zero if `earlier` is later.
+    ///
+    /// ```
+    /// # use controller::daemon::time::{Instant, Nanos};
+    /// let (a, b) = (Instant::from_ns(1_000), Instant::from_ns(4_500));
+    /// assert_eq!(b.since(a), Nanos::from_ns(3_500));
+    /// assert_eq!(a.since(b), Nanos::ZERO, "saturates, never wraps");
+    /// ```
     #[must_use]
     pub const fn since(self, earlier: Self) -> Nanos {
         Nanos(self.0.saturating_sub(earlier.0))

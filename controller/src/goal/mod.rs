@@ -35,6 +35,14 @@ pub struct GoalKey {
 
 impl GoalKey {
     /// The goal a request names.
+    ///
+    /// ```
+    /// # use controller::goal::GoalKey;
+    /// # use protocol::client_to_controller::GoalRequest;
+    /// let mut request = GoalRequest::zeroed();
+    /// (request.client_instance, request.goal_id) = (7, 3);
+    /// assert_eq!(GoalKey::of(&request), GoalKey { client: 7, goal: 3 });
+    /// ```
     #[must_use]
     pub fn of(request: &GoalRequest) -> Self {
         Self {

@@ -121,6 +121,17 @@ pub struct Plan {
 
 impl Plan {
     /// Holding `pose` from time `t` [s] on.
+    ///
+    /// ```
+    /// # use controller::plan::Plan;
+    /// # use model::screw::Motion;
+    /// # use model::udq;
+    /// # use nalgebra::{UnitQuaternion, Vector3};
+    /// let pose = udq::from_position_rotation(Vector3::new(0.5, 0.0, 0.3), UnitQuaternion::identity());
+    /// let reference = Plan::hold(pose, 1.0).sample(7.5);
+    /// assert_eq!(reference.pose, pose);
+    /// assert_eq!((reference.twist, reference.accel), (Motion::ZERO, Motion::ZERO));
+    /// ```
     #[must_use]
     pub fn hold(pose: Pose, t: f64) -> Self {
         Self {

@@ -99,6 +99,40 @@ impl<const N: usize> Chain<N> {
     /// A chain from its joints, the body each joint moves (inertia in that joint's
     /// frame) and the tip frame's pose in body N's frame. Gravity defaults to
     /// [`STANDARD_GRAVITY`].
+    ///
+    /// A pendulum: one revolute joint about y at the base origin, a 1 kg rod whose centre
+    /// of mass is 0.5 m along x, the tip at its end (1 m). A zero axis is refused, naming
+    /// the joint:
+    ///
+    /// ```
+    /// # use model::chain::{Chain, Joint, JointKind, Limits, ModelError};
+    /// # use model::inertia::RigidBody;
+    /// # use nalgebra::{Isometry3, Matrix3, Vector3};
+    /// let joint = Joint {
+    ///     kind: JointKind::Revolute,
+    ///     origin: Isometry3::identity(),
+    ///     axis: Vector3::y(),
+    ///     limits: Limits { lower: -3.0, upper: 3.0, velocity: 2.0, effort: 50.0 },
+    ///     damping: 0.0,
+    ///     friction: 0.0,
+    /// };
+    /// let rod = RigidBody {
+    ///     mass: 1.0,
+    ///     com: Vector3::new(0.5, 0.0, 0.0),
+    ///     inertia: Matrix3::from_diagonal_element(0.01),
+    /// };
+    /// let tip = Isometry3::translation(1.0, 0.0, 0.0);
+    /// let pendulum = Chain::new([joint], [rod], tip).unwrap();
+    /// assert_eq!(pendulum.limits()[0].effort, 50.0);
+    /// // The zero-configuration screw of the joint: the y axis through the origin.
+    /// assert_eq!(pendulum.screws0()[0].ang, Vector3::y());
+    ///
+    /// let bad = Joint { axis: Vector3::zeros(), ..joint };
+    /// assert_eq!(
+    ///     Chain::new([bad], [rod], tip).unwrap_err(),
+    ///     ModelError::BadAxis { joint: 0 }
+    /// );
+    /// ```
     pub fn new(
         joints: [Joint; N],
         bodies: [RigidBody; N],

@@ -30,6 +30,38 @@ pub struct BiasForces<const N: usize> {
 
 impl<const N: usize> Chain<N> {
     /// The dynamics at the configuration of `kin`.
+    ///
+    /// The pendulum of [`Chain::new`](crate::Chain::new), horizontal at q = 0: H = I_c +
+    /// m·l² = 0.01 + 1 · 0.5² kg·m², and holding it against gravity (pulling it towards +q)
+    /// takes G = −m·g·l = −1 · 9.81 · 0.5 N·m; inverse dynamics at rest adds H·q̈:
+    ///
+    /// ```
+    /// # use model::chain::{Chain, Joint, JointKind, Limits};
+    /// # use model::inertia::RigidBody;
+    /// # use nalgebra::{Isometry3, Matrix3, Vector3};
+    /// # let joint = Joint {
+    /// #     kind: JointKind::Revolute,
+    /// #     origin: Isometry3::identity(),
+    /// #     axis: Vector3::y(),
+    /// #     limits: Limits { lower: -3.0, upper: 3.0, velocity: 2.0, effort: 50.0 },
+    /// #     damping: 0.0,
+    /// #     friction: 0.0,
+    /// # };
+    /// # let rod = RigidBody {
+    /// #     mass: 1.0,
+    /// #     com: Vector3::new(0.5, 0.0, 0.0),
+    /// #     inertia: Matrix3::from_diagonal_element(0.01),
+    /// # };
+    /// # let pendulum = Chain::new([joint], [rod], Isometry3::translation(1.0, 0.0, 0.0)).unwrap();
+    /// # use nalgebra::SVector;
+    /// let kin = pendulum.kinematics(&SVector::zeros());
+    /// let dynamics = pendulum.dynamics(&kin);
+    /// assert!((dynamics.mass_matrix()[(0, 0)] - 0.26).abs() < 1e-15);
+    /// let g = dynamics.gravity_torques()[0];
+    /// assert!((g - -4.905).abs() < 1e-12, "{g}");
+    /// let tau = dynamics.inverse_dynamics(&SVector::zeros(), &SVector::from([2.0]));
+    /// assert!((tau[0] - (0.26 * 2.0 + g)).abs() < 1e-12);
+    /// ```
     #[must_use]
     pub fn dynamics<'a>(&self, kin: &'a Kinematics<N>) -> Dynamics<'a, N> {
         let mut inertias = [SpatialInertia::ZERO; N];

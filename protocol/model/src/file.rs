@@ -10,6 +10,20 @@ pub const MAX_TEXT_BYTES: u64 = 256 << 20;
 
 /// The text of `file`: a regular file of at most [`MAX_TEXT_BYTES`], valid UTF-8.
 ///
+/// A directory (or a FIFO, a device) is refused rather than read:
+///
+/// ```
+/// # use model::file::read_text;
+/// let dir = std::env::temp_dir().join(format!("model-doc-read-text-{}", std::process::id()));
+/// std::fs::create_dir_all(&dir).unwrap();
+/// let file = dir.join("robot.urdf");
+/// std::fs::write(&file, "<robot name=\"r\"/>").unwrap();
+/// assert_eq!(read_text(&file).unwrap(), "<robot name=\"r\"/>");
+/// let err = read_text(&dir).unwrap_err();
+/// assert_eq!(err.kind(), std::io::ErrorKind::InvalidInput);
+/// std::fs::remove_dir_all(&dir).unwrap();
+/// ```
+///
 /// # Errors
 /// The operating system's error; `InvalidInput` for a file that is not regular, or larger
 /// than [`MAX_TEXT_BYTES`]; `InvalidData` for one that is not UTF-8.

@@ -73,6 +73,23 @@ impl RigidBody {
     }
 
     /// The spatial inertia about the origin of the body's frame.
+    ///
+    /// The parallel-axis theorem: a 2 kg body with its centre of mass 0.5 m along x
+    /// has, about the origin, 2 · 0.5² kg·m² more inertia about y and z, none more
+    /// about x:
+    ///
+    /// ```
+    /// # use model::inertia::RigidBody;
+    /// # use nalgebra::{Matrix3, Vector3};
+    /// let body = RigidBody {
+    ///     mass: 2.0,
+    ///     com: Vector3::new(0.5, 0.0, 0.0),
+    ///     inertia: Matrix3::from_diagonal_element(0.1),
+    /// };
+    /// let s = body.spatial();
+    /// assert_eq!(s.i_o, Matrix3::from_diagonal(&Vector3::new(0.1, 0.6, 0.6)));
+    /// assert_eq!(s.h, Vector3::new(1.0, 0.0, 0.0));
+    /// ```
     #[must_use]
     pub fn spatial(&self) -> SpatialInertia {
         let c = self.com;

@@ -69,6 +69,34 @@ const UNFILLED: IsometryMatrix3<f64> = IsometryMatrix3::from_parts(
 
 impl<const N: usize> Chain<N> {
     /// Tip pose x_c in B at joint positions q (eq 18).
+    ///
+    /// The pendulum of [`Chain::new`] turned a quarter turn about y: its tip, 1 m along x
+    /// at q = 0, is 1 m below the base (a turn about y takes x to −z):
+    ///
+    /// ```
+    /// # use model::chain::{Chain, Joint, JointKind, Limits};
+    /// # use model::inertia::RigidBody;
+    /// # use nalgebra::{Isometry3, Matrix3, Vector3};
+    /// # let joint = Joint {
+    /// #     kind: JointKind::Revolute,
+    /// #     origin: Isometry3::identity(),
+    /// #     axis: Vector3::y(),
+    /// #     limits: Limits { lower: -3.0, upper: 3.0, velocity: 2.0, effort: 50.0 },
+    /// #     damping: 0.0,
+    /// #     friction: 0.0,
+    /// # };
+    /// # let rod = RigidBody {
+    /// #     mass: 1.0,
+    /// #     com: Vector3::new(0.5, 0.0, 0.0),
+    /// #     inertia: Matrix3::from_diagonal_element(0.01),
+    /// # };
+    /// # let pendulum = Chain::new([joint], [rod], Isometry3::translation(1.0, 0.0, 0.0)).unwrap();
+    /// # use nalgebra::{SVector, UnitQuaternion};
+    /// let x = pendulum.forward_kinematics(&SVector::from([core::f64::consts::FRAC_PI_2]));
+    /// assert!((model::udq::position(&x) - Vector3::new(0.0, 0.0, -1.0)).norm() < 1e-15);
+    /// let turn = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), core::f64::consts::FRAC_PI_2);
+    /// assert!(x.rotation().angle_to(&turn) < 1e-15);
+    /// ```
     #[must_use]
     pub fn forward_kinematics(&self, q: &SVector<f64, N>) -> Pose {
         let mut x = Pose::identity();
@@ -79,6 +107,37 @@ impl<const N: usize> Chain<N> {
     }
 
     /// Joint screws, body axis frames and tip pose at joint positions q.
+    ///
+    /// At q = π/2 the pendulum of [`Chain::new`] turning at 1 rad/s moves its tip (at
+    /// (0, 0, −1) m) with ω × p = (−1, 0, 0) m/s; its screw about the base origin has no
+    /// linear part, the axis passing through it:
+    ///
+    /// ```
+    /// # use model::chain::{Chain, Joint, JointKind, Limits};
+    /// # use model::inertia::RigidBody;
+    /// # use nalgebra::{Isometry3, Matrix3, Vector3};
+    /// # let joint = Joint {
+    /// #     kind: JointKind::Revolute,
+    /// #     origin: Isometry3::identity(),
+    /// #     axis: Vector3::y(),
+    /// #     limits: Limits { lower: -3.0, upper: 3.0, velocity: 2.0, effort: 50.0 },
+    /// #     damping: 0.0,
+    /// #     friction: 0.0,
+    /// # };
+    /// # let rod = RigidBody {
+    /// #     mass: 1.0,
+    /// #     com: Vector3::new(0.5, 0.0, 0.0),
+    /// #     inertia: Matrix3::from_diagonal_element(0.01),
+    /// # };
+    /// # let pendulum = Chain::new([joint], [rod], Isometry3::translation(1.0, 0.0, 0.0)).unwrap();
+    /// # use nalgebra::SVector;
+    /// let k = pendulum.kinematics(&SVector::from([core::f64::consts::FRAC_PI_2]));
+    /// let j = k.point_jacobian();
+    /// let expected = [0.0, 1.0, 0.0, -1.0, 0.0, 0.0];
+    /// assert!(j.iter().zip(expected).all(|(a, b)| (a - b).abs() < 1e-15), "{j}");
+    /// assert!(k.jacobian().fixed_rows::<3>(3).norm() < 1e-15);
+    /// assert!((k.twist(&SVector::from([1.0])).ang - Vector3::y()).norm() < 1e-15);
+    /// ```
     #[must_use]
     pub fn kinematics(&self, q: &SVector<f64, N>) -> Kinematics<N> {
         // Filled in place: the result is large (N screws and N frames), so no copies.

@@ -245,6 +245,42 @@ impl ChainDescription {
 
     /// The chain `base` → `tip` of the URDF `text` (e.g. a recording's attachment); `file`
     /// names it in errors.
+    ///
+    /// A pendulum: one hinge about y, a 1 kg rod, its end 1 m along x. A tip link the file
+    /// does not have is refused, naming the file:
+    ///
+    /// ```
+    /// # use model::urdf::ChainDescription;
+    /// # use nalgebra::{SVector, Vector3};
+    /// # use std::path::Path;
+    /// let urdf = r#"<robot name="pendulum">
+    ///   <link name="base"/>
+    ///   <link name="rod">
+    ///     <inertial>
+    ///       <origin xyz="0.5 0 0"/>
+    ///       <mass value="1"/>
+    ///       <inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/>
+    ///     </inertial>
+    ///   </link>
+    ///   <link name="end"/>
+    ///   <joint name="hinge" type="revolute">
+    ///     <parent link="base"/> <child link="rod"/> <axis xyz="0 1 0"/>
+    ///     <limit lower="-3" upper="3" velocity="2" effort="50"/>
+    ///   </joint>
+    ///   <joint name="rod_end" type="fixed">
+    ///     <parent link="rod"/> <child link="end"/> <origin xyz="1 0 0"/>
+    ///   </joint>
+    /// </robot>"#;
+    /// let file = Path::new("pendulum.urdf");
+    /// let description = ChainDescription::from_text(urdf, file, "base", "end").unwrap();
+    /// assert_eq!(description.dof(), 1);
+    /// let chain = description.chain::<1>().unwrap();
+    /// let x = chain.forward_kinematics(&SVector::zeros());
+    /// assert!((model::udq::position(&x) - Vector3::new(1.0, 0.0, 0.0)).norm() < 1e-15);
+    ///
+    /// let err = ChainDescription::from_text(urdf, file, "base", "hand").unwrap_err();
+    /// assert!(err.to_string().contains("pendulum.urdf"), "{err}");
+    /// ```
     pub fn from_text(text: &str, file: &Path, base: &str, tip: &str) -> Result<Self, UrdfError> {
         let robot = urdf_rs::read_from_string(text).map_err(|source| UrdfError::Parse {
             file: file.to_owned(),
