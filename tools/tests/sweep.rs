@@ -121,3 +121,64 @@ fn a_bad_sweep_file_is_refused_naming_the_file_and_the_key() {
         assert!(err.contains("bad.toml") && err.contains(key), "{to}: {err}");
     }
 }
+
+/// The fair sweep of `docs/results.md` (`configs/sweeps/paper.toml`: 10 × 10 gains per
+/// law, 20 seeded draws, 4000 runs; about 100 s on 2 busy cores) is deterministic
+/// (byte-identical on any thread count, above), so its result is pinned to what it
+/// printed on 2026-12-25: both laws' best gains the same inside grid point, K_p = 2154.43,
+/// K_v = 88.108 (indices 6 and 7), 38 and 37 feasible points, and the mean RMSE there to
+/// 1e-12 relative (observed run to run: 0; the margin is for another platform's `libm`).
+#[test]
+fn the_paper_sweep_is_pinned_to_the_best_gains_it_prints() {
+    let dir = test_support::scratch("sweep-paper");
+    let run = sweep(&test_support::repo("configs/sweeps/paper.toml"), &dir, "2");
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
+    let close = |what: &str, got: &serde_json::Value, want: f64| {
+        let got = got.as_f64().unwrap_or_else(|| panic!("{what}: {got}"));
+        assert!(
+            (got - want).abs() <= 1e-12 * want.abs(),
+            "{what}: {got:e}, pinned {want:e}"
+        );
+    };
+    // (law, feasible points, mean orientation RMSE [rad], mean position RMSE [m]) at the best.
+    let pinned = [
+        ("coupled", 38, 0.003164911448205657, 0.0005866058670049179),
+        ("decoupled", 37, 0.006714373649602212, 0.0005858560737989192),
+    ];
+    let best = json["best"].as_array().unwrap();
+    assert_eq!(best.len(), 2, "{best:?}");
+    for ((law, feasible, orient, pos), b) in pinned.into_iter().zip(best) {
+        assert_eq!(b["law"], law);
+        assert_eq!(b["on_edge"], false, "{b}");
+        let p = &b["point"];
+        assert_eq!(
+            (p["kp_index"].as_u64(), p["kv_index"].as_u64()),
+            (Some(6), Some(7)),
+            "{law}: {p}"
+        );
+        close(&format!("{law} K_p"), &p["kp"], 2154.4346900318833);
+        close(&format!("{law} K_v"), &p["kv"], 88.10826802697267);
+        close(
+            &format!("{law} orientation RMSE"),
+            &p["rmse_orient_rad"]["mean"],
+            orient,
+        );
+        close(
+            &format!("{law} position RMSE"),
+            &p["rmse_pos_m"]["mean"],
+            pos,
+        );
+        let points = json["points"].as_array().unwrap();
+        let n = points
+            .iter()
+            .filter(|q| q["law"] == law && q["feasible"] == true)
+            .count();
+        assert_eq!(n, feasible, "{law}: feasible points");
+    }
+}
