@@ -38,15 +38,18 @@ mod with_mujoco {
         (robot, a)
     }
 
+    /// Within 10x of what is observed (2026-12-25, Baxter / Panda): M 1.9e-15 / 2.1e-15
+    /// relative to its largest entry, bias 1.0e-15 / 8.6e-16 relative, tip 2.7e-15 /
+    /// 9.8e-16 m and 2.1e-15 / 1.0e-15 rad (were 1e-12, 1e-11, 1e-12 m, 1e-10 rad).
     fn assert_tight(a: &Agreement) {
         assert_eq!(a.states, 500);
         assert!(
-            a.mass_matrix <= 1e-12 * a.mass_matrix_scale.max(1.0),
+            a.mass_matrix <= 2e-14 * a.mass_matrix_scale.max(1.0),
             "M: {a:?}"
         );
-        assert!(a.bias <= 1e-11 * a.bias_scale.max(1.0), "bias: {a:?}");
-        assert!(a.tip_position <= 1e-12, "tip position: {a:?}");
-        assert!(a.tip_rotation <= 1e-10, "tip rotation: {a:?}");
+        assert!(a.bias <= 1e-14 * a.bias_scale.max(1.0), "bias: {a:?}");
+        assert!(a.tip_position <= 2e-14, "tip position: {a:?}");
+        assert!(a.tip_rotation <= 2e-14, "tip rotation: {a:?}");
         // Not vacuous: the states moved the arm and the dynamics are not tiny.
         assert!(a.mass_matrix_scale > 0.1 && a.bias_scale > 1.0, "{a:?}");
     }
@@ -124,8 +127,10 @@ mod with_mujoco {
         assert_eq!(robot.welded.len(), 8);
         let a = compare(&robot, &s.chain::<7>().unwrap(), 500, 2.0, 7);
         eprintln!("MJCF: {a:?}");
-        assert!(a.mass_matrix <= 1e-6 * a.mass_matrix_scale, "M: {a:?}");
-        assert!(a.bias <= 1e-6 * a.bias_scale, "bias: {a:?}");
+        // Observed 1.8e-8 (M) and 8.0e-9 (bias) relative, 4.1e-7 m and 3.8e-7 rad (tip),
+        // 2026-12-25 (M and bias were bound by 1e-6).
+        assert!(a.mass_matrix <= 1.5e-7 * a.mass_matrix_scale, "M: {a:?}");
+        assert!(a.bias <= 5e-8 * a.bias_scale, "bias: {a:?}");
         assert!(
             a.tip_position <= 1e-6 && a.tip_rotation <= 1e-6,
             "tip: {a:?}"

@@ -137,7 +137,7 @@ mod with_mujoco {
     }
 
     #[test]
-    fn the_paper_run_on_mujoco_tracks_the_simulators_trajectory_within_1e_6_rad() {
+    fn the_paper_run_on_mujoco_tracks_the_simulators_trajectory_within_1e_11_rad() {
         let dir = scratch("mujoco_lockstep");
         let sim = run("rac-plant", &paper(), "sim", "20", &dir);
         let mj = run("rac-mujoco-plant", &paper(), "mujoco", "20", &dir);
@@ -155,11 +155,12 @@ mod with_mujoco {
             sim.wall,
             mj.wall
         );
+        // Observed 1.389e-12 rad in both records (2026-12-25; was bound by 1e-6).
         assert!(
-            d_ctl <= 1e-6,
+            d_ctl <= 1e-11,
             "controller records differ by {d_ctl} rad at row {k}, joint {j}"
         );
-        assert!(d_plant <= 1e-6, "plant records differ by {d_plant} rad");
+        assert!(d_plant <= 1e-11, "plant records differ by {d_plant} rad");
         // Not vacuous: the arm moved (a quarter turn of the tool about the line).
         let travel = (0..N)
             .map(|j| (sim.controller[4000].q[j] - sim.controller[0].q[j]).abs())
@@ -170,7 +171,7 @@ mod with_mujoco {
     /// The Franka Panda's scenario (a null-space posture task, velocity limits in the law)
     /// likewise: the MuJoCo plant and the simulator agree over its 10 s.
     #[test]
-    fn the_panda_run_on_mujoco_tracks_the_simulators_trajectory_within_1e_6_rad() {
+    fn the_panda_run_on_mujoco_tracks_the_simulators_trajectory_within_5e_15_rad() {
         let dir = scratch("mujoco_panda");
         let panda = repo("configs/scenarios/panda.toml");
         let sim = run("rac-plant", &panda, "sim", "10", &dir);
@@ -178,7 +179,8 @@ mod with_mujoco {
         assert_eq!(sim.controller.len(), 2001);
         let (d, k, j) = max_dq(&sim.controller, &mj.controller);
         eprintln!("Panda: max |Δq| over 10 s {d:.3e} rad (row {k}, joint {j})");
-        assert!(d <= 1e-6, "differ by {d} rad at row {k}, joint {j}");
+        // Observed 8.9e-16 rad (2026-12-25; was bound by 1e-6).
+        assert!(d <= 5e-15, "differ by {d} rad at row {k}, joint {j}");
         let travel = (0..N)
             .map(|j| (sim.controller[2000].q[j] - sim.controller[0].q[j]).abs())
             .fold(0.0, f64::max);
