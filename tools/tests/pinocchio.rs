@@ -6,8 +6,10 @@ use serde::Deserialize;
 use std::path::{Path, PathBuf};
 use tools::cmd::model::{self as inspect, ModelOut, StatesIn};
 
-/// Agreement required on every quantity: absolute below 1, relative above.
-const TOL: f64 = 1e-9;
+/// Agreement required on every quantity: absolute below 1, relative above. Observed
+/// (2026-12-25, printed by each check): Baxter 5.2e-12 (ABA's q̈), Panda 8.6e-13, the
+/// mixed chain 3.6e-14; 10x the largest (was 1e-9, 200x).
+const TOL: f64 = 5e-11;
 
 #[derive(Deserialize)]
 struct Meta {
@@ -34,9 +36,21 @@ fn fixture(name: &str) -> (Fixture, PathBuf) {
     (serde_json::from_str(&text).expect("fixture parses"), path)
 }
 
+thread_local! {
+    /// The largest difference seen, in units of the tolerance's scale (absolute below 1,
+    /// relative above), and where: printed by each check, what `TOL` is set from.
+    static WORST: std::cell::RefCell<(f64, String)> = const { std::cell::RefCell::new((0.0, String::new())) };
+}
+
 fn close(what: &str, got: &[f64], want: &[f64]) {
     assert_eq!(got.len(), want.len(), "{what}: length");
     for (k, (g, w)) in got.iter().zip(want).enumerate() {
+        let scaled = (g - w).abs() / w.abs().max(1.0);
+        WORST.with_borrow_mut(|worst| {
+            if scaled > worst.0 {
+                *worst = (scaled, format!("{what}[{k}]"));
+            }
+        });
         let tol = TOL * w.abs().max(1.0);
         assert!(
             (g - w).abs() <= tol,
@@ -91,6 +105,7 @@ fn check(name: &str) {
         close(&at("tau"), &g.tau, &w.tau);
         close(&at("qdd_aba"), &g.qdd_aba, &w.qdd_aba);
     }
+    WORST.with_borrow(|(worst, at)| eprintln!("{name}: largest difference {worst:.1e} (at {at})"));
 }
 
 #[test]

@@ -1,5 +1,9 @@
 //! `rac report`: the paper's three runs through the command a user types, its JSON, and
-//! the files it writes.
+//! the files it writes; Table 1 pinned to what it prints, and `docs/results.md` to it.
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: an unwrap is its assertion (clippy.toml's allow-unwrap-in-tests covers #[test] functions, not their helpers)"
+)]
 
 use std::process::Command;
 
