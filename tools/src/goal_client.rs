@@ -268,6 +268,21 @@ impl GoalClient {
         Ok(())
     }
 
+    /// The next status waiting of any of this client's goals (the other clients' are
+    /// skipped), or `None`; never blocks. For a caller that follows several goals at once
+    /// (the Python client), where [`wait`](Self::wait) follows one.
+    ///
+    /// # Errors
+    /// [`GoalError::Port`].
+    pub fn next_status(&mut self) -> Result<Option<GoalStatus>, GoalError> {
+        while let Some(s) = self.ports.next_status()? {
+            if s.client_instance == self.instance {
+                return Ok(Some(s));
+            }
+        }
+        Ok(None)
+    }
+
     /// The statuses of goal `goal` until one satisfying `done` (or a final one), for at
     /// most `timeout`; each printed as JSON with `--json`.
     ///

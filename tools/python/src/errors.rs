@@ -35,6 +35,37 @@ pyo3::create_exception!(
     "No controller to watch, or its services failed (rac monitor's exit statuses 1 and 4)."
 );
 
+pyo3::create_exception!(
+    udq_rac,
+    GoalError,
+    UdqRacError,
+    "A goal that ended without being reached; its final status in the attributes goal_id, state, code (the reason code), reason (its name), value, lower, upper, index, reason_message (the controller's words) and status (the dict)."
+);
+pyo3::create_exception!(
+    udq_rac,
+    RejectedError,
+    GoalError,
+    "The controller refused the goal before the arm moved (rac's exit status 8)."
+);
+pyo3::create_exception!(
+    udq_rac,
+    SupersededError,
+    GoalError,
+    "Another request preempted or canceled the goal before it was reached (rac's exit status 7)."
+);
+pyo3::create_exception!(
+    udq_rac,
+    AbortedError,
+    GoalError,
+    "The goal ended without being reached: a fault, the controller's end, a stream's timeout (rac's exit status 9)."
+);
+pyo3::create_exception!(
+    udq_rac,
+    PeerLostError,
+    UdqRacError,
+    "No controller takes goals on the prefix (rac's exit status 4)."
+);
+
 /// Adds the exception classes to the module.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
@@ -43,6 +74,11 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("RunError", py.get_type::<RunError>())?;
     m.add("FaultError", py.get_type::<FaultError>())?;
     m.add("MonitorError", py.get_type::<MonitorError>())?;
+    m.add("GoalError", py.get_type::<GoalError>())?;
+    m.add("RejectedError", py.get_type::<RejectedError>())?;
+    m.add("SupersededError", py.get_type::<SupersededError>())?;
+    m.add("AbortedError", py.get_type::<AbortedError>())?;
+    m.add("PeerLostError", py.get_type::<PeerLostError>())?;
     Ok(())
 }
 

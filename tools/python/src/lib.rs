@@ -12,12 +12,15 @@
 //! - [`control`]: `Controller` (the pure step), `simulate` (what `rac sim` runs);
 //! - [`sweep`]: the sweep, whole or by shards;
 //! - [`monitor`]: `Monitor`, what `rac monitor` reads of a running controller;
+//! - [`goals`]: `GoalClient`, what `rac goto`, `rac waypoints`, `rac stop`, `rac hold`
+//!   send to a running controller, and the statuses of its goals;
 //! - [`recording`]: recordings (CSV, MCAP) read back into arrays.
 
 mod array;
 mod chain;
 mod control;
 mod errors;
+mod goals;
 mod monitor;
 mod recording;
 mod sweep;
@@ -32,6 +35,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<udq::Udq>()?;
     m.add_class::<control::Controller>()?;
     m.add_class::<monitor::Monitor>()?;
+    m.add_class::<goals::GoalClient>()?;
     m.add_function(wrap_pyfunction!(control::simulate, m)?)?;
     m.add_function(wrap_pyfunction!(recording::read_recording, m)?)?;
     sweep::register(m)?;

@@ -16,23 +16,32 @@ loops over the batch natively.
   aba), `UDQ` (product, conjugate, log, exp, sclerp);
 - control: `Controller` (the pure control step), `simulate` (what `rac sim` runs);
 - `sweep` (what `rac sweep` runs, locally or as shards on Ray: `udq_rac.sweep` the module);
-- the running system's read side: `Monitor` (what `rac monitor` reads);
+- the running system: `Monitor` (what `rac monitor` reads), `GoalClient` (what `rac goto`,
+  `rac waypoints`, `rac stop`, `rac hold` send, and their goals' statuses);
 - recordings read back: `read_recording`.
 
 Errors are exceptions below `UdqRacError`, carrying the message `rac` prints:
 `ConfigError` (a file, key or argument: rac's exit status 2), `RunError` (1),
-`FaultError` (a control fault, 5), `MonitorError` (no controller, 4).
+`FaultError` (a control fault, 5), `MonitorError` (no controller, 4); a goal's end below
+`GoalError`: `SupersededError` (7), `RejectedError` (8), `AbortedError` (9), with the
+reason code and message; `PeerLostError` (no controller takes goals, 4).
 """
 
 from ._native import (
     UDQ,
+    AbortedError,
     Chain,
     ConfigError,
     Controller,
     FaultError,
+    GoalClient,
+    GoalError,
     Monitor,
     MonitorError,
+    PeerLostError,
+    RejectedError,
     RunError,
+    SupersededError,
     UdqRacError,
     read_recording,
     simulate,
@@ -41,13 +50,19 @@ from ._sweep import sweep
 
 __all__ = [
     "UDQ",
+    "AbortedError",
     "Chain",
     "ConfigError",
     "Controller",
     "FaultError",
+    "GoalClient",
+    "GoalError",
     "Monitor",
     "MonitorError",
+    "PeerLostError",
+    "RejectedError",
     "RunError",
+    "SupersededError",
     "UdqRacError",
     "read_recording",
     "simulate",
