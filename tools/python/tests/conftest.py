@@ -117,20 +117,25 @@ def ray_cluster(tmp_path_factory):
 
 
 class System:
-    """A running system: `rac-plant` and `rac-controller` on the paper scenario and a
-    prefix of this test run's own, the controller recording MCAP for `seconds` s."""
+    """A running system: `rac-plant` and `rac-controller` on `scenario` (default the
+    paper's) and a prefix of this test run's own (ending in `name`), the controller
+    recording MCAP for `seconds` s. The plant's watchdog and the controller's state-age
+    limit are `stall` control periods (test_support::STALL_TOLERANT: the host stalls now
+    and then; these tests check behaviour, not the machine's jitter)."""
 
-    def __init__(self, binary, directory: Path, seconds: float):
-        self.prefix = f"rac/test/{os.getpid()}/pytest"
+    def __init__(self, binary, directory: Path, seconds: float, scenario: str = "paper.toml", name: str = "pytest",
+                 stall: int = 20):
+        self.prefix = f"rac/test/{os.getpid()}/{name}"
         self.mcap = directory / "run.mcap"
-        scenario = str(ROOT / "configs/scenarios/paper.toml")
+        self.scenario = ROOT / "configs/scenarios" / scenario
+        scenario = str(self.scenario)
         common = ["--scenario", scenario, "--prefix", self.prefix]
         self.logs = [open(directory / f"{n}.log", "w") for n in ("plant", "controller")]
         self.plant = subprocess.Popen(
-            [binary("rac-plant"), *common, "--command-timeout-periods", "20"],
+            [binary("rac-plant"), *common, "--command-timeout-periods", str(stall)],
             stdout=self.logs[0], stderr=subprocess.STDOUT)
         self.controller = subprocess.Popen(
-            [binary("rac-controller"), *common, "--max-state-age-periods", "20",
+            [binary("rac-controller"), *common, "--max-state-age-periods", str(stall),
              "--duration", str(seconds), "--record", str(self.mcap)],
             stdout=self.logs[1], stderr=subprocess.STDOUT)
 
@@ -159,6 +164,19 @@ def running_system(binary, tmp_path_factory):
     """The plant and the controller running for 4 s (the monitor attaches meanwhile),
     recording; stopped after the session."""
     system = System(binary, tmp_path_factory.mktemp("system"), 4.0)
+    try:
+        yield system
+    finally:
+        system.stop()
+
+
+@pytest.fixture(scope="session")
+def idle_system(binary, tmp_path_factory):
+    """The plant and an idle controller (`paper_idle.toml`: it holds the tip and waits for
+    goals) running for up to 120 s, for the goal client's tests; stopped after the
+    session. Stalls of up to 60 periods (0.3 s) tolerated: these tests run for a minute
+    while the machine builds, and a stale-state fault would abort every goal after it."""
+    system = System(binary, tmp_path_factory.mktemp("idle"), 120.0, "paper_idle.toml", "goals", stall=60)
     try:
         yield system
     finally:
