@@ -20,6 +20,25 @@ class ConfigError(UdqRacError): ...
 class RunError(UdqRacError): ...
 class FaultError(UdqRacError): ...
 class MonitorError(UdqRacError): ...
+class PeerLostError(UdqRacError): ...
+
+class GoalError(UdqRacError):
+    """A goal's final status that is not `reached`: its attributes."""
+
+    goal_id: int
+    state: str
+    code: int  # the reason code (RUNTIME.md §11's table); 0 = none
+    reason: Optional[str]  # its name, e.g. "OutsideWorkspace"
+    value: float
+    lower: float
+    upper: float
+    index: int
+    reason_message: str  # the controller's words
+    status: GoalStatus
+
+class RejectedError(GoalError): ...  # rac's exit status 8
+class SupersededError(GoalError): ...  # 7: preempted or canceled
+class AbortedError(GoalError): ...  # 9
 
 class Limits(TypedDict):
     lower: Array
@@ -173,6 +192,80 @@ class Monitor:
     def state(self) -> Optional[Dict[str, Any]]: ...
     @property
     def states_received(self) -> int: ...
+
+GoalFrame = Literal["base", "relative", "tip"]
+GoalState = Literal["accepted", "active", "reached", "rejected", "preempted", "canceled", "aborted", "setpoint_refused", "unknown"]
+
+class GoalLimits(TypedDict, total=False):
+    """Each a number (translation: m/s, m/s², m/s³) or [translation, rotation (rad/s, rad/s², rad/s³)]; 0 = the scenario's default."""
+
+    velocity: Union[float, Sequence[float]]
+    acceleration: Union[float, Sequence[float]]
+    jerk: Union[float, Sequence[float]]
+
+class GoalStatus(TypedDict):
+    goal_id: int
+    state: GoalState
+    reason_code: int
+    reason: Optional[str]
+    value: float
+    lower: float
+    upper: float
+    index: int
+    message: str
+    time_s: float  # the controller's run clock [s]
+    progress: float  # 0..1
+    remaining_s: float
+    duration_s: float
+    waypoint: int  # 1-based, waypoints goals while active
+    sequence: int
+    request_sequence: int
+    controller_instance: int
+    client_instance: int
+
+class GoalClient:
+    """Goals to the running controller, as `rac goto`/`waypoints`/`stop`/`hold` send them.
+    Poses: (7,) [x, y, z, qw, qx, qy, qz] [m] or a (4, 4) homogeneous transform, of the tip in
+    the base frame B ("base"), as an offset from the current reference in B's axes
+    ("relative") or in the reference tip's frame ("tip")."""
+
+    def __init__(self, prefix: str = "rac", ipc_root: Optional[PathLike] = None, connect: float = 2.0, controller: int = 0) -> None: ...
+    @property
+    def instance(self) -> int: ...
+    def goto(
+        self,
+        pose: Optional[ArrayLike] = None,
+        *,
+        position: Optional[ArrayLike] = None,
+        quaternion: Optional[ArrayLike] = None,
+        frame: GoalFrame = "base",
+        duration: Optional[float] = None,
+        limits: Optional[GoalLimits] = None,
+    ) -> int: ...
+    def waypoints(
+        self,
+        poses: ArrayLike,
+        *,
+        frame: GoalFrame = "base",
+        durations: Optional[ArrayLike] = None,
+        limits: Optional[GoalLimits] = None,
+        blend: bool = False,
+        append: bool = False,
+    ) -> int: ...
+    def stream(
+        self,
+        pose: ArrayLike,
+        twist: Optional[ArrayLike] = None,
+        accel: Optional[ArrayLike] = None,
+        *,
+        frame: GoalFrame = "base",
+        limits: Optional[GoalLimits] = None,
+    ) -> int: ...
+    def stop(self) -> int: ...
+    def hold(self) -> int: ...
+    def cancel(self, goal: int) -> int: ...
+    def status(self, goal: int) -> Optional[GoalStatus]: ...
+    def wait(self, goal: int, timeout: float = 60.0) -> GoalStatus: ...
 
 def sweep_runs(config: PathLike, **overrides: Any) -> int: ...
 def sweep_local(config: PathLike, out: PathLike, threads: Optional[int] = None, **overrides: Any) -> str: ...
