@@ -64,10 +64,7 @@ fn state_name(s: &GoalStatus) -> String {
 fn status_dict<'py>(py: Python<'py>, s: &GoalStatus) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     d.set_item("goal_id", s.goal_id)?;
-    d.set_item(
-        "state",
-        state_name(s),
-    )?;
+    d.set_item("state", state_name(s))?;
     d.set_item("reason_code", s.reason)?;
     d.set_item(
         "reason",
@@ -97,9 +94,7 @@ fn status_dict<'py>(py: Python<'py>, s: &GoalStatus) -> PyResult<Bound<'py, PyDi
 fn goal_error(py: Python<'_>, e: &GoalError) -> PyErr {
     let (err, status) = match e {
         GoalError::Rejected { status, .. } => (RejectedError::new_err(e.to_string()), status),
-        GoalError::Superseded { status, .. } => {
-            (SupersededError::new_err(e.to_string()), status)
-        }
+        GoalError::Superseded { status, .. } => (SupersededError::new_err(e.to_string()), status),
         GoalError::Aborted { status, .. } => (AbortedError::new_err(e.to_string()), status),
         GoalError::NoController { .. } => return PeerLostError::new_err(e.to_string()),
         _ => return errors::by_status(e),
@@ -114,10 +109,7 @@ fn goal_error(py: Python<'_>, e: &GoalError) -> PyErr {
 fn annotate(py: Python<'_>, err: &PyErr, s: &GoalStatus) -> PyResult<()> {
     let v = err.value(py);
     v.setattr("goal_id", s.goal_id)?;
-    v.setattr(
-        "state",
-        state_name(s),
-    )?;
+    v.setattr("state", state_name(s))?;
     v.setattr("code", s.reason)?;
     v.setattr(
         "reason",
@@ -272,7 +264,11 @@ fn set_limits(r: &mut GoalRequest, limits: Option<&Bound<'_, PyDict>>) -> PyResu
 impl GoalClient {
     /// Takes every status waiting for this client's goals.
     fn drain(&mut self) -> PyResult<()> {
-        while let Some(s) = self.client.next_status().map_err(|e| errors::by_status(&e))? {
+        while let Some(s) = self
+            .client
+            .next_status()
+            .map_err(|e| errors::by_status(&e))?
+        {
             self.statuses.insert(s.goal_id, s);
         }
         Ok(())
@@ -359,9 +355,7 @@ impl GoalClient {
         let client = loop {
             match goal_client::GoalClient::open(&target) {
                 Ok(c) => break c,
-                Err(GoalError::NoController { .. })
-                    if start.elapsed().as_secs_f64() < connect =>
-                {
+                Err(GoalError::NoController { .. }) if start.elapsed().as_secs_f64() < connect => {
                     py.check_signals()?;
                     py.detach(|| std::thread::sleep(RETRY));
                 }
@@ -553,9 +547,7 @@ impl GoalClient {
         match live {
             Some((id, _)) => {
                 r.goal_id = id;
-                self.client
-                    .send_as(r)
-                    .map_err(|e| errors::by_status(&e))?;
+                self.client.send_as(r).map_err(|e| errors::by_status(&e))?;
                 Ok(id)
             }
             None => {
