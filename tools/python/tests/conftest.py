@@ -170,11 +170,11 @@ def running_system(binary, tmp_path_factory):
         system.stop()
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")
 def idle_system(binary, tmp_path_factory):
     """The plant and an idle controller (`paper_idle.toml`: it holds the tip and waits for
-    goals) running for up to 120 s, for the goal client's tests; stopped after the
-    session. Stalls of up to 60 periods (0.3 s) tolerated: these tests run for a minute
+    goals) running for up to 120 s, for the goal client's tests; stopped after the module
+    (so that they load no other test). Stalls of up to 60 periods (0.3 s) tolerated: these tests run for a minute
     while the machine builds, and a stale-state fault would abort every goal after it."""
     system = System(binary, tmp_path_factory.mktemp("idle"), 120.0, "paper_idle.toml", "goals", stall=60)
     try:
