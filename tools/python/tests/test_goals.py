@@ -220,8 +220,9 @@ def test_no_controller_is_peer_lost():
 
 
 @pytest.mark.xfail(strict=True, reason="controller bug found by this client: a stream of setpoints "
-                   "4 control periods apart (50 Hz at 200 Hz) that moves diverges; 1 cm up over 1 s "
-                   "sends the reference ~0.17 m down and away (200 Hz and 10 Hz streams follow)")
+                   "4 or 5 control periods apart (50 or 40 Hz at 200 Hz) that moves diverges: 1 cm up "
+                   "over 1 s sends the reference ~0.17 m down and away (10, 66.7, 100 and 200 Hz "
+                   "streams follow)")
 def test_a_stream_at_50_hz_is_followed(arm):
     # Last in this module: when the bug shows, it leaves the arm far from where it was.
     t, _ = arm.fresh()
