@@ -187,12 +187,12 @@ fn run_arm<const N: usize>(
     Ok(())
 }
 
-/// `rt::init_logging`, with the DDS stack quieter unless `RUST_LOG` names it: RustDDS logs
-/// every discovery and locator change at info and, without multicast, a warning per
-/// remote reader every second (kept: the one saying that no multicast join succeeded);
+/// `rt::init_logging`, with the DDS stack quieter unless `RUST_LOG` names it (the bridge
+/// and `rac-ros2-gateway` share it): RustDDS logs every discovery and locator change at
+/// info and, without multicast, a warning per remote reader every second (kept: the one saying that no multicast join succeeded);
 /// `ros2-client` warns at every start that `ROS_DISTRO` is not set, which it never is
 /// without a ROS installation.
-fn init_logging(format: rt::LogFormat) {
+pub fn init_logging(format: rt::LogFormat) {
     let env = std::env::var("RUST_LOG").unwrap_or_else(|_| "info".into());
     let mut filter = tracing_subscriber::EnvFilter::try_new(&env)
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));

@@ -1,0 +1,277 @@
+//! `rac-ros2-gateway` against an independent DDS: a ROS 2 goal client and observer on
+//! Cyclone DDS (`tests/ros2_goal_client.py`, ROS 2's naming and XCDR1) drives the real,
+//! unchanged `rac-controller` on the project's simulator (`rac-plant`,
+//! `configs/scenarios/paper_idle.toml`) through the gateway: a goal in a frame the
+//! gateway refuses, a `PoseStamped` `MoveTo` in the base frame, a `PoseArray` of two
+//! waypoints out and back, a `stop`; each goal's statuses come back on the status topic,
+//! and `/tf`, `/tf_static`, the tip's poses, the tracking error and `/diagnostics` are
+//! decoded by Python under their ROS 2 type names.
+//!
+//! The four processes run in a network namespace of the test's own (`ip netns`, root: a
+//! loopback interface only, multicast routed to it), so DDS discovery never leaves the
+//! machine, with a unique iceoryx2 prefix. Needs root, `ip` and `tools/setup`'s Python with
+//! `cyclonedds`; without them the test says so and passes, except under `CI=true`.
+//! (The namespace helper is the one of `plant/ros2/tests/ros2_arm.rs`; test-support could
+//! hold it for both.)
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Duration;
+use test_support::{Proc, bin, number, on_ci, repo, scratch, summary};
+
+/// A network namespace of the test's own: loopback up, multicast routed to it.
+struct Netns {
+    name: String,
+}
+
+impl Netns {
+    /// `None` (a note, or a failure on CI) without root or `ip`.
+    fn make(test: &str) -> Option<Self> {
+        // SAFETY: geteuid has no preconditions.
+        let root = unsafe { libc::geteuid() } == 0;
+        let ip = Command::new("ip").arg("-V").output().is_ok();
+        if !(root && ip) {
+            assert!(
+                !on_ci(),
+                "{test}: needs root and iproute2's ip for a network namespace on CI"
+            );
+            eprintln!("skipped {test}: needs root and `ip` (a network namespace for DDS)");
+            return None;
+        }
+        let name = format!("rac-gw-{}-{test}", std::process::id());
+        let run = |args: &[&str]| {
+            let out = Command::new("ip").args(args).output().expect("ip");
+            assert!(
+                out.status.success(),
+                "ip {args:?}: {}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+        };
+        run(&["netns", "add", &name]);
+        let ns = Self { name };
+        for cmd in [
+            &["link", "set", "lo", "up"][..],
+            &["link", "set", "lo", "multicast", "on"],
+            &["route", "add", "224.0.0.0/4", "dev", "lo"],
+        ] {
+            let mut args = vec!["netns", "exec", &ns.name, "ip"];
+            args.extend_from_slice(cmd);
+            run(&args);
+        }
+        Some(ns)
+    }
+
+    /// `program args` inside the namespace.
+    fn command(&self, program: &Path, args: &[&str]) -> Command {
+        let mut c = Command::new("ip");
+        c.args(["netns", "exec", &self.name])
+            .arg(program)
+            .args(args);
+        c
+    }
+}
+
+impl Drop for Netns {
+    fn drop(&mut self) {
+        let _ = Command::new("ip")
+            .args(["netns", "delete", &self.name])
+            .output();
+    }
+}
+
+fn idle() -> PathBuf {
+    repo("configs/scenarios/paper_idle.toml")
+}
+
+/// The links `/tf` must carry (the chain joints' children) and `/tf_static` (every
+/// other joint's), from the URDF itself.
+fn expected_frames() -> (Vec<String>, usize) {
+    let s = scenario::Scenario::load(&idle()).expect("the idle scenario");
+    let robot = urdf_rs::read_file(&s.chain.file).expect("the URDF");
+    let moving: Vec<String> = s
+        .chain
+        .joint_names
+        .iter()
+        .map(|n| {
+            robot
+                .joints
+                .iter()
+                .find(|j| j.name == *n)
+                .expect("a chain joint")
+                .child
+                .link
+                .clone()
+        })
+        .collect();
+    let fixed = robot.joints.len() - moving.len();
+    (moving, fixed)
+}
+
+fn states(v: &serde_json::Value) -> Vec<&str> {
+    v["states"]
+        .as_array()
+        .unwrap_or_else(|| panic!("no states in {v}"))
+        .iter()
+        .map(|s| s.as_str().unwrap_or("?"))
+        .collect()
+}
+
+/// A ROS 2 client moves the arm through the gateway and sees every status; `/tf` and the
+/// other outputs arrive under ROS 2's type names and agree with each other.
+#[test]
+fn a_ros2_client_moves_the_arm_and_sees_the_run() {
+    const TEST: &str = "gateway";
+    let Some(python) = test_support::ext::python("cyclonedds", TEST) else {
+        return;
+    };
+    let Some(ns) = Netns::make(TEST) else {
+        return;
+    };
+    let dir = scratch(TEST);
+    let prefix = test_support::prefix(TEST);
+    let scenario = idle().display().to_string();
+    let p = prefix.as_str();
+    let run = |name: &str, args: &[&str]| Proc::spawn(ns.command(&bin(name), args), &dir);
+    let _plant = run(
+        "rac-plant",
+        &[
+            "--scenario",
+            &scenario,
+            "--prefix",
+            p,
+            "--command-timeout-periods",
+            "20",
+        ],
+    );
+    let mut ctl = run(
+        "rac-controller",
+        &[
+            "--scenario",
+            &scenario,
+            "--prefix",
+            p,
+            "--max-state-age-periods",
+            "20",
+            "--duration",
+            "120",
+        ],
+    );
+    ctl.wait_log("control running", Duration::from_secs(60));
+    let mut gw = run(
+        "rac-ros2-gateway",
+        &["--scenario", &scenario, "--prefix", p, "--summary-json"],
+    );
+    gw.wait_log("gateway up", Duration::from_secs(30));
+    let script = repo("tools/ros2-gateway/tests/ros2_goal_client.py");
+    let mut client = Proc::spawn(
+        ns.command(
+            &python,
+            &["-u", &script.display().to_string(), "--timeout", "60"],
+        ),
+        &dir,
+    );
+    let status = client.wait(Duration::from_secs(300));
+    assert_eq!(status.code(), Some(0), "client log:\n{}", client.log());
+    let c = summary(&client.stdout(), "the ROS 2 client");
+    assert_eq!(gw.terminate().code(), Some(0), "gateway log:\n{}", gw.log());
+    let g = summary(&gw.stdout(), "the gateway");
+    println!("client {c}\ngateway {g}");
+    assert_eq!(c["ok"], true, "{c}\nclient log:\n{}", client.log());
+    assert_eq!(c["start"]["frame"], "base", "{c}");
+
+    // The frame the gateway refuses: the reason names it and the two it accepts.
+    let refusal = c["refusal"]["message"]
+        .as_str()
+        .unwrap_or_else(|| panic!("no refusal: {c}"));
+    assert!(
+        refusal.contains("'world'")
+            && refusal.contains("'base'")
+            && refusal.contains("'right_hand'"),
+        "{refusal}"
+    );
+
+    // The MoveTo: accepted, active, reached; the arm at the goal (the controller tracks
+    // to about 1e-4 m in the simulator: 2 mm is generous).
+    let m = &c["move_to"];
+    let s = states(m);
+    assert_eq!(s.first(), Some(&"Accepted"), "{m}");
+    assert!(s.contains(&"Active"), "{m}");
+    assert_eq!(s.last(), Some(&"Reached"), "{m}");
+    assert!(number(m, &["position_error_m"]) < 2e-3, "{m}");
+    assert!(number(m, &["orientation_error_rad"]) < 1e-2, "{m}");
+
+    // The waypoints, out and back: reached, through both, the arm back at the start.
+    let w = &c["waypoints"];
+    assert_eq!(states(w).last(), Some(&"Reached"), "{w}");
+    let through: Vec<u64> = w["waypoints_seen"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(serde_json::Value::as_u64)
+        .collect();
+    assert!(through.contains(&1) && through.contains(&2), "{w}");
+    assert!(number(w, &["position_error_m"]) < 2e-3, "{w}");
+    assert!(number(w, &["orientation_error_rad"]) < 1e-2, "{w}");
+
+    // `stop`: a goal of its own, reached at rest.
+    assert_eq!(states(&c["stop"]).last(), Some(&"Reached"), "{c}");
+    assert_eq!(c["stop"]["kind_final"]["goal_id"], 3, "{c}");
+
+    // /tf carries every chain link, /tf_static every other joint's; composed from the
+    // tip link up to the base link they are the tip pose the gateway publishes.
+    let (moving, fixed) = expected_frames();
+    let children: Vec<&str> = c["tf_children"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|v| v.as_str())
+        .collect();
+    for link in &moving {
+        assert!(
+            children.contains(&link.as_str()),
+            "{link} not on /tf: {children:?}"
+        );
+    }
+    assert_eq!(
+        c["tf_static_children"].as_array().map(Vec::len),
+        Some(fixed),
+        "{c}"
+    );
+    assert!(number(&c, &["tf_messages"]) >= 50.0, "{c}");
+    let tf = &c["tf_vs_actual"];
+    assert!(number(tf, &["position_m"]) < 1e-9, "{tf}");
+    assert!(number(tf, &["orientation_rad"]) < 1e-6, "{tf}");
+    assert!(number(&c, &["actual_messages"]) >= 50.0, "{c}");
+    assert!(number(&c, &["desired_messages"]) >= 5.0, "{c}");
+    assert!(number(&c, &["tracking_error_messages"]) >= 5.0, "{c}");
+
+    // /diagnostics: the controller's status with its figures, and the gateway's.
+    let d = &c["diagnostics"][0];
+    assert_eq!(d[0]["name"], format!("rac_controller {prefix}"), "{d}");
+    assert!(
+        d[0]["level"].as_u64().is_some_and(|l| l <= 1),
+        "OK or WARN under load: {d}"
+    );
+    let keys: Vec<&str> = d[0]["keys"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|v| v.as_str())
+        .collect();
+    for k in [
+        "control_rate_hz",
+        "overruns",
+        "fault_code",
+        "state_to_torque_p99_us",
+        "position_error_m",
+    ] {
+        assert!(keys.contains(&k), "{k} not in {keys:?}");
+    }
+    assert_eq!(d[1]["name"], format!("rac_ros2_gateway {prefix}"), "{d}");
+
+    // The gateway's own count: three goals sent (MoveTo, Waypoints, Stop), one refused.
+    assert_eq!(number(&g, &["goals_sent"]), 3.0, "{g}");
+    assert_eq!(number(&g, &["goals_refused"]), 1.0, "{g}");
+    assert_eq!(number(&g, &["states_refused"]), 0.0, "{g}");
+    ctl.terminate();
+}
