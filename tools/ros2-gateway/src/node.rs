@@ -148,10 +148,7 @@ fn ros<E: std::fmt::Debug>(what: impl Into<String>) -> impl FnOnce(E) -> Gateway
 
 /// ROS time now: the system clock (what a ROS node without `use_sim_time` stamps with).
 fn now() -> Time {
-    let ns = SystemTime::now()
-        .duration_since(SystemTime::UNIX_EPOCH)
-        .map_or(0, |d| d.as_nanos() as u64);
-    Time::from_ns(ns)
+    Time::from_ns(system_ns())
 }
 
 /// The gateway's publishers and subscriptions; dropped before the node (field order).
@@ -257,17 +254,19 @@ impl Endpoints {
     }
 }
 
-/// Takes every message waiting on `sub`; an undecodable one is logged (once per topic)
-/// and skipped.
-fn drain<M: 'static + serde::de::DeserializeOwned>(
+/// Takes every message waiting on `sub` with its writer's DDS source timestamp (ROS
+/// time, ns); an undecodable one is logged (once per topic) and skipped.
+fn drain_stamped<M: 'static + serde::de::DeserializeOwned>(
     sub: &Subscription<M>,
     topic: &str,
     warned: &mut bool,
-) -> Vec<M> {
+) -> Vec<(M, Option<i64>)> {
     let mut out = Vec::new();
     loop {
         match sub.take() {
-            Ok(Some((m, _))) => out.push(m),
+            Ok(Some((m, info))) => {
+                out.push((m, info.source_timestamp().map(|t| t.to_nanos())));
+            }
             Ok(None) => return out,
             Err(e) => {
                 if !*warned {
@@ -278,6 +277,46 @@ fn drain<M: 'static + serde::de::DeserializeOwned>(
             }
         }
     }
+}
+
+/// Takes every message waiting on `sub` (as [`drain_stamped`]).
+fn drain<M: 'static + serde::de::DeserializeOwned>(
+    sub: &Subscription<M>,
+    topic: &str,
+    warned: &mut bool,
+) -> Vec<M> {
+    drain_stamped(sub, topic, warned)
+        .into_iter()
+        .map(|(m, _)| m)
+        .collect()
+}
+
+/// Stamps further than this from now [ns] are not taken as a setpoint's sample time.
+const STAMP_WINDOW_NS: u64 = 1_000_000_000;
+
+/// A stream setpoint's sample time on this host's `CLOCK_MONOTONIC` [ns], which the
+/// controller differentiates to predict the stream between setpoints: the message's
+/// header stamp if it is set and within a second of now (ROS time: the system clock,
+/// `now_sys_ns`), else the writer's DDS source timestamp on the same terms, else
+/// `now_mono_ns`, when the gateway took it.
+#[must_use]
+pub fn sample_time(stamp: &Time, source_ns: Option<i64>, now_mono_ns: u64, now_sys_ns: u64) -> u64 {
+    let near = |t: u64| (t > 0 && now_sys_ns.abs_diff(t) <= STAMP_WINDOW_NS).then_some(t);
+    let t = near(stamp.as_ns()).or_else(|| source_ns.and_then(|s| near(u64::try_from(s).ok()?)));
+    t.map_or(now_mono_ns, |t| {
+        // now_mono − (now_sys − t), in either direction.
+        if t <= now_sys_ns {
+            now_mono_ns.saturating_sub(now_sys_ns - t)
+        } else {
+            now_mono_ns.saturating_add(t - now_sys_ns)
+        }
+    })
+}
+
+fn system_ns() -> u64 {
+    SystemTime::now()
+        .duration_since(SystemTime::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64)
 }
 
 /// Logs a failed write once per topic.
@@ -306,7 +345,9 @@ impl Client {
         self.sequence += 1;
         r.sequence = self.sequence;
         r.client_instance = self.instance;
-        r.timestamp_ns = rt::monotonic_ns();
+        if r.timestamp_ns == 0 {
+            r.timestamp_ns = rt::monotonic_ns();
+        }
         ports.send(&r).map_err(|e| e.to_string())
     }
 }
@@ -325,6 +366,8 @@ struct Gateway {
     /// The newest joint state and the sequence last published.
     state: Option<JointState>,
     published_state: u64,
+    /// The stream's goal id and the sample time of its last setpoint sent [ns].
+    stream_sent: Option<(u64, u64)>,
     warned: [bool; 16],
 }
 
@@ -377,9 +420,37 @@ impl Gateway {
             let r = self.goals.waypoints(&m.header.frame_id, &m.poses);
             self.send(ep, &t.waypoints, r);
         }
-        for m in drain(&ep.stream_goals, &t.stream, &mut self.warned[3]) {
-            let r = self.goals.setpoint(&m.header.frame_id, &m.pose);
-            self.send(ep, &t.stream, r);
+        // A stream is newest-wins: of the setpoints that came since the last poll only
+        // the newest is sent, at its sample time; one not newer than the stream's last is
+        // dropped (the controller predicts by the difference of the setpoints' times).
+        if let Some((m, source)) =
+            drain_stamped(&ep.stream_goals, &t.stream, &mut self.warned[3]).pop()
+        {
+            let at = sample_time(&m.header.stamp, source, rt::monotonic_ns(), system_ns());
+            let r = self
+                .goals
+                .setpoint(&m.header.frame_id, &m.pose)
+                .map(|mut r| {
+                    r.timestamp_ns = at;
+                    r
+                });
+            match r {
+                Ok(r)
+                    if self
+                        .stream_sent
+                        .is_some_and(|(id, last)| id == r.goal_id && at <= last) =>
+                {
+                    tracing::debug!(
+                        goal = r.goal_id,
+                        "a setpoint not newer than the last dropped"
+                    );
+                }
+                Ok(r) => {
+                    self.stream_sent = Some((r.goal_id, at));
+                    self.send(ep, &t.stream, Ok(r));
+                }
+                Err(e) => self.send(ep, &t.stream, Err(e)),
+            }
         }
         for m in drain(&ep.commands, &t.command, &mut self.warned[4]) {
             let r = self.goals.command(&m.data);
@@ -632,6 +703,7 @@ pub fn run(args: &GatewayArgs, stop: &AtomicBool) -> Result<Counts, GatewayError
         reported: None,
         state: None,
         published_state: 0,
+        stream_sent: None,
         warned: [false; 16],
     };
     sent(
@@ -724,6 +796,25 @@ mod tests {
             ("/rac/goal/pose", "/rac/goal/status")
         );
         assert_eq!(Topics::under("/").tip_actual, "/tip/actual");
+    }
+
+    #[test]
+    fn a_setpoints_time_is_its_stamp_or_its_source_time_or_now_on_the_monotonic_clock() {
+        let (mono, sys) = (50_000_000_000u64, 1_700_000_000_000_000_000u64);
+        let stamp = Time::from_ns(sys - 30_000_000);
+        assert_eq!(sample_time(&stamp, None, mono, sys), mono - 30_000_000);
+        let ahead = Time::from_ns(sys + 2_000_000);
+        assert_eq!(sample_time(&ahead, None, mono, sys), mono + 2_000_000);
+        // Unset or far stamps: the source timestamp, else now.
+        let source = Some((sys - 5_000_000) as i64);
+        assert_eq!(
+            sample_time(&Time::default(), source, mono, sys),
+            mono - 5_000_000
+        );
+        let stale = Time::from_ns(sys - 5_000_000_000);
+        assert_eq!(sample_time(&stale, source, mono, sys), mono - 5_000_000);
+        assert_eq!(sample_time(&stale, None, mono, sys), mono);
+        assert_eq!(sample_time(&Time::default(), Some(-4), mono, sys), mono);
     }
 
     #[test]

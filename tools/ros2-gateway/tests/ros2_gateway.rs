@@ -12,7 +12,9 @@
 //! machine, with a unique iceoryx2 prefix. Needs root, `ip` and `tools/setup`'s Python with
 //! `cyclonedds`; without them the test says so and passes, except under `CI=true`.
 //! (The namespace helper is the one of `plant/ros2/tests/ros2_arm.rs`; test-support could
-//! hold it for both.)
+//! hold it for both.) The stream is not driven here: the controller's closed-loop stream
+//! diverged in every run tried (`plant/ros2/ROS2.md`, "Limits, plainly"); the client's
+//! `--stream` reproduces it.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;

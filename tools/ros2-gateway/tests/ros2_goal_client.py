@@ -5,7 +5,8 @@ the gateway's DDS (RustDDS).
 
 It waits for the tip's actual pose, sends a goal in a frame the gateway must refuse, then
 a PoseStamped goal in the base frame (the tip moved by --offset, its orientation kept), a
-PoseArray of two waypoints (out and back), and a `stop`, each waited for until its final
+PoseArray of two waypoints (out and back) and a `stop` (with --stream, then a stream of
+setpoints), each waited for until its final
 status; it keeps every /tf, /tf_static, tip pose, tracking error and /diagnostics message
 it decodes, composes /tf and /tf_static from the base link to the tip link, and prints
 one JSON summary on stdout. Exit status 0 unless DDS itself failed; the Rust test judges.
@@ -232,6 +233,14 @@ def main():
     ap.add_argument("--tip", default="right_hand")
     ap.add_argument("--offset", default="0.05,0,0.04")
     ap.add_argument("--timeout", type=float, default=60.0)
+    # The stream (off by default: the controller's closed-loop stream diverged in every
+    # run so far, ROS2.md "Limits"): --stream, in the tip frame with --stream-tool, with
+    # the quaternion negated by --stream-sign -1, without header stamps by
+    # --stream-unstamped.
+    ap.add_argument("--stream", action="store_true")
+    ap.add_argument("--stream-sign", type=float, default=1.0)
+    ap.add_argument("--stream-unstamped", action="store_true")
+    ap.add_argument("--stream-tool", action="store_true")
     args = ap.parse_args()
     ns = args.namespace.strip("/")
     offset = [float(x) for x in args.offset.split(",")]
@@ -254,6 +263,7 @@ def main():
     w_pose = writer(f"{ns}/goal/pose", PoseStamped, qos())
     w_waypoints = writer(f"{ns}/goal/waypoints", PoseArray, qos())
     w_command = writer(f"{ns}/goal/command", String, qos())
+    w_stream = writer(f"{ns}/goal/stream", PoseStamped, qos(reliable=False, depth=1))
 
     seen = {
         "statuses": [],
@@ -265,7 +275,7 @@ def main():
         "errors": [],
         "diagnostics": [],
     }
-    latest = {"tf": {}, "static": {}, "actual": None, "actual_frame": None}
+    latest = {"tf": {}, "static": {}, "actual": None, "actual_frame": None, "desired": None}
 
     def pump():
         for s in r_status.take(N=100):
@@ -283,8 +293,9 @@ def main():
             seen["actual"] += 1
             latest["actual"] = pq(m.pose)
             latest["actual_frame"] = m.header.frame_id
-        for _ in r_desired.take(N=100):
+        for m in r_desired.take(N=100):
             seen["desired"] += 1
+            latest["desired"] = (m.point.x, m.point.y, m.point.z)
         for m in r_error.take(N=100):
             seen["errors"].append(list(m.data))
         for m in r_diag.take(N=10):
@@ -313,14 +324,15 @@ def main():
     out = {"ok": True}
     if not wait_for("the tip's actual pose", lambda: latest["actual"] is not None, args.timeout):
         out["ok"] = False
-    for w in (w_pose, w_waypoints, w_command):
+    for w in (w_pose, w_waypoints, w_command, w_stream):
         wait_for("a matched gateway subscription", lambda: len(w.get_matched_subscriptions()) > 0, 10)
     # Reliable matching on both sides takes a moment after discovery.
     time.sleep(0.5)
 
-    def stamped_pose(frame, p, q):
+    def stamped_pose(frame, p, q, stamp=None):
+        sec, nsec = divmod(stamp, 1_000_000_000) if stamp else (0, 0)
         return PoseStamped(
-            header=Header(stamp=Time(0, 0), frame_id=frame),
+            header=Header(stamp=Time(sec, nsec), frame_id=frame),
             pose=Pose(Point(*p), Quaternion(*q)),
         )
 
@@ -388,6 +400,35 @@ def main():
     w_command.write(String("stop"))
     wait_for("goal 3's final status", lambda: final_of(3) is not None, args.timeout)
     out["stop"] = {"states": states_of(3), "kind_final": final_of(3)}
+
+    if args.stream:
+        # A stream: setpoints at 50 Hz along y for 1 s, stamped (the sample times the
+        # controller predicts by), then none: the controller ends it (Aborted, StreamTimeout)
+        # and holds the last setpoint.
+        last, far = p0, 0.0
+        for k in range(1, 51):
+            last = (p0[0], p0[1] + 0.02 * k / 50, p0[2])
+            qs = tuple(args.stream_sign * x for x in q0)
+            stamp = None if args.stream_unstamped else time.time_ns()
+            if args.stream_tool:
+                w_stream.write(stamped_pose(args.tip, (0.0, 0.02 * k / 50, 0.0), (0.0, 0.0, 0.0, 1.0), stamp=stamp))
+            else:
+                w_stream.write(stamped_pose(args.base, last, qs, stamp=stamp))
+            pump()
+            if latest["desired"] is not None:
+                far = max(far, math.dist(latest["desired"], p0))
+            time.sleep(0.02)
+        wait_for("goal 4's final status", lambda: final_of(4) is not None, args.timeout)
+        time.sleep(0.5)
+        pump()
+        p, q = latest["actual"]
+        out["stream"] = {
+            "states": states_of(4),
+            "final": final_of(4),
+            "position_error_m": math.dist(p, last),
+            "desired_farthest_from_start_m": far,
+            "orientation_error_rad": angle(q, q0),
+        }
 
     wait_for("two diagnostics arrays", lambda: len(seen["diagnostics"]) >= 2, 5)
     pump()
