@@ -238,6 +238,7 @@ def main():
     # the quaternion negated by --stream-sign -1, without header stamps by
     # --stream-unstamped.
     ap.add_argument("--stream", action="store_true")
+    ap.add_argument("--only-stream", action="store_true")
     ap.add_argument("--stream-sign", type=float, default=1.0)
     ap.add_argument("--stream-unstamped", action="store_true")
     ap.add_argument("--stream-tool", action="store_true")
@@ -353,55 +354,57 @@ def main():
     p0, q0 = latest["actual"] or ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0))
     out["start"] = {"position": p0, "orientation": q0, "frame": latest["actual_frame"]}
 
-    # A frame the gateway must refuse: nothing sent, the reason on the status topic.
-    w_pose.write(stamped_pose("world", p0, q0))
-    wait_for(
-        "the gateway's refusal",
-        lambda: any(s.get("state") == "RefusedByGateway" for s in seen["statuses"]),
-        10,
-    )
-    out["refusal"] = next((s for s in seen["statuses"] if s.get("state") == "RefusedByGateway"), None)
+    if not args.only_stream:
+        # A frame the gateway must refuse: nothing sent, the reason on the status topic.
+        w_pose.write(stamped_pose("world", p0, q0))
+        wait_for(
+            "the gateway's refusal",
+            lambda: any(s.get("state") == "RefusedByGateway" for s in seen["statuses"]),
+            10,
+        )
+        out["refusal"] = next((s for s in seen["statuses"] if s.get("state") == "RefusedByGateway"), None)
 
-    # Goal ids are the gateway's: 1, 2, 3 in the order sent (the refusal took none).
-    target = (p0[0] + offset[0], p0[1] + offset[1], p0[2] + offset[2])
-    w_pose.write(stamped_pose(args.base, target, q0))
-    wait_for("goal 1's final status", lambda: final_of(1) is not None, args.timeout)
-    time.sleep(0.5)
-    pump()
-    p, q = latest["actual"]
-    out["move_to"] = {
-        "states": states_of(1),
-        "target": target,
-        "reached": p,
-        "position_error_m": math.dist(p, target),
-        "orientation_error_rad": angle(q, q0),
-    }
+        # Goal ids are the gateway's: 1, 2, 3 in the order sent (the refusal took none).
+        target = (p0[0] + offset[0], p0[1] + offset[1], p0[2] + offset[2])
+        w_pose.write(stamped_pose(args.base, target, q0))
+        wait_for("goal 1's final status", lambda: final_of(1) is not None, args.timeout)
+        time.sleep(0.5)
+        pump()
+        p, q = latest["actual"]
+        out["move_to"] = {
+            "states": states_of(1),
+            "target": target,
+            "reached": p,
+            "position_error_m": math.dist(p, target),
+            "orientation_error_rad": angle(q, q0),
+        }
 
-    out_and_back = PoseArray(
-        header=Header(stamp=Time(0, 0), frame_id=args.base),
-        poses=[
-            Pose(Point(p0[0], p0[1] + 0.05, p0[2]), Quaternion(*q0)),
-            Pose(Point(*p0), Quaternion(*q0)),
-        ],
-    )
-    w_waypoints.write(out_and_back)
-    wait_for("goal 2's final status", lambda: final_of(2) is not None, args.timeout)
-    time.sleep(0.5)
-    pump()
-    p, q = latest["actual"]
-    out["waypoints"] = {
-        "states": states_of(2),
-        "position_error_m": math.dist(p, p0),
-        "orientation_error_rad": angle(q, q0),
-        "waypoints_seen": sorted({s.get("waypoint", 0) for s in seen["statuses"]
-                                  if s.get("goal_id") == 2 and s.get("from_this_gateway")}),
-    }
+        out_and_back = PoseArray(
+            header=Header(stamp=Time(0, 0), frame_id=args.base),
+            poses=[
+                Pose(Point(p0[0], p0[1] + 0.05, p0[2]), Quaternion(*q0)),
+                Pose(Point(*p0), Quaternion(*q0)),
+            ],
+        )
+        w_waypoints.write(out_and_back)
+        wait_for("goal 2's final status", lambda: final_of(2) is not None, args.timeout)
+        time.sleep(0.5)
+        pump()
+        p, q = latest["actual"]
+        out["waypoints"] = {
+            "states": states_of(2),
+            "position_error_m": math.dist(p, p0),
+            "orientation_error_rad": angle(q, q0),
+            "waypoints_seen": sorted({s.get("waypoint", 0) for s in seen["statuses"]
+                                      if s.get("goal_id") == 2 and s.get("from_this_gateway")}),
+        }
 
-    w_command.write(String("stop"))
-    wait_for("goal 3's final status", lambda: final_of(3) is not None, args.timeout)
-    out["stop"] = {"states": states_of(3), "kind_final": final_of(3)}
+        w_command.write(String("stop"))
+        wait_for("goal 3's final status", lambda: final_of(3) is not None, args.timeout)
+        out["stop"] = {"states": states_of(3), "kind_final": final_of(3)}
 
-    if args.stream:
+    if args.stream or args.only_stream:
+        sid = 1 if args.only_stream else 4
         # A stream: setpoints at 50 Hz along y for 1 s, stamped (the sample times the
         # controller predicts by), then none: the controller ends it (Aborted, StreamTimeout)
         # and holds the last setpoint.
@@ -418,13 +421,13 @@ def main():
             if latest["desired"] is not None:
                 far = max(far, math.dist(latest["desired"], p0))
             time.sleep(0.02)
-        wait_for("goal 4's final status", lambda: final_of(4) is not None, args.timeout)
+        wait_for("the stream's final status", lambda: final_of(sid) is not None, args.timeout)
         time.sleep(0.5)
         pump()
         p, q = latest["actual"]
         out["stream"] = {
-            "states": states_of(4),
-            "final": final_of(4),
+            "states": states_of(sid),
+            "final": final_of(sid),
             "position_error_m": math.dist(p, last),
             "desired_farthest_from_start_m": far,
             "orientation_error_rad": angle(q, q0),
