@@ -150,12 +150,6 @@ impl Goals {
         }
     }
 
-    /// The frames goals may be in.
-    #[must_use]
-    pub fn frames(&self) -> &GoalFrames {
-        &self.frames
-    }
-
     fn take_id(&mut self) -> u64 {
         let id = self.next_id;
         self.next_id += 1;

@@ -1,5 +1,5 @@
 //! The QoS of each topic the gateway uses, after what the ROS 2 side it talks to creates
-//! (sources in `plant/ros2/ROS2.md`, "The gateway's messages and QoS"):
+//! (`plant/ros2/ROS2.md`, "The controller as a ROS 2 node", lists them):
 //!
 //! - [`GOALS`], the readers of `goal/pose`, `goal/waypoints`, `goal/command`: RELIABLE,
 //!   KEEP_LAST 10, VOLATILE, rclcpp's and rclpy's default (`QoS(10)`), what
