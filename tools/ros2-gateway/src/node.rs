@@ -658,7 +658,7 @@ pub fn run(args: &GatewayArgs, stop: &AtomicBool) -> Result<Counts, GatewayError
         .map_err(ros("join the DDS domain"))?;
     let name = NodeName::new(&args.namespace, &args.node_name).map_err(|e| {
         GatewayError::Flag(format!(
-            "--namespace {:?} --node-name {:?}: {e}",
+            "--namespace {:?} --node-name {:?}: {e} (expected an absolute namespace, e.g. /rac, and a name of letters, digits and '_')",
             args.namespace, args.node_name
         ))
     })?;
