@@ -308,6 +308,24 @@ impl GoalClient {
         }
     }
 
+    /// The next status of goal `goal` waiting, if any, without blocking (printed as JSON
+    /// with `--json`); other goals' statuses are passed over.
+    ///
+    /// # Errors
+    /// [`GoalError::Port`].
+    pub fn poll(&mut self, goal: u64) -> Result<Option<GoalStatus>, GoalError> {
+        while let Some(s) = self.ports.next_status()? {
+            if s.client_instance != self.instance || s.goal_id != goal {
+                continue;
+            }
+            if self.json {
+                println!("{}", to_json(&s));
+            }
+            return Ok(Some(s));
+        }
+        Ok(None)
+    }
+
     /// Sends `request` and waits for its outcome: with `wait` its final status (up to
     /// `timeout`), else its acceptance. `Ok` is reached, or accepted without `wait`.
     ///

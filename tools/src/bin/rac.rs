@@ -5,7 +5,8 @@ use clap::{Parser, Subcommand};
 use protocol::client_to_controller::GoalKind;
 use std::process::ExitCode;
 use tools::cmd::{
-    accuracy, demo, goal_status, goto, model, monitor, replay, report, sim, stop, sweep, waypoints,
+    accuracy, demo, goal_status, goto, model, monitor, replay, report, sim, stop, sweep, teleop,
+    waypoints,
 };
 
 #[derive(Parser)]
@@ -53,6 +54,9 @@ enum Command {
     Hold(stop::StopArgs),
     /// Print the goal statuses the running controller publishes.
     GoalStatus(goal_status::GoalStatusArgs),
+    /// Stream setpoints to the running controller (teleoperation): a scripted circle, or
+    /// poses from standard input; when they stop, the arm holds after the stream timeout.
+    Teleop(teleop::TeleopArgs),
 }
 
 fn main() -> ExitCode {
@@ -70,5 +74,6 @@ fn main() -> ExitCode {
         Command::Stop(args) => rt::exit::exit(stop::run(GoalKind::Stop, &args)),
         Command::Hold(args) => rt::exit::exit(stop::run(GoalKind::Hold, &args)),
         Command::GoalStatus(args) => rt::exit::exit(goal_status::run(&args)),
+        Command::Teleop(args) => rt::exit::exit(teleop::run(&args)),
     }
 }

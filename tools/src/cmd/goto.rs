@@ -64,7 +64,7 @@ pub struct GotoArgs {
 }
 
 /// `A` or `A,B`: a translation limit and an optional rotation limit (0 when absent).
-fn pair(s: &str) -> Result<[f64; 2], String> {
+pub fn pair(s: &str) -> Result<[f64; 2], String> {
     let v: Result<Vec<f64>, _> = s.split(',').map(|p| p.trim().parse::<f64>()).collect();
     match v.as_deref() {
         Ok([a]) => Ok([*a, 0.0]),

@@ -12,4 +12,5 @@ pub mod report;
 pub mod sim;
 pub mod stop;
 pub mod sweep;
+pub mod teleop;
 pub mod waypoints;
