@@ -512,28 +512,32 @@ fn sigint_exits_cleanly_with_the_summary() {
     assert!(json["ticks"].as_u64().unwrap() > 0);
 }
 
-/// The live view (no `--json`) shows counters, fault, mode, law and the latency table.
+/// The live view (no `--json`) on an output that is not a terminal (here a pipe): one
+/// plain line a refresh, no cursor-control codes, with the counters, the fault, the p99s
+/// and the errors. (The terminal's frame is `render`'s unit test.)
 #[test]
-fn live_view_shows_the_controller() {
+fn live_view_on_a_pipe_is_one_plain_line_a_refresh() {
     let prefix = prefix("live");
     let fake = Fake::start(&prefix, true);
     let run = run_monitor(&["--prefix", &prefix, "--duration", "1.2"]);
     fake.stop();
     assert!(run.status.success(), "{}", run.stderr);
-    let last = run.stdout.rsplit("rac monitor").next().unwrap();
+    assert!(!run.stdout.contains('\x1b'), "{:?}", run.stdout);
+    let lines: Vec<&str> = run.stdout.lines().collect();
+    // One at attaching, then one every 0.5 s and one at the end: 3 to 5 in 1.2 s.
+    assert!((3..=5).contains(&lines.len()), "{lines:#?}");
+    for l in &lines[1..] {
+        assert!(l.starts_with("up "), "{l}");
+    }
+    let last = lines.last().unwrap();
     for part in [
-        "ticks",
-        "overruns",
-        "states late",
-        "code 5 StaleState",
-        "controller-clocked",
-        "law decoupled",
-        "wake-up lateness",
-        "compute",
-        "state age",
-        "state to torque",
-        "p99.9",
-        "1.25",
+        "ticks ",
+        "overruns ",
+        "(StaleState)",
+        "wake p99 ",
+        "compute p99 ",
+        "error 1.250e-4 m 2.500e-3 rad",
+        "goal none",
     ] {
         assert!(last.contains(part), "{part:?} missing in\n{last}");
     }

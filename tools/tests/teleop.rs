@@ -392,3 +392,68 @@ fn a_setpoint_that_jumps_beyond_the_stream_limits_is_refused_and_not_followed() 
         );
     }
 }
+
+/// `rac monitor` with a pipe as its standard output, beside a `rac goto` and then a
+/// stream: one plain line a refresh (no cursor-control codes), each with the loop's
+/// figures and the active goal (id, client, kind, state, progress and time left), read
+/// from the controller's goal statuses.
+#[test]
+fn the_monitor_shows_the_active_goal_in_plain_lines_on_a_pipe() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let run = Run::start("teleop_monitor", 9.0);
+    let monitor = Command::new(bin("rac"))
+        .args(["monitor", "--prefix", &run.prefix, "--duration", "4.5"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let goto = Command::new(bin("rac"))
+        .args([
+            "goto",
+            "--relative",
+            "0",
+            "0",
+            "0.02",
+            "--duration",
+            "2",
+            "--wait",
+        ])
+        .args(["--prefix", &run.prefix, "--connect", "10"])
+        .output()
+        .unwrap();
+    assert!(goto.status.success(), "{}", said(&goto));
+    let out = run.teleop(
+        &["--circle", "0.01", "--period", "2", "--duration", "1"],
+        &[],
+        Duration::ZERO,
+    );
+    assert!(out.status.success(), "{}", said(&out));
+    let monitor = monitor.wait_with_output().unwrap();
+    assert!(monitor.status.success(), "{}", said(&monitor));
+    let _ = run.finish();
+    let text = String::from_utf8_lossy(&monitor.stdout);
+    assert!(!text.contains('\x1b'), "{text:?}");
+    let lines: Vec<&str> = text.lines().collect();
+    // About one a refresh (0.5 s) over 4.5 s.
+    assert!((8..=12).contains(&lines.len()), "{lines:#?}");
+    for l in &lines {
+        assert!(l.starts_with("up ") && l.contains(" ticks "), "{l}");
+    }
+    let moving: Vec<&&str> = lines
+        .iter()
+        .filter(|l| l.contains("goal #1 (client 0x") && l.contains("MoveTo Active"))
+        .collect();
+    assert!(!moving.is_empty(), "{lines:#?}");
+    assert!(
+        moving
+            .iter()
+            .all(|l| l.contains("%, ") && l.contains(" s left of 2.00 s")),
+        "{moving:#?}"
+    );
+    assert!(
+        lines
+            .iter()
+            .any(|l| l.contains("goal #1 (client 0x") && l.contains("Stream Active")),
+        "{lines:#?}"
+    );
+}

@@ -1,5 +1,5 @@
-//! An observer's ports: the controller's telemetry and histograms in, and, on request, the
-//! plant's joint states. The services are opened, never created (an observer must not
+//! An observer's ports: the controller's telemetry, histograms and goal statuses in, and,
+//! on request, the plant's joint states. The services are opened, never created (an observer must not
 //! bring a service into being), as they appear: a monitor may attach before the
 //! controller starts.
 
@@ -7,6 +7,7 @@ use super::MONITOR_NODE;
 use super::Namespace;
 use super::error::{OpenError, PortError};
 use super::services::{node, observe};
+use crate::controller_to_client::GoalStatus;
 use crate::controller_to_monitor::{HistogramSnapshot, Telemetry};
 use crate::plant_to_controller::JointState;
 use crate::service::{ServiceNames, Topic};
@@ -20,6 +21,7 @@ pub struct MonitorPorts {
     node: Node<ipc::Service>,
     telemetry: Option<Subscriber<ipc::Service, Telemetry, ()>>,
     histograms: Option<Subscriber<ipc::Service, HistogramSnapshot, ()>>,
+    goals: Option<Subscriber<ipc::Service, GoalStatus, ()>>,
     states: Option<Subscriber<ipc::Service, JointState, ()>>,
 }
 
@@ -34,6 +36,7 @@ impl MonitorPorts {
             node: node(MONITOR_NODE, namespace)?,
             telemetry: None,
             histograms: None,
+            goals: None,
             states: None,
         })
     }
@@ -43,13 +46,17 @@ impl MonitorPorts {
     /// # Errors
     /// Why the telemetry service could not be opened ([`OpenError::Missing`] while the
     /// controller has not created it). A missing histograms service is not an error: a
-    /// controller without it still has its telemetry.
+    /// controller without it still has its telemetry; nor is a missing goal status
+    /// service (a controller older than goals).
     pub fn open_missing(&mut self) -> Result<bool, OpenError> {
         if self.telemetry.is_none() {
             self.telemetry = Some(self.subscribe(Topic::Telemetry)?);
         }
         if self.histograms.is_none() {
             self.histograms = self.subscribe(Topic::Histograms).ok();
+        }
+        if self.goals.is_none() {
+            self.goals = self.subscribe(Topic::GoalStatus).ok();
         }
         Ok(self.histograms.is_some())
     }
@@ -99,6 +106,15 @@ impl MonitorPorts {
     /// [`PortError::Receive`].
     pub fn telemetry(&self) -> Result<Option<Telemetry>, PortError> {
         receive(self.telemetry.as_ref(), Topic::Telemetry)
+    }
+
+    /// The next goal status waiting, if any (oldest first; on attaching, the controller's
+    /// last 16 come first).
+    ///
+    /// # Errors
+    /// [`PortError::Receive`].
+    pub fn goal_status(&self) -> Result<Option<GoalStatus>, PortError> {
+        receive(self.goals.as_ref(), Topic::GoalStatus)
     }
 
     /// The next histogram snapshot waiting, if any.

@@ -8,9 +8,12 @@
 //!
 //! It rebuilds the controller's loop-timing HDR histograms exactly from the sparse
 //! [`HistogramSnapshot`]s (one per
-//! telemetry interval) and shows, without `--json`, a live view ([`render`]) redrawn about
-//! twice a second; with `--json` it prints one [`Summary`] on exit; with `--hlog FILE` it
-//! writes an HdrHistogram interval log ([`hlog`], values in ns).
+//! telemetry interval), follows the goal statuses ([`goal`]: the active goal and the last
+//! result, also read-only), and shows, without `--json`, a live view ([`render`]) redrawn
+//! about twice a second on a terminal, or one plain line a refresh when standard output is
+//! not a terminal (a pipe, a file: no cursor-control codes); with `--json` it prints one
+//! [`Summary`] on exit; with `--hlog FILE` it writes an HdrHistogram interval log
+//! ([`hlog`], values in ns).
 //!
 //! The loop ([`follow`]) takes its samples from a [`Feed`]: here the controller's iceoryx2
 //! services; `rac-gateway monitor` feeds the same loop, state and view from zenoh, so a
@@ -24,6 +27,7 @@
 //! | 2 | bad arguments (prefix, `--hlog` file cannot be created) |
 //! | 4 | no controller answered: no telemetry within `--wait` (also when interrupted before), or none for `--exit-after-silence` after the first |
 
+pub mod goal;
 pub mod hlog;
 pub mod render;
 pub mod stats;
@@ -34,6 +38,7 @@ use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
+use protocol::controller_to_client::GoalStatus;
 use protocol::controller_to_monitor::{HistogramSnapshot, Telemetry};
 use protocol::ipc::{MonitorPorts, Namespace, NamespaceError, OpenError, PortError};
 use protocol::service::{PrefixError, ServiceNames, Topic};
@@ -226,6 +231,8 @@ pub enum Sample {
     Telemetry(Telemetry),
     /// A histogram snapshot (boxed: 32 KiB).
     Snapshot(Box<HistogramSnapshot>),
+    /// A goal status.
+    Goal(GoalStatus),
 }
 
 /// Where the monitor's samples come from.
@@ -247,8 +254,8 @@ pub trait Feed {
 
 /// Follows the controller `feed` delivers until `args.duration` after the first telemetry
 /// has passed or `stop` is set, and returns the summary. Without `args.json` the live view
-/// ([`render::render`]) is drawn to `view` (each frame after an ANSI clear if stdout is a
-/// terminal, else one after the other). Histogram snapshots are validated
+/// is drawn to `view`: each frame ([`render::render`]) after an ANSI clear if stdout is a
+/// terminal, else one plain line ([`render::line`]) a refresh. Histogram snapshots are validated
 /// ([`MonitorState::on_snapshot`]) before they reach the state or the interval log.
 ///
 /// # Errors
@@ -271,6 +278,14 @@ pub fn follow(
     let clear = live && std::io::stdout().is_terminal();
     let origin = feed.origin();
     let frame = |state: &MonitorState, silent: Option<f64>, feed: &dyn Feed| {
+        if !clear {
+            let mut text = render::line(&args.prefix, state, silent);
+            if let Some(line) = feed.status() {
+                text.push_str("  | ");
+                text.push_str(&line);
+            }
+            return text;
+        }
         let mut text = render::render(&args.prefix, state, silent, &origin);
         if let Some(line) = feed.status() {
             text.push_str(&line);
@@ -366,6 +381,7 @@ fn take(
             }
             Err(_) => {}
         },
+        Sample::Goal(s) => state.goal.on_status(&s),
     }
     Ok(())
 }
@@ -418,10 +434,10 @@ impl Feed for Attachment {
         if let Some(t) = self.ports.telemetry()? {
             return Ok(Some(Sample::Telemetry(t)));
         }
-        Ok(self
-            .ports
-            .histograms()?
-            .map(|s| Sample::Snapshot(Box::new(s))))
+        if let Some(s) = self.ports.histograms()? {
+            return Ok(Some(Sample::Snapshot(Box::new(s))));
+        }
+        Ok(self.ports.goal_status()?.map(Sample::Goal))
     }
 
     fn origin(&self) -> String {

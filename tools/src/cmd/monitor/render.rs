@@ -1,4 +1,5 @@
-//! The live terminal view (without `--json`): plain text, redrawn about twice a second.
+//! The live view (without `--json`): on a terminal a frame of plain text redrawn about
+//! twice a second ([`render`]); otherwise one line a refresh ([`line`]).
 
 use std::fmt::Write;
 
@@ -131,6 +132,8 @@ pub fn render(prefix: &str, state: &MonitorState, silent_s: Option<f64>, origin:
         "error    position {:.3e} m   orientation {:.3e} rad",
         t.position_error_m, t.orientation_error_rad
     );
+    let _ = writeln!(out, "goal     {}", state.goal.active_text());
+    let _ = writeln!(out, "last     {}", state.goal.last_text());
 
     let _ = writeln!(
         out,
@@ -180,6 +183,55 @@ pub fn render(prefix: &str, state: &MonitorState, silent_s: Option<f64>, origin:
     out
 }
 
+/// The p99 of `metric` [µs]: of the last second's histograms, else since the controller's
+/// start (`-` without samples).
+fn p99(state: &MonitorState, t: &Telemetry, metric: Metric) -> String {
+    let recent = state
+        .histograms
+        .recent(metric)
+        .filter(|h| !h.is_empty())
+        .map(|h| Percentiles::of_histogram(&h));
+    let stats = stats_of(t, metric);
+    recent
+        .or_else(|| (stats.count > 0).then(|| Percentiles::of_stats(stats)))
+        .map_or_else(|| "-".to_owned(), |p| format!("{:.1}", p.p99))
+}
+
+/// The view as one line (no cursor-control codes), for an output that is not a terminal:
+/// uptime, ticks, rate, overruns, faults, p99 of wake-up lateness and compute [µs], the
+/// tracking errors, the active goal.
+#[must_use]
+pub fn line(prefix: &str, state: &MonitorState, silent_s: Option<f64>) -> String {
+    let Some(t) = state.latest.as_ref() else {
+        return format!("rac monitor: waiting for a controller (telemetry) on prefix {prefix}");
+    };
+    let uptime = t.timestamp_ns.saturating_sub(t.controller_start_ns) as f64 * 1e-9;
+    let rate = state
+        .rate
+        .recent_rate()
+        .map_or_else(|| "-".to_owned(), |r| format!("{r:.1}"));
+    let mut out = format!(
+        "up {uptime:.1} s  ticks {}  rate {rate} Hz  overruns {}  faults {} ({})  \
+         wake p99 {} µs  compute p99 {} µs  error {:.3e} m {:.3e} rad  goal {}",
+        t.ticks,
+        t.overruns,
+        t.fault_count,
+        fault_name(t.fault_code),
+        p99(state, t, Metric::WakeLateness),
+        p99(state, t, Metric::ComputeTime),
+        t.position_error_m,
+        t.orientation_error_rad,
+        state.goal.active_text()
+    );
+    if t.is_faulted() {
+        out.push_str("  LATCHED: safe stop");
+    }
+    if let Some(s) = silent_s.filter(|&s| s > 1.0) {
+        let _ = write!(out, "  !! no telemetry for {s:.1} s");
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -214,7 +266,21 @@ mod tests {
         t.compute_time.p99_ns = 12_300;
         state.on_telemetry(&t);
         let view = render("rac", &state, Some(2.0), "tcp/10.0.0.1:7447");
+        let one = line("rac", &state, Some(2.0));
         for part in [
+            "ticks 1234",
+            "faults 1 (ClaimLost)",
+            "compute p99 12.3 µs",
+            "goal none",
+            "LATCHED",
+            "no telemetry for 2.0 s",
+        ] {
+            assert!(one.contains(part), "{part:?} missing in {one}");
+        }
+        assert!(!one.contains('\n') && !one.contains('\x1b'), "{one:?}");
+        for part in [
+            "goal     none",
+            "last     none",
             "ticks    1234",
             "host stalls 7",
             "code 12 ClaimLost",

@@ -339,6 +339,8 @@ pub struct MonitorState {
     pub rate: RateMeter,
     /// The rebuilt histograms.
     pub histograms: Accumulator,
+    /// The goals, from the goal statuses.
+    pub goal: super::goal::GoalView,
 }
 
 impl MonitorState {
