@@ -43,6 +43,41 @@ enum Cmd {
     /// ABA and one tick's model terms, at fixed-seed random states (no child processes).
     /// `tools/reference/pinocchio/run.sh` runs it beside pinocchio's C++.
     Model(ModelArgs),
+    /// Streamed setpoints (`rac teleop --circle`, real time, with sender jitter) against an
+    /// idle `rac-controller` and `rac-plant`: setpoint → first tick that uses it, and the
+    /// reference's and the tip's tracking lag, from the controller's recording.
+    Stream(StreamArgs),
+}
+
+#[derive(Args)]
+struct StreamArgs {
+    /// Scenario file: one that starts idle and accepts goals.
+    #[arg(long, default_value = "configs/scenarios/paper_idle.toml")]
+    scenario: PathBuf,
+    /// Seconds streamed (the first is not measured).
+    #[arg(long, default_value_t = 10.0)]
+    seconds: f64,
+    /// Setpoint rate [Hz].
+    #[arg(long, default_value_t = 200.0, value_parser = bench::parse_rate)]
+    rate: f64,
+    /// Largest random delay of a send [s].
+    #[arg(long, default_value_t = 0.001)]
+    jitter: f64,
+    /// The circle's radius [m].
+    #[arg(long, default_value_t = 0.05)]
+    radius: f64,
+    /// The circle's period [s].
+    #[arg(long, default_value_t = 2.0)]
+    period: f64,
+    /// The stream's limits, `rac teleop`'s --max-vel, --max-acc and --max-jerk.
+    #[arg(long, num_args = 3, value_names = ["VEL", "ACC", "JERK"], default_values = ["0.3", "2", "20"])]
+    limits: Vec<String>,
+    /// Stall tolerance [ms] (as the other benchmarks').
+    #[arg(long, default_value_t = 250.0)]
+    stall_tolerance_ms: f64,
+    /// Directory for the children's logs and the recording.
+    #[arg(long, default_value = "out/bench")]
+    out: PathBuf,
 }
 
 /// Options every subcommand has.
@@ -296,6 +331,25 @@ pub fn run(cli: &BenchCli) -> Result<(), BenchError> {
             };
             let report = bench::model_timing(machine, config)?;
             print(cli.json, &report, bench::ModelReport::human);
+        }
+        Cmd::Stream(a) => {
+            let limits = [
+                a.limits[0].clone(),
+                a.limits[1].clone(),
+                a.limits[2].clone(),
+            ];
+            let (config, scenario) = bench::stream_config(
+                &a.scenario,
+                a.seconds,
+                a.rate,
+                a.jitter,
+                [a.radius, a.period],
+                limits,
+                a.stall_tolerance_ms,
+                &a.out,
+            )?;
+            let report = bench::stream(machine, config, &scenario, &stop)?;
+            print(cli.json, &report, bench::StreamReport::human);
         }
     }
     Ok(())

@@ -576,12 +576,14 @@ mod freshness;
 #[path = "model.rs"]
 mod model_timing;
 mod roundtrip;
+mod stream;
 mod throughput;
 mod wakeup;
 pub use bare::{BareRun, BareWait};
 pub use freshness::*;
 pub use model_timing::*;
 pub use roundtrip::*;
+pub use stream::*;
 pub use throughput::*;
 pub use wakeup::*;
 

@@ -68,6 +68,21 @@ impl GoalView {
         out
     }
 
+    /// The active goal, or without one `none, last #ID kind state (reason)`: for one line.
+    #[must_use]
+    pub fn short_text(&self) -> String {
+        match (&self.active, &self.last) {
+            (None, Some(s)) => {
+                let mut out = format!("none, last {}", head(s));
+                if let Ok(Some(r)) = s.reason() {
+                    let _ = write!(out, " ({})", r.name());
+                }
+                out
+            }
+            _ => self.active_text(),
+        }
+    }
+
     /// The last goal that ended, in words (`none` yet).
     #[must_use]
     pub fn last_text(&self) -> String {

@@ -221,7 +221,7 @@ pub fn line(prefix: &str, state: &MonitorState, silent_s: Option<f64>) -> String
         p99(state, t, Metric::ComputeTime),
         t.position_error_m,
         t.orientation_error_rad,
-        state.goal.active_text()
+        state.goal.short_text()
     );
     if t.is_faulted() {
         out.push_str("  LATCHED: safe stop");
