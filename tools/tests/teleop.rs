@@ -457,3 +457,27 @@ fn the_monitor_shows_the_active_goal_in_plain_lines_on_a_pipe() {
         "{lines:#?}"
     );
 }
+
+/// `rac-bench stream` keeps working: run short, it completes against the real binaries
+/// and reports what it measures (counts, not times: times are the benchmark's).
+#[test]
+fn rac_bench_stream_reports_latency_and_lag_of_every_applied_setpoint() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let out = scratch("teleop_bench");
+    let run = Command::new(bin("rac-bench"))
+        .args(["--json", "stream", "--seconds", "2", "--out"])
+        .arg(&out)
+        .current_dir(repo(""))
+        .output()
+        .unwrap();
+    assert!(run.status.success(), "{}", said(&run));
+    let r: serde_json::Value = serde_json::from_slice(&run.stdout).expect("one JSON object");
+    let applied = r["applied"].as_u64().unwrap();
+    let sent = r["sent"].as_u64().unwrap();
+    assert!(applied > 200 && applied <= sent && sent <= 401, "{r}");
+    assert_eq!(r["latency"]["count"].as_u64(), Some(applied), "{r}");
+    // The ticks after the first second, up to the last setpoint: about 200.
+    let rows = r["reference_lag"]["count"].as_u64().unwrap();
+    assert!((150..=210).contains(&rows), "{r}");
+    assert_eq!(r["tip_lag"]["count"].as_u64(), Some(rows), "{r}");
+}
