@@ -433,8 +433,12 @@ fn the_monitor_shows_the_active_goal_in_plain_lines_on_a_pipe() {
     let _ = run.finish();
     let text = String::from_utf8_lossy(&monitor.stdout);
     assert!(!text.contains('\x1b'), "{text:?}");
-    let lines: Vec<&str> = text.lines().collect();
-    // About one a refresh (0.5 s) over 4.5 s.
+    // Waiting (a loaded host may start the controller late), then about one a refresh
+    // (0.5 s) over the 4.5 s after the first telemetry.
+    let lines: Vec<&str> = text
+        .lines()
+        .skip_while(|l| l.starts_with("rac monitor: waiting for a controller"))
+        .collect();
     assert!((8..=12).contains(&lines.len()), "{lines:#?}");
     for l in &lines {
         assert!(l.starts_with("up ") && l.contains(" ticks "), "{l}");

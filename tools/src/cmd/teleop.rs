@@ -18,7 +18,7 @@
 
 pub mod source;
 
-use crate::goal_client::{GoalClient, GoalError, Target, describe, outcome, reason, seconds};
+use crate::goal_client::{GoalClient, GoalError, Target, outcome, reason, seconds};
 use core::time::Duration;
 use protocol::client_to_controller::{Frame, GoalKind, GoalRequest, RequestFlags};
 use protocol::controller_to_client::{GoalState, GoalStatus, ReasonCode};
@@ -240,10 +240,9 @@ impl Stream<'_> {
             };
             println!(
                 "stream goal {goal}: {} setpoints in {span:.3} s, {} refused; ended by the \
-                 controller's stream timeout ({}): the arm holds the last setpoint's pose",
-                t.sent,
-                t.refused,
-                describe(&end)
+                 controller's stream timeout (StreamTimeout, {:.3} s after the last \
+                 setpoint): the arm holds the last setpoint's pose",
+                t.sent, t.refused, end.value
             );
         }
         Ok(())
