@@ -219,12 +219,11 @@ def test_no_controller_is_peer_lost():
         udq_rac.GoalClient(prefix="bad prefix!")
 
 
-@pytest.mark.xfail(strict=True, reason="controller bug found by this client: a stream of setpoints "
-                   "4 or 5 control periods apart (50 or 40 Hz at 200 Hz) that moves diverges: 1 cm up "
-                   "over 1 s sends the reference ~0.17 m down and away (10, 66.7, 100 and 200 Hz "
-                   "streams follow)")
 def test_a_stream_at_50_hz_is_followed(arm):
-    # Last in this module: when the bug shows, it leaves the arm far from where it was.
+    # A stream slower than the control rate (here 4 periods apart) once ran away (the
+    # correction was read against the target still moving; fixed in the stream filter,
+    # controller/src/plan/stream.rs). Last in this module: were it back, it leaves the arm
+    # far from where it was.
     t, _ = arm.fresh()
     start = t["tip_position_desired_m"]
     ids = stream_up(arm.client, rate=50.0, rise=0.01, twist=False)
