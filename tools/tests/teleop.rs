@@ -6,6 +6,10 @@
 //! measured tip. Needs the workspace's binaries built in the same profile
 //! (`cargo build --release -p controller -p plant -p tools`). The tests run one at a
 //! time, in real time: a sender's jitter only means something against a real clock.
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: an unwrap is its assertion (clippy.toml's allow-unwrap-in-tests covers #[test] functions, not their helpers)"
+)]
 
 use nalgebra::Vector3;
 use protocol::client_to_controller::GoalKind;

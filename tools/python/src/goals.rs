@@ -400,7 +400,6 @@ impl GoalClient {
     /// raises ValueError for arguments of the wrong shape, ConfigError for a base-frame
     /// position without a quaternion (as `rac goto`).
     #[pyo3(signature = (pose = None, *, position = None, quaternion = None, frame = "base", duration = None, limits = None))]
-    #[allow(clippy::too_many_arguments)]
     fn goto(
         &mut self,
         pose: Option<Input<'_>>,

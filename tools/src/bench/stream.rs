@@ -58,7 +58,10 @@ pub struct StreamReport {
 ///
 /// # Errors
 /// [`BenchError::Setup`] for a bad scenario, output directory or numbers.
-#[allow(clippy::too_many_arguments)]
+#[expect(
+    clippy::too_many_arguments,
+    reason = "one per flag of `rac-bench stream`"
+)]
 pub fn stream_config(
     scenario: &Path,
     seconds: f64,

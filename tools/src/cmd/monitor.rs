@@ -223,12 +223,6 @@ pub fn run(
 
 /// A sample for the monitor.
 #[derive(Debug)]
-// A few samples a second, moved once or twice each: boxing the telemetry (352 bytes)
-// would only add an allocation per sample.
-#[expect(
-    clippy::large_enum_variant,
-    reason = "a few samples a second: boxing would add an allocation each"
-)]
 pub enum Sample {
     /// A telemetry sample.
     Telemetry(Telemetry),
