@@ -6,186 +6,41 @@
 //! in the same profile (`cargo build --release -p controller -p plant -p tools`).
 //! The tests run one at a time: each starts real-time processes.
 
-use nalgebra::{UnitQuaternion, Vector3};
-use protocol::client_to_controller::{GoalKind, GoalPose, GoalRequest};
-use protocol::controller_to_client::{GoalState, GoalStatus};
-use protocol::ipc::{ClientPorts, Namespace};
-use protocol::service::ServiceNames;
+use nalgebra::Vector3;
+use protocol::client_to_controller::{GoalKind, GoalRequest};
+use protocol::controller_to_client::GoalState;
 use record::Row;
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Command, Output};
 use std::sync::Mutex;
-use std::time::{Duration, Instant};
-use test_support::{Proc, STALL_TOLERANT, bin, prefix, repo, scratch};
+use std::time::Duration;
+use test_support::goals::{
+    Raw, Run, assert_no_step, final_of, idle_scenario, move_to, position, rotation, row_at, said,
+    variant,
+};
+use test_support::{bin, prefix, scratch};
 
 static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
-
-/// The control period of the scenario [s].
-const DT: f64 = 0.005;
-
-/// A plant and an idle controller recording MCAP, on a prefix of the test's own.
-struct Run {
-    prefix: String,
-    record: PathBuf,
-    plant: Proc,
-    controller: Proc,
-}
-
-fn idle_scenario() -> PathBuf {
-    repo("configs/scenarios/paper_idle.toml")
-}
-
-impl Run {
-    /// Starts both processes on `scenario` for `duration` seconds of control, in real
-    /// time.
-    fn start(test: &str, scenario: &Path, duration: f64) -> Self {
-        Self::start_as(test, scenario, duration, false)
-    }
-
-    /// As [`start`](Self::start), in lockstep if `lockstep` (the plant steps once per
-    /// command, the controller as fast as the CPU allows).
-    fn start_as(test: &str, scenario: &Path, duration: f64, lockstep: bool) -> Self {
-        let (prefix, dir) = (prefix(test), scratch(test));
-        let record = dir.join("run.mcap");
-        let s = scenario.to_str().unwrap();
-        let mut plant_args = vec![
-            "--scenario",
-            s,
-            "--prefix",
-            &prefix,
-            "--command-timeout-periods",
-            STALL_TOLERANT,
-        ];
-        let duration = duration.to_string();
-        let mut controller_args = vec![
-            "--scenario",
-            s,
-            "--prefix",
-            &prefix,
-            "--max-state-age-periods",
-            STALL_TOLERANT,
-            "--duration",
-            &duration,
-            "--record",
-            record.to_str().unwrap(),
-        ];
-        if lockstep {
-            plant_args.push("--lockstep");
-            controller_args.extend(["--timing", "lockstep"]);
-        }
-        let plant = Proc::start(&bin("rac-plant"), &plant_args, &dir, &[]);
-        let controller = Proc::start(&bin("rac-controller"), &controller_args, &dir, &[]);
-        Self {
-            prefix,
-            record,
-            plant,
-            controller,
-        }
-    }
-
-    /// `rac VERB ARGS --prefix P`, to its end.
-    fn rac(&self, verb: &str, args: &[&str]) -> Output {
-        self.command(verb, args).output().unwrap()
-    }
-
-    /// `rac VERB ARGS --prefix P`, started.
-    fn spawn(&self, verb: &str, args: &[&str]) -> Child {
-        self.command(verb, args)
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap()
-    }
-
-    fn command(&self, verb: &str, args: &[&str]) -> Command {
-        let mut c = Command::new(bin("rac"));
-        c.arg(verb)
-            .args(args)
-            .args(["--prefix", &self.prefix, "--connect", "10"]);
-        c
-    }
-
-    /// Waits for the controller's end (clean) and reads its recording.
-    fn finish(mut self) -> record::mcap::Recorded {
-        let status = self.controller.wait(Duration::from_secs(60));
-        assert!(
-            status.success(),
-            "controller: {status}\n{}",
-            self.controller.log()
-        );
-        self.plant.terminate();
-        record::mcap::read(&self.record).unwrap()
-    }
-}
-
-/// The exit status and the output of a `rac` command, for messages.
-fn said(o: &Output) -> String {
-    format!(
-        "status {:?}\nstdout: {}\nstderr: {}",
-        o.status.code(),
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
-}
-
-fn position(pose: &[f64; 7]) -> Vector3<f64> {
-    Vector3::new(pose[0], pose[1], pose[2])
-}
-
-fn rotation(pose: &[f64; 7]) -> UnitQuaternion<f64> {
-    UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
-        pose[3], pose[4], pose[5], pose[6],
-    ))
-}
-
-/// The final statuses of the recording of the goal a request names.
-fn final_of(statuses: &[GoalStatus], request: &GoalRequest) -> Vec<GoalStatus> {
-    statuses
-        .iter()
-        .filter(|s| {
-            (s.client_instance, s.goal_id) == (request.client_instance, request.goal_id)
-                && s.state().is_ok_and(GoalState::is_final)
-        })
-        .copied()
-        .collect()
-}
-
-/// The row at or after `t` [s].
-fn row_at(rows: &[Row], t: f64) -> &Row {
-    rows.iter().find(|r| r.t >= t - 1e-9).unwrap_or_else(|| {
-        panic!(
-            "no row at t = {t} s (the run ended at {})",
-            rows.last().unwrap().t
-        )
-    })
-}
-
-/// Asserts the desired motion has no step: its position moves at most `v` [m/s] and its
-/// velocity at most `a` [m/s²] per control period (with a margin for the blend of a
-/// preemption), tick to tick.
-fn assert_no_step(rows: &[Row], v: f64, a: f64) {
-    for (k, w) in rows.windows(2).enumerate() {
-        let dp = (position(&w[1].desired) - position(&w[0].desired)).norm();
-        let dv = (Vector3::from_column_slice(&w[1].desired_twist[3..])
-            - Vector3::from_column_slice(&w[0].desired_twist[3..]))
-        .norm();
-        assert!(
-            dp <= 2.0 * v * DT,
-            "tick {k} (t = {} s): the reference jumped {dp} m",
-            w[1].t
-        );
-        assert!(
-            dv <= 2.0 * a * DT,
-            "tick {k} (t = {} s): the reference's velocity jumped {dv} m/s",
-            w[1].t
-        );
-    }
-}
 
 #[test]
 fn an_idle_arm_holds_then_reaches_a_goto_within_a_millimetre() {
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let run = Run::start("goals_reach", &idle_scenario(), 8.0);
+    std::thread::sleep(Duration::from_secs(2));
+    reach(run, 200);
+}
+
+/// The same goto under the decoupled law (eq 39; `paper_idle.toml` runs the coupled law,
+/// eq 35): reached within 1 mm and 0.01 rad by its planned end + 0.5 s, no step.
+#[test]
+fn with_the_decoupled_law_an_idle_arm_reaches_a_goto_within_a_millimetre() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let test = "goals_reach_decoupled";
+    let scenario = variant(
+        test,
+        &idle_scenario(),
+        &[("law = \"coupled\"", "law = \"decoupled\"")],
+    );
+    let run = Run::start(test, &scenario, 8.0);
     std::thread::sleep(Duration::from_secs(2));
     reach(run, 200);
 }
@@ -338,60 +193,6 @@ fn a_goal_preempted_mid_motion_leaves_no_step_in_the_reference() {
     );
     // Default limits: 0.1 m/s, 0.5 m/s².
     assert_no_step(&rec.rows, 0.1, 0.5);
-}
-
-/// A raw client of the goal services, for the requests `rac goto` cannot make.
-struct Raw {
-    ports: ClientPorts,
-    instance: u64,
-    sequence: u64,
-}
-
-impl Raw {
-    fn open(prefix: &str) -> Self {
-        let names = ServiceNames::new(prefix).unwrap();
-        let ports = ClientPorts::open(&names, &Namespace::open(None).unwrap()).unwrap();
-        Self {
-            ports,
-            instance: 0x7e57,
-            sequence: 0,
-        }
-    }
-
-    /// Sends `r` as goal `goal` (sequence `skip` further than the next) and returns the
-    /// first status naming `answer_goal`.
-    fn ask(&mut self, mut r: GoalRequest, goal: u64, skip: u64, answer_goal: u64) -> GoalStatus {
-        self.sequence += 1 + skip;
-        r.sequence = self.sequence;
-        r.client_instance = self.instance;
-        r.goal_id = goal;
-        r.timestamp_ns = rt::monotonic_ns();
-        self.ports.send(&r).unwrap();
-        let end = Instant::now() + Duration::from_secs(3);
-        while Instant::now() < end {
-            while let Some(s) = self.ports.next_status().unwrap() {
-                if s.client_instance == self.instance && s.goal_id == answer_goal {
-                    return s;
-                }
-            }
-            self.ports
-                .wait_for_status(Duration::from_millis(10))
-                .unwrap();
-        }
-        panic!("no status for goal {answer_goal}");
-    }
-}
-
-fn move_to(dz: f64) -> GoalRequest {
-    let mut r = GoalRequest::zeroed();
-    r.kind = GoalKind::MoveTo.into();
-    r.frame = protocol::client_to_controller::Frame::Relative.into();
-    r.pose_count = 1;
-    r.poses[0] = GoalPose {
-        position: [0.0, 0.0, dz],
-        orientation: [1.0, 0.0, 0.0, 0.0],
-    };
-    r
 }
 
 #[test]

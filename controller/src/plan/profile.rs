@@ -205,6 +205,50 @@ mod tests {
         assert!(sc.at(sc.deceleration_time() - 1e-6).accel.abs() < 1e-5);
     }
 
+    /// `ProfileFailed` (code 12) cannot come through the daemon: rsruckig fails only on
+    /// limits that `plan::check::limits` and the plan refuse first (codes 1, 3, 4). Here:
+    /// the profiler given such limits says `ProfileFailed`, and afterwards plans again.
+    #[test]
+    fn limits_rsruckig_cannot_use_are_a_profile_failure() {
+        let mut p = Profiler::new();
+        let from = PathState {
+            s: 0.0,
+            rate: 0.5,
+            accel: 0.0,
+            jerk: 0.0,
+        };
+        for bad in [
+            PathLimits {
+                velocity: f64::NAN,
+                ..limits()
+            },
+            PathLimits {
+                acceleration: -2.0,
+                ..limits()
+            },
+            PathLimits {
+                jerk: 0.0,
+                ..limits()
+            },
+        ] {
+            assert_eq!(
+                p.to_position(0.0, &PathState::default(), 1.0, &bad, None),
+                Err(Refusal::ProfileFailed),
+                "to a target within {bad:?}"
+            );
+            assert_eq!(
+                p.to_rest(0.0, &from, &bad),
+                Err(Refusal::ProfileFailed),
+                "to rest within {bad:?}"
+            );
+        }
+        assert_eq!(Refusal::ProfileFailed.code(), 12);
+        let sc = p
+            .to_position(0.0, &PathState::default(), 1.0, &limits(), None)
+            .unwrap();
+        check(&sc, &limits());
+    }
+
     #[test]
     fn a_duration_stretches_the_profile_and_a_too_short_one_is_refused() {
         let mut p = Profiler::new();

@@ -7,6 +7,8 @@
 //!   [`paper_plant`], [`paper_controller`]: the real binaries on the paper scenario;
 //! - [`fake`] (feature `ipc`): a fake controller and a fake plant on the role ports, and a
 //!   watcher of a plant's states;
+//! - [`goals`] (feature `goals`): the real plant and controller for the goal tests, a raw
+//!   goal client, what they check in the recording;
 //! - [`ros`] (feature `ros`): a ROS master of a test's own;
 //! - [`ext`]: what `tools/setup` installs (the tests' Python environment);
 //! - [`summary`], [`number`]: a process's JSON summary line and the numbers in it;
@@ -18,6 +20,8 @@ pub mod ext;
 #[cfg(feature = "ipc")]
 pub mod fake;
 pub mod fuzz;
+#[cfg(feature = "goals")]
+pub mod goals;
 mod proc;
 #[cfg(feature = "ros")]
 pub mod ros;

@@ -154,6 +154,31 @@ fn invalid_goal_values_are_refused_without_planning() {
     assert_eq!(plan.pending(0.0), 0);
 }
 
+/// `TimeBackwards` (code 13) cannot come through the daemon: its goal thread plans at the
+/// later of the next tick and [`Plan::changed`]. Here: every change before the last one's
+/// time is refused, naming both times, and leaves the plan as it was.
+#[test]
+fn a_change_before_the_last_one_is_refused_and_the_plan_is_unchanged() {
+    let mut profiler = Profiler::new();
+    let mut plan = Plan::hold(start(), 0.0);
+    let g = goal([0.4, -0.7, 0.35], [0.3, 1.0, 0.2], 2.2);
+    plan.append(1.5, &g, false, &mut profiler).unwrap();
+    let before = plan;
+    assert_eq!(plan.changed(), 1.5);
+    let backwards = Refusal::TimeBackwards {
+        time: 1.0,
+        since: 1.5,
+    };
+    assert_eq!(plan.append(1.0, &g, false, &mut profiler), Err(backwards));
+    assert_eq!(plan.preempt(1.0, &g, &mut profiler), Err(backwards));
+    assert_eq!(plan.replace(1.0, &[g], true, &mut profiler), Err(backwards));
+    assert_eq!(plan.stop(1.0, &mut profiler), Err(backwards));
+    assert_eq!(backwards.code(), 13);
+    assert_eq!(plan, before);
+    // At the last change's own time it is taken.
+    plan.stop(1.5, &mut profiler).unwrap();
+}
+
 #[test]
 fn a_duration_is_kept() {
     let mut profiler = Profiler::new();
