@@ -236,11 +236,14 @@ mod tests {
                 Err(Refusal::ProfileFailed),
                 "to a target within {bad:?}"
             );
-            assert_eq!(
-                p.to_rest(0.0, &from, &bad),
-                Err(Refusal::ProfileFailed),
-                "to rest within {bad:?}"
-            );
+            // A stop (rsruckig's velocity interface) does not use the velocity limit.
+            if bad.velocity.is_finite() {
+                assert_eq!(
+                    p.to_rest(0.0, &from, &bad),
+                    Err(Refusal::ProfileFailed),
+                    "to rest within {bad:?}"
+                );
+            }
         }
         assert_eq!(Refusal::ProfileFailed.code(), 12);
         let sc = p

@@ -861,3 +861,66 @@ fn measure_a_minute_of_the_screw_scenario() {
         load()
     );
 }
+
+/// Goals through the Franka bridge (issue 24, item 6): the FR3's hold scenario started idle
+/// (`kind = "idle"`), the controller following the robot's clock at 1 kHz, a `rac goto`
+/// of the real `rac` 5 cm up and sideways from the flange's pose at q₀: reached, the
+/// flange within 1 mm and 0.01 rad of the goal 0.5 s after its `Reached` status (robot
+/// time), the reference without a step.
+#[test]
+fn a_goto_is_reached_through_the_bridge() {
+    use test_support::goals::{Run, assert_no_step, final_of, position, rotation, row_at, said};
+    let test = "fr3_goto";
+    let addr = "127.0.0.31";
+    let _one = serial();
+    let Some(sim) = Sim::start(test, addr) else {
+        return;
+    };
+    let scenario = test_support::goals::variant(
+        test,
+        &repo("configs/scenarios/fr3_hold.toml"),
+        &[("kind = \"hold\"", "kind = \"idle\"")],
+    );
+    let file = scenario.display().to_string();
+    let mut bridge = bridge(test, &file, &settings(test, addr), &["--move-to-start"]);
+    bridge.wait_log("plant started", Duration::from_secs(60));
+    let run = Run::controller_with(
+        test,
+        &scenario,
+        6.0,
+        "100",
+        &["--timing", "plant", "--plant-timeout", "20"],
+    );
+    let out = run.goto_when_running(&[
+        "--relative",
+        "0.05",
+        "-0.03",
+        "0.04",
+        "--wait",
+        "--timeout",
+        "30",
+    ]);
+    assert_eq!(out.status.code(), Some(0), "rac goto: {}", said(&out));
+    let rec = run.finish();
+    bridge.wait_log("torque control finished", Duration::from_secs(10));
+    assert_eq!(sim.status().1, IDLE, "the robot is not idle after the run");
+    bridge.terminate();
+
+    assert_eq!(rec.goals.len(), 1, "one goal applied");
+    let start = rec.rows[0].desired;
+    let goal = position(&start) + nalgebra::Vector3::new(0.05, -0.03, 0.04);
+    let reached = final_of(&rec.statuses, &rec.goals[0].request);
+    assert_eq!(reached.len(), 1);
+    let end = row_at(&rec.rows, reached[0].time_s + 0.5);
+    let (dp, dr) = (
+        (position(&end.actual) - goal).norm(),
+        rotation(&end.actual).angle_to(&rotation(&start)),
+    );
+    println!("{test}: {dp} m, {dr} rad off at t = {} s", end.t);
+    assert!(
+        dp < 1e-3 && dr < 0.01,
+        "at t = {} s: {dp} m, {dr} rad off",
+        end.t
+    );
+    assert_no_step(&rec.rows, 0.1, 0.5);
+}

@@ -43,6 +43,11 @@ enum Cmd {
     /// ABA and one tick's model terms, at fixed-seed random states (no child processes).
     /// `tools/reference/pinocchio/run.sh` runs it beside pinocchio's C++.
     Model(ModelArgs),
+    /// Seeded random reachable goals one after the other from an idle hold, with the goal
+    /// client: Baxter on `rac-plant`, then the FR3 on franky-sim (if installed): reached or not within 1 mm and
+    /// 0.01 rad, the reference's peaks against its limits, the step at a preemption, the
+    /// latency from a goal sent to the first tick using it.
+    Goals(GoalsArgs),
 }
 
 /// Options every subcommand has.
@@ -194,6 +199,34 @@ struct ModelArgs {
     core: Option<usize>,
 }
 
+#[derive(Args)]
+struct GoalsArgs {
+    /// Idle scenario (the controller holds and waits for goals).
+    #[arg(long, default_value = "configs/scenarios/paper_idle.toml")]
+    scenario: PathBuf,
+    /// Goals sent.
+    #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u32).range(1..))]
+    goals: u32,
+    /// Seed of the goals' draws.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Every this-many-th goal is sent mid-motion of the one before; 0: none.
+    #[arg(long, default_value_t = 5)]
+    preempt_every: u32,
+    /// Half-width of the joint-space draw about the last goal [rad].
+    #[arg(long, default_value_t = 0.25)]
+    spread: f64,
+    /// Stall tolerance [ms] of both processes (as the other benchmarks); 0: their defaults.
+    #[arg(long, default_value_t = 250.0)]
+    stall_tolerance_ms: f64,
+    /// Directory for the children's logs, the scenario copies and the recordings.
+    #[arg(long, default_value = "out/bench")]
+    out: PathBuf,
+    /// Only Baxter on the simulator, not the FR3 on franky-sim.
+    #[arg(long)]
+    no_fr3: bool,
+}
+
 fn rt(fifo: u8, lock_memory: bool, c: &Common) -> RtSettings {
     RtSettings {
         fifo: (fifo > 0).then_some(fifo),
@@ -296,6 +329,20 @@ pub fn run(cli: &BenchCli) -> Result<(), BenchError> {
             };
             let report = bench::model_timing(machine, config)?;
             print(cli.json, &report, bench::ModelReport::human);
+        }
+        Cmd::Goals(a) => {
+            let (config, scenario) = bench::goals_config(
+                &a.scenario,
+                a.goals,
+                a.seed,
+                a.preempt_every,
+                a.spread,
+                a.stall_tolerance_ms,
+                &a.out,
+                !a.no_fr3,
+            )?;
+            let report = bench::goals(machine, config, &scenario, &stop)?;
+            print(cli.json, &report, bench::GoalsReport::human);
         }
     }
     Ok(())

@@ -15,6 +15,9 @@
 //!   and plant-clocked, with `rac-plant` in real time.
 //! - [`throughput`]: simulated seconds per wall-clock second of a lockstep run, with the CPU
 //!   time of both processes per tick and the in-process (no IPC) speed beside it.
+//! - [`goals()`]: 20 seeded random reachable goals from an idle hold through the goal
+//!   client: reached or not, the reference's peaks against the limits, the step at a
+//!   preemption, the latency from a goal sent to the first tick using it.
 //! - [`model_timing`]: ns per call of the robot model (FK, J, J̇·q̇, H, C·q̇ + G, RNEA, ABA,
 //!   one tick's terms) in this process; `tools/reference/pinocchio/run.sh` sets pinocchio's
 //!   C++ beside it.
@@ -572,6 +575,7 @@ fn monitor_ports(
 mod bare;
 pub mod cli;
 mod freshness;
+mod goals;
 // Not `mod model`: that would shadow the `model` crate in this module and its children.
 #[path = "model.rs"]
 mod model_timing;
@@ -580,6 +584,7 @@ mod throughput;
 mod wakeup;
 pub use bare::{BareRun, BareWait};
 pub use freshness::*;
+pub use goals::*;
 pub use model_timing::*;
 pub use roundtrip::*;
 pub use throughput::*;

@@ -204,7 +204,7 @@ impl Run {
     /// Waits for the controller's end (clean) and reads its recording.
     ///
     /// # Panics
-    /// If the controller does not end cleanly within 60 s, or its recording is unreadable.
+    /// If the controller does not end cleanly within 300 s, or its recording is unreadable.
     #[must_use]
     pub fn finish(self) -> record::mcap::Recorded {
         let (status, rec, log) = self.end();
@@ -212,14 +212,14 @@ impl Run {
         rec
     }
 
-    /// Waits up to 60 s for the controller's end, however it ends; its exit status, its
+    /// Waits up to 300 s (a plant slower than real time) for the controller's end, however it ends; its exit status, its
     /// recording and its log. The plant is stopped.
     ///
     /// # Panics
     /// If the recording is unreadable.
     #[must_use]
     pub fn end(mut self) -> (ExitStatus, record::mcap::Recorded, String) {
-        let status = self.controller.wait(Duration::from_secs(60));
+        let status = self.controller.wait(Duration::from_secs(300));
         if let Some(p) = &mut self.plant {
             p.terminate();
         }
@@ -283,23 +283,25 @@ pub fn row_at(rows: &[Row], t: f64) -> &Row {
 
 /// Asserts the desired motion has no step: its position moves at most `v` [m/s] and its
 /// velocity at most `a` [m/s²] per control period (with a margin for the blend of a
-/// preemption), tick to tick.
+/// preemption), tick to tick; over the rows' own times, since a tick the host delayed
+/// comes more than a period after the one before.
 ///
 /// # Panics
 /// At the first step.
 pub fn assert_no_step(rows: &[Row], v: f64, a: f64) {
     for (k, w) in rows.windows(2).enumerate() {
+        let dt = (w[1].t - w[0].t).max(DT);
         let dp = (position(&w[1].desired) - position(&w[0].desired)).norm();
         let dv = (Vector3::from_column_slice(&w[1].desired_twist[3..])
             - Vector3::from_column_slice(&w[0].desired_twist[3..]))
         .norm();
         assert!(
-            dp <= 2.0 * v * DT,
+            dp <= 2.0 * v * dt,
             "tick {k} (t = {} s): the reference jumped {dp} m",
             w[1].t
         );
         assert!(
-            dv <= 2.0 * a * DT,
+            dv <= 2.0 * a * dt,
             "tick {k} (t = {} s): the reference's velocity jumped {dv} m/s",
             w[1].t
         );

@@ -1,0 +1,73 @@
+//! `rac-bench goals` keeps working: run with 3 goals (the third sent mid-motion of the
+//! second) against the real `rac-plant` and `rac-controller`, and, where `tools/setup`
+//! installed franky-sim, the real `rac-franka-bridge` against it, it completes and reports
+//! the goals of each arm. For Baxter: the two not preempted reached within 1 mm and
+//! 0.01 rad, the preempted one so named, the reference's peaks within the limits it states
+//! (with the margin of its finite differences), a latency measured for each. Counts and
+//! outcomes, not times: the times belong to the benchmark itself.
+
+use std::process::Command;
+use test_support::{bin, repo, scratch};
+
+#[test]
+fn the_goal_bench_reports_three_goals_reached_preempted_and_reached() {
+    let out = scratch("bench_goals");
+    let run = Command::new(bin("rac-bench"))
+        .args(["--json", "goals", "--goals", "3", "--preempt-every", "3"])
+        .args(["--out", out.to_str().unwrap()])
+        .current_dir(repo(""))
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "rac-bench goals: {}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let r: serde_json::Value = serde_json::from_slice(&run.stdout).expect("one JSON object");
+    let halves = r["halves"].as_array().unwrap();
+    let fr3 = test_support::ext::python("franky_sim", "bench_goals").is_some();
+    assert_eq!(halves.len(), 1 + usize::from(fr3), "{r}");
+    three_goals(&halves[0]);
+    // The FR3 half ran and measured what it sent: on franky-sim the flange does not yet
+    // follow every goal (its reports say how far it ended; the bench then stops drawing).
+    if let Some(h) = halves.get(1) {
+        assert_eq!(h["arm"], "FR3 on franky-sim");
+        let rows = h["rows"].as_array().unwrap();
+        assert!(!rows.is_empty(), "{h}");
+        assert!(
+            rows.iter().all(|g| g["latency_us"].as_f64().unwrap() > 0.0),
+            "{h}"
+        );
+    }
+}
+
+fn three_goals(r: &serde_json::Value) {
+    let rows = r["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 3, "{r}");
+    let states: Vec<&str> = rows.iter().map(|g| g["state"].as_str().unwrap()).collect();
+    assert_eq!(states, ["Reached", "Preempted", "Reached"], "{r}");
+    assert_eq!(rows[2]["preempting"], true);
+    let switch = &rows[2]["switch"];
+    assert!(
+        switch["speed"].as_f64().unwrap() > 0.0,
+        "moving at the switch: {switch}"
+    );
+    let limits = r["limits"].as_array().unwrap();
+    for g in rows {
+        if g["state"] == "Reached" {
+            assert_eq!(g["reached"], true, "{g}");
+        }
+        assert!(g["latency_us"].as_f64().unwrap() > 0.0, "{g}");
+        for (k, what) in ["velocity", "acceleration"].iter().enumerate() {
+            let peak = g["peaks"][what][0].as_f64().unwrap();
+            let limit = limits[k][0].as_f64().unwrap();
+            assert!(
+                peak <= limit * 1.05,
+                "goal {}: |{what}| {peak} above {limit}",
+                g["index"]
+            );
+        }
+    }
+    let latency = r["latency_ticks"].as_array().unwrap();
+    assert!(latency.iter().all(|x| x.as_f64().unwrap() > 0.0), "{r}");
+}
