@@ -862,8 +862,8 @@ fn measure_a_minute_of_the_screw_scenario() {
     );
 }
 
-/// Goals through the Franka bridge (issue 24, item 6): the FR3's hold scenario started idle
-/// (`kind = "idle"`), the controller following the robot's clock at 1 kHz, a `rac goto`
+/// Goals through the Franka bridge (issue 24, item 6): the FR3's screw scenario started
+/// idle (`kind = "idle"`), the controller following the robot's clock at 1 kHz, a `rac goto`
 /// of the real `rac` 5 cm up and sideways from the flange's pose at q₀: reached, the
 /// flange within 1 mm and 0.01 rad of the goal 0.5 s after its `Reached` status (robot
 /// time), the reference without a step.
@@ -876,11 +876,13 @@ fn a_goto_is_reached_through_the_bridge() {
     let Some(sim) = Sim::start(test, addr) else {
         return;
     };
-    let scenario = test_support::goals::variant(
-        test,
-        &repo("configs/scenarios/fr3_hold.toml"),
-        &[("kind = \"hold\"", "kind = \"idle\"")],
-    );
+    // The screw scenario's model of franky-sim's arm (its rotor inertia) and gains, started
+    // idle: the hold scenario's soft gains on the plain URDF leave the flange 13 mm off.
+    let base = repo("configs/scenarios/fr3_screw.toml");
+    let text = std::fs::read_to_string(&base).unwrap();
+    let screw = &text[text.find("[trajectory]").unwrap()..text.find("[control]").unwrap()];
+    let scenario =
+        test_support::goals::variant(test, &base, &[(screw, "[trajectory]\nkind = \"idle\"\n\n")]);
     let file = scenario.display().to_string();
     let mut bridge = bridge(test, &file, &settings(test, addr), &["--move-to-start"]);
     bridge.wait_log("plant started", Duration::from_secs(60));

@@ -3,7 +3,7 @@
 //! `rac-controller` on an idle scenario, default `configs/scenarios/paper_idle.toml`), then
 //! the FR3 on franky-sim (`plant/franka/tests/franky_sim_harness.py` with the Python of
 //! `target/ext/venv`, the real `rac-franka-bridge` moved to q₀, the controller on the
-//! robot's clock at 1 kHz, `configs/scenarios/fr3_hold.toml` started idle), skipped with a
+//! robot's clock at 1 kHz, `configs/scenarios/fr3_screw.toml` started idle), skipped with a
 //! message when franky-sim is not installed (`tools/setup` installs it) or with `--no-fr3`.
 //! Both record MCAP; this process sends seeded random reachable goals with the goal client
 //! `rac goto` uses ([`GoalClient`]), each after the one before is reached and held 0.6 s,
@@ -81,7 +81,8 @@ pub struct Fr3 {
     pub python: PathBuf,
     /// The franky-sim harness.
     pub harness: PathBuf,
-    /// `fr3_hold.toml` started idle, written under `out`.
+    /// `fr3_screw.toml` (franky-sim's arm model, its gains) started idle, written under
+    /// `out`.
     pub scenario: PathBuf,
     /// The bridge's settings for the simulator's address, written under `out`.
     pub settings: PathBuf,
@@ -249,7 +250,7 @@ fn fr3_setup(out: &std::path::Path) -> Result<Result<Fr3, String>, BenchError> {
     };
     let abs = |p: &str| std::fs::canonicalize(p).map_err(|e| bad(std::path::Path::new(p), &e));
     let harness = abs("plant/franka/tests/franky_sim_harness.py")?;
-    let src = abs("configs/scenarios/fr3_hold.toml")?;
+    let src = abs("configs/scenarios/fr3_screw.toml")?;
     let text = std::fs::read_to_string(&src).map_err(|e| bad(&src, &e))?;
     let mut doc: toml::Table = text.parse().map_err(|e| bad(&src, &e))?;
     let dir = src.parent().unwrap_or(std::path::Path::new("."));
@@ -259,15 +260,13 @@ fn fr3_setup(out: &std::path::Path) -> Result<Result<Fr3, String>, BenchError> {
         .and_then(toml::Value::as_str)
         .map(|u| dir.join(u).display().to_string())
         .ok_or_else(|| bad(&src, &"no robot.urdf"))?;
-    for (table, key, value) in [
-        ("robot", "urdf", urdf),
-        ("trajectory", "kind", "idle".into()),
-    ] {
-        doc.get_mut(table)
-            .and_then(toml::Value::as_table_mut)
-            .map(|t| t.insert(key.into(), toml::Value::String(value)))
-            .ok_or_else(|| bad(&src, &format!("no [{table}]")))?;
-    }
+    doc.get_mut("robot")
+        .and_then(toml::Value::as_table_mut)
+        .map(|t| t.insert("urdf".into(), toml::Value::String(urdf)))
+        .ok_or_else(|| bad(&src, &"no [robot]"))?;
+    let mut idle = toml::Table::new();
+    idle.insert("kind".into(), toml::Value::String("idle".into()));
+    doc.insert("trajectory".into(), toml::Value::Table(idle));
     let scenario = out.join("fr3_idle.toml");
     let body = toml::to_string(&doc).map_err(|e| bad(&scenario, &e))?;
     std::fs::write(
