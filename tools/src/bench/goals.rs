@@ -188,6 +188,7 @@ pub struct GoalsReport {
 ///
 /// # Errors
 /// [`BenchError::Setup`] for a scenario that cannot be loaded, or not a 7-joint arm.
+#[allow(clippy::too_many_arguments)]
 pub fn goals_config(
     scenario: &std::path::Path,
     goals: u32,
