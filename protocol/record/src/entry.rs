@@ -16,6 +16,9 @@ pub enum EventKind {
     Fault,
     /// The run ended (why).
     Stop,
+    /// Contact of the arm began or ended (the parts that touch, the force), or a contact
+    /// policy's warning.
+    Contact,
 }
 
 impl EventKind {
@@ -26,6 +29,7 @@ impl EventKind {
             Self::Lifecycle => "lifecycle",
             Self::Fault => "fault",
             Self::Stop => "stop",
+            Self::Contact => "contact",
         }
     }
 }

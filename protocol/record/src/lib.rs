@@ -70,6 +70,12 @@ pub struct Row {
     /// order: wake-up lateness, compute, state age, state → torque (MCAP only; 0 where
     /// not measured).
     pub times_ns: [u64; 4],
+    /// The arm touched something during the period the row's state ends (the state's
+    /// `StatusFlags::CONTACT`; MCAP only).
+    pub contact: bool,
+    /// With `contact`: the largest contact force on the arm over that period [N] (the
+    /// state's `contact_force`), else 0 (MCAP only).
+    pub contact_force: f64,
 }
 
 impl Row {
@@ -88,6 +94,8 @@ impl Row {
         desired_twist: [0.0; 6],
         actual_twist: [0.0; 6],
         times_ns: [0; 4],
+        contact: false,
+        contact_force: 0.0,
     };
 
     /// ‖p_d − p_c‖ [m].

@@ -6,20 +6,22 @@
 //! |---|---|---|---|
 //! | [`JOINT_STATES`] | `sensor_msgs/msg/JointState` (its fields, as JSON) | row | measured q [rad or m], q̇ [rad/s or m/s]; `header.stamp` the row's time |
 //! | [`COMMAND`] | `rac.TorqueCommand` | row | τ [N·m or N] (controller: commanded; plant: applied), the saturation bits and the saturated joints' names, the state's `state_sequence`, the row's time `t` [s] exactly (the stamps are whole nanoseconds) |
+//! | [`CONTACT`] | `rac.Contact` | row | whether the arm touched something over the period the row's state ends (`contact`) and the largest contact force on it then (`force_n` [N], 0 without): the state's `CONTACT` flag and `contact_force` (`protocol/RUNTIME.md`) |
 //! | [`TF`] | `foxglove.FrameTransforms` | tick | base → `tip_desired`, base → `tip_actual` (base: the chain's base link, [`BASE_FRAME`] without one), and every joint of the chain: its parent link → its child link at the row's q ([`tf`](super::tf)) |
 //! | [`TF_STATIC`] | `foxglove.FrameTransforms` | once | every other URDF joint (fixed, or off the chain and locked at 0): parent link → child link, stamped 0 |
 //! | [`TIP_DESIRED`], [`TIP_ACTUAL`] | `foxglove.PoseInFrame` | tick | the tip poses in `base` [m] |
 //! | [`TIP_TWIST`] | `rac.TipTwist` | tick | desired and measured tip-point twists (angular [rad/s], linear [m/s], base frame) |
 //! | [`TRACKING`] | `rac.TrackingError` | tick | p_d − p_c [m], rotation vector of q_d·q_c* [rad], velocity errors, their norms |
 //! | [`TIMING`] | `rac.TickTiming` | tick | wake-up lateness, compute, state age, state → torque [ns] |
-//! | [`EVENTS`] | `foxglove.Log` | event | lifecycle changes, faults, the stop |
+//! | [`EVENTS`] | `foxglove.Log` | event | lifecycle changes, faults, the stop; contact (name `contact`): a plant's where contact begins and ends, naming the two parts that touch and the strongest force, a controller's warnings of its contact policy |
 //! | [`TELEMETRY`] | `rac.Telemetry` | 10 Hz | the counters and latency percentiles the monitor sees |
 //! | [`ROBOT_DESCRIPTION`] | `std_msgs/msg/String` | once | the URDF |
 //! | [`APPLIED`](crate::goals::APPLIED) | `rac.GoalApplied` | goal | a goal the loop applied: its tick's `t` [s], its latency [ns], the resolved request ([`crate::goals`]) |
 //! | [`STATUS`](crate::goals::STATUS) | `rac.GoalStatus` | status | a goal status the controller published (every field of `GoalStatus`) |
 //!
 //! "tick" rows are a controller's ([`Columns::Tracking`]); a plant's rows have the first
-//! two topics only. Every message's `log_time` and `publish_time` are the row's time `t`
+//! three topics only, and a plant's recording has [`EVENTS`] too (contact only). A file
+//! without [`CONTACT`] (written before it existed) reads with no contact in its rows. Every message's `log_time` and `publish_time` are the row's time `t`
 //! [ns] on the run's clock (t = 0 at the first tick), so two lockstep runs of one scenario
 //! give the same messages on every topic but [`TIMING`] and [`TELEMETRY`], whose figures
 //! are wall-clock times (how long a tick took, latency percentiles); its `sequence` is
@@ -62,6 +64,8 @@ use std::time::Duration;
 pub const JOINT_STATES: &str = "/joint_states";
 /// Torque command (or applied torque), per row.
 pub const COMMAND: &str = "/command";
+/// Contact of the arm, per row.
+pub const CONTACT: &str = "/contact";
 /// The tip frames and the chain's links, per tick.
 pub const TF: &str = "/tf";
 /// The URDF's constant link transforms, once.

@@ -10,7 +10,7 @@
 
 use super::file::{self, Item, Stop};
 use super::{
-    COMMAND, EVENTS, JOINT_STATES, ROBOT_DESCRIPTION, TELEMETRY, TF, TF_STATIC, TIMING, TIP_ACTUAL,
+    COMMAND, CONTACT, EVENTS, JOINT_STATES, ROBOT_DESCRIPTION, TELEMETRY, TF, TF_STATIC, TIMING, TIP_ACTUAL,
     TIP_DESIRED, TIP_TWIST, TRACKING, schemas,
 };
 use crate::goals::{self, Applied};
@@ -150,7 +150,7 @@ fn read_file(file: &Path, allow_truncated: bool) -> Result<Recorded, RecordError
 
 /// The per-row topics, in the order the writer writes a row's messages: bit i of
 /// [`Reader::filled`] is topic i.
-const PER_ROW: [&str; 8] = [
+const PER_ROW: [&str; 9] = [
     JOINT_STATES,
     COMMAND,
     TF,
@@ -159,13 +159,16 @@ const PER_ROW: [&str; 8] = [
     TIP_TWIST,
     TRACKING,
     TIMING,
+    CONTACT,
 ];
 
-/// The topics a row of `columns` has, as bits.
-fn row_topics(columns: Columns) -> u8 {
+/// The topics a row of `columns` has, as bits; [`CONTACT`] only in a file that has its
+/// channel (`contact`: files written before it have none, and read with no contact).
+fn row_topics(columns: Columns, contact: bool) -> u16 {
+    let contact = if contact { 1 << 8 } else { 0 };
     match columns {
-        Columns::Joints => 0b11,
-        Columns::Tracking => 0xff,
+        Columns::Joints => 0b11 | contact,
+        Columns::Tracking => 0xff | contact,
     }
 }
 
@@ -180,7 +183,7 @@ struct Reader {
     rows: Vec<Row>,
     /// The last row's topics so far (bits as [`PER_ROW`]), its log time [ns], the offset
     /// of its first message.
-    filled: u8,
+    filled: u16,
     row_ns: u64,
     row_at: u64,
     events: Vec<(f64, String, String)>,
@@ -281,7 +284,7 @@ impl Reader {
         let Some(h) = &self.header else {
             return Ok(());
         };
-        let want = row_topics(h.columns);
+        let want = row_topics(h.columns, self.channels.values().any(|t| *t == CONTACT));
         if self.rows.is_empty() || self.filled == want {
             return Ok(());
         }
@@ -312,7 +315,7 @@ impl Reader {
             return Err("a topic a plant's recording does not have".into());
         }
         if let Some(bit) = PER_ROW.iter().position(|t| *t == topic) {
-            let bit = 1u8 << bit;
+            let bit = 1u16 << bit;
             if topic == JOINT_STATES {
                 if let Err(e) = self.last_row_whole() {
                     return Err(e.what.replace(
@@ -352,7 +355,7 @@ impl Reader {
             let t = stamp_of(v, log_time)?;
             let text = |k| field(v, k).and_then(|s| s.as_str().ok_or(format!("{k}: not a string")));
             let kind = text("name")?;
-            if !["lifecycle", "fault", "stop"].contains(&kind) {
+            if !["lifecycle", "fault", "stop", "contact"].contains(&kind) {
                 return Err(format!("name: {kind:?} is not an event kind"));
             }
             self.events.push((t, kind.into(), text("message")?.into()));
@@ -456,6 +459,16 @@ fn row_message(
                 .filter(|s| n >= 32 || s >> n == 0)
                 .ok_or(format!("saturated: a bit beyond the {n} joints"))?;
         }
+        CONTACT => {
+            stamp_of(v, log_time)?;
+            r.contact = field(v, "contact")?
+                .as_bool()
+                .ok_or("contact: expected true or false")?;
+            r.contact_force = float(field(v, "force_n")?)
+                .ok()
+                .filter(|f| *f >= 0.0)
+                .ok_or("force_n: expected a finite force ≥ 0 [N]")?;
+        }
         TF => {
             let transforms = field(v, "transforms")?
                 .as_array()
@@ -510,7 +523,7 @@ fn row_message(
 }
 
 /// The names of the topics in `bits`.
-fn missing(bits: u8) -> String {
+fn missing(bits: u16) -> String {
     let names: Vec<&str> = PER_ROW
         .iter()
         .enumerate()

@@ -2,7 +2,7 @@
 //! `jsonschema` encoding), Foxglove's well-known ones under their names.
 
 use super::{
-    COMMAND, EVENTS, JOINT_STATES, ROBOT_DESCRIPTION, TELEMETRY, TF, TF_STATIC, TIMING, TIP_ACTUAL,
+    COMMAND, CONTACT, EVENTS, JOINT_STATES, ROBOT_DESCRIPTION, TELEMETRY, TF, TF_STATIC, TIMING, TIP_ACTUAL,
     TIP_DESIRED, TIP_TWIST, TRACKING,
 };
 use crate::Columns;
@@ -47,8 +47,17 @@ pub(super) fn schemas(columns: Columns) -> Vec<(&'static str, &'static str, Stri
                 r#"{{"type":"object","properties":{{"timestamp":{TIME},"t":{{"type":"number"}},"state_sequence":{{"type":"integer","minimum":0}},"tau":{n},"saturated":{{"type":"integer","minimum":0}},"saturated_joints":{{"type":"array","items":{{"type":"string"}}}}}},"required":["timestamp","t","state_sequence","tau","saturated","saturated_joints"]}}"#
             ),
         ),
+        (
+            CONTACT,
+            "rac.Contact",
+            format!(
+                r#"{{"type":"object","properties":{{"timestamp":{TIME},"contact":{{"type":"boolean"}},"force_n":{{"type":"number","minimum":0}}}},"required":["timestamp","contact","force_n"]}}"#
+            ),
+        ),
     ];
     if columns == Columns::Joints {
+        // A plant's recording: its events too (contact beginning and ending).
+        all.push(events());
         return all;
     }
     all.extend([
@@ -76,13 +85,7 @@ pub(super) fn schemas(columns: Columns) -> Vec<(&'static str, &'static str, Stri
                 r#"{{"type":"object","properties":{{"timestamp":{TIME},"wake_lateness_ns":{{"type":"integer"}},"compute_ns":{{"type":"integer"}},"state_age_ns":{{"type":"integer"}},"state_to_torque_ns":{{"type":"integer"}}}},"required":["timestamp","wake_lateness_ns","compute_ns","state_age_ns","state_to_torque_ns"]}}"#
             ),
         ),
-        (
-            EVENTS,
-            "foxglove.Log",
-            format!(
-                r#"{{"type":"object","properties":{{"timestamp":{TIME},"level":{{"type":"integer","enum":[0,1,2,3,4,5]}},"message":{{"type":"string"}},"name":{{"type":"string"}},"file":{{"type":"string"}},"line":{{"type":"integer","minimum":0}}}},"required":["timestamp","level","message","name","file","line"]}}"#
-            ),
-        ),
+        events(),
         (
             TELEMETRY,
             "rac.Telemetry",
@@ -99,6 +102,17 @@ pub(super) fn schemas(columns: Columns) -> Vec<(&'static str, &'static str, Stri
     ]);
     all.extend(crate::goals::schemas());
     all
+}
+
+/// [`EVENTS`]: a controller's and a plant's.
+fn events() -> (&'static str, &'static str, String) {
+    (
+        EVENTS,
+        "foxglove.Log",
+        format!(
+            r#"{{"type":"object","properties":{{"timestamp":{TIME},"level":{{"type":"integer","enum":[0,1,2,3,4,5]}},"message":{{"type":"string"}},"name":{{"type":"string"}},"file":{{"type":"string"}},"line":{{"type":"integer","minimum":0}}}},"required":["timestamp","level","message","name","file","line"]}}"#
+        ),
+    )
 }
 
 fn frame_transforms(v3: &str, q: &str) -> String {

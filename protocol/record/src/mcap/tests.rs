@@ -33,6 +33,8 @@ fn row(k: u64) -> Row {
     r.desired_twist = [0.1; 6];
     r.actual_twist = [-0.2; 6];
     r.times_ns = [k, 2 * k, 3 * k, u64::MAX];
+    r.contact = k % 3 == 1;
+    r.contact_force = if r.contact { 0.1 * k as f64 } else { 0.0 };
     r
 }
 

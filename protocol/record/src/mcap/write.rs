@@ -4,7 +4,7 @@
 
 use super::schema::schemas;
 use super::{
-    BASE_FRAME, CHUNK_PERIOD, COMMAND, EVENTS, JOINT_STATES, ROBOT_DESCRIPTION, TELEMETRY, TF,
+    BASE_FRAME, CHUNK_PERIOD, COMMAND, CONTACT, EVENTS, JOINT_STATES, ROBOT_DESCRIPTION, TELEMETRY, TF,
     TF_STATIC, TIMING, TIP_ACTUAL, TIP_DESIRED, TIP_TWIST, TRACKING, URDF_MEDIA_TYPE,
 };
 use crate::entry::{Entry, Event, EventKind, Sink};
@@ -196,6 +196,20 @@ impl McapSink {
         );
         b.push('}');
         self.emit(COMMAND, seq, ns)?;
+        let b = &mut self.buf;
+        b.clear();
+        b.push_str(r#"{"timestamp":"#);
+        stamp(b, ns);
+        let _ = write!(b, r#","contact":{},"force_n":"#, r.contact);
+        // Only a finite force ≥ 0 (the schema's), whatever the row holds.
+        let force = if r.contact_force.is_finite() {
+            r.contact_force.max(0.0)
+        } else {
+            0.0
+        };
+        number(b, force);
+        b.push('}');
+        self.emit(CONTACT, seq, ns)?;
         if self.header.columns == Columns::Tracking {
             self.tick(r, seq, ns)?;
         }
@@ -291,6 +305,7 @@ impl McapSink {
         let ns = time_ns(e.t);
         let level = match e.kind {
             EventKind::Lifecycle | EventKind::Stop => 2,
+            EventKind::Contact => 3,
             EventKind::Fault => 4,
         };
         let b = &mut self.buf;
