@@ -114,6 +114,30 @@ pub struct Reading<const N: usize> {
     pub time_ns: u64,
 }
 
+/// Contact between the arm and its surroundings over the period a [`Reading`] ends (the
+/// steps since the previous [`Driver::take_contact`]): what the protocol side puts in the
+/// state's `StatusFlags::CONTACT` and `contact_force`, and what a plant's recording names.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Contact {
+    /// The arm touched something during the period.
+    pub in_contact: bool,
+    /// The largest normal force of a contact on the arm over the period [N] (0 without
+    /// contact).
+    pub force: f64,
+    /// The two parts of that contact, as indices into [`Driver::contact_names`], the arm's
+    /// first; `None` if the driver does not say.
+    pub pair: Option<[u16; 2]>,
+}
+
+impl Contact {
+    /// No contact over the period (what a driver without contact sensing reports).
+    pub const NONE: Self = Self {
+        in_contact: false,
+        force: 0.0,
+        pair: None,
+    };
+}
+
 /// A fault on the robot side. Small and `Copy`: it is returned from inside the loop.
 #[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
 pub enum DriverFault {
@@ -189,6 +213,19 @@ pub trait Driver<const N: usize> {
     /// commanded τ in torque mode, the safe behaviour's torque (its first sub-step's) in a
     /// safe mode; `None` if the robot does not say (e.g. in position mode). For recording.
     fn applied_torque(&self) -> Option<SVector<f64, N>>;
+
+    /// The contact over the steps since the previous call (which starts the next
+    /// period's), taken right after each [`read`](Self::read) of a published state.
+    /// [`Contact::NONE`] by default: a driver that senses no contact.
+    fn take_contact(&mut self) -> Contact {
+        Contact::NONE
+    }
+
+    /// The names [`Contact::pair`] indexes (the MuJoCo plant: per geom, the arm's body or
+    /// the scene's geom); empty by default.
+    fn contact_names(&self) -> &[String] {
+        &[]
+    }
 
     /// [`Clocking::Stepped`] only: advances the robot by `duration` [s] under the current
     /// mode: in torque mode the written τ held for the whole duration in one integration

@@ -429,7 +429,7 @@ pub fn serve<const N: usize, D: Driver<N>>(
     let _rt = rt::thread::apply_or_warn(&args.process.rt.options(), args.process.rt.require_rt)?;
     let report = endpoint.run(&stop)?;
     drop(endpoint);
-    log_report(&report, args.lockstep);
+    log_report(&report, args.lockstep, driver.contact_names());
     if let Some(writer) = writer {
         let summary = writer.finish()?;
         if summary.dropped > 0 {
@@ -455,7 +455,7 @@ fn plant_header(joints: Vec<String>) -> Header {
     header
 }
 
-fn log_report(r: &RunReport, lockstep: bool) {
+fn log_report(r: &RunReport, lockstep: bool, contact_names: &[String]) {
     let reason = match r.stop {
         PlantStop::Signal => "signal",
         PlantStop::Duration => "duration reached",
@@ -485,6 +485,18 @@ fn log_report(r: &RunReport, lockstep: bool) {
         lockstep,
         last_status = ?r.last_status.0,
         last_faults = ?r.last_status.1,
+        contact_states = r.contact.states,
         "plant stopped"
     );
+    let strongest = &r.contact.strongest;
+    if strongest.in_contact {
+        tracing::warn!(
+            states = r.contact.states,
+            strongest_n = strongest.force,
+            pair = %crate::endpoint::Pair(strongest.pair, contact_names),
+            "the arm touched something in {} of {} states",
+            r.contact.states,
+            r.states_published
+        );
+    }
 }

@@ -21,15 +21,23 @@
 //! Every entry of a chain joint with a MuJoCo range into its stop (q at or beyond a
 //! limit) is counted per joint with the plant time of the first one, with the stops on
 //! (`mujoco.limits`: MuJoCo holds the joint there, a soft constraint) or off (the joint
-//! passes through, as in the simulator); with `mujoco.contact` on, the first contact and
-//! the number of sub-steps in contact are kept. Nothing is logged in the loop:
+//! passes through, as in the simulator). With `mujoco.contact` on, after every sub-step
+//! each contact involving the arm (a geom of a body other than the world's) is weighed by
+//! its normal force, `mj_contactForce`'s first component in the contact frame [N], as
+//! MuJoCo's solver found it in that sub-step (RK4: at its last stage): the strongest
+//! over the sub-steps since the last [`Driver::take_contact`] is that period's
+//! [`Contact`] (its pair as geom ids into [`Driver::contact_names`]: an arm geom's body
+//! name, a scene geom's own name), and the run's first and strongest contacts and the
+//! sub-steps in contact are kept. Nothing is logged in the loop:
 //! [`MujocoDriver::events`] gives them after the run.
 
 use crate::robot::{JointIndex, Robot};
 use model::{ArmState, Chain, Limits};
 use mujoco_rs::prelude::*;
 use nalgebra::SVector;
-use plant::driver::{Clocking, Driver, DriverFault, DriverInfo, DriverKind, Reading, SafeMode};
+use plant::driver::{
+    Clocking, Contact, Driver, DriverFault, DriverInfo, DriverKind, Reading, SafeMode,
+};
 use plant::safe::{EffortLimits, SafeBehaviour, SafeGains};
 use plant::sim::integrator::SimError;
 use scenario::Scenario;
@@ -47,14 +55,29 @@ pub struct StopHits {
     pub max_excursion: f64,
 }
 
+/// One contact of the arm: when, how strong, between which geoms.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ContactAt {
+    /// Plant time at the end of the sub-step [ns].
+    pub t_ns: u64,
+    /// Its normal force [N].
+    pub force: f64,
+    /// The arm's geom (id).
+    pub arm: usize,
+    /// The other geom (id): the scene's, or another of the arm's.
+    pub other: usize,
+}
+
 /// Contact between the arm and the scene.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct ContactLog {
-    /// Sub-steps with at least one contact.
+    /// Sub-steps with at least one contact involving the arm.
     pub steps_in_contact: u64,
-    /// Plant time of the first contact [ns] and the two geoms (ids) of its first pair.
-    pub first: Option<(u64, usize, usize)>,
-    /// Most contacts at once.
+    /// The strongest contact of the first sub-step in contact.
+    pub first: Option<ContactAt>,
+    /// The strongest contact of the run.
+    pub strongest: Option<ContactAt>,
+    /// Most contacts involving the arm at once.
     pub max_contacts: usize,
 }
 
@@ -86,6 +109,12 @@ pub struct MujocoDriver<const N: usize> {
     events: Events<N>,
     warnings: i32,
     timestep: f64,
+    /// Per geom: it belongs to the arm (a body other than the world).
+    arm_geom: Vec<bool>,
+    /// Per geom: what a contact names it by ([`part_name`]).
+    contact_names: Vec<String>,
+    /// The contact since the last [`Driver::take_contact`].
+    period: Contact,
 }
 
 /// Position, velocity and acceleration warnings: MuJoCo reset the state.
@@ -145,6 +174,12 @@ impl<const N: usize> MujocoDriver<N> {
             safe_modes: vec![SafeMode::Hold, SafeMode::Damp],
             measures_torque: false,
         };
+        let arm_geom: Vec<bool> = m.geom_bodyid().iter().map(|&b| b != 0).collect();
+        let contact_names = arm_geom
+            .iter()
+            .enumerate()
+            .map(|(g, &arm)| part_name(m, g, arm))
+            .collect();
         let timestep = m.opt().timestep;
         let stops_on = m.opt().disableflags & MjtDisableBit::mjDSBL_LIMIT as i32 == 0;
         let initial = scenario.initial_state::<N>();
@@ -169,6 +204,9 @@ impl<const N: usize> MujocoDriver<N> {
             },
             warnings: 0,
             timestep,
+            arm_geom,
+            contact_names,
+            period: Contact::NONE,
         };
         driver.set_state(&initial);
         driver
@@ -273,15 +311,58 @@ impl<const N: usize> MujocoDriver<N> {
             }
             self.at_stop[i] = at;
         }
-        let ncon = self.data.ffi().ncon as usize;
-        if ncon > 0 {
-            let c = &mut self.events.contact;
-            c.steps_in_contact += 1;
-            c.max_contacts = c.max_contacts.max(ncon);
-            if c.first.is_none() {
-                let first = &self.data.contact()[0];
-                c.first = Some((t_ns, first.geom[0] as usize, first.geom[1] as usize));
+        self.note_contacts(t_ns);
+    }
+
+    /// The contacts of the sub-step just taken, ending at `t_ns`: the strongest one
+    /// involving the arm into the period's [`Contact`] and the run's [`ContactLog`].
+    fn note_contacts(&mut self, t_ns: u64) {
+        let mut strongest: Option<ContactAt> = None;
+        let mut count = 0;
+        for (i, c) in self.data.contact().iter().enumerate() {
+            let geom = |k: usize| {
+                usize::try_from(c.geom[k])
+                    .ok()
+                    .filter(|&g| g < self.arm_geom.len())
+            };
+            let (Some(g1), Some(g2)) = (geom(0), geom(1)) else {
+                continue;
+            };
+            let (arm, other) = match (self.arm_geom[g1], self.arm_geom[g2]) {
+                (true, _) => (g1, g2),
+                (false, true) => (g2, g1),
+                (false, false) => continue,
+            };
+            count += 1;
+            let force = self.data.contact_force(i)[0].abs();
+            if strongest.is_none_or(|s| force > s.force) {
+                strongest = Some(ContactAt {
+                    t_ns,
+                    force,
+                    arm,
+                    other,
+                });
             }
+        }
+        let Some(s) = strongest else {
+            return;
+        };
+        if !self.period.in_contact || s.force > self.period.force {
+            self.period = Contact {
+                in_contact: true,
+                force: s.force,
+                pair: u16::try_from(s.arm)
+                    .ok()
+                    .zip(u16::try_from(s.other).ok())
+                    .map(|(a, b)| [a, b]),
+            };
+        }
+        let log = &mut self.events.contact;
+        log.steps_in_contact += 1;
+        log.max_contacts = log.max_contacts.max(count);
+        log.first.get_or_insert(s);
+        if log.strongest.is_none_or(|l| s.force > l.force) {
+            log.strongest = Some(s);
         }
     }
 }
@@ -321,6 +402,14 @@ impl<const N: usize> Driver<N> for MujocoDriver<N> {
         Some(self.applied)
     }
 
+    fn take_contact(&mut self) -> Contact {
+        core::mem::replace(&mut self.period, Contact::NONE)
+    }
+
+    fn contact_names(&self) -> &[String] {
+        &self.contact_names
+    }
+
     fn step(&mut self, duration: f64) -> Result<(), DriverFault> {
         let steps = (duration / self.timestep - 1e-9).ceil().max(1.0) as usize;
         let h = duration / steps as f64;
@@ -335,4 +424,18 @@ impl<const N: usize> Driver<N> for MujocoDriver<N> {
         self.time_ns += (duration * 1e9).round() as u64;
         Ok(())
     }
+}
+
+/// What a contact names geom `g` by: an arm geom by its body (the URDF link), a scene
+/// geom by its own name (a `[[mujoco.box]]`'s `name`), else `geom <g>`.
+fn part_name(m: &MjModel, g: usize, arm: bool) -> String {
+    let named = if arm {
+        let body = usize::try_from(m.geom_bodyid()[g]).unwrap_or(0);
+        m.id_to_name(MjtObjBase::mjOBJ_BODY, body)
+    } else {
+        m.id_to_name(MjtObjBase::mjOBJ_GEOM, g)
+    };
+    named
+        .filter(|n| !n.is_empty())
+        .map_or_else(|| format!("geom {g}"), str::to_owned)
 }

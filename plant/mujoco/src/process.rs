@@ -7,11 +7,10 @@
 //! - `check`: MuJoCo against the project's model at random states ([`crate::check`]).
 
 use crate::check::{Agreement, compare};
-use crate::driver::{Events, MujocoDriver};
+use crate::driver::{ContactAt, Events, MujocoDriver};
 use crate::robot::{Robot, RobotError};
 use clap::Args;
 use model::Chain;
-use mujoco_rs::prelude::MjtObjBase;
 use plant::process::{PlantArgs, ProcessError};
 use rt::{ExitStatus, HasExitStatus};
 use scenario::Scenario;
@@ -175,22 +174,18 @@ fn log_events<const N: usize>(driver: &MujocoDriver<N>, events: &Events<N>) {
         );
     }
     let c = &events.contact;
-    if let Some((t, g1, g2)) = c.first {
-        let model = driver.data().model();
-        let name = |g: usize| {
-            model
-                .id_to_name(MjtObjBase::mjOBJ_GEOM, g)
-                .map_or_else(|| format!("geom {g}"), str::to_owned)
-        };
-        let body = |g: usize| {
-            let b = model.geom_bodyid()[g] as usize;
-            model
-                .id_to_name(MjtObjBase::mjOBJ_BODY, b)
-                .unwrap_or("world")
+    if let (Some(first), Some(strongest)) = (c.first, c.strongest) {
+        let names = plant::driver::Driver::contact_names(driver);
+        let pair = |a: &ContactAt| {
+            let name = |g: usize| names.get(g).map_or("?", String::as_str);
+            format!("{} – {}", name(a.arm), name(a.other))
         };
         tracing::warn!(
-            first_at_s = t as f64 * 1e-9,
-            first_pair = %format!("{} ({}) – {} ({})", name(g1), body(g1), name(g2), body(g2)),
+            first_at_s = first.t_ns as f64 * 1e-9,
+            first_pair = %pair(&first),
+            strongest_at_s = strongest.t_ns as f64 * 1e-9,
+            strongest_n = strongest.force,
+            strongest_pair = %pair(&strongest),
             steps_in_contact = c.steps_in_contact,
             max_contacts = c.max_contacts,
             "contact with the scene"

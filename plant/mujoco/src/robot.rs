@@ -17,6 +17,10 @@
 //!   the base body's pose, which the welding fixes).
 //! - Options: integrator, time step, joint range limits and contact (MuJoCo's disable
 //!   flags), and the model's joint damping, friction loss and armature (zeroed when off).
+//! - With contact on, the scene must be clear of the arm at the scenario's initial state:
+//!   a scene geom that touches or overlaps an arm geom there (a contact after
+//!   `mj_forward` at `initial.q`) is refused ([`RobotError::Overlap`]), naming both, since
+//!   MuJoCo would push the two apart with whatever force it takes at the first step.
 
 use model::JointKind;
 use mujoco_rs::prelude::*;
@@ -80,6 +84,22 @@ pub enum RobotError {
         found: String,
         /// The chain's.
         expected: &'static str,
+    },
+    /// With contact on, a scene geom touches or overlaps the arm at the initial state.
+    #[error(
+        "{scenario}: {scene} overlaps the arm's body '{body}' at the initial state (initial.q) by {depth:.4} m{more}: MuJoCo would push them apart at the first step with whatever force it takes; move the box or the initial pose, or set mujoco.contact = false"
+    )]
+    Overlap {
+        /// The scenario file.
+        scenario: PathBuf,
+        /// The scene's geom: `mujoco.box 'name'`, or `the scene's geom 'name' (geom g)`.
+        scene: String,
+        /// The arm's body (the URDF link) it overlaps.
+        body: String,
+        /// Penetration depth [m] (0: just touching).
+        depth: f64,
+        /// `", and N more pairs touch"` when there are more, else empty.
+        more: String,
     },
     /// The MuJoCo model has joints, or degrees of freedom, besides the chain's after welding.
     #[error(
@@ -169,7 +189,69 @@ impl Robot {
         };
         robot.joints = robot.index_chain(scenario)?;
         robot.apply_options(scenario, config);
+        if config.contact {
+            robot.refuse_initial_overlap(scenario, config)?;
+        }
         Ok(robot)
+    }
+
+    /// [`RobotError::Overlap`] if a scene geom touches or overlaps an arm geom (one of a
+    /// body other than the world) at the scenario's initial joint positions: the deepest
+    /// such contact after `mj_forward`, and how many more there are.
+    fn refuse_initial_overlap(
+        &self,
+        scenario: &Scenario,
+        config: &MujocoConfig,
+    ) -> Result<(), RobotError> {
+        let m = &self.model;
+        let mut d = MjData::new(m);
+        for (j, q) in self.joints.iter().zip(&scenario.initial.q) {
+            d.qpos_mut()[j.qpos] = *q;
+        }
+        d.forward();
+        let bodies = m.geom_bodyid();
+        let on_arm = |g: usize| bodies.get(g).is_some_and(|&b| b != 0);
+        let mut overlaps = d.contact().iter().filter_map(|c| {
+            let [g1, g2] = c.geom.map(|g| usize::try_from(g).ok());
+            let (g1, g2) = (g1?, g2?);
+            match (on_arm(g1), on_arm(g2)) {
+                (true, false) => Some((g1, g2, -c.dist)),
+                (false, true) => Some((g2, g1, -c.dist)),
+                _ => None,
+            }
+        });
+        let Some(first) = overlaps.next() else {
+            return Ok(());
+        };
+        let (mut deepest, mut more) = (first, 0usize);
+        for o in overlaps {
+            more += 1;
+            if o.2 > deepest.2 {
+                deepest = o;
+            }
+        }
+        let (arm, scene, depth) = deepest;
+        let name = |kind, id| m.id_to_name(kind, id).unwrap_or("").to_owned();
+        let scene_name = name(MjtObjBase::mjOBJ_GEOM, scene);
+        let scene = if config.boxes.iter().any(|b| b.name == scene_name) {
+            format!("mujoco.box '{scene_name}'")
+        } else {
+            format!("the scene's geom '{scene_name}' (geom {scene})")
+        };
+        Err(RobotError::Overlap {
+            scenario: scenario.file.clone(),
+            scene,
+            body: name(
+                MjtObjBase::mjOBJ_BODY,
+                usize::try_from(bodies[arm]).unwrap_or(0),
+            ),
+            depth: depth.max(0.0),
+            more: match more {
+                0 => String::new(),
+                1 => ", and 1 more pair touches".into(),
+                n => format!(", and {n} more pairs touch"),
+            },
+        })
     }
 
     /// Finds every chain joint and checks that nothing else moves.

@@ -42,6 +42,13 @@
 //! safe mode. If a lockstep step fails in the driver (the simulation diverged), the state
 //! published next has the same plant time and `NON_FINITE_STATE`.
 //!
+//! # Contact
+//! Every published state carries the driver's [`Driver::take_contact`] for its period:
+//! `StatusFlags::CONTACT` and `contact_force` (a force that is not finite and ≥ 0 is sent
+//! as 0). The run's totals are in [`RunReport::contact`]; a plant's recording has each
+//! row's contact and an event where contact begins and where it ends, naming the two parts
+//! ([`Driver::contact_names`]) and the strongest force.
+//!
 //! # Inside the loops
 //! No logging except on transitions (safe state entered or left, faults), no blocking beyond
 //! the designed waits, and no allocation by the plant's own code. iceoryx2 0.10 itself
@@ -52,7 +59,10 @@
 //! on node creation), not in the loop (`try_cleanup_dead_nodes` allocates and takes ~85 µs);
 //! a dead controller's node is cleaned up by the next controller's node creation.
 
+mod contact;
 mod loops;
+
+pub use contact::{ContactTotals, Pair};
 
 use crate::driver::{Clocking, Driver, DriverFault, DriverInfo, DriverKind, Reading, SafeMode};
 use crate::supervisor::{Outcome, Phase, Supervisor};
@@ -170,6 +180,8 @@ pub struct RunReport {
     pub plant_time_ns: u64,
     /// Status and faults of the last state published.
     pub last_status: (StatusFlags, FaultFlags),
+    /// States published with contact, and the strongest contact.
+    pub contact: ContactTotals,
 }
 
 /// A driver that does not fit the protocol or the configuration (a configuration error,
@@ -314,6 +326,8 @@ pub struct Endpoint<'a, const N: usize, D: Driver<N>> {
     pending: Option<(Row, bool)>,
     /// A foreign command has been logged (once per run).
     foreign_logged: bool,
+    /// Contact state by state.
+    contact: contact::ContactTrack,
     /// The newest session that admitted a command: (token, controller instance, publisher).
     /// After it ends, its controller's commands (those already under way, its final
     /// `SafeStop` or `Hold`) are ignored and counted like any other, but not warned about:
@@ -390,10 +404,12 @@ impl<'a, const N: usize, D: Driver<N>> Endpoint<'a, N, D> {
                 wall_time: 0.0,
                 plant_time_ns: 0,
                 last_status: (StatusFlags::EMPTY, FaultFlags::EMPTY),
+                contact: ContactTotals::default(),
             },
             recording,
             pending: None,
             foreign_logged: false,
+            contact: contact::ContactTrack::default(),
             last_session: (0, 0, 0),
         };
         // Start in the safe state: the driver's safe mode, `SAFE_STATE` without a fault.
@@ -432,7 +448,15 @@ impl<'a, const N: usize, D: Driver<N>> Endpoint<'a, N, D> {
             let _ = self.driver.enter_safe_mode(self.config.safe_mode);
         }
         self.flush_row();
+        let t_end = self.last_state.plant_time_ns as f64 * 1e-9;
+        if let (Some(e), Some(r)) = (
+            self.contact.finish(t_end, self.driver.contact_names()),
+            &mut self.recording,
+        ) {
+            r.push_event(&e);
+        }
         let mut report = self.report.clone();
+        report.contact = self.contact.totals;
         report.stop = result?;
         report.wall_time = (monotonic_ns() - start) as f64 * 1e-9;
         report.plant_time_ns = self.last_state.plant_time_ns;
@@ -462,6 +486,12 @@ impl<'a, const N: usize, D: Driver<N>> Endpoint<'a, N, D> {
         s.q[..N].copy_from_slice(reading.measured.q.as_slice());
         s.qd[..N].copy_from_slice(reading.measured.qd.as_slice());
         s.status = self.status_base;
+        let touch = self.driver.take_contact();
+        let (contact, event) = self
+            .contact
+            .on_state(t, &touch, self.driver.contact_names());
+        s.status.set(StatusFlags::CONTACT, contact.in_contact);
+        s.contact_force = contact.force;
         if let Some(tau) = &reading.tau_measured {
             s.tau_measured[..N].copy_from_slice(tau.as_slice());
             s.status.insert(StatusFlags::TORQUE_MEASURED);
@@ -481,7 +511,12 @@ impl<'a, const N: usize, D: Driver<N>> Endpoint<'a, N, D> {
             row.state_sequence = self.sequence;
             row.q[..N].copy_from_slice(reading.actual.q.as_slice());
             row.qd[..N].copy_from_slice(reading.actual.qd.as_slice());
+            row.contact = contact.in_contact;
+            row.contact_force = contact.force;
             self.pending = Some((row, true));
+            if let (Some(e), Some(r)) = (event, &mut self.recording) {
+                r.push_event(&e);
+            }
         }
         self.report.states_published += 1;
         self.send()
