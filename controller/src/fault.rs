@@ -122,6 +122,24 @@ pub enum Fault {
         #[cfg_attr(feature = "std", serde(with = "nonfinite"))]
         qd: f64,
     },
+    /// The plant reported a contact force on the arm above `control.contact.max_force`
+    /// (its `CONTACT` flag and `contact_force`).
+    ContactForce {
+        /// The force the plant reported [N].
+        force_n: f64,
+        /// The limit [N].
+        limit_n: f64,
+    },
+    /// The arm was in contact (the plant's `CONTACT`) on every tick of a stretch of
+    /// `control.contact.max_saturated_s` with every tick's torque command saturated: it
+    /// pushes with all it has against something it cannot move, and the energy only
+    /// builds up (in MuJoCo, an arm pushing so whips its joints to tens of rad/s).
+    ContactSaturated {
+        /// How long [ms].
+        ms: u32,
+        /// The largest contact force of the stretch [N].
+        force_n: f64,
+    },
     /// A state's sequence did not grow.
     StateSequence {
         /// The newest sequence seen before.
@@ -147,6 +165,8 @@ impl Fault {
             Self::ImplausibleState { .. } => FaultCode::ImplausibleState,
             Self::StateSequence { .. } => FaultCode::StateSequence,
             Self::ClaimLost { .. } => FaultCode::ClaimLost,
+            Self::ContactForce { .. } => FaultCode::ContactForce,
+            Self::ContactSaturated { .. } => FaultCode::ContactSaturated,
         }
     }
 
@@ -222,6 +242,15 @@ impl Fault {
             Self::StateSequence { previous, got } => {
                 write!(f, "joint state sequence {got} after {previous}")
             }
+            Self::ContactForce { force_n, limit_n } => write!(
+                f,
+                "the plant reports a contact force of {force_n:.1} N on the arm, above control.contact.max_force = {} N",
+                n(limit_n)
+            ),
+            Self::ContactSaturated { ms, force_n } => write!(
+                f,
+                "the arm pushed against an obstacle for {ms} ms: in contact (largest force then {force_n:.1} N) with every tick's torque saturated (control.contact.max_saturated_s)"
+            ),
         }
     }
 }

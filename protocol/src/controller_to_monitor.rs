@@ -76,11 +76,16 @@ pub enum FaultCode {
     StateSequence = 11,
     /// Another controller's claim of the same offer was admitted.
     ClaimLost = 12,
+    /// The plant reported a contact force above `control.contact.max_force`.
+    ContactForce = 13,
+    /// The arm stayed in contact with every tick's torque saturated for longer than
+    /// `control.contact.max_saturated_s`: it pushes against something it cannot move.
+    ContactSaturated = 14,
 }
 
 impl FaultCode {
     /// Every code, in value order.
-    pub const ALL: [Self; 11] = [
+    pub const ALL: [Self; 13] = [
         Self::NonFiniteState,
         Self::NonFinite,
         Self::JointVelocityLimit,
@@ -92,6 +97,8 @@ impl FaultCode {
         Self::ImplausibleState,
         Self::StateSequence,
         Self::ClaimLost,
+        Self::ContactForce,
+        Self::ContactSaturated,
     ];
 
     /// Its name, as the controller's `Fault` variant is called.
@@ -109,6 +116,8 @@ impl FaultCode {
             Self::ImplausibleState => "ImplausibleState",
             Self::StateSequence => "StateSequence",
             Self::ClaimLost => "ClaimLost",
+            Self::ContactForce => "ContactForce",
+            Self::ContactSaturated => "ContactSaturated",
         }
     }
 }

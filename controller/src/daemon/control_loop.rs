@@ -8,6 +8,7 @@
 //! ([`Loop::check_plant_lost`]).
 
 use super::config::{DaemonConfig, Timing};
+use super::contact::{ContactPolicy, ContactWatch, Verdict};
 use super::goals::hook::GoalLoop;
 use super::handshake::Mismatch;
 use super::schedule::{Schedule, Wake};
@@ -231,6 +232,8 @@ pub struct Loop<'a, const N: usize> {
     pub recording: Option<Recording>,
     /// Goals given at run time (`super::goals`), if taken.
     goals: Option<GoalLoop>,
+    /// The plant's contact reports and `[control.contact]`'s policy.
+    pub contact: ContactWatch,
 }
 
 /// What the loop publishes for monitors: telemetry by the wall clock, whatever the tick
@@ -312,7 +315,15 @@ impl<'a, const N: usize> Loop<'a, N> {
             tracking: TrackingStats::new(2.0, f64::INFINITY),
             recording,
             goals: None,
+            contact: ContactWatch::new(ContactPolicy::default(), period),
         }
+    }
+
+    /// The loop applying `policy` to the plant's contact reports ([`super::contact`]).
+    #[must_use]
+    pub fn with_contact(mut self, policy: ContactPolicy) -> Self {
+        self.contact = ContactWatch::new(policy, self.schedule.period_s());
+        self
     }
 
     /// The loop taking goals through `goals` (`super::goals`).
@@ -474,6 +485,16 @@ impl<'a, const N: usize> Loop<'a, N> {
         }
         if let Some(fault) = self.follow_session(state) {
             self.controller.latch(fault);
+        }
+        match self.contact.on_state(state) {
+            Some(Verdict::Fault(fault)) => self.controller.latch(fault),
+            Some(Verdict::Warn { force_n, limit_n }) => self.note(
+                EventKind::Contact,
+                format_args!(
+                    "contact force {force_n:.1} N above control.contact.max_force = {limit_n} N (action warn)"
+                ),
+            ),
+            None => {}
         }
     }
 
@@ -638,9 +659,12 @@ impl<'a, const N: usize> Loop<'a, N> {
         let pc = model::udq::position(&c.pose);
         telemetry.tip_position_desired_m = [pd.x, pd.y, pd.z];
         telemetry.tip_position_actual_m = [pc.x, pc.y, pc.z];
+        self.contact.on_command(c.saturated != 0);
         if let Some(r) = &mut self.recording {
             let mut row = c.to_row(t, state_sequence, measured);
             row.times_ns = times;
+            row.contact = self.contact.in_contact;
+            row.contact_force = self.contact.force_n;
             r.push(&row);
         }
     }

@@ -11,9 +11,11 @@
 //! - [`stale`]: how old a state may be, and the host stall it rides through;
 //! - [`time`]: instants and spans of the loop's clock;
 //! - [`goals`]: goals given at run time: the goal thread and the loop's side of it;
-//! - [`stats`]: loop-timing histograms.
+//! - [`stats`]: loop-timing histograms;
+//! - [`contact`]: the plant's contact reports and `[control.contact]`'s policy.
 
 pub mod config;
+pub mod contact;
 pub mod control_loop;
 pub mod goals;
 pub mod handshake;
@@ -36,6 +38,7 @@ use protocol::ipc::{ControllerPorts, Namespace, NamespaceError, OpenError, PortE
 use record::{self, Attachment, Columns, EventKind, Header, RecordError, RecordSummary, Recording};
 use rt::{ExitStatus, HasExitStatus, RtRequired};
 use scenario::check::Invalid;
+use scenario::control::ContactAction;
 use scenario::{ConfigError, Scenario};
 use stale::Staleness;
 use std::sync::Arc;
@@ -224,6 +227,7 @@ fn run_n<const N: usize>(
     );
     let thread_stop = Arc::clone(stop);
     let namespace = namespace.clone();
+    let contact_policy = contact::ContactPolicy::from_config(&scenario.control.contact);
     let report = std::thread::Builder::new()
         .name("rac-control".into())
         .spawn(move || {
@@ -233,7 +237,7 @@ fn run_n<const N: usize>(
                 controller,
                 &names,
                 control_hz,
-                (recording, goal_loop),
+                (recording, goal_loop, contact_policy),
                 &thread_stop,
             )
         })
@@ -340,6 +344,8 @@ struct Report {
     tracking: crate::metrics::TrackingSummary,
     /// Per [`Metric::ALL`].
     latency: [Percentiles; 4],
+    /// The plant's contact reports as the loop counted them.
+    contact: contact::ContactWatch,
     recording: Option<Recording>,
     /// What the goal thread counted (`None`: it failed).
     goals: Option<goals::thread::GoalSummary>,
@@ -404,6 +410,26 @@ impl Report {
             ),
             other => error!(ticks, host_stalls, "{other}"),
         }
+        let contact = &self.contact;
+        if contact.over_ticks > 0 && contact.policy().action == ContactAction::Warn {
+            warn!(
+                scenario = %cfg.scenario.display(),
+                ticks = contact.over_ticks,
+                max_force_n = contact.max_force_n,
+                "the plant reported a contact force above control.contact.max_force = {} N on {} ticks (largest {:.1} N)",
+                contact.policy().max_force.unwrap_or(f64::INFINITY),
+                contact.over_ticks,
+                contact.max_force_n
+            );
+        } else if contact.ticks > 0 {
+            info!(
+                ticks = contact.ticks,
+                max_force_n = contact.max_force_n,
+                "the plant reported contact on {} of {ticks} ticks (largest force {:.1} N)",
+                contact.ticks,
+                contact.max_force_n
+            );
+        }
         for f in findings {
             warn!(scenario = %cfg.scenario.display(), key = f.key, value = f.value, limit = f.limit, "{f}");
         }
@@ -435,6 +461,10 @@ impl Report {
                 "wake_latency_us": wake, "compute_us": compute,
                 "state_age_us": age, "state_to_torque_us": to_torque,
                 "goals": self.goals,
+                "contact": {
+                    "ticks": contact.ticks, "max_force_n": contact.max_force_n,
+                    "over_max_force_ticks": contact.over_ticks,
+                },
                 "record": match recorded {
                     Some(Ok(s)) => serde_json::json!({ "rows": s.rows, "dropped": s.dropped }),
                     Some(Err(e)) => serde_json::json!({ "error": e.to_string() }),
@@ -453,7 +483,11 @@ fn control_thread<const N: usize>(
     controller: Controller<N>,
     names: &[String],
     control_hz: f64,
-    (recording, goals): (Option<Recording>, goals::hook::GoalLoop),
+    (recording, goals, contact_policy): (
+        Option<Recording>,
+        goals::hook::GoalLoop,
+        contact::ContactPolicy,
+    ),
     stop: &AtomicBool,
 ) -> Result<Report, DaemonError> {
     let _rt = rt::thread::apply_or_warn(&cfg.rt, cfg.require_rt)?;
@@ -480,8 +514,9 @@ fn control_thread<const N: usize>(
     };
     ports.connect()?;
     let law = controller.settings().law.name();
-    let mut control =
-        Loop::new(cfg, &ports, controller, period, &description, recording).with_goals(goals);
+    let mut control = Loop::new(cfg, &ports, controller, period, &description, recording)
+        .with_goals(goals)
+        .with_contact(contact_policy);
     info!(
         law,
         rate_hz = 1.0 / period,
@@ -537,6 +572,7 @@ fn control_thread<const N: usize>(
         uptime_s,
         tracking: control.tracking.summary(),
         latency: Metric::ALL.map(percentiles),
+        contact: control.contact,
         stop: reason,
         recording: control.recording.take(),
         goals: None,

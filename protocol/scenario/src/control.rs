@@ -1,5 +1,13 @@
 //! `[control]`: the control law, its gains and rate, the damped least-squares μ, the
-//! posture task for redundant arms and the reflexes on the measured state.
+//! posture task for redundant arms, the reflexes on the measured state and what the
+//! controller does with the plant's contact reports (`[control.contact]`):
+//!
+//! ```toml
+//! [control.contact]
+//! max_force = 200.0       # [N]: a reported contact force above it is acted on; absent: none
+//! action = "fault"        # fault (ContactForce, the default) | warn (an event, a warning at the end)
+//! max_saturated_s = 0.25  # [s] in contact with every torque saturated: ContactSaturated (default 0.25)
+//! ```
 
 use crate::check::Range;
 use crate::{ConfigError, Scenario};
@@ -62,7 +70,47 @@ pub struct ControlConfig {
     /// Reflexes on the measured state.
     #[serde(default)]
     pub limits: LimitsConfig,
+    /// What the controller does with the plant's contact reports.
+    #[serde(default)]
+    pub contact: ContactConfig,
 }
+
+/// What `control.contact.max_force` calls for.
+#[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum ContactAction {
+    /// Fault (`ContactForce`): safe stop, exit status 5.
+    #[default]
+    Fault,
+    /// Go on: an event in the recording at each stretch above the force, and a warning with
+    /// the count at the end of the run.
+    Warn,
+}
+
+/// `[control.contact]`: the plant's contact reports (its `CONTACT` flag and
+/// `contact_force`; a plant that senses no contact never trips these).
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ContactConfig {
+    /// A contact force above this [N] calls for `action`; none when absent.
+    #[serde(default)]
+    pub max_force: Option<f64>,
+    /// What a force above `max_force` calls for.
+    #[serde(default)]
+    pub action: ContactAction,
+    /// How long [s] the arm may stay in contact with every tick's torque saturated before
+    /// the `ContactSaturated` fault; [`DEFAULT_MAX_SATURATED_S`] when absent.
+    #[serde(default)]
+    pub max_saturated_s: Option<f64>,
+}
+
+/// `control.contact.max_saturated_s` when absent [s]: 50 ticks at 200 Hz. The paper's run
+/// into the block of `paper_mujoco.toml` saturates at most 19 ticks in a row in contact.
+pub const DEFAULT_MAX_SATURATED_S: f64 = 0.25;
+/// `control.contact.max_force` [N].
+pub const CONTACT_FORCE: Range = Range::above(0.0, 1e6, "N");
+/// `control.contact.max_saturated_s` [s].
+pub const CONTACT_SATURATED: Range = Range::above(0.0, 60.0, "s");
 
 fn default_damping() -> f64 {
     1e-3
@@ -192,6 +240,16 @@ impl ControlConfig {
                 "control.limits.max_final_orientation_error",
                 c.limits.max_final_orientation_error,
                 FINAL_ORIENTATION_ERROR,
+            ),
+            (
+                "control.contact.max_force",
+                c.contact.max_force,
+                CONTACT_FORCE,
+            ),
+            (
+                "control.contact.max_saturated_s",
+                c.contact.max_saturated_s,
+                CONTACT_SATURATED,
             ),
         ] {
             if let Some(v) = value {

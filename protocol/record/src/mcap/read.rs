@@ -10,8 +10,8 @@
 
 use super::file::{self, Item, Stop};
 use super::{
-    COMMAND, CONTACT, EVENTS, JOINT_STATES, ROBOT_DESCRIPTION, TELEMETRY, TF, TF_STATIC, TIMING, TIP_ACTUAL,
-    TIP_DESIRED, TIP_TWIST, TRACKING, schemas,
+    COMMAND, CONTACT, EVENTS, JOINT_STATES, ROBOT_DESCRIPTION, TELEMETRY, TF, TF_STATIC, TIMING,
+    TIP_ACTUAL, TIP_DESIRED, TIP_TWIST, TRACKING, schemas,
 };
 use crate::goals::{self, Applied};
 use crate::{Attachment, Columns, Damage, Header, RecordError, Row};
