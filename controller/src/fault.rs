@@ -140,6 +140,17 @@ pub enum Fault {
         /// The largest contact force of the stretch [N].
         force_n: f64,
     },
+    /// After the run's first contact (the plant's `CONTACT`), a joint moved faster than
+    /// `control.contact.max_speed_scale` × its URDF velocity limit: an arm knocked about
+    /// by a contact (MuJoCo's whip round a block reaches 96 × the limit).
+    ContactSpeed {
+        /// Joint index, base → tip from 0.
+        joint: usize,
+        /// Its measured velocity [rad/s or m/s].
+        qd: f64,
+        /// The limit on |q̇| (the scale times the URDF's).
+        limit: f64,
+    },
     /// A state's sequence did not grow.
     StateSequence {
         /// The newest sequence seen before.
@@ -167,6 +178,7 @@ impl Fault {
             Self::ClaimLost { .. } => FaultCode::ClaimLost,
             Self::ContactForce { .. } => FaultCode::ContactForce,
             Self::ContactSaturated { .. } => FaultCode::ContactSaturated,
+            Self::ContactSpeed { .. } => FaultCode::ContactSpeed,
         }
     }
 
@@ -177,7 +189,8 @@ impl Fault {
             Self::NonFiniteState { joint, .. }
             | Self::JointVelocityLimit { joint, .. }
             | Self::JointPositionLimit { joint, .. }
-            | Self::ImplausibleState { joint, .. } => Some(*joint),
+            | Self::ImplausibleState { joint, .. }
+            | Self::ContactSpeed { joint, .. } => Some(*joint),
             _ => None,
         }
     }
@@ -246,6 +259,12 @@ impl Fault {
                 f,
                 "the plant reports a contact force of {force_n:.1} N on the arm, above control.contact.max_force = {} N",
                 n(limit_n)
+            ),
+            Self::ContactSpeed { qd, limit, .. } => write!(
+                f,
+                "{joint}: velocity {} beyond ±{} rad/s or m/s after the arm touched something (control.contact.max_speed_scale × its URDF velocity limit)",
+                n(qd),
+                n(limit)
             ),
             Self::ContactSaturated { ms, force_n } => write!(
                 f,

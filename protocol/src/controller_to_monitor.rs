@@ -81,11 +81,14 @@ pub enum FaultCode {
     /// The arm stayed in contact with every tick's torque saturated for longer than
     /// `control.contact.max_saturated_s`: it pushes against something it cannot move.
     ContactSaturated = 14,
+    /// After the run's first contact, a joint moved faster than
+    /// `control.contact.max_speed_scale` × its URDF velocity limit.
+    ContactSpeed = 15,
 }
 
 impl FaultCode {
     /// Every code, in value order.
-    pub const ALL: [Self; 13] = [
+    pub const ALL: [Self; 14] = [
         Self::NonFiniteState,
         Self::NonFinite,
         Self::JointVelocityLimit,
@@ -99,6 +102,7 @@ impl FaultCode {
         Self::ClaimLost,
         Self::ContactForce,
         Self::ContactSaturated,
+        Self::ContactSpeed,
     ];
 
     /// Its name, as the controller's `Fault` variant is called.
@@ -118,6 +122,7 @@ impl FaultCode {
             Self::ClaimLost => "ClaimLost",
             Self::ContactForce => "ContactForce",
             Self::ContactSaturated => "ContactSaturated",
+            Self::ContactSpeed => "ContactSpeed",
         }
     }
 }

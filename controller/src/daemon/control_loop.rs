@@ -315,14 +315,18 @@ impl<'a, const N: usize> Loop<'a, N> {
             tracking: TrackingStats::new(2.0, f64::INFINITY),
             recording,
             goals: None,
-            contact: ContactWatch::new(ContactPolicy::default(), period),
+            contact: ContactWatch::new(ContactPolicy::default(), period, &[]),
         }
     }
 
     /// The loop applying `policy` to the plant's contact reports ([`super::contact`]).
     #[must_use]
     pub fn with_contact(mut self, policy: ContactPolicy) -> Self {
-        self.contact = ContactWatch::new(policy, self.schedule.period_s());
+        let mut velocity = [0.0; protocol::MAX_JOINTS];
+        for (v, j) in velocity.iter_mut().zip(self.controller.chain().joints()) {
+            *v = j.limits.velocity;
+        }
+        self.contact = ContactWatch::new(policy, self.schedule.period_s(), &velocity[..N]);
         self
     }
 

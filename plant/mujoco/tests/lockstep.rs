@@ -275,7 +275,9 @@ mod with_mujoco {
             &dir,
             "block",
             &format!(
-                "[mujoco]\ncontact = true\n[[mujoco.box]]\nname = \"block\"\npos = [{x}, {y}, {z}]\nhalf_size = [0.04, 0.04, 0.04]"
+                // The contact reflexes off: this test watches the arm after the contact
+                // (`tests/contact.rs` has them on).
+                "[control.contact]\nmax_speed_scale = 100.0\nmax_saturated_s = 60.0\n[mujoco]\ncontact = true\n[[mujoco.box]]\nname = \"block\"\npos = [{x}, {y}, {z}]\nhalf_size = [0.04, 0.04, 0.04]"
             ),
         );
         let mj = run("rac-mujoco-plant", &block, "block", "10.5", &dir);

@@ -7,6 +7,7 @@
 //! max_force = 200.0       # [N]: a reported contact force above it is acted on; absent: none
 //! action = "fault"        # fault (ContactForce, the default) | warn (an event, a warning at the end)
 //! max_saturated_s = 0.25  # [s] in contact with every torque saturated: ContactSaturated (default 0.25)
+//! max_speed_scale = 5.0   # after the first contact, |q̇| above this × the URDF limit: ContactSpeed (default 5)
 //! ```
 
 use crate::check::Range;
@@ -102,7 +103,19 @@ pub struct ContactConfig {
     /// the `ContactSaturated` fault; [`DEFAULT_MAX_SATURATED_S`] when absent.
     #[serde(default)]
     pub max_saturated_s: Option<f64>,
+    /// From the run's first contact on, a joint faster than this multiple of its URDF
+    /// velocity limit is the `ContactSpeed` fault; [`DEFAULT_MAX_SPEED_SCALE`] when absent.
+    #[serde(default)]
+    pub max_speed_scale: Option<f64>,
 }
+
+/// `control.contact.max_speed_scale` when absent: five times the rated speed, twice what
+/// the paper's run reaches in free space (2.4 × at t = 0.1 s, its start-up transient, in
+/// the simulator). The paper's run into the block of `paper_mujoco.toml` (stops on) whips
+/// a joint to 12.8 × its limit after the contact, without the stops to 96 ×.
+pub const DEFAULT_MAX_SPEED_SCALE: f64 = 5.0;
+/// `control.contact.max_speed_scale`.
+pub const CONTACT_SPEED_SCALE: Range = Range::closed(0.1, 100.0, "");
 
 /// `control.contact.max_saturated_s` when absent [s]: 50 ticks at 200 Hz. The paper's run
 /// into the block of `paper_mujoco.toml` saturates at most 19 ticks in a row in contact.
@@ -250,6 +263,11 @@ impl ControlConfig {
                 "control.contact.max_saturated_s",
                 c.contact.max_saturated_s,
                 CONTACT_SATURATED,
+            ),
+            (
+                "control.contact.max_speed_scale",
+                c.contact.max_speed_scale,
+                CONTACT_SPEED_SCALE,
             ),
         ] {
             if let Some(v) = value {

@@ -192,7 +192,10 @@ mod tests {
         assert_eq!(fault_name(6), "unknown");
         assert_eq!(fault_name(8), "ForeignSession");
         assert_eq!(fault_name(12), "ClaimLost");
-        assert_eq!(fault_name(13), "unknown");
+        assert_eq!(fault_name(13), "ContactForce");
+        assert_eq!(fault_name(14), "ContactSaturated");
+        assert_eq!(fault_name(15), "ContactSpeed");
+        assert_eq!(fault_name(16), "unknown");
         assert_eq!(timing_mode_name(3), "lockstep");
         assert_eq!(timing_mode_name(0), "unknown");
         assert_eq!(law_name(2), "decoupled");
