@@ -150,9 +150,11 @@ mod with_mujoco {
             "{}",
             fastest(&run.controller)
         );
-        assert_eq!(
-            run.summary["contact"]["ticks"].as_u64(),
-            Some(touching as u64)
+        // The summary counts the faulting tick too, whose step made no row.
+        let ticks = run.summary["contact"]["ticks"].as_u64().unwrap();
+        assert!(
+            ticks == touching as u64 || ticks == touching as u64 + 1,
+            "{ticks}"
         );
         // The plant's rows agree with the controller's, and its events name the parts.
         assert_eq!(
@@ -195,16 +197,16 @@ mod with_mujoco {
             "{}",
             run_fault.log
         );
-        let last = run_fault.controller.rows.last().unwrap();
-        assert!(last.contact_force > 100.0, "{}", last.contact_force);
+        // The fault at the first state above the limit: its step made no row.
         assert!(
             run_fault
                 .controller
                 .rows
                 .iter()
-                .all(|r| r.contact_force <= 100.0 || std::ptr::eq(r, last)),
+                .all(|r| r.contact_force <= 100.0),
             "the fault comes at the first force above the limit"
         );
+        assert!(run_fault.controller.rows.iter().any(|r| r.contact));
 
         let warn = paper_with(
             &dir,
