@@ -157,10 +157,8 @@ mod with_mujoco {
             "{ticks}"
         );
         // The plant's rows agree with the controller's, and its events name the parts.
-        assert_eq!(
-            run.plant.rows.iter().filter(|r| r.contact).count() >= touching,
-            true
-        );
+        let plant_touching = run.plant.rows.iter().filter(|r| r.contact).count();
+        assert!(plant_touching >= touching, "{plant_touching} < {touching}");
         let began: Vec<_> = run
             .plant
             .events
