@@ -122,6 +122,35 @@ pub enum Fault {
         #[cfg_attr(feature = "std", serde(with = "nonfinite"))]
         qd: f64,
     },
+    /// The plant reported a contact force on the arm above `control.contact.max_force`
+    /// (its `CONTACT` flag and `contact_force`).
+    ContactForce {
+        /// The force the plant reported [N].
+        force_n: f64,
+        /// The limit [N].
+        limit_n: f64,
+    },
+    /// The arm was in contact (the plant's `CONTACT`) on every tick of a stretch of
+    /// `control.contact.max_saturated_s` with every tick's torque command saturated: it
+    /// pushes with all it has against something it cannot move, and the energy only
+    /// builds up (in MuJoCo, an arm pushing so whips its joints to tens of rad/s).
+    ContactSaturated {
+        /// How long [ms].
+        ms: u32,
+        /// The largest contact force of the stretch [N].
+        force_n: f64,
+    },
+    /// After the run's first contact (the plant's `CONTACT`), a joint moved faster than
+    /// `control.contact.max_speed_scale` × its URDF velocity limit: an arm knocked about
+    /// by a contact (MuJoCo's whip round a block reaches 96 × the limit).
+    ContactSpeed {
+        /// Joint index, base → tip from 0.
+        joint: usize,
+        /// Its measured velocity [rad/s or m/s].
+        qd: f64,
+        /// The limit on |q̇| (the scale times the URDF's).
+        limit: f64,
+    },
     /// A state's sequence did not grow.
     StateSequence {
         /// The newest sequence seen before.
@@ -147,6 +176,9 @@ impl Fault {
             Self::ImplausibleState { .. } => FaultCode::ImplausibleState,
             Self::StateSequence { .. } => FaultCode::StateSequence,
             Self::ClaimLost { .. } => FaultCode::ClaimLost,
+            Self::ContactForce { .. } => FaultCode::ContactForce,
+            Self::ContactSaturated { .. } => FaultCode::ContactSaturated,
+            Self::ContactSpeed { .. } => FaultCode::ContactSpeed,
         }
     }
 
@@ -157,7 +189,8 @@ impl Fault {
             Self::NonFiniteState { joint, .. }
             | Self::JointVelocityLimit { joint, .. }
             | Self::JointPositionLimit { joint, .. }
-            | Self::ImplausibleState { joint, .. } => Some(*joint),
+            | Self::ImplausibleState { joint, .. }
+            | Self::ContactSpeed { joint, .. } => Some(*joint),
             _ => None,
         }
     }
@@ -222,6 +255,21 @@ impl Fault {
             Self::StateSequence { previous, got } => {
                 write!(f, "joint state sequence {got} after {previous}")
             }
+            Self::ContactForce { force_n, limit_n } => write!(
+                f,
+                "the plant reports a contact force of {force_n:.1} N on the arm, above control.contact.max_force = {} N",
+                n(limit_n)
+            ),
+            Self::ContactSpeed { qd, limit, .. } => write!(
+                f,
+                "{joint}: velocity {} beyond ±{} rad/s or m/s after the arm touched something (control.contact.max_speed_scale × its URDF velocity limit)",
+                n(qd),
+                n(limit)
+            ),
+            Self::ContactSaturated { ms, force_n } => write!(
+                f,
+                "the arm pushed against an obstacle for {ms} ms: in contact (largest force then {force_n:.1} N) with every tick's torque saturated (control.contact.max_saturated_s)"
+            ),
         }
     }
 }

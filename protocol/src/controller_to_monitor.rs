@@ -76,11 +76,19 @@ pub enum FaultCode {
     StateSequence = 11,
     /// Another controller's claim of the same offer was admitted.
     ClaimLost = 12,
+    /// The plant reported a contact force above `control.contact.max_force`.
+    ContactForce = 13,
+    /// The arm stayed in contact with every tick's torque saturated for longer than
+    /// `control.contact.max_saturated_s`: it pushes against something it cannot move.
+    ContactSaturated = 14,
+    /// After the run's first contact, a joint moved faster than
+    /// `control.contact.max_speed_scale` × its URDF velocity limit.
+    ContactSpeed = 15,
 }
 
 impl FaultCode {
     /// Every code, in value order.
-    pub const ALL: [Self; 11] = [
+    pub const ALL: [Self; 14] = [
         Self::NonFiniteState,
         Self::NonFinite,
         Self::JointVelocityLimit,
@@ -92,6 +100,9 @@ impl FaultCode {
         Self::ImplausibleState,
         Self::StateSequence,
         Self::ClaimLost,
+        Self::ContactForce,
+        Self::ContactSaturated,
+        Self::ContactSpeed,
     ];
 
     /// Its name, as the controller's `Fault` variant is called.
@@ -109,6 +120,9 @@ impl FaultCode {
             Self::ImplausibleState => "ImplausibleState",
             Self::StateSequence => "StateSequence",
             Self::ClaimLost => "ClaimLost",
+            Self::ContactForce => "ContactForce",
+            Self::ContactSaturated => "ContactSaturated",
+            Self::ContactSpeed => "ContactSpeed",
         }
     }
 }

@@ -188,7 +188,10 @@ pub struct GoalsReport {
 ///
 /// # Errors
 /// [`BenchError::Setup`] for a scenario that cannot be loaded, or not a 7-joint arm.
-#[allow(clippy::too_many_arguments)]
+#[expect(
+    clippy::too_many_arguments,
+    reason = "one per flag of `rac-bench goals`"
+)]
 pub fn goals_config(
     scenario: &std::path::Path,
     goals: u32,
