@@ -400,6 +400,19 @@ mod tests {
                 previous: 9,
                 got: 9,
             },
+            Fault::ContactForce {
+                force_n: 100.5,
+                limit_n: 100.0,
+            },
+            Fault::ContactSaturated {
+                ms: 250,
+                force_n: 1e-3,
+            },
+            Fault::ContactSpeed {
+                joint: 6,
+                qd: -7.82,
+                limit: 7.5,
+            },
         ];
         let draws = sweep.draws.len();
         (0..sweep.runs())
