@@ -943,7 +943,7 @@ fn two_lockstep_recordings_agree_on_every_topic_but_the_wall_clock_ones() {
     assert_eq!(da["metadata"], db["metadata"]);
     assert_eq!(da["attachments"], db["attachments"]);
     let topics = da["topics"].as_object().unwrap();
-    assert_eq!(topics.len(), 12, "{da}");
+    assert_eq!(topics.len(), 13, "{da}");
     let mut differ = Vec::new();
     for (topic, x) in topics {
         let y = &db["topics"][topic];

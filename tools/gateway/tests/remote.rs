@@ -209,6 +209,7 @@ fn a_remote_monitor_in_another_namespace_shows_what_the_local_monitor_shows() {
     // And a remote live view, to compare its text with the local one's.
     let view_args = [
         "monitor",
+        "--frames",
         "--remote",
         &endpoint,
         "--prefix",
@@ -406,6 +407,7 @@ fn a_hostile_publisher_neither_crashes_the_remote_monitor_nor_corrupts_its_view(
     );
     let args = [
         "monitor",
+        "--frames",
         "--remote",
         &endpoint,
         "--prefix",

@@ -3,7 +3,8 @@
 //! unchanged `rac-controller` on the project's simulator (`rac-plant`,
 //! `configs/scenarios/paper_idle.toml`) through the gateway: a goal in a frame the
 //! gateway refuses, a `PoseStamped` `MoveTo` in the base frame, a `PoseArray` of two
-//! waypoints out and back, a `stop`; each goal's statuses come back on the status topic,
+//! waypoints out and back, a `stop`, then a stream of `PoseStamped` setpoints at about
+//! 50 Hz along 2 cm; each goal's statuses come back on the status topic,
 //! and `/tf`, `/tf_static`, the tip's poses, the tracking error and `/diagnostics` are
 //! decoded by Python under their ROS 2 type names.
 //!
@@ -12,9 +13,9 @@
 //! machine, with a unique iceoryx2 prefix. Needs root, `ip` and `tools/setup`'s Python with
 //! `cyclonedds`; without them the test says so and passes, except under `CI=true`.
 //! (The namespace helper is the one of `plant/ros2/tests/ros2_arm.rs`; test-support could
-//! hold it for both.) The stream is not driven here: the controller's closed-loop stream
-//! diverged in every run tried (`plant/ros2/ROS2.md`, "Limits, plainly"); the client's
-//! `--stream` reproduces it.
+//! hold it for both.) The stream once ran away in every run (setpoints slower than the
+//! controller's prediction horizon; fixed in `controller/src/plan/stream.rs`): this test
+//! holds it to its 2 cm.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -168,7 +169,13 @@ fn a_ros2_client_moves_the_arm_and_sees_the_run() {
     let mut client = Proc::spawn(
         ns.command(
             &python,
-            &["-u", &script.display().to_string(), "--timeout", "60"],
+            &[
+                "-u",
+                &script.display().to_string(),
+                "--timeout",
+                "60",
+                "--stream",
+            ],
         ),
         &dir,
     );
@@ -218,6 +225,19 @@ fn a_ros2_client_moves_the_arm_and_sees_the_run() {
     // `stop`: a goal of its own, reached at rest.
     assert_eq!(states(&c["stop"]).last(), Some(&"Reached"), "{c}");
     assert_eq!(c["stop"]["kind_final"]["goal_id"], 3, "{c}");
+
+    // The stream: 50 setpoints 0.4 mm apart, then none: the controller ends it on its
+    // timeout and holds the last setpoint; the reference never strays beyond the 2 cm the
+    // setpoints span (it went 0.16-0.28 m, and the wrist to 400 rad/s, before the fix).
+    let st = &c["stream"];
+    assert_eq!(states(st).last(), Some(&"Aborted"), "{st}");
+    assert!(st["final"].to_string().contains("StreamTimeout"), "{st}");
+    assert!(
+        number(st, &["desired_farthest_from_start_m"]) < 0.025,
+        "{st}"
+    );
+    assert!(number(st, &["position_error_m"]) < 2e-3, "{st}");
+    assert!(number(st, &["orientation_error_rad"]) < 1e-2, "{st}");
 
     // /tf carries every chain link, /tf_static every other joint's; composed from the
     // tip link up to the base link they are the tip pose the gateway publishes.
@@ -271,8 +291,11 @@ fn a_ros2_client_moves_the_arm_and_sees_the_run() {
     }
     assert_eq!(d[1]["name"], format!("rac_ros2_gateway {prefix}"), "{d}");
 
-    // The gateway's own count: three goals sent (MoveTo, Waypoints, Stop), one refused.
-    assert_eq!(number(&g, &["goals_sent"]), 3.0, "{g}");
+    // The gateway's own count: three goals sent (MoveTo, Waypoints, Stop) and the stream's
+    // setpoints (50, fewer if two came within one of its 2 ms polls: the newest wins), one
+    // refused.
+    let sent = number(&g, &["goals_sent"]);
+    assert!((4.0..=53.0).contains(&sent), "{g}");
     assert_eq!(number(&g, &["goals_refused"]), 1.0, "{g}");
     assert_eq!(number(&g, &["states_refused"]), 0.0, "{g}");
     ctl.terminate();

@@ -233,8 +233,8 @@ def main():
     ap.add_argument("--tip", default="right_hand")
     ap.add_argument("--offset", default="0.05,0,0.04")
     ap.add_argument("--timeout", type=float, default=60.0)
-    # The stream (off by default: the controller's closed-loop stream diverged in every
-    # run so far, ROS2.md "Limits"): --stream, in the tip frame with --stream-tool, with
+    # The stream (the test passes --stream; it once diverged in every run, ROS2.md
+    # "Limits"): --stream, in the tip frame with --stream-tool, with
     # the quaternion negated by --stream-sign -1, without header stamps by
     # --stream-unstamped.
     ap.add_argument("--stream", action="store_true")

@@ -310,6 +310,7 @@ fn watch(
         prefix: prefix.to_owned(),
         ipc_root: ipc_root.map(Path::to_path_buf),
         json: false,
+        frames: false,
         duration: None,
         wait: Duration::from_secs(15),
         hlog: Some(hlog.to_owned()),

@@ -81,6 +81,10 @@ pub struct MonitorArgs {
     /// Print one JSON summary on exit instead of the live view.
     #[arg(long)]
     pub json: bool,
+    /// Draw the live view's whole frames (without clearing) even when standard output is
+    /// not a terminal, instead of one plain line a refresh: a log of the whole view.
+    #[arg(long, conflicts_with = "json")]
+    pub frames: bool,
     /// Stop this many seconds after the first telemetry sample (default: run until Ctrl-C).
     #[arg(long, value_name = "SECONDS", value_parser = parse_seconds)]
     pub duration: Option<Duration>,
@@ -252,7 +256,8 @@ pub trait Feed {
 /// Follows the controller `feed` delivers until `args.duration` after the first telemetry
 /// has passed or `stop` is set, and returns the summary. Without `args.json` the live view
 /// is drawn to `view`: each frame ([`render::render`]) after an ANSI clear if stdout is a
-/// terminal, else one plain line ([`render::line`]) a refresh. Histogram snapshots are validated
+/// terminal, else one plain line ([`render::line`]) a refresh (or, with `args.frames`, each
+/// frame without the clear). Histogram snapshots are validated
 /// ([`MonitorState::on_snapshot`]) before they reach the state or the interval log.
 ///
 /// # Errors
@@ -273,9 +278,10 @@ pub fn follow(
     };
     let live = !args.json;
     let clear = live && std::io::stdout().is_terminal();
+    let frames = clear || (live && args.frames);
     let origin = feed.origin();
     let frame = |state: &MonitorState, silent: Option<f64>, feed: &dyn Feed| {
-        if !clear {
+        if !frames {
             let mut text = render::line(&args.prefix, state, silent);
             if let Some(line) = feed.status() {
                 text.push_str("  | ");

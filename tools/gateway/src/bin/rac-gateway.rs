@@ -51,6 +51,9 @@ enum Command {
         /// Print `rac monitor --json`'s summary on exit instead of the live view.
         #[arg(long)]
         json: bool,
+        /// Whole frames even when standard output is not a terminal (`rac monitor --frames`).
+        #[arg(long, conflicts_with = "json")]
+        frames: bool,
         /// Stop this many seconds after the first telemetry (default: until Ctrl-C).
         #[arg(long, value_name = "SECONDS", value_parser = parse_seconds)]
         duration: Option<Duration>,
@@ -108,6 +111,7 @@ fn main() -> ExitCode {
             remote,
             prefix,
             json,
+            frames,
             duration,
             wait,
             exit_after_silence,
@@ -118,6 +122,7 @@ fn main() -> ExitCode {
                 prefix,
                 ipc_root: None,
                 json,
+                frames,
                 duration,
                 wait,
                 hlog,
