@@ -106,7 +106,7 @@ pub struct TeleopArgs {
     /// Seed of the jitter's generator.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// The stream's largest tip velocity: TRANSLATION[,ROTATION] [m/s, rad/s] (0 or
+    /// The stream's largest tip velocity: TRANSLATION or TRANSLATION,ROTATION [m/s, rad/s] (0 or
     /// absent: the scenario's default); setpoints whose twist exceeds it are refused.
     #[arg(long, value_parser = crate::cmd::goto::pair)]
     pub max_vel: Option<[f64; 2]>,

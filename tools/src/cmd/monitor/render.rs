@@ -1,5 +1,5 @@
 //! The live view (without `--json`): on a terminal a frame of plain text redrawn about
-//! twice a second ([`render`]); otherwise one line a refresh ([`line`]).
+//! twice a second ([`render`]); otherwise one line a refresh ([`line()`]).
 
 use std::fmt::Write;
 
