@@ -18,7 +18,7 @@ use std::process::{Command, Output};
 use std::sync::Mutex;
 use std::time::Duration;
 use test_support::goals::{
-    Raw, Run, assert_no_step, final_of, idle_scenario, move_to, position, rotation, row_at, said,
+    Raw, Run, assert_no_step, final_of, idle_scenario, move_to, position, reached, row_at, said,
     variant,
 };
 use test_support::{bin, prefix, scratch};
@@ -131,15 +131,9 @@ fn reach(run: Run, idle_ticks: usize) -> usize {
         );
     }
     // Reached: within 1 mm and 0.01 rad of the goal by the planned end + 0.5 s.
-    let goal = position(&start) + Vector3::new(0.05, -0.03, 0.04);
-    let reached = final_of(&rec.statuses, &first.request);
-    assert_eq!(reached.len(), 1);
-    assert_eq!(reached[0].state(), Ok(GoalState::Reached));
-    let end = row_at(&rec.rows, reached[0].time_s + 0.5);
-    let (dp, dr) = (
-        (position(&end.actual) - goal).norm(),
-        rotation(&end.actual).angle_to(&rotation(&start)),
-    );
+    let by = Vector3::new(0.05, -0.03, 0.04);
+    let (end, dp, dr) = reached(&rec, by);
+    let goal = position(&start) + by;
     assert!(
         dp < 1e-3 && dr < 0.01,
         "at t = {} s: {dp} m, {dr} rad off",

@@ -873,7 +873,7 @@ fn measure_a_minute_of_the_screw_scenario() {
 /// time), the reference without a step.
 #[test]
 fn a_goto_is_reached_through_the_bridge() {
-    use test_support::goals::{Run, assert_no_step, final_of, position, rotation, row_at, said};
+    use test_support::goals::{Run, assert_no_step, reached, said};
     let test = "fr3_goto";
     let addr = "127.0.0.31";
     let _one = serial();
@@ -913,15 +913,7 @@ fn a_goto_is_reached_through_the_bridge() {
     bridge.terminate();
 
     assert_eq!(rec.goals.len(), 1, "one goal applied");
-    let start = rec.rows[0].desired;
-    let goal = position(&start) + nalgebra::Vector3::new(0.05, -0.03, 0.04);
-    let reached = final_of(&rec.statuses, &rec.goals[0].request);
-    assert_eq!(reached.len(), 1);
-    let end = row_at(&rec.rows, reached[0].time_s + 0.5);
-    let (dp, dr) = (
-        (position(&end.actual) - goal).norm(),
-        rotation(&end.actual).angle_to(&rotation(&start)),
-    );
+    let (end, dp, dr) = reached(&rec, nalgebra::Vector3::new(0.05, -0.03, 0.04));
     println!("{test}: {dp} m, {dr} rad off at t = {} s", end.t);
     assert!(
         dp < 1e-3 && dr < 0.01,

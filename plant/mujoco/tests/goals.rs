@@ -24,11 +24,8 @@ fn skipped_without_the_mujoco_feature() {
 
 #[cfg(feature = "mujoco")]
 mod with_mujoco {
-    use protocol::controller_to_client::GoalState;
     use std::sync::Mutex;
-    use test_support::goals::{
-        Run, assert_no_step, final_of, idle_scenario, position, rotation, row_at, said, variant,
-    };
+    use test_support::goals::{Run, assert_no_step, idle_scenario, reached, said, variant};
     use test_support::{Proc, STALL_TOLERANT, bin};
 
     static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
@@ -70,16 +67,7 @@ mod with_mujoco {
         let rec = run.finish();
 
         assert_eq!(rec.goals.len(), 1, "one goal applied");
-        let start = rec.rows[0].desired;
-        let goal = position(&start) + nalgebra::Vector3::new(0.05, -0.03, 0.04);
-        let reached = final_of(&rec.statuses, &rec.goals[0].request);
-        assert_eq!(reached.len(), 1);
-        assert_eq!(reached[0].state(), Ok(GoalState::Reached));
-        let end = row_at(&rec.rows, reached[0].time_s + 0.5);
-        let (dp, dr) = (
-            (position(&end.actual) - goal).norm(),
-            rotation(&end.actual).angle_to(&rotation(&start)),
-        );
+        let (end, dp, dr) = reached(&rec, nalgebra::Vector3::new(0.05, -0.03, 0.04));
         assert!(
             dp < 1e-3 && dr < 0.01,
             "{law}: at t = {} s the tip is {dp} m, {dr} rad off",

@@ -4,7 +4,7 @@
 
 use super::Namespace;
 use super::error::{OpenError, PortError};
-use super::services::{listener, node, notifier, observe, publisher};
+use super::services::{listener, node, notifier, observe, publisher, subscriber};
 use crate::client_to_controller::GoalRequest;
 use crate::controller_to_client::GoalStatus;
 use crate::service::{ServiceNames, Topic};
@@ -14,7 +14,6 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
-use std::string::ToString;
 
 /// The iceoryx2 node name of a goal client.
 pub const CLIENT_NODE: &str = "rac-goal-client";
@@ -39,14 +38,11 @@ impl ClientPorts {
     /// publisher slot is taken (8 clients at once); others.
     pub fn open(names: &ServiceNames, namespace: &Namespace) -> Result<Self, OpenError> {
         let node = node(CLIENT_NODE, namespace)?;
-        let statuses = observe::<GoalStatus>(&node, names, Topic::GoalStatus)?
-            .subscriber_builder()
-            .buffer_size(Topic::GoalStatus.qos().subscriber_max_buffer_size)
-            .create()
-            .map_err(|cause| OpenError::Subscriber {
-                service: names.data(Topic::GoalStatus).to_string(),
-                cause,
-            })?;
+        let statuses = subscriber(
+            &observe::<GoalStatus>(&node, names, Topic::GoalStatus)?,
+            names,
+            Topic::GoalStatus,
+        )?;
         let status_events = listener(&node, names, Topic::GoalStatus)?;
         let requests = publisher(
             &observe::<GoalRequest>(&node, names, Topic::GoalRequest)?,

@@ -3,7 +3,7 @@
 
 use super::Namespace;
 use super::error::{OpenError, PortError};
-use super::services::{listener, node, notifier, publish_subscribe, publisher};
+use super::services::{listener, node, notifier, publish_subscribe, publisher, subscriber};
 use super::{CONTROLLER_NODE, PeerEvents};
 use crate::controller_to_monitor::{HistogramSnapshot, Telemetry};
 use crate::controller_to_plant::TorqueCommand;
@@ -16,7 +16,6 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
-use std::string::ToString;
 
 /// Every port of a controller (create them on the thread that uses them: iceoryx2's
 /// `ipc::Service` ports are not `Send`).
@@ -31,10 +30,6 @@ pub struct ControllerPorts {
     histograms: Publisher<ipc::Service, HistogramSnapshot, ()>,
 }
 
-fn service(names: &ServiceNames, topic: Topic) -> std::string::String {
-    names.data(topic).to_string()
-}
-
 impl ControllerPorts {
     /// Creates the node [`CONTROLLER_NODE`] (which cleans up dead nodes of earlier runs)
     /// and every port under `names`.
@@ -44,22 +39,16 @@ impl ControllerPorts {
     /// command's publisher.
     pub fn open(names: &ServiceNames, namespace: &Namespace) -> Result<Self, OpenError> {
         let node = node(CONTROLLER_NODE, namespace)?;
-        let subscriber = |topic| {
-            move |cause| OpenError::Subscriber {
-                service: service(names, topic),
-                cause,
-            }
-        };
-        let description =
-            publish_subscribe::<RobotDescription>(&node, names, Topic::RobotDescription)?
-                .subscriber_builder()
-                .create()
-                .map_err(subscriber(Topic::RobotDescription))?;
-        let state = publish_subscribe::<JointState>(&node, names, Topic::JointState)?
-            .subscriber_builder()
-            .buffer_size(Topic::JointState.qos().subscriber_max_buffer_size)
-            .create()
-            .map_err(subscriber(Topic::JointState))?;
+        let description = subscriber(
+            &publish_subscribe::<RobotDescription>(&node, names, Topic::RobotDescription)?,
+            names,
+            Topic::RobotDescription,
+        )?;
+        let state = subscriber(
+            &publish_subscribe::<JointState>(&node, names, Topic::JointState)?,
+            names,
+            Topic::JointState,
+        )?;
         let state_events = listener(&node, names, Topic::JointState)?;
         let command = publisher(
             &publish_subscribe::<TorqueCommand>(&node, names, Topic::TorqueCommand)?,

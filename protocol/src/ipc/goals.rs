@@ -3,7 +3,7 @@
 
 use super::Namespace;
 use super::error::{OpenError, PortError};
-use super::services::{listener, node, notifier, publish_subscribe, publisher};
+use super::services::{listener, node, notifier, publish_subscribe, publisher, subscriber};
 use crate::client_to_controller::GoalRequest;
 use crate::controller_to_client::GoalStatus;
 use crate::service::{ServiceNames, Topic};
@@ -13,7 +13,6 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
-use std::string::ToString;
 
 /// The iceoryx2 node name of the controller's goal thread.
 pub const GOALS_NODE: &str = "rac-controller-goals";
@@ -37,14 +36,11 @@ impl GoalPorts {
     /// on this prefix.
     pub fn open(names: &ServiceNames, namespace: &Namespace) -> Result<Self, OpenError> {
         let node = node(GOALS_NODE, namespace)?;
-        let requests = publish_subscribe::<GoalRequest>(&node, names, Topic::GoalRequest)?
-            .subscriber_builder()
-            .buffer_size(Topic::GoalRequest.qos().subscriber_max_buffer_size)
-            .create()
-            .map_err(|cause| OpenError::Subscriber {
-                service: names.data(Topic::GoalRequest).to_string(),
-                cause,
-            })?;
+        let requests = subscriber(
+            &publish_subscribe::<GoalRequest>(&node, names, Topic::GoalRequest)?,
+            names,
+            Topic::GoalRequest,
+        )?;
         let request_events = listener(&node, names, Topic::GoalRequest)?;
         let statuses = publisher(
             &publish_subscribe::<GoalStatus>(&node, names, Topic::GoalStatus)?,

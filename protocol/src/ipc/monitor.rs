@@ -6,14 +6,13 @@
 use super::MONITOR_NODE;
 use super::Namespace;
 use super::error::{OpenError, PortError};
-use super::services::{node, observe};
+use super::services::{node, observe, subscriber};
 use crate::controller_to_client::GoalStatus;
 use crate::controller_to_monitor::{HistogramSnapshot, Telemetry};
 use crate::plant_to_controller::JointState;
 use crate::service::{ServiceNames, Topic};
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
-use std::string::ToString;
 
 /// A monitor's node and its two subscribers, each opened once its service exists.
 pub struct MonitorPorts {
@@ -65,14 +64,11 @@ impl MonitorPorts {
         &self,
         topic: Topic,
     ) -> Result<Subscriber<ipc::Service, T, ()>, OpenError> {
-        observe::<T>(&self.node, &self.names, topic)?
-            .subscriber_builder()
-            .buffer_size(topic.qos().subscriber_max_buffer_size)
-            .create()
-            .map_err(|cause| OpenError::Subscriber {
-                service: self.names.data(topic).to_string(),
-                cause,
-            })
+        subscriber(
+            &observe::<T>(&self.node, &self.names, topic)?,
+            &self.names,
+            topic,
+        )
     }
 
     /// Subscribes to the plant's joint states, if not yet.

@@ -4,7 +4,7 @@
 use super::Namespace;
 use super::PLANT_NODE;
 use super::error::{OpenError, PortError};
-use super::services::{listener, node, notifier, publish_subscribe, publisher};
+use super::services::{listener, node, notifier, publish_subscribe, publisher, subscriber};
 use crate::controller_to_plant::TorqueCommand;
 use crate::plant_to_controller::{JointState, RobotDescription};
 use crate::service::{ServiceNames, Topic};
@@ -15,7 +15,6 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
-use std::string::ToString;
 
 /// Every port of a plant (create them on the thread that uses them: iceoryx2's
 /// `ipc::Service` ports are not `Send`).
@@ -50,14 +49,11 @@ impl PlantPorts {
             names,
             Topic::RobotDescription,
         )?;
-        let commands = publish_subscribe::<TorqueCommand>(&node, names, Topic::TorqueCommand)?
-            .subscriber_builder()
-            .buffer_size(Topic::TorqueCommand.qos().subscriber_max_buffer_size)
-            .create()
-            .map_err(|cause| OpenError::Subscriber {
-                service: names.data(Topic::TorqueCommand).to_string(),
-                cause,
-            })?;
+        let commands = subscriber(
+            &publish_subscribe::<TorqueCommand>(&node, names, Topic::TorqueCommand)?,
+            names,
+            Topic::TorqueCommand,
+        )?;
         let command_event = listener(&node, names, Topic::TorqueCommand)?;
         Ok(Self {
             _node: node,

@@ -8,6 +8,7 @@ use core::fmt::Debug;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::{Publisher, PublisherCreateError};
+use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError;
 use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
@@ -95,6 +96,23 @@ pub(crate) fn publish_subscribe<T: Debug + ZeroCopySend + 'static>(
             cause,
         })?;
     verify(factory, service, topic)
+}
+
+/// A subscriber on `factory`, the service of `topic`, its buffer the protocol's
+/// ([`Qos::subscriber_max_buffer_size`]).
+pub(crate) fn subscriber<T: Debug + ZeroCopySend + 'static>(
+    factory: &PubSubFactory<ipc::Service, T, ()>,
+    names: &ServiceNames,
+    topic: Topic,
+) -> Result<Subscriber<ipc::Service, T, ()>, OpenError> {
+    factory
+        .subscriber_builder()
+        .buffer_size(topic.qos().subscriber_max_buffer_size)
+        .create()
+        .map_err(|cause| OpenError::Subscriber {
+            service: names.data(topic).to_string(),
+            cause,
+        })
 }
 
 /// A publisher on `factory`, the service of `topic`. When every publisher slot is taken the

@@ -267,6 +267,27 @@ pub fn final_of(statuses: &[GoalStatus], request: &GoalRequest) -> Vec<GoalStatu
         .collect()
 }
 
+/// Where the recording's first applied goal, a move of the tip by `by` [m] in the base
+/// frame from the first row's reference (orientation kept), left the arm: the row 0.5 s
+/// after its one final status, which must be `Reached`, and that row's measured tip off
+/// the goal [m] and off the start's rotation [rad].
+///
+/// # Panics
+/// If no goal was applied, it did not end once as reached, or the run ended too soon.
+#[must_use]
+pub fn reached(rec: &record::mcap::Recorded, by: Vector3<f64>) -> (&Row, f64, f64) {
+    let start = rec.rows[0].desired;
+    let goal = position(&start) + by;
+    let first = rec.goals.first().expect("the loop applied a goal");
+    let ended = final_of(&rec.statuses, &first.request);
+    assert_eq!(ended.len(), 1, "one final status: {ended:?}");
+    assert_eq!(ended[0].state(), Ok(GoalState::Reached), "{ended:?}");
+    let end = row_at(&rec.rows, ended[0].time_s + 0.5);
+    let dp = (position(&end.actual) - goal).norm();
+    let dr = rotation(&end.actual).angle_to(&rotation(&start));
+    (end, dp, dr)
+}
+
 /// The row at or after `t` [s].
 ///
 /// # Panics
