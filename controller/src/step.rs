@@ -79,17 +79,11 @@ impl<const N: usize> Controller<N> {
         &self.settings
     }
 
-    /// Replaces the desired tip motion from the next step on (a new goal). The time base
-    /// stays the run's: a later step's `t` is still counted from the start of the run, so
-    /// a trajectory set at t₀ must be built for times from t₀ on. A latched fault stays
-    /// latched.
-    pub fn set_trajectory(&mut self, trajectory: Trajectory) {
-        self.settings.trajectory = trajectory;
-    }
-
-    /// The desired tip motion, to change while the controller runs (goals given at run
-    /// time: a plan is valid from its last change on, so change it at the time of the next
-    /// step). Changing it allocates nothing.
+    /// The desired tip motion, to change or replace while the controller runs (goals given
+    /// at run time). The time base stays the run's: a later step's `t` is still counted
+    /// from the start of the run, so a plan changed at t₀ must be valid for times from t₀
+    /// on (change it at the time of the next step). A latched fault stays latched.
+    /// Changing it allocates nothing.
     pub fn trajectory_mut(&mut self) -> &mut Trajectory {
         &mut self.settings.trajectory
     }

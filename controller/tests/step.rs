@@ -215,7 +215,7 @@ fn a_new_trajectory_takes_effect_at_the_next_step() {
     let mut q = q0();
     q[1] -= 0.1;
     let goal = c.chain().forward_kinematics(&q);
-    c.set_trajectory(Trajectory::Hold(goal));
+    *c.trajectory_mut() = Trajectory::Hold(goal);
     let cmd = c.step(&at_rest(), 0.005).unwrap();
     assert_eq!(cmd.reference.pose, goal);
     let offset = (model::udq::position(&goal) - model::udq::position(&held.pose)).norm();
@@ -225,7 +225,7 @@ fn a_new_trajectory_takes_effect_at_the_next_step() {
     let mut bad = at_rest();
     bad.q[0] = f64::NAN;
     assert!(c.step(&bad, 0.01).is_err());
-    c.set_trajectory(Trajectory::Hold(held.pose));
+    *c.trajectory_mut() = Trajectory::Hold(held.pose);
     assert!(matches!(
         c.step(&at_rest(), 0.015),
         Err(Fault::NonFiniteState { joint: 0, .. })
