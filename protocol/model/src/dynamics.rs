@@ -75,6 +75,20 @@ impl<const N: usize> Chain<N> {
             gravity: *self.gravity(),
         }
     }
+
+    /// G(q) at the configuration of `kin`, alone: [`Dynamics::gravity_torques`] from each
+    /// body's mass and first moment in B, without bringing its rotational inertia into B
+    /// (which [`Chain::dynamics`] does for every body); the same bits.
+    #[must_use]
+    pub fn gravity_torques(&self, kin: &Kinematics<N>) -> SVector<f64, N> {
+        let bodies = self.axis_bodies();
+        gravity_of(&kin.screws, *self.gravity(), |i| {
+            let f = &kin.frames[i];
+            // As `RigidBody::displaced` computes h = m·c.
+            let c = f.rotation.matrix() * bodies[i].com + f.translation.vector;
+            (bodies[i].mass, c * bodies[i].mass)
+        })
+    }
 }
 
 impl<const N: usize> Dynamics<'_, N> {
@@ -149,17 +163,30 @@ impl<const N: usize> Dynamics<'_, N> {
     /// what holding them still takes), so no inertia products.
     #[must_use]
     pub fn gravity_torques(&self) -> SVector<f64, N> {
-        let s = &self.kin.screws;
-        let up = -self.gravity;
-        let mut tau = SVector::<f64, N>::zeros();
-        let (mut m, mut h) = (0.0, Vector3::zeros());
-        for i in (0..N).rev() {
-            m += self.inertias[i].mass;
-            h += self.inertias[i].h;
-            tau[i] = s[i].dot(&Force::new(h.cross(&up), up * m));
-        }
-        tau
+        gravity_of(&self.kin.screws, self.gravity, |i| {
+            (self.inertias[i].mass, self.inertias[i].h)
+        })
     }
+}
+
+/// τᵢ = ŝᵢ · (h × (−g), −m·g) with m and h the sums over bodies i…N of `body(j)`'s mass
+/// and first moment m·c in B [kg, kg·m].
+#[inline]
+fn gravity_of<const N: usize>(
+    s: &[Motion; N],
+    gravity: Vector3<f64>,
+    body: impl Fn(usize) -> (f64, Vector3<f64>),
+) -> SVector<f64, N> {
+    let up = -gravity;
+    let mut tau = SVector::<f64, N>::zeros();
+    let (mut m, mut h) = (0.0, Vector3::zeros());
+    for i in (0..N).rev() {
+        let (mi, hi) = body(i);
+        m += mi;
+        h += hi;
+        tau[i] = s[i].dot(&Force::new(h.cross(&up), up * m));
+    }
+    tau
 }
 
 /// τᵢ = ŝᵢ · Σⱼ≥ᵢ fⱼ: the torque each joint transmits to carry the bodies beyond it.

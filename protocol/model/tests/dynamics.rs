@@ -35,6 +35,8 @@ fn check<const N: usize>(chain: &Chain<N>, seed: u64) {
         let tau = d.inverse_dynamics(&qd, &qdd);
         assert!((h * qdd + b.coriolis + b.gravity - tau).norm() < 1e-12 * (1.0 + tau.norm()));
         assert!((d.gravity_torques() - b.gravity).norm() == 0.0);
+        // G alone (no rotational inertia brought into B): the same bits.
+        assert_eq!(chain.gravity_torques(&kin), d.gravity_torques());
 
         // G = ∂V/∂q by central differences.
         let eps = 1e-6;

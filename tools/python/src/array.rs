@@ -12,6 +12,8 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use std::borrow::Cow;
 use std::ops::Range;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Mutex, PoisonError};
 
 /// An array argument: one state or a batch, anything numpy converts to f64.
 pub type Input<'py> = Bound<'py, PyAny>;
@@ -277,9 +279,18 @@ where
 /// Fewest rows of a batch worth a thread of their own.
 const ROWS_PER_THREAD: usize = 512;
 
-/// `run` over rows `0..rows` whose results `slices` hold (`widths` values a row each), split
-/// into contiguous ranges on up to every core for a large batch; the error of the lowest
-/// row that failed. Each row is computed alone, so the split changes no bit.
+/// Rows a thread takes at a time: few enough that a thread slowed by other work on its
+/// core leaves the rest of the batch to the others, enough that taking the next block (a
+/// lock) costs nothing beside the block's arithmetic (0.1 ms and more).
+const BLOCK_ROWS: usize = 256;
+
+/// A block of a batch: its rows and their results (`K` slices).
+type Block<'a, const K: usize> = (Range<usize>, [&'a mut [f64]; K]);
+
+/// `run` over rows `0..rows` whose results `slices` hold (`widths` values a row each), in
+/// blocks of [`BLOCK_ROWS`] taken in order by up to every core (the calling thread one of
+/// them) for a large batch, so a core shared with other work does less of it; the error
+/// of the lowest row that failed. Each row is computed alone, so the split changes no bit.
 fn in_parallel<const K: usize, F>(
     rows: usize,
     widths: [usize; K],
@@ -294,32 +305,59 @@ where
     if threads == 1 {
         return run(0..rows, slices);
     }
-    let per = rows.div_ceil(threads);
-    std::thread::scope(|scope| {
-        let mut rest = slices;
-        let mut handles = Vec::with_capacity(threads);
-        let mut start = 0;
-        while start < rows {
-            let end = (start + per).min(rows);
-            let mut mine = Vec::with_capacity(K);
-            let mut others = Vec::with_capacity(K);
-            for (s, w) in rest.into_iter().zip(widths) {
-                let (a, b) = s.split_at_mut((end - start) * w);
-                mine.push(a);
-                others.push(b);
+    let blocks = blocks(rows, widths, slices);
+    let next = Mutex::new(blocks.into_iter());
+    let failed = AtomicBool::new(false);
+    // Blocks until none is left or one failed: its first row and error. Blocks are taken
+    // in row order, so every block below a failed one was taken before it and still runs
+    // to its end (or its own error): the lowest error is among those returned.
+    let worker = || -> Option<(usize, String)> {
+        while !failed.load(Ordering::Relaxed) {
+            // (The lock is held only to take a block, never while one runs: nothing
+            // panics holding it.)
+            let (range, mine) = next.lock().unwrap_or_else(PoisonError::into_inner).next()?;
+            let start = range.start;
+            if let Err(e) = run(range, mine) {
+                failed.store(true, Ordering::Relaxed);
+                return Some((start, e));
             }
-            let mine: [&mut [f64]; K] =
-                mine.try_into().unwrap_or_else(|_| unreachable!("K slices"));
-            rest = others
-                .try_into()
-                .unwrap_or_else(|_| unreachable!("K slices"));
-            let run = &run;
-            handles.push(scope.spawn(move || run(start..end, mine)));
-            start = end;
         }
-        handles.into_iter().try_for_each(|h| {
-            h.join()
-                .unwrap_or_else(|_| Err("a worker thread panicked".to_owned()))
-        })
-    })
+        None
+    };
+    let first = std::thread::scope(|scope| {
+        let handles: Vec<_> = (1..threads).map(|_| scope.spawn(&worker)).collect();
+        let mut first = worker();
+        for h in handles {
+            let e = h
+                .join()
+                .unwrap_or_else(|_| Some((0, "a worker thread panicked".to_owned())));
+            first = match (first, e) {
+                (Some(a), Some(b)) => Some(if b.0 < a.0 { b } else { a }),
+                (a, b) => a.or(b),
+            };
+        }
+        first
+    });
+    first.map_or(Ok(()), |(_, e)| Err(e))
+}
+
+/// Rows `0..rows` in blocks of [`BLOCK_ROWS`], each with its rows' part of `slices`.
+fn blocks<const K: usize>(
+    rows: usize,
+    widths: [usize; K],
+    mut rest: [&mut [f64]; K],
+) -> Vec<Block<'_, K>> {
+    let mut blocks = Vec::with_capacity(rows.div_ceil(BLOCK_ROWS));
+    let mut start = 0;
+    while start < rows {
+        let end = (start + BLOCK_ROWS).min(rows);
+        let mine: [&mut [f64]; K] = core::array::from_fn(|i| {
+            let (a, b) = core::mem::take(&mut rest[i]).split_at_mut((end - start) * widths[i]);
+            rest[i] = b;
+            a
+        });
+        blocks.push((start..end, mine));
+        start = end;
+    }
+    blocks
 }

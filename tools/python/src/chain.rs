@@ -88,14 +88,20 @@ fn swap_halves(x: &mut [f64]) {
     a.swap_with_slice(b);
 }
 
-/// The Jacobian of `k` laid out as `frame`, 6×N row-major.
+/// The Jacobian of `k` laid out as `frame`, 6×N row-major, written from the joint screws
+/// straight into `out` (no 6×N matrix between).
 fn jacobian_of<const N: usize>(k: &Kinematics<N>, frame: Frame, out: &mut [f64]) {
-    match frame {
-        Frame::Screw => put_rows(&k.jacobian(), out),
-        Frame::LocalWorldAligned => {
-            let j = k.point_jacobian();
-            put_rows(&j.fixed_rows::<3>(3).into_owned(), &mut out[..3 * N]);
-            put_rows(&j.fixed_rows::<3>(0).into_owned(), &mut out[3 * N..]);
+    let p = k.position();
+    let (top, bottom) = out.split_at_mut(3 * N);
+    for (c, s) in k.screws.iter().enumerate() {
+        let (t, b) = match frame {
+            Frame::Screw => (s.ang, s.lin),
+            // [ṗ; ω], ṗ = v₀ + ω × p as `Kinematics::point_jacobian`'s rows.
+            Frame::LocalWorldAligned => (s.at_point(&p), s.ang),
+        };
+        for r in 0..3 {
+            top[r * N + c] = t[r];
+            bottom[r * N + c] = b[r];
         }
     }
 }
@@ -145,7 +151,7 @@ impl<const N: usize> Model for Fixed<N> {
 
     fn gravity(&self, q: &[f64], out: &mut [f64]) {
         let k = self.chain.kinematics(&v(q));
-        out.copy_from_slice(self.chain.dynamics(&k).gravity_torques().as_slice());
+        out.copy_from_slice(self.chain.gravity_torques(&k).as_slice());
     }
 
     fn rnea(&self, q: &[f64], qd: &[f64], qdd: &[f64], out: &mut [f64]) {

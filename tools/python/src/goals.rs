@@ -3,7 +3,8 @@
 //! [`tools::goal_client::GoalClient`]: the same services, ids, sequence and authority (any
 //! process of the robot's user; the controller checks every goal against its scenario's
 //! `[goals]`, whoever sends it). It keeps the newest status of each of its own goals, so
-//! several can be followed at once; a final one raises the exception of `rac`'s exit
+//! several can be followed at once (of the finished ones, the newest `keep_finished` by
+//! goal id: a long-running script's client stays bounded); a final one raises the exception of `rac`'s exit
 //! status (`RejectedError` 8, `SupersededError` 7, `AbortedError` 9).
 //!
 //! Frames and units: positions [m] and unit quaternions (w, x, y, z) of the chain's tip in
@@ -22,7 +23,7 @@ use protocol::controller_to_client::{GoalState, GoalStatus};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use std::collections::HashMap;
+use std::collections::{BTreeSet, HashMap};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 use tools::goal_client::{self, GoalError, Target};
@@ -32,12 +33,22 @@ const POLL: Duration = Duration::from_millis(2);
 /// How often opening the goal services is tried again while `connect` lasts (as `rac`).
 const RETRY: Duration = Duration::from_millis(50);
 
+/// Finished goals whose final status a client keeps by default (the newest, by goal id).
+const KEEP_FINISHED: usize = 4096;
+
 /// A goal client of the controller on one service prefix.
 #[pyclass(module = "udq_rac", unsendable)]
 pub struct GoalClient {
     client: goal_client::GoalClient,
-    /// The newest status of each of this client's goals, by goal id.
+    /// The newest status of each of this client's goals, by goal id: every unfinished
+    /// goal's, and the final ones of the newest `keep_finished` finished goals.
     statuses: HashMap<u64, GoalStatus>,
+    /// The ids of the finished goals in `statuses`.
+    finished: BTreeSet<u64>,
+    /// How many finished goals' statuses are kept.
+    keep_finished: usize,
+    /// The highest id of a finished goal forgotten (0: none).
+    forgotten: u64,
     /// The highest goal id sent (ids are 1, 2, … per client).
     last_goal: u64,
     /// The live stream: its goal id and frame.
@@ -269,9 +280,37 @@ impl GoalClient {
             .next_status()
             .map_err(|e| errors::by_status(&e))?
         {
-            self.statuses.insert(s.goal_id, s);
+            self.keep(s);
         }
         Ok(())
+    }
+
+    /// Keeps `s` as its goal's newest status; past `keep_finished` finished goals, the
+    /// oldest one's final status is forgotten.
+    fn keep(&mut self, s: GoalStatus) {
+        self.statuses.insert(s.goal_id, s);
+        if s.state().is_ok_and(GoalState::is_final) {
+            self.finished.insert(s.goal_id);
+            while self.finished.len() > self.keep_finished {
+                if let Some(old) = self.finished.pop_first() {
+                    self.statuses.remove(&old);
+                    self.forgotten = self.forgotten.max(old);
+                }
+            }
+        }
+    }
+
+    /// The newest status of `goal`: `None` while none came, a `ValueError` once it
+    /// finished and was forgotten.
+    fn kept(&self, goal: u64) -> PyResult<Option<&GoalStatus>> {
+        match self.statuses.get(&goal) {
+            None if goal <= self.forgotten => Err(PyValueError::new_err(format!(
+                "goal id {goal}: finished and forgotten (this client keeps the final status \
+                 of its newest {} finished goals: GoalClient(keep_finished=...))",
+                self.keep_finished
+            ))),
+            s => Ok(s),
+        }
     }
 
     /// Sends `r` as a new goal; its id. A goal that replaces what moves ends a stream.
@@ -301,7 +340,7 @@ impl GoalClient {
         let start = Instant::now();
         loop {
             self.drain()?;
-            if let Some(s) = self.statuses.get(&goal)
+            if let Some(s) = self.kept(goal)?
                 && s.state().is_ok_and(GoalState::is_final)
             {
                 return Ok(*s);
@@ -332,16 +371,24 @@ impl GoalClient {
     ///
     /// Raises ConfigError for a bad prefix or a namespace that is not the user's,
     /// PeerLostError when no controller takes goals on the prefix within `connect`,
-    /// RunError when iceoryx2 fails.
+    /// RunError when iceoryx2 fails. Of the finished goals, the final statuses of the
+    /// newest `keep_finished` (by goal id, at least 1) are kept; an older one's `status`
+    /// or `wait` raises ValueError.
     #[new]
-    #[pyo3(signature = (prefix = protocol::service::DEFAULT_PREFIX.to_owned(), ipc_root = None, connect = 2.0, controller = 0))]
+    #[pyo3(signature = (prefix = protocol::service::DEFAULT_PREFIX.to_owned(), ipc_root = None, connect = 2.0, controller = 0, keep_finished = KEEP_FINISHED))]
     fn new(
         py: Python<'_>,
         prefix: String,
         ipc_root: Option<PathBuf>,
         connect: f64,
         controller: u64,
+        keep_finished: usize,
     ) -> PyResult<Self> {
+        if keep_finished == 0 {
+            return Err(PyValueError::new_err(
+                "keep_finished: expected at least 1 finished goal kept, got 0",
+            ));
+        }
         goal_client::seconds(&connect.to_string())
             .map_err(|e| PyValueError::new_err(format!("connect: {e}")))?;
         let target = Target {
@@ -375,6 +422,9 @@ impl GoalClient {
         Ok(Self {
             client,
             statuses: HashMap::new(),
+            finished: BTreeSet::new(),
+            keep_finished,
+            forgotten: 0,
             last_goal: 0,
             stream: None,
         })
@@ -536,12 +586,12 @@ impl GoalClient {
         }
         set_limits(&mut r, limits.as_ref())?;
         self.drain()?;
+        // (A forgotten stream goal is a finished one.)
         let live = self.stream.filter(|(id, f)| {
             *f == frame
-                && !self
-                    .statuses
-                    .get(id)
-                    .is_some_and(|s| s.state().is_ok_and(GoalState::is_final))
+                && self
+                    .kept(*id)
+                    .is_ok_and(|s| !s.is_some_and(|s| s.state().is_ok_and(GoalState::is_final)))
         });
         match live {
             Some((id, _)) => {
@@ -593,10 +643,7 @@ impl GoalClient {
     fn status<'py>(&mut self, py: Python<'py>, goal: u64) -> PyResult<Option<Bound<'py, PyDict>>> {
         self.check_id(goal)?;
         self.drain()?;
-        self.statuses
-            .get(&goal)
-            .map(|s| status_dict(py, s))
-            .transpose()
+        self.kept(goal)?.map(|s| status_dict(py, s)).transpose()
     }
 
     /// Waits at most `timeout` [s] for goal `goal`'s final status and returns it (a dict

@@ -121,6 +121,29 @@ def test_a_refused_goal_raises_with_its_reason_code_and_the_arm_stays(arm):
     assert np.array_equal(t["tip_position_desired_m"], before), "a refused goal moved the reference"
 
 
+def test_a_client_keeps_the_final_statuses_of_its_newest_finished_goals_only(idle_system, arm):
+    """Of the finished goals a client keeps the final statuses of the newest
+    `keep_finished` by id (the default 4096), so a long script's client stays bounded; an
+    older one's `status` and `wait` raise a ValueError that says so."""
+    client = udq_rac.GoalClient(prefix=idle_system.prefix, connect=10.0, keep_finished=3)
+    ids = []
+    for _ in range(5):
+        # Outside paper_idle's workspace: rejected at once, a final status.
+        g = client.goto(position=[1.5, -0.5, 0.3], quaternion=[1, 0, 0, 0])
+        with pytest.raises(udq_rac.RejectedError):
+            client.wait(g, timeout=5.0)
+        ids.append(g)
+    for g in ids[:2]:
+        with pytest.raises(ValueError, match=rf"goal id {g}: finished and forgotten \(this client keeps the final "
+                                             r"status of its newest 3 finished goals"):
+            client.status(g)
+        with pytest.raises(ValueError, match=rf"goal id {g}: finished and forgotten"):
+            client.wait(g, timeout=1.0)
+    assert [client.status(g)["state"] for g in ids[2:]] == ["rejected"] * 3
+    with pytest.raises(ValueError, match="keep_finished: expected at least 1 finished goal kept, got 0"):
+        udq_rac.GoalClient(prefix=idle_system.prefix, keep_finished=0)
+
+
 def test_a_sequence_of_goals_waypoints_a_preemption_a_stop_and_a_stream(arm):
     t, s = arm.fresh()
     home = arm.tip(s)

@@ -213,3 +213,28 @@ def test_a_large_batch_split_over_threads_gives_the_same_bits(arm):
         whole = f(Q, V)
         parts = np.concatenate([f(Q[i:i + 100], V[i:i + 100]) for i in range(0, 3000, 100)])
         np.testing.assert_array_equal(whole, parts, err_msg=f"{name} {what}")
+
+
+def test_a_failing_batch_names_its_lowest_failing_state(tmp_path):
+    """ABA of a chain whose tip link is massless fails at every state; on a batch split
+    over threads (blocks of 256 states taken by whichever thread is free) the error raised
+    is the lowest state's, the one a loop over the states would meet first."""
+    inertial = ('<inertial><mass value="1"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" '
+                'izz="0.01"/></inertial>')
+
+    def joint(name, parent, child):
+        return (f'<joint name="{name}" type="revolute"><parent link="{parent}"/><child link="{child}"/>'
+                '<origin xyz="0 0 0.1" rpy="0 0 0"/><axis xyz="0 0 1"/>'
+                '<limit lower="-1" upper="1" effort="10" velocity="1"/></joint>')
+
+    urdf = tmp_path / "massless_tip.urdf"
+    urdf.write_text(f'<?xml version="1.0"?>\n<robot name="massless_tip"><link name="base">{inertial}</link>'
+                    f'<link name="a">{inertial}</link><link name="b"/>{joint("j1", "base", "a")}'
+                    f'{joint("j2", "a", "b")}</robot>\n')
+    chain = udq_rac.Chain.from_urdf(urdf, "base", "b")
+    zeros = np.zeros((3000, 2))
+    for _ in range(20):  # the threads race to their first failure: every time, state 0's
+        with pytest.raises(udq_rac.RunError, match=r"^state 0: joint 1: articulated inertia along the axis is zero"):
+            chain.aba(zeros, zeros, zeros)
+    with pytest.raises(udq_rac.RunError, match=r"^joint 1: articulated inertia"):
+        chain.aba(zeros[0], zeros[0], zeros[0])

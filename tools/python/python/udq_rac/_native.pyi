@@ -229,7 +229,14 @@ class GoalClient:
     the base frame B ("base"), as an offset from the current reference in B's axes
     ("relative") or in the reference tip's frame ("tip")."""
 
-    def __init__(self, prefix: str = "rac", ipc_root: Optional[PathLike] = None, connect: float = 2.0, controller: int = 0) -> None: ...
+    def __init__(
+        self,
+        prefix: str = "rac",
+        ipc_root: Optional[PathLike] = None,
+        connect: float = 2.0,
+        controller: int = 0,
+        keep_finished: int = 4096,
+    ) -> None: ...
     @property
     def instance(self) -> int: ...
     def goto(
