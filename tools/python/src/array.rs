@@ -325,7 +325,7 @@ where
         None
     };
     let first = std::thread::scope(|scope| {
-        let handles: Vec<_> = (1..threads).map(|_| scope.spawn(&worker)).collect();
+        let handles: Vec<_> = (1..threads).map(|_| scope.spawn(worker)).collect();
         let mut first = worker();
         for h in handles {
             let e = h
