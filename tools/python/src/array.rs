@@ -308,9 +308,10 @@ where
     let blocks = blocks(rows, widths, slices);
     let next = Mutex::new(blocks.into_iter());
     let failed = AtomicBool::new(false);
-    // Blocks until none is left or one failed: its first row and error. Blocks are taken
-    // in row order, so every block below a failed one was taken before it and still runs
-    // to its end (or its own error): the lowest error is among those returned.
+    // Runs blocks until none is left or one failed, and returns that block's first row
+    // and error. Blocks are taken in row order, so every block below a failed one was
+    // taken before it and still runs to its end (or its own error): the lowest failing
+    // row's error is among those returned.
     let worker = || -> Option<(usize, String)> {
         while !failed.load(Ordering::Relaxed) {
             // (The lock is held only to take a block, never while one runs: nothing

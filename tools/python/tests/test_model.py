@@ -202,8 +202,8 @@ def test_a_scenario_s_chain_is_its_robot(root):
 
 
 def test_a_large_batch_split_over_threads_gives_the_same_bits(arm):
-    """A batch of 3000 runs on every core (512 states a thread at least); small ones on
-    one: the same bits."""
+    """A batch of 3000 runs on every core (512 states a thread at least, in blocks of 256
+    taken by whichever thread is free); small ones on one: the same bits."""
     name, chain, ref, s = arm
     lo, hi, vmax, _ = ref.bounds
     rng = np.random.default_rng(3)
