@@ -1,7 +1,8 @@
 //! Cost of the planner's parts on Baxter's right arm: planning a goal from rest (one
 //! rsruckig profile), a preemption mid-motion (a stop profile and a new one), evaluating a
 //! plan (one segment, and two during a blend), a stream follower tick (a six-axis
-//! rsruckig profile), and checking a 2-3 s path with differential IK at 5 ms steps.
+//! rsruckig profile), and checking a 2-3 s path with differential IK at the adaptive step
+//! (`Follow::default()`, about 64 samples) and at 5 ms steps (the control period).
 //!
 //! `cargo bench -p controller --bench plan`
 #![allow(
@@ -110,6 +111,15 @@ fn planner(c: &mut Criterion) {
     g.sample_size(20);
     g.bench_function("feasibility_follow_goal", |b| {
         b.iter(|| follow(&chain, &q0(), black_box(&moving), 0.0, &Follow::default()).unwrap())
+    });
+    // The same check at the control period (the step before 2026-12-25): the ratio of the
+    // two is what the adaptive step saves.
+    let fine = Follow {
+        samples: 0,
+        ..Follow::default()
+    };
+    g.bench_function("feasibility_follow_goal_5ms_step", |b| {
+        b.iter(|| follow(&chain, &q0(), black_box(&moving), 0.0, &fine).unwrap())
     });
     g.finish();
 }

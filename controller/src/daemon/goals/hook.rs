@@ -18,6 +18,8 @@ pub struct GoalLoop {
     tick: Tick,
     /// `order` of the newest stream setpoint applied.
     last_setpoint: u64,
+    /// The previous tick's wake-up [ns] (0 before the first tick).
+    last_wake_ns: u64,
     recording: Option<GoalRecording>,
 }
 
@@ -39,6 +41,7 @@ impl GoalLoop {
             link,
             tick,
             last_setpoint: 0,
+            last_wake_ns: 0,
             recording,
         }
     }
@@ -92,6 +95,7 @@ impl GoalLoop {
             let Some(op) = op else { break };
             self.apply(controller, t, &op, wake_ns);
         }
+        self.last_wake_ns = wake_ns;
         let link = &mut self.link;
         self.executor
             .advance(controller.trajectory_mut(), t, &mut |r: Report| {
@@ -117,6 +121,8 @@ impl GoalLoop {
             FromLoop::Applied {
                 order: op.order,
                 latency_ns,
+                wake_ns,
+                first_tick: self.last_wake_ns <= op.request.timestamp_ns,
             },
         );
         if let Some(r) = &mut self.recording {

@@ -100,6 +100,11 @@ pub enum FromLoop {
         order: u64,
         /// Request stamp → the tick's wake-up [ns].
         latency_ns: u64,
+        /// The tick's wake-up, `CLOCK_MONOTONIC` [ns].
+        wake_ns: u64,
+        /// No tick woke between the request's stamp and this one: it is the first tick to
+        /// start after the stamp (or it started before the stamp and still took the goal).
+        first_tick: bool,
     },
 }
 

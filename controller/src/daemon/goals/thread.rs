@@ -76,6 +76,70 @@ pub struct GoalSummary {
     pub lost: u64,
     /// From a request's stamp to the wake-up of the tick that applied it.
     pub latency_us: Latency,
+    /// The same latency in its parts.
+    pub parts: LatencyParts,
+}
+
+/// The goal latency in its parts, for every goal and setpoint the loop applied: the
+/// request's stamp (the client's `CLOCK_MONOTONIC`) → read by the goal thread → checked
+/// and handed over to the loop → the wake-up of the tick that applied it. The three sum to
+/// [`GoalSummary::latency_us`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct LatencyParts {
+    /// Stamp → read by the goal thread (the client's publish and notify, the thread's
+    /// wake-up, the requests and reports before it) [µs].
+    pub to_read_us: Latency,
+    /// Read → checked and handed over (the checks, the plan, the path followed) [µs].
+    pub check_us: Latency,
+    /// Handed over → the wake-up of the tick that applied it [µs] (0 when the tick woke
+    /// before the hand-over and still took it).
+    pub to_tick_us: Latency,
+    /// Applied by the first tick to start after the stamp.
+    pub first_tick: u64,
+    /// Applied by a later tick (a tick started while the goal thread had it).
+    pub later_tick: u64,
+}
+
+/// When the goal thread had a goal it handed over [ns, `CLOCK_MONOTONIC`].
+#[derive(Clone, Copy, Debug)]
+struct Handed {
+    order: u64,
+    stamp_ns: u64,
+    read_ns: u64,
+    handed_ns: u64,
+}
+
+/// The histograms of [`LatencyParts`] [ns].
+struct PartHistograms {
+    to_read: hdrhistogram::Histogram<u64>,
+    check: hdrhistogram::Histogram<u64>,
+    to_tick: hdrhistogram::Histogram<u64>,
+    first_tick: u64,
+    later_tick: u64,
+}
+
+fn histogram() -> hdrhistogram::Histogram<u64> {
+    hdrhistogram::Histogram::new_with_bounds(
+        super::super::stats::LOWEST_NS,
+        super::super::stats::HIGHEST_NS,
+        3,
+    )
+    .expect("valid histogram bounds")
+}
+
+impl Latency {
+    fn of(h: &hdrhistogram::Histogram<u64>) -> Self {
+        if h.is_empty() {
+            return Self::default();
+        }
+        let us = |ns: u64| ns as f64 / 1e3;
+        Self {
+            count: h.len(),
+            p50: us(h.value_at_quantile(0.5)),
+            p99: us(h.value_at_quantile(0.99)),
+            max: us(h.max()),
+        }
+    }
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -115,6 +179,9 @@ struct Desk<const N: usize> {
     clients_order: VecDeque<u64>,
     sequence: u64,
     latency: hdrhistogram::Histogram<u64>,
+    /// Goals and setpoints handed over, not yet reported applied (oldest first).
+    handed: VecDeque<Handed>,
+    parts: PartHistograms,
     summary: GoalSummary,
     tick: Tick,
     last_progress: Instant,
@@ -187,12 +254,15 @@ impl<const N: usize> Desk<N> {
             clients: HashMap::new(),
             clients_order: VecDeque::new(),
             sequence: 0,
-            latency: hdrhistogram::Histogram::new_with_bounds(
-                super::super::stats::LOWEST_NS,
-                super::super::stats::HIGHEST_NS,
-                3,
-            )
-            .expect("valid histogram bounds"),
+            latency: histogram(),
+            handed: VecDeque::new(),
+            parts: PartHistograms {
+                to_read: histogram(),
+                check: histogram(),
+                to_tick: histogram(),
+                first_tick: 0,
+                later_tick: 0,
+            },
             summary: GoalSummary::default(),
             tick,
             last_progress: Instant::now(),
@@ -209,7 +279,7 @@ impl<const N: usize> Desk<N> {
             self.drain_reports()?;
             let mut batch = Vec::new();
             while let Some(r) = self.ports.next_request()? {
-                batch.push(r);
+                batch.push((r, rt::monotonic_ns()));
             }
             if !batch.is_empty() {
                 self.batch(&batch)?;
@@ -224,16 +294,15 @@ impl<const N: usize> Desk<N> {
                 break;
             }
         }
-        let h = &self.latency;
-        if !h.is_empty() {
-            let us = |ns: u64| ns as f64 / 1e3;
-            self.summary.latency_us = Latency {
-                count: h.len(),
-                p50: us(h.value_at_quantile(0.5)),
-                p99: us(h.value_at_quantile(0.99)),
-                max: us(h.max()),
-            };
-        }
+        self.summary.latency_us = Latency::of(&self.latency);
+        let p = &self.parts;
+        self.summary.parts = LatencyParts {
+            to_read_us: Latency::of(&p.to_read),
+            check_us: Latency::of(&p.check),
+            to_tick_us: Latency::of(&p.to_tick),
+            first_tick: p.first_tick,
+            later_tick: p.later_tick,
+        };
         let s = &self.summary;
         info!(
             requests = s.requests,
@@ -382,21 +451,22 @@ impl<const N: usize> Desk<N> {
         self.publish(s, self.tick.t)
     }
 
-    fn batch(&mut self, batch: &[GoalRequest]) -> Result<(), PortError> {
+    /// Checks a batch of requests, each with the time it was read [ns].
+    fn batch(&mut self, batch: &[(GoalRequest, u64)]) -> Result<(), PortError> {
         let mut admitted = Vec::with_capacity(batch.len());
-        for r in batch {
+        for (r, read_ns) in batch {
             if let Some(kind) = self.admit(r)? {
-                admitted.push((*r, kind));
+                admitted.push((*r, kind, *read_ns));
             }
         }
         let last_replacing = admitted
             .iter()
-            .rposition(|(r, k)| replaces(r, *k, self.stream.as_ref()));
-        for (i, (r, kind)) in admitted.iter().enumerate() {
+            .rposition(|(r, k, _)| replaces(r, *k, self.stream.as_ref()));
+        for (i, (r, kind, read_ns)) in admitted.iter().enumerate() {
             let later_setpoint = *kind == GoalKind::Stream
                 && admitted[i + 1..]
                     .iter()
-                    .any(|(o, k)| *k == GoalKind::Stream && GoalKey::of(o) == GoalKey::of(r));
+                    .any(|(o, k, _)| *k == GoalKind::Stream && GoalKey::of(o) == GoalKey::of(r));
             if later_setpoint {
                 continue; // newest wins
             }
@@ -410,7 +480,7 @@ impl<const N: usize> Desk<N> {
                     .value(by as f64);
                     self.reject(r, &why)?;
                 }
-                _ => self.handle(r, *kind)?,
+                _ => self.handle(r, *kind, *read_ns)?,
             }
         }
         Ok(())
@@ -434,10 +504,11 @@ impl<const N: usize> Desk<N> {
         (base, t)
     }
 
-    fn handle(&mut self, r: &GoalRequest, kind: GoalKind) -> Result<(), PortError> {
+    /// Checks and hands over `r`, read at `read_ns`.
+    fn handle(&mut self, r: &GoalRequest, kind: GoalKind, read_ns: u64) -> Result<(), PortError> {
         let key = GoalKey::of(r);
         if kind == GoalKind::Stream {
-            return self.setpoint(r, key);
+            return self.setpoint(r, key, read_ns);
         }
         if self.seen.contains(&key) {
             let why = Rejection::new(
@@ -484,6 +555,7 @@ impl<const N: usize> Desk<N> {
             return self.reject(r, &why);
         }
         self.order += 1;
+        self.handed_over(r, read_ns);
         self.mirror = Some(Trajectory::Planned(plan));
         if let Some(s) = &mut self.stream {
             s.ended = true;
@@ -526,7 +598,7 @@ impl<const N: usize> Desk<N> {
         self.publish(s, self.tick.t)
     }
 
-    fn setpoint(&mut self, r: &GoalRequest, key: GoalKey) -> Result<(), PortError> {
+    fn setpoint(&mut self, r: &GoalRequest, key: GoalKey, read_ns: u64) -> Result<(), PortError> {
         let current = self.stream.filter(|s| s.key == key);
         if let Some(s) = current {
             if s.ended {
@@ -539,7 +611,7 @@ impl<const N: usize> Desk<N> {
             });
             return match checked {
                 Ok(resolved) => {
-                    self.hand_setpoint(resolved);
+                    self.hand_setpoint(resolved, read_ns);
                     Ok(())
                 }
                 Err(why) => {
@@ -576,25 +648,70 @@ impl<const N: usize> Desk<N> {
             limits,
             ended: false,
         });
-        self.hand_setpoint(resolved);
+        self.hand_setpoint(resolved, read_ns);
         self.mirror = Some(Trajectory::Stream(self.tick.reference));
         self.accepted(r, key, self.tick.t + self.tick.period, f64::INFINITY)
     }
 
-    fn hand_setpoint(&mut self, resolved: GoalRequest) {
+    fn hand_setpoint(&mut self, resolved: GoalRequest, read_ns: u64) {
         self.order += 1;
         self.summary.setpoints += 1;
         self.link.setpoints.write(Op {
             order: self.order,
             request: resolved,
         });
+        self.handed_over(&resolved, read_ns);
+    }
+
+    /// `r` was handed over as `self.order` now, read at `read_ns`.
+    fn handed_over(&mut self, r: &GoalRequest, read_ns: u64) {
+        // A setpoint the loop never takes (a newer one overwrote it) is never reported:
+        // bounded by the loop's op queue plus a few setpoints.
+        if self.handed.len() >= 4 * OP_QUEUE {
+            self.handed.pop_front();
+        }
+        self.handed.push_back(Handed {
+            order: self.order,
+            stamp_ns: r.timestamp_ns,
+            read_ns,
+            handed_ns: rt::monotonic_ns(),
+        });
+    }
+
+    /// The loop took goal `order` at the tick woken at `wake_ns`.
+    fn applied(&mut self, order: u64, wake_ns: u64, first_tick: bool) {
+        while self.handed.front().is_some_and(|h| h.order < order) {
+            self.handed.pop_front(); // setpoints overwritten before the loop took them
+        }
+        let Some(h) = self.handed.front().copied().filter(|h| h.order == order) else {
+            return;
+        };
+        self.handed.pop_front();
+        let p = &mut self.parts;
+        let record = |hist: &mut hdrhistogram::Histogram<u64>, from: u64, to: u64| {
+            hist.saturating_record(to.saturating_sub(from).max(1));
+        };
+        record(&mut p.to_read, h.stamp_ns, h.read_ns);
+        record(&mut p.check, h.read_ns, h.handed_ns);
+        record(&mut p.to_tick, h.handed_ns, wake_ns);
+        if first_tick {
+            p.first_tick += 1;
+        } else {
+            p.later_tick += 1;
+        }
     }
 
     fn drain_reports(&mut self) -> Result<(), PortError> {
         while let Ok(m) = self.link.reports.pop() {
             match m {
-                FromLoop::Applied { latency_ns, .. } => {
+                FromLoop::Applied {
+                    order,
+                    latency_ns,
+                    wake_ns,
+                    first_tick,
+                } => {
                     self.latency.saturating_record(latency_ns.max(1));
+                    self.applied(order, wake_ns, first_tick);
                 }
                 FromLoop::Report(r) => self.report(&r)?,
             }
