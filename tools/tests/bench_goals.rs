@@ -3,7 +3,8 @@
 //! installed franky-sim, the real `rac-franka-bridge` against it, it completes and reports
 //! the goals of each arm. For Baxter: the two not preempted reached within 1 mm and
 //! 0.01 rad, the preempted one so named, the reference's peaks within the limits it states
-//! (with the margin of its finite differences), a latency measured for each. Counts and
+//! (with the margin of its finite differences), a latency measured for each, and the
+//! controller's latency in its parts counted for every goal it applied. Counts and
 //! outcomes, not times: the times belong to the benchmark itself.
 #![allow(
     clippy::unwrap_used,
@@ -74,4 +75,26 @@ fn three_goals(r: &serde_json::Value) {
     }
     let latency = r["latency_ticks"].as_array().unwrap();
     assert!(latency.iter().all(|x| x.as_f64().unwrap() > 0.0), "{r}");
+    latency_parts(r);
+}
+
+/// The controller's latency in its parts: one entry per goal it applied in each part (the
+/// three goals and the start-up hold at least), each counted as applied by the first tick
+/// after its stamp or a later one, and the parts' medians within the whole's largest.
+fn latency_parts(r: &serde_json::Value) {
+    let [whole, parts] = [&r["parts"][0], &r["parts"][1]];
+    let count = whole["count"].as_u64().unwrap();
+    assert!(count >= 4, "{r}");
+    let ticks = parts["first_tick"].as_u64().unwrap() + parts["later_tick"].as_u64().unwrap();
+    assert_eq!(ticks, count, "{parts}");
+    let max = whole["max"].as_f64().unwrap();
+    for part in ["to_read_us", "check_us", "to_tick_us"] {
+        let p = &parts[part];
+        assert_eq!(p["count"].as_u64().unwrap(), count, "{part}: {p}");
+        let p50 = p["p50"].as_f64().unwrap();
+        assert!(
+            p50 > 0.0 && p50 <= max,
+            "{part}: {p} against the whole's max {max}"
+        );
+    }
 }

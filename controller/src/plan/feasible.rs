@@ -81,9 +81,7 @@ impl Follow {
         } else {
             self.step
         };
-        (span / self.samples as f64)
-            .min(coarsest)
-            .max(self.step)
+        (span / self.samples as f64).min(coarsest).max(self.step)
     }
 }
 
@@ -347,8 +345,14 @@ mod tests {
         differ.retain(|(_, a, b, ratio)| {
             !(*a == (0, 0) && b.0 == 9 && ratio.as_ref().is_ok_and(|r| *r > 0.95))
         });
-        assert!(refused >= 10 && refused + 10 <= total, "{refused} of {total}");
-        assert!(by_position >= 5 && by_position + 5 <= refused, "{by_position}");
+        assert!(
+            refused >= 10 && refused + 10 <= total,
+            "{refused} of {total}"
+        );
+        assert!(
+            by_position >= 5 && by_position + 5 <= refused,
+            "{by_position}"
+        );
         assert!(differ.is_empty(), "{differ:?} of {total}");
     }
 

@@ -8,7 +8,10 @@
 //! Both record MCAP; this process sends seeded random reachable goals with the goal client
 //! `rac goto` uses ([`GoalClient`]), each after the one before is reached and held 0.6 s,
 //! and every `--preempt-every`-th one mid-motion of the one before (at 40 % of its planned
-//! time). It runs from the workspace's root (the paths above are relative to it).
+//! time), each after a further random delay uniform in one control period (so that it is
+//! sent at a random phase of the control loop's ticks, not just after the tick that
+//! reported the goal before reached). It runs from the workspace's root (the paths above
+//! are relative to it).
 //!
 //! Reachable: each goal is the forward kinematics of joint positions drawn uniformly within
 //! ±`--spread` rad of the last goal's (within the joint limits, the tip inside the
@@ -23,7 +26,11 @@
 //! preemption, the per-tick change of the reference's position, velocity and acceleration
 //! at the switch beside what one tick at the limits allows; and the latency from the
 //! request's stamp to the wake-up of the first tick that applied it (the controller's
-//! own measurement), in µs and control periods. Nothing is asserted.
+//! own measurement), in µs and control periods; and from the controller's
+//! `--summary-json`, that latency in its parts over every goal it applied (the bench's and
+//! its start-up holds): stamp → read by the goal thread → checked and handed over → the
+//! applying tick's wake-up, and how many the first tick after their stamp applied.
+//! Nothing is asserted.
 
 use super::{BenchError, Machine, check, load_scenario, tolerance_periods, unique_prefix};
 use crate::goal_client::{GoalClient, GoalError, Target};
@@ -37,7 +44,7 @@ use rand_pcg::rand_core::SeedableRng;
 use record::Row;
 use rt::child::{Proc, sibling};
 use scenario::Scenario;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::process::Stdio;
@@ -149,6 +156,47 @@ pub struct GoalRow {
     pub switch: Option<Switch>,
 }
 
+/// Percentiles of one part of the latency as the controller's summary prints them [µs].
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize)]
+pub struct Part {
+    /// Goals measured.
+    pub count: u64,
+    /// Median [µs].
+    pub p50: f64,
+    /// 99th percentile [µs].
+    pub p99: f64,
+    /// Largest [µs].
+    pub max: f64,
+}
+
+/// The goal latency in its parts (the controller's `goals.parts`), over every goal it
+/// applied.
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize)]
+pub struct LatencyParts {
+    /// Request stamp → read by the goal thread.
+    pub to_read_us: Part,
+    /// Read → checked and handed over to the loop.
+    pub check_us: Part,
+    /// Handed over → the wake-up of the tick that applied it.
+    pub to_tick_us: Part,
+    /// Applied by the first tick to start after the stamp.
+    pub first_tick: u64,
+    /// Applied by a later tick.
+    pub later_tick: u64,
+}
+
+/// The controller's summary's goal latency: the whole and its parts.
+fn latency_parts(stdout: &str) -> Option<(Part, LatencyParts)> {
+    stdout.lines().find_map(|l| {
+        let v: serde_json::Value = serde_json::from_str(l).ok()?;
+        let g = v.get("goals")?;
+        Some((
+            Part::deserialize(g.get("latency_us")?).ok()?,
+            LatencyParts::deserialize(g.get("parts")?).ok()?,
+        ))
+    })
+}
+
 /// One half of `rac-bench goals`: one arm on one plant.
 #[derive(Clone, Debug, Serialize)]
 pub struct GoalsHalf {
@@ -167,6 +215,9 @@ pub struct GoalsHalf {
     pub latency_us: [f64; 3],
     /// The same in control periods.
     pub latency_ticks: [f64; 3],
+    /// The controller's own latency percentiles over every goal it applied, and their
+    /// parts (`None`: no summary).
+    pub parts: Option<(Part, LatencyParts)>,
     /// Why fewer goals than asked were sent (every draw refused), if so.
     pub ended_early: Option<String>,
     /// How the controller ended (it fails a run whose tip ends far from its reference).
@@ -540,6 +591,7 @@ fn half(
             prefix,
             "--record",
             &record.display().to_string(),
+            "--summary-json",
         ]
         .map(String::from),
     );
@@ -548,7 +600,7 @@ fn half(
         &sibling("rac-controller")?,
         &ctl_args,
         &config.out.join(format!("goals-{tag}-controller.log")),
-        Stdio::null(),
+        Stdio::piped(),
     )?;
     let target = Target {
         prefix: prefix.to_owned(),
@@ -559,6 +611,7 @@ fn half(
     };
     let sent = send_all(config, scenario, &target, stop);
     let ended = controller.terminate();
+    let parts = latency_parts(&controller.stdout());
     for p in &mut plant {
         p.terminate();
     }
@@ -589,6 +642,7 @@ fn half(
         scenario: file.clone(),
         latency_us: pick(|r| r.latency_us),
         latency_ticks: pick(|r| r.latency_ticks),
+        parts,
         limits,
         period_s: period,
         rows,
@@ -619,6 +673,14 @@ fn send_all(
         workspace: [g.workspace_min, g.workspace_max],
     };
     wait_running(&mut client, stop).map_err(client_err)?;
+    // The send phase against the loop's ticks: uniform over one period.
+    let mut phase = Pcg64Mcg::seed_from_u64(config.seed ^ 0x9e37_79b9_7f4a_7c15);
+    let period = scenario.control_period();
+    let mut random_phase = || {
+        Uniform::new(0.0, period).map_or(Duration::ZERO, |u| {
+            Duration::from_secs_f64(u.sample(&mut phase))
+        })
+    };
     let mut sent: Vec<Sent> = Vec::new();
     for index in 1..=config.goals {
         check(stop)?;
@@ -634,6 +696,7 @@ fn send_all(
                     "goal {index}: no pose within the workspace in {DRAWS} draws"
                 ))
             })?;
+            std::thread::sleep(random_phase());
             let id = client
                 .send(move_to(&pose, &g.default))
                 .map_err(client_err)?;
@@ -959,6 +1022,34 @@ impl GoalsHalf {
              p99 {p99:.0} µs ({t99:.2}), max {max:.0} µs ({tmax:.2}) over {} goals",
             self.rows.len()
         );
+        match &self.parts {
+            Some((whole, p)) => {
+                let _ = writeln!(
+                    s,
+                    "\nthe controller's goal latency over the {} goals it applied (with its \
+                     start-up holds) [µs]:\n{:<34}{:>9}{:>9}{:>9}",
+                    whole.count, "", "p50", "p99", "max"
+                );
+                for (label, x) in [
+                    ("request stamp → read", &p.to_read_us),
+                    ("read → checked, handed over", &p.check_us),
+                    ("handed over → the tick's wake-up", &p.to_tick_us),
+                    ("stamp → the tick's wake-up", whole),
+                ] {
+                    let _ = writeln!(s, "{label:<34}{:>9.1}{:>9.1}{:>9.1}", x.p50, x.p99, x.max);
+                }
+                let _ = writeln!(
+                    s,
+                    "applied by the first tick after the stamp: {} of {} ({} by a later one)",
+                    p.first_tick,
+                    p.first_tick + p.later_tick,
+                    p.later_tick
+                );
+            }
+            None => {
+                let _ = writeln!(s, "the controller printed no goal summary");
+            }
+        }
         s
     }
 }
