@@ -310,6 +310,11 @@ impl<const N: usize> Desk<N> {
             rejected = s.rejected,
             setpoints = s.setpoints,
             lost = s.lost,
+            latency_p50_us = s.latency_us.p50,
+            latency_p99_us = s.latency_us.p99,
+            check_p99_us = s.parts.check_us.p99,
+            first_tick = s.parts.first_tick,
+            later_tick = s.parts.later_tick,
             "goals"
         );
         Ok(self.summary)
