@@ -211,6 +211,7 @@ fn run_n<const N: usize>(
         link: desk_link,
         recording: statuses,
         done: Arc::clone(&done),
+        priority: cfg.rt.priority.map(|p| p.saturating_sub(1).max(1)),
     })?;
     let goal_loop = goals::hook::GoalLoop::new(
         crate::goal::Executor::new(

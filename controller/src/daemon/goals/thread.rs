@@ -46,6 +46,10 @@ pub struct Context<const N: usize> {
     pub recording: Option<GoalRecording>,
     /// Set once the control loop has ended and reported its last.
     pub done: Arc<AtomicBool>,
+    /// SCHED_FIFO priority of the goal thread (the loop's less one, so that a goal's check
+    /// is not held up by the host's other work but never delays a tick); `None`: as
+    /// started (SCHED_OTHER).
+    pub priority: Option<u8>,
 }
 
 /// Percentiles of the goal latency [µs].
@@ -198,6 +202,18 @@ pub fn spawn<const N: usize>(
     let handle = std::thread::Builder::new()
         .name("rac-goals".into())
         .spawn(move || {
+            // Not pinned: it runs on whichever core is free while the loop sleeps. A
+            // shortfall (no RT budget) is the loop's to require or warn about; here the
+            // thread goes on at its normal priority.
+            let (_rt, shortfalls) = rt::thread::apply(&rt::RtOptions {
+                core: None,
+                priority: ctx.priority,
+                lock_memory: false,
+                cpu_latency_zero: false,
+            });
+            for s in &shortfalls {
+                debug!(setting = s.setting, reason = %s.reason, "goal thread without its real-time setting");
+            }
             let ports = match GoalPorts::open(&ctx.names, &ctx.namespace) {
                 Ok(p) => {
                     let _ = opened.send(Ok(()));
