@@ -3,8 +3,10 @@
 //! installed franky-sim, the real `rac-franka-bridge` against it, it completes and reports
 //! the goals of each arm. For Baxter: the two not preempted reached within 1 mm and
 //! 0.01 rad, the preempted one so named, the reference's peaks within the limits it states
-//! (with the margin of its finite differences), a latency measured for each. Counts and
-//! outcomes, not times: the times belong to the benchmark itself.
+//! (with the margin of its finite differences), a latency measured for each. For the FR3:
+//! each reached goal held at least 0.5 s of robot time before the next moved the reference,
+//! and measured within franky-sim's friction dead band (2 mm). Counts and outcomes, not
+//! times: the times belong to the benchmark itself.
 #![allow(
     clippy::unwrap_used,
     reason = "test code: an unwrap is its assertion (clippy.toml's allow-unwrap-in-tests covers #[test] functions, not their helpers)"
@@ -32,8 +34,12 @@ fn the_goal_bench_reports_three_goals_reached_preempted_and_reached() {
     let fr3 = test_support::ext::python("franky_sim", "bench_goals").is_some();
     assert_eq!(halves.len(), 1 + usize::from(fr3), "{r}");
     three_goals(&halves[0]);
-    // The FR3 half ran and measured what it sent: on franky-sim the flange does not yet
-    // follow every goal (its reports say how far it ended; the bench then stops drawing).
+    // The FR3 half ran and measured what it sent, each reached goal while it was held:
+    // franky-sim's robot time runs at about half real time, and a wait of 0.6 s of wall
+    // time held a goal for 0.28 s of it, so its error "at Reached + 0.5 s" was read 3-16 mm
+    // along the next goal's path. Held, the flange rests within franky-sim's joint
+    // friction's dead band (plant/franka/FRANKA.md, "Accuracy at rest": at most 1.6 mm
+    // against the screw scenario's kp = 900; measured 0.3-0.8 mm).
     if let Some(h) = halves.get(1) {
         assert_eq!(h["arm"], "FR3 on franky-sim");
         let rows = h["rows"].as_array().unwrap();
@@ -42,6 +48,12 @@ fn the_goal_bench_reports_three_goals_reached_preempted_and_reached() {
             rows.iter().all(|g| g["latency_us"].as_f64().unwrap() > 0.0),
             "{h}"
         );
+        for g in rows.iter().filter(|g| g["state"] == "Reached") {
+            let held = g["held_s"].as_f64().unwrap();
+            assert!(held >= 0.5, "goal {} held {held} s: {g}", g["index"]);
+            let err = g["position_error_m"].as_f64().unwrap();
+            assert!(err < 2e-3, "goal {} ended {err} m off: {g}", g["index"]);
+        }
     }
 }
 

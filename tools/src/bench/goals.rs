@@ -6,7 +6,9 @@
 //! robot's clock at 1 kHz, `configs/scenarios/fr3_screw.toml` started idle), skipped with a
 //! message when franky-sim is not installed (`tools/setup` installs it) or with `--no-fr3`.
 //! Both record MCAP; this process sends seeded random reachable goals with the goal client
-//! `rac goto` uses ([`GoalClient`]), each after the one before is reached and held 0.6 s,
+//! `rac goto` uses ([`GoalClient`]), each after the one before is reached and held 0.6 s
+//! of the controller's run clock (the robot's: franky-sim runs slower than real time, so
+//! the wall-clock wait is scaled by the rate that clock kept over the goal's motion),
 //! and every `--preempt-every`-th one mid-motion of the one before (at 40 % of its planned
 //! time). It runs from the workspace's root (the paths above are relative to it).
 //!
@@ -48,8 +50,12 @@ use std::time::Duration;
 const N: usize = 7;
 /// Draws of a reachable goal before the half ends early.
 const DRAWS: u32 = 50;
-/// How long a goal is held after it is reached before the next is sent [s].
+/// How long a goal is held after it is reached before the next is sent [s of the
+/// controller's run clock].
 const SETTLE: f64 = 0.6;
+/// When a goal's error is measured: this long after its `Reached` status [s of the run
+/// clock].
+const AFTER: f64 = 0.5;
 
 /// What `rac-bench goals` runs.
 #[derive(Clone, Debug, Serialize)]
@@ -139,6 +145,10 @@ pub struct GoalRow {
     pub orientation_error_rad: f64,
     /// Within 1 mm and 0.01 rad then.
     pub reached: bool,
+    /// How long the goal was held from its `Reached` status until the next goal moved the
+    /// reference, or the recording ended [s of the run clock] (NaN if not reached). Under
+    /// 0.5 s the error was not measured (NaN): the row then would be on the next goal's path.
+    pub held_s: f64,
     /// The reference's peaks over its motion.
     pub peaks: Peaks,
     /// Request stamp → first tick that applied it [µs].
@@ -673,10 +683,36 @@ fn send_all(
                 config.goals,
                 crate::goal_client::describe(&last)
             );
-            std::thread::sleep(Duration::from_secs_f64(SETTLE));
+            std::thread::sleep(settle_wall(&accepted, &last));
         }
     }
     Ok((sent, None))
+}
+
+/// The wall time that holds a goal for [`SETTLE`] of the controller's run clock: that
+/// clock is the plant's (franky-sim's robot time runs at about half real time here), so the
+/// wait is scaled by the rate the clock kept from the goal's `Accepted` to its final status
+/// (both carry the run clock and the controller's monotonic clock), and the wait beyond
+/// `SETTLE` doubled for the clock's changes of pace (measured: a final hold at 0.29 of real
+/// time after a motion at 0.46): `SETTLE · (2/rate − 1)`, `SETTLE` itself in real time,
+/// the rate taken as at least 0.05.
+fn settle_wall(accepted: &GoalStatus, last: &GoalStatus) -> Duration {
+    let run = last.time_s - accepted.time_s;
+    let wall = last.timestamp_ns.saturating_sub(accepted.timestamp_ns) as f64 * 1e-9;
+    let rate = if run > 0.0 && wall > 0.0 {
+        run / wall
+    } else {
+        1.0
+    };
+    Duration::from_secs_f64(SETTLE * (2.0 / rate.clamp(0.05, 1.0) - 1.0))
+}
+
+/// The row [`AFTER`] s of the run clock after a goal's `Reached` status at `reached_t`, if
+/// it comes before row `end` (where the next goal moved the reference, or the recording's
+/// end): a row after `end` is on the next goal's path, not the held goal.
+fn settled_row(rows: &[Row], reached_t: f64, end: usize) -> Option<&Row> {
+    let i = rows.iter().position(|r| r.t >= reached_t + AFTER - 1e-9)?;
+    rows.get(i).filter(|_| i < end)
 }
 
 /// Holds until the controller's loop runs (a hold of the idle arm keeps its pose; before
@@ -769,10 +805,14 @@ fn measure(
         };
         let goal_p = udq::position(&s.pose);
         let goal_r = s.pose.rotation();
-        let (mut dp, mut dr) = (f64::NAN, f64::NAN);
+        let (mut dp, mut dr, mut held) = (f64::NAN, f64::NAN, f64::NAN);
         if let Some(st) = last.filter(|st| st.state() == Ok(GoalState::Reached)) {
-            let i = row_index(st.time_s + 0.5);
-            if let Some(r) = rec.rows.get(i) {
+            let until = match sent.get(k + 1).and_then(|n| applied(n.id)) {
+                Some(n) => n.t,
+                None => rec.rows.last().map_or(st.time_s, |r| r.t),
+            };
+            held = until - st.time_s;
+            if let Some(r) = settled_row(&rec.rows, st.time_s, end) {
                 dp = (pos(&r.actual) - goal_p).norm();
                 dr = rot(&r.actual).angle_to(&goal_r);
             }
@@ -833,6 +873,7 @@ fn measure(
             position_error_m: dp,
             orientation_error_rad: dr,
             reached: dp < 1e-3 && dr < 0.01,
+            held_s: held,
             peaks: peaks(&rec.rows[start.min(end)..end], period),
             latency_us: latency_ns / 1e3,
             latency_ticks: latency_ns * 1e-9 / period,
@@ -950,6 +991,14 @@ impl GoalsHalf {
         let _ = writeln!(s, "the controller: {}", self.controller_exit);
         let reached = self.rows.iter().filter(|r| r.reached).count();
         let to_reach = self.rows.iter().filter(|r| r.state != "Preempted").count();
+        let brief = self.rows.iter().filter(|r| r.held_s < AFTER).count();
+        if brief > 0 {
+            let _ = writeln!(
+                s,
+                "\n{brief} reached goals were held under {AFTER} s (run clock) before the next \
+                 moved the reference: their errors were not measured"
+            );
+        }
         let [p50, p99, max] = self.latency_us;
         let [t50, t99, tmax] = self.latency_ticks;
         let _ = writeln!(
@@ -960,5 +1009,59 @@ impl GoalsHalf {
             self.rows.len()
         );
         s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Rows at 1 kHz of the run clock from 0 to 3 s.
+    fn rows() -> Vec<Row> {
+        (0..=3000)
+            .map(|i| Row {
+                t: f64::from(i) * 1e-3,
+                ..Row::ZERO
+            })
+            .collect()
+    }
+
+    fn status(time_s: f64, wall_s: f64) -> GoalStatus {
+        GoalStatus {
+            time_s,
+            timestamp_ns: (wall_s * 1e9) as u64,
+            ..GoalStatus::zeroed()
+        }
+    }
+
+    /// Reached at 1.0 s: measured at 1.5 s while the goal is held to 2.0 s; not at all
+    /// when the next goal moved the reference at 1.3 s (franky-sim at half speed held a
+    /// goal for 0.28 s of robot time after a 0.6 s wall-clock wait, and the row at 1.5 s
+    /// was 10-16 mm along the next goal's path), nor past the recording's end.
+    #[test]
+    fn the_error_is_measured_only_while_the_goal_is_held() {
+        let r = rows();
+        let at = |t: f64| r.iter().position(|x| x.t >= t - 1e-9).unwrap();
+        let row = settled_row(&r, 1.0, at(2.0)).unwrap();
+        assert!((row.t - 1.5).abs() < 1e-9, "{}", row.t);
+        assert!(settled_row(&r, 1.0, at(1.3)).is_none());
+        assert!(settled_row(&r, 2.8, r.len()).is_none(), "past the end");
+    }
+
+    /// The wait after `Reached` holds the goal for SETTLE of the run clock and as much
+    /// again beyond: at the run clock's measured 0.45 of real time, SETTLE·(2/0.45 − 1) s of
+    /// wall time (0.6 s of run time even if the clock slows to 0.29); in real time (or
+    /// faster, or with nothing to measure) SETTLE itself.
+    #[test]
+    fn the_wait_after_reached_is_scaled_to_the_run_clock() {
+        let wait = |run: f64, wall: f64| {
+            settle_wall(&status(1.0, 10.0), &status(1.0 + run, 10.0 + wall)).as_secs_f64()
+        };
+        assert!((wait(0.9, 2.0) - SETTLE * (2.0 / 0.45 - 1.0)).abs() < 1e-6);
+        assert!(wait(0.9, 2.0) * 0.29 > SETTLE * 0.99);
+        for (run, wall) in [(2.0, 2.0), (3.0, 2.0), (0.0, 0.0)] {
+            assert!((wait(run, wall) - SETTLE).abs() < 1e-6, "{run} in {wall}");
+        }
+        assert!((wait(1e-6, 100.0) - SETTLE * 39.0).abs() < 1e-6);
     }
 }
