@@ -49,6 +49,7 @@ SetGuidingMode handler -- unpatched, that command crashes franky-sim -- and SIGI
    Env FRANKY_COMM_WATCHDOG_MS=N (default 0 = off): while a motion runs, N sim ticks without a
    UDP command -> the "reflex" above with communication_constraints_violation.
    Env FRANKY_CTRL_PORT / FRANKY_CTRL_HOST: control socket address (one per sim instance).
+   Env FRANKY_FRICTION_SCALE=x (default 1): the arm joints' dry friction times x (0: off).
 
    Signals: SIGUSR1 = {"cmd": "reflex", "errors": ["joint_reflex"]}, SIGUSR2 = {"cmd": "clear"}.
 
@@ -68,6 +69,7 @@ import time
 import franky_sim
 from franky_sim import franka_server as fs
 from franky_sim import franka_robot_protocol as frp
+from franky_sim import mujoco_simulator as fs_mujoco
 from franky_sim.franka_robot_server import FrankaRobotServer
 
 # libfranka research_interface::robot::Error order (41 flags); same as franka-rs ERROR_NAMES.
@@ -345,6 +347,25 @@ FrankaRobotServer._pre_process_commands = _pre_process_commands
 FrankaRobotServer._handle_udp_command = _handle_udp_command
 FrankaRobotServer.robot_state = property(_robot_state)
 fs.FrankaServer.send_state = _send_state
+
+# Env FRANKY_FRICTION_SCALE=x (default 1): the arm joints' dry friction (MuJoCo
+# `frictionloss`, fr3.xml: 1.137 N m on joints 1-4, 0.763, 0.44, 0.248 on 5-7) times x, once
+# the scene is built; 0 switches it off. For measuring what the friction does to a goal's
+# final error (plant/franka/FRANKA.md, "Accuracy at rest"); the tests run with the default.
+FRICTION_SCALE = float(os.environ.get("FRANKY_FRICTION_SCALE", "1"))
+_orig_mj_start = fs_mujoco.MujocoSimulator._start
+
+
+def _mj_start(self):
+    _orig_mj_start(self)
+    if FRICTION_SCALE != 1.0:
+        for robot in self._robots:
+            for a in robot._dof_addrs:
+                self._mj_model.dof_frictionloss[a] *= FRICTION_SCALE
+        print(f"[launcher] arm joint friction scaled by {FRICTION_SCALE}", flush=True)
+
+
+fs_mujoco.MujocoSimulator._start = _mj_start
 
 # Real robot: Move is rejected while in reflex / user stop.
 _orig_move_handle = frp.MoveCommand.handle
