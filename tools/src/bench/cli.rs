@@ -260,6 +260,13 @@ struct GoalsArgs {
     /// Only Baxter on the simulator, not the FR3 on franky-sim.
     #[arg(long)]
     no_fr3: bool,
+    /// SCHED_FIFO priority of the controller's loop (its goal thread one below, the
+    /// simulator ten below); 0 = SCHED_OTHER.
+    #[arg(long, value_name = "PRIO", default_value_t = 80, value_parser = clap::value_parser!(u8).range(0..=99))]
+    fifo: u8,
+    /// Do not mlockall.
+    #[arg(long)]
+    no_lock_memory: bool,
 }
 
 fn rt(fifo: u8, lock_memory: bool, c: &Common) -> RtSettings {
@@ -394,6 +401,11 @@ pub fn run(cli: &BenchCli) -> Result<(), BenchError> {
                 a.stall_tolerance_ms,
                 &a.out,
                 !a.no_fr3,
+                RtSettings {
+                    fifo: (a.fifo > 0).then_some(a.fifo),
+                    lock_memory: !a.no_lock_memory,
+                    cpu_latency_zero: false,
+                },
             )?;
             let report = bench::goals(machine, config, &scenario, &stop)?;
             print(cli.json, &report, bench::GoalsReport::human);

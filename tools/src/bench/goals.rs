@@ -1,6 +1,7 @@
 //! `rac-bench goals`: goals one after the other from an idle hold (issue 24's goal bench),
 //! in two halves: Baxter on the project's simulator (the real `rac-plant` and
-//! `rac-controller` on an idle scenario, default `configs/scenarios/paper_idle.toml`), then
+//! `rac-controller` on an idle scenario, default `configs/scenarios/paper_idle.toml`; the
+//! controller at `--fifo` (80: its goal thread at 79, the simulator at 70), unpinned), then
 //! the FR3 on franky-sim (`plant/franka/tests/franky_sim_harness.py` with the Python of
 //! `target/ext/venv`, the real `rac-franka-bridge` moved to q₀, the controller on the
 //! robot's clock at 1 kHz, `configs/scenarios/fr3_screw.toml` started idle), skipped with a
@@ -34,7 +35,9 @@
 //! applying tick's wake-up, and how many the first tick after their stamp applied.
 //! Nothing is asserted.
 
-use super::{BenchError, Machine, check, load_scenario, tolerance_periods, unique_prefix};
+use super::{
+    BenchError, Machine, RtSettings, check, load_scenario, tolerance_periods, unique_prefix,
+};
 use crate::goal_client::{GoalClient, GoalError, Target};
 use model::udq;
 use nalgebra::{SVector, UnitQuaternion, Vector3};
@@ -85,6 +88,9 @@ pub struct GoalsConfig {
     pub fr3: Option<Fr3>,
     /// Why the FR3 half does not run, if it does not.
     pub fr3_skipped: Option<String>,
+    /// The controller's real-time settings (its goal thread runs one priority below its
+    /// loop), and the simulator's ten below.
+    pub rt: RtSettings,
 }
 
 /// The FR3 half's set-up.
@@ -262,6 +268,7 @@ pub fn goals_config(
     stall_tolerance_ms: f64,
     out: &std::path::Path,
     fr3: bool,
+    rt: RtSettings,
 ) -> Result<(GoalsConfig, Scenario), BenchError> {
     let (abs, s) = load_scenario(scenario)?;
     s.chain::<N>().map_err(|e| {
@@ -291,6 +298,7 @@ pub fn goals_config(
             out: out.to_owned(),
             fr3,
             fr3_skipped,
+            rt,
         },
         s,
     ))
@@ -452,6 +460,7 @@ fn baxter_half(
     let prefix = unique_prefix();
     let file = config.scenario.display().to_string();
     let mut plant_args = vec!["--scenario".into(), file, "--prefix".into(), prefix.clone()];
+    plant_args.extend(config.rt.unpinned_flags(10, false));
     let mut ctl_args = Vec::new();
     if let Some(p) = tolerance_periods(config.stall_tolerance_ms, period) {
         plant_args.extend(["--command-timeout-periods".into(), p.to_string()]);
@@ -605,6 +614,7 @@ fn half(
         ]
         .map(String::from),
     );
+    ctl_args.extend(config.rt.unpinned_flags(0, true));
     let mut controller = Proc::spawn(
         "rac-controller",
         &sibling("rac-controller")?,

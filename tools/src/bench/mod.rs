@@ -329,6 +329,13 @@ impl RtSettings {
     /// Daemon/plant flags for these settings on `core`, priority `fifo - lower`.
     fn flags(&self, core: usize, lower: u8, with_latency: bool) -> Vec<String> {
         let mut a = vec!["--core".into(), core.to_string()];
+        a.extend(self.unpinned_flags(lower, with_latency));
+        a
+    }
+
+    /// [`flags`](Self::flags) without pinning (the scheduler places the thread).
+    fn unpinned_flags(&self, lower: u8, with_latency: bool) -> Vec<String> {
+        let mut a = Vec::new();
         if let Some(p) = self.fifo {
             a.extend([
                 "--priority".into(),
