@@ -71,7 +71,7 @@ wire_enum! {
 
 bit_flags! {
     /// Options of a request ([`GoalRequest::flags`]).
-    pub struct RequestFlags: "rac::protocol::v5::RequestFlags" {
+    pub struct RequestFlags: "rac::protocol::v6::RequestFlags" {
         /// `Waypoints`: queue behind what moves and is queued, instead of replacing it.
         const APPEND = 0;
         /// `Waypoints`: blend the segments (each planned at half its limits, the next one
@@ -88,7 +88,7 @@ bit_flags! {
 /// One tip pose: a position and a unit quaternion.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("rac::protocol::v5::GoalPose")]
+#[type_name("rac::protocol::v6::GoalPose")]
 pub struct GoalPose {
     /// The tip's position [m] (in the request's [`Frame`]).
     pub position: [f64; 3],
@@ -125,7 +125,7 @@ impl Default for GoalPose {
 /// with it.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("rac::protocol::v5::GoalRequest")]
+#[type_name("rac::protocol::v6::GoalRequest")]
 pub struct GoalRequest {
     /// 1, 2, … per client instance, one per request; a gap tells the controller that
     /// requests were lost (it says so in a status).

@@ -113,7 +113,7 @@ wire_enum! {
 /// One step of a goal's life, controller → clients.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("rac::protocol::v5::GoalStatus")]
+#[type_name("rac::protocol::v6::GoalStatus")]
 pub struct GoalStatus {
     /// 1, 2, … per controller instance.
     pub sequence: u64,

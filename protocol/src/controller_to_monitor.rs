@@ -182,7 +182,7 @@ impl From<ControlLaw> for u32 {
 /// rounding on the wire), cumulative since the controller started. All 0 while `count` is 0.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, ZeroCopySend)]
-#[type_name("rac::protocol::v5::LatencyStats")]
+#[type_name("rac::protocol::v6::LatencyStats")]
 pub struct LatencyStats {
     /// Number of values recorded.
     pub count: u64,
@@ -214,7 +214,7 @@ impl LatencyStats {
 /// controller started; latencies are [`LatencyStats`] in ns.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("rac::protocol::v5::Telemetry")]
+#[type_name("rac::protocol::v6::Telemetry")]
 pub struct Telemetry {
     /// Sequence number of this telemetry sample: 1, 2, … per controller instance.
     pub sequence: u64,
@@ -265,6 +265,21 @@ pub struct Telemetry {
     /// Actual tip position (forward kinematics of the measured q) at the last tick, base
     /// frame, m (x, y, z).
     pub tip_position_actual_m: [f64; 3],
+    /// Desired tip orientation at the last tick, base frame of the chain: a unit quaternion
+    /// (w, x, y, z) with w ≥ 0, the convention of
+    /// [`GoalPose::orientation`](crate::client_to_controller::GoalPose::orientation). All 0
+    /// before the first tick.
+    pub tip_orientation_desired: [f64; 4],
+    /// Actual tip orientation (forward kinematics of the measured q) at the last tick, base
+    /// frame: a unit quaternion (w, x, y, z) with w ≥ 0. All 0 before the first tick.
+    pub tip_orientation_actual: [f64; 4],
+    /// Ticks that stepped on a state in contact (`StatusFlags::CONTACT`) since start.
+    pub contact_ticks: u64,
+    /// The newest stepped-on state's contact force, N (`JointState::contact_force`; 0
+    /// without contact, or when the plant's value is not a finite number ≥ 0).
+    pub contact_force_n: f64,
+    /// The largest contact force of a stepped-on state since start, N (0: none).
+    pub max_contact_force_n: f64,
     /// Wake-up lateness: wake time − the time the tick was due. The tick is due at the
     /// `timestamp_ns` of the state it steps on; a controller-clocked tick whose state did
     /// not come is due at its period's expected sensor instant (and woke at the deadline,
@@ -313,6 +328,11 @@ impl Telemetry {
             orientation_error_rad: 0.0,
             tip_position_desired_m: [0.0; 3],
             tip_position_actual_m: [0.0; 3],
+            tip_orientation_desired: [0.0; 4],
+            tip_orientation_actual: [0.0; 4],
+            contact_ticks: 0,
+            contact_force_n: 0.0,
+            max_contact_force_n: 0.0,
             wake_lateness: LatencyStats::zeroed(),
             compute_time: LatencyStats::zeroed(),
             state_age: LatencyStats::zeroed(),
@@ -441,7 +461,7 @@ pub const SPARSE_CAPACITY: usize = 512;
 /// of a bucket maps back to that bucket.
 #[repr(C)]
 #[derive(Clone, Copy, PartialEq, Eq, Hash, ZeroCopySend)]
-#[type_name("rac::protocol::v5::SparseHistogram")]
+#[type_name("rac::protocol::v6::SparseHistogram")]
 pub struct SparseHistogram {
     /// Entries used, `0..=SPARSE_CAPACITY`; read it with [`len`](Self::len).
     pub len: u32,
@@ -600,7 +620,7 @@ pub enum SnapshotError {
 /// `loan()`) and fill it in place, never build it on the stack of the loop thread.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, ZeroCopySend)]
-#[type_name("rac::protocol::v5::HistogramSnapshot")]
+#[type_name("rac::protocol::v6::HistogramSnapshot")]
 pub struct HistogramSnapshot {
     /// Sequence number of this snapshot: 1, 2, … per controller instance.
     pub sequence: u64,

@@ -48,7 +48,7 @@ impl From<Mode> for u32 {
 
 bit_flags! {
     /// Requests that travel with a command ([`TorqueCommand::flags`]).
-    pub struct CommandFlags: "rac::protocol::v5::CommandFlags" {
+    pub struct CommandFlags: "rac::protocol::v6::CommandFlags" {
         /// Ask the plant to leave its safe state. The plant leaves it only on a fresh, valid
         /// [`Mode::Torque`] command that carries this flag; resuming commands alone never
         /// clear a fault. The controller sets it only while taking over after its own start
@@ -61,7 +61,7 @@ bit_flags! {
 /// entries `joint_count..MAX_JOINTS` are 0.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("rac::protocol::v5::TorqueCommand")]
+#[type_name("rac::protocol::v6::TorqueCommand")]
 pub struct TorqueCommand {
     /// Sequence number of this command: 1, 2, … per controller instance; 0 = never written.
     pub sequence: u64,

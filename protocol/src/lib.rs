@@ -89,7 +89,7 @@ pub const MAX_JOINTS: usize = 12;
 
 /// The version of this protocol. Bump it (and the `vN` in the type names, and the layout
 /// test) on any change of a wire type; see the crate docs, "Versioning".
-pub const PROTOCOL_VERSION: u32 = 5;
+pub const PROTOCOL_VERSION: u32 = 6;
 
 /// A `u32` on the wire that does not name a value of the expected enum.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]

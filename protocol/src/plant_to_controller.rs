@@ -15,7 +15,7 @@ bit_flags! {
     /// What the plant is doing ([`JointState::status`]). The `SAFE_*` bits other than
     /// [`SAFE_STATE`](Self::SAFE_STATE) say which safe behaviour is active; exactly one of
     /// them is set while `SAFE_STATE` is.
-    pub struct StatusFlags: "rac::protocol::v5::StatusFlags" {
+    pub struct StatusFlags: "rac::protocol::v6::StatusFlags" {
         /// The plant is in its safe state: it ignores torque commands and applies its own
         /// safe behaviour. It enters it on a fault (see [`FaultFlags`]) or a
         /// [`Mode::SafeStop`](crate::controller_to_plant::Mode::SafeStop) command, and leaves it
@@ -52,7 +52,7 @@ bit_flags! {
 bit_flags! {
     /// Why the plant entered its safe state ([`JointState::faults`]). Faults latch: the bits
     /// stay set until the plant leaves its safe state.
-    pub struct FaultFlags: "rac::protocol::v5::FaultFlags" {
+    pub struct FaultFlags: "rac::protocol::v6::FaultFlags" {
         /// No valid command arrived within the plant's command timeout (watchdog).
         const COMMAND_TIMEOUT = 0;
         /// A command held a NaN or infinite torque among its first `joint_count` entries.
@@ -83,7 +83,7 @@ bit_flags! {
 /// per applied command). Joint space, SI units; entries `joint_count..MAX_JOINTS` are 0.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("rac::protocol::v5::JointState")]
+#[type_name("rac::protocol::v6::JointState")]
 pub struct JointState {
     /// Sequence number of this sample: 1, 2, … per plant instance; 0 = never written.
     pub sequence: u64,
@@ -290,7 +290,7 @@ pub enum JointNameError {
 /// model) before it sends a single torque.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("rac::protocol::v5::RobotDescription")]
+#[type_name("rac::protocol::v6::RobotDescription")]
 pub struct RobotDescription {
     /// [`PROTOCOL_VERSION`] of the plant.
     pub protocol_version: u32,

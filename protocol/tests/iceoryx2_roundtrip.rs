@@ -200,6 +200,11 @@ fn every_wire_type_round_trips_between_two_nodes() {
     telemetry.orientation_error_rad = 2e-3;
     telemetry.tip_position_desired_m = [0.4, 0.0, 0.5];
     telemetry.tip_position_actual_m = [0.4001, 0.0, 0.5];
+    telemetry.tip_orientation_desired = [0.0, 1.0, 0.0, 0.0];
+    telemetry.tip_orientation_actual = [0.0, 0.999_999_5, 0.001, 0.0];
+    telemetry.contact_ticks = 40;
+    telemetry.contact_force_n = 12.5;
+    telemetry.max_contact_force_n = 31.0;
     telemetry.wake_lateness = stats(50_000);
     telemetry.compute_time = stats(20_000);
     telemetry.state_age = stats(100_000);

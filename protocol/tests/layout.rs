@@ -38,7 +38,7 @@ macro_rules! assert_layout {
 #[test]
 fn constants_are_frozen() {
     assert_eq!(MAX_JOINTS, 12);
-    assert_eq!(PROTOCOL_VERSION, 5);
+    assert_eq!(PROTOCOL_VERSION, 6);
     assert_eq!(MAX_WAYPOINTS, 16);
     assert_eq!(MESSAGE_CAPACITY, 160);
     assert_eq!(protocol::plant_to_controller::JOINT_NAME_CAPACITY, 64);
@@ -187,7 +187,7 @@ fn latency_stats_layout() {
 
 #[test]
 fn telemetry_layout() {
-    assert_layout!(Telemetry, size 360, align 8, {
+    assert_layout!(Telemetry, size 448, align 8, {
         sequence: 0 + 8,
         timestamp_ns: 8 + 8,
         controller_instance: 16 + 8,
@@ -207,14 +207,19 @@ fn telemetry_layout() {
         orientation_error_rad: 128 + 8,
         tip_position_desired_m: 136 + 24,
         tip_position_actual_m: 160 + 24,
-        wake_lateness: 184 + 40,
-        compute_time: 224 + 40,
-        state_age: 264 + 40,
-        state_to_torque: 304 + 40,
-        fault_code: 344 + 4,
-        faulted: 348 + 4,
-        timing_mode: 352 + 4,
-        law: 356 + 4,
+        tip_orientation_desired: 184 + 32,
+        tip_orientation_actual: 216 + 32,
+        contact_ticks: 248 + 8,
+        contact_force_n: 256 + 8,
+        max_contact_force_n: 264 + 8,
+        wake_lateness: 272 + 40,
+        compute_time: 312 + 40,
+        state_age: 352 + 40,
+        state_to_torque: 392 + 40,
+        fault_code: 432 + 4,
+        faulted: 436 + 4,
+        timing_mode: 440 + 4,
+        law: 444 + 4,
     });
 }
 
@@ -284,20 +289,20 @@ fn type_names_are_frozen_and_versioned() {
     assert_eq!(
         names,
         [
-            "rac::protocol::v5::JointState",
-            "rac::protocol::v5::TorqueCommand",
-            "rac::protocol::v5::RobotDescription",
-            "rac::protocol::v5::Telemetry",
-            "rac::protocol::v5::LatencyStats",
-            "rac::protocol::v5::HistogramSnapshot",
-            "rac::protocol::v5::SparseHistogram",
-            "rac::protocol::v5::StatusFlags",
-            "rac::protocol::v5::FaultFlags",
-            "rac::protocol::v5::CommandFlags",
-            "rac::protocol::v5::GoalRequest",
-            "rac::protocol::v5::GoalPose",
-            "rac::protocol::v5::RequestFlags",
-            "rac::protocol::v5::GoalStatus",
+            "rac::protocol::v6::JointState",
+            "rac::protocol::v6::TorqueCommand",
+            "rac::protocol::v6::RobotDescription",
+            "rac::protocol::v6::Telemetry",
+            "rac::protocol::v6::LatencyStats",
+            "rac::protocol::v6::HistogramSnapshot",
+            "rac::protocol::v6::SparseHistogram",
+            "rac::protocol::v6::StatusFlags",
+            "rac::protocol::v6::FaultFlags",
+            "rac::protocol::v6::CommandFlags",
+            "rac::protocol::v6::GoalRequest",
+            "rac::protocol::v6::GoalPose",
+            "rac::protocol::v6::RequestFlags",
+            "rac::protocol::v6::GoalStatus",
         ]
     );
     let versioned = format!("rac::protocol::v{PROTOCOL_VERSION}::");

@@ -344,6 +344,7 @@ mod tests {
             ticks,
             overruns,
             faults,
+            ..Counters::default()
         })
     }
 

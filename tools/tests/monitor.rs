@@ -40,6 +40,11 @@ const PERIOD: Duration = Duration::from_millis(100);
 const TICKS_PER_INTERVAL: u64 = 20;
 const POSITION_ERROR_M: f64 = 1.25e-4;
 const ORIENTATION_ERROR_RAD: f64 = 2.5e-3;
+/// The fake's contact: ticks in contact grow by this each interval; the force now and the
+/// largest [N].
+const CONTACT_TICKS_PER_INTERVAL: u64 = 3;
+const CONTACT_FORCE_N: f64 = 12.5;
+const MAX_CONTACT_FORCE_N: f64 = 31.7;
 /// The fake's cumulative wake-up lateness, reported in telemetry (ns).
 const WAKE_STATS: LatencyStats = LatencyStats {
     count: 0,
@@ -183,6 +188,9 @@ fn publish(
         t.control_rate_hz = 200.0;
         t.position_error_m = POSITION_ERROR_M;
         t.orientation_error_rad = ORIENTATION_ERROR_RAD;
+        t.contact_ticks = CONTACT_TICKS_PER_INTERVAL * sequence;
+        t.contact_force_n = CONTACT_FORCE_N;
+        t.max_contact_force_n = MAX_CONTACT_FORCE_N;
         t.wake_lateness = LatencyStats {
             count: ticks,
             ..WAKE_STATS
@@ -311,6 +319,8 @@ fn summary(run: &Run) -> Value {
         "state_to_torque_us",
         "pos_err_m",
         "orient_err_rad",
+        "contact_ticks",
+        "max_contact_force_n",
         "counts",
         "snapshots",
     ];
@@ -368,6 +378,14 @@ fn json_summary_and_interval_log_match_the_published_histograms() {
     );
     assert_eq!(json["pos_err_m"].as_f64(), Some(POSITION_ERROR_M));
     assert_eq!(json["orient_err_rad"].as_f64(), Some(ORIENTATION_ERROR_RAD));
+    assert_eq!(
+        json["contact_ticks"].as_u64(),
+        Some(CONTACT_TICKS_PER_INTERVAL * sequence)
+    );
+    assert_eq!(
+        json["max_contact_force_n"].as_f64(),
+        Some(MAX_CONTACT_FORCE_N)
+    );
     for (name, metric) in [
         ("wake_latency_us", Metric::WakeLateness),
         ("compute_us", Metric::ComputeTime),
@@ -545,4 +563,42 @@ fn live_view_on_a_pipe_is_one_plain_line_a_refresh() {
     ] {
         assert!(last.contains(part), "{part:?} missing in\n{last}");
     }
+    // Contact: the ticks (3 per interval, so a multiple of 3), the force now and the largest.
+    let contact = last.split("contact ").nth(1).unwrap();
+    let ticks: u64 = contact.split(' ').next().unwrap().parse().unwrap();
+    assert!(
+        ticks > 0 && ticks % CONTACT_TICKS_PER_INTERVAL == 0,
+        "{last}"
+    );
+    assert!(
+        contact.starts_with(&format!("{ticks} ticks 12.5 N (max 31.7 N)  goal")),
+        "{last}"
+    );
+}
+
+/// `--frames` on a pipe: whole frames, each with the contact line (the ticks in contact,
+/// the force now and the largest).
+#[test]
+fn frames_show_the_contact_line() {
+    let prefix = prefix("frames");
+    let fake = Fake::start(&prefix, false);
+    let run = run_monitor(&["--prefix", &prefix, "--duration", "0.8", "--frames"]);
+    fake.stop();
+    assert!(run.status.success(), "{}", run.stderr);
+    let last = &run.stdout[run.stdout.rfind("rac monitor  prefix").unwrap()..];
+    let line = last.lines().find(|l| l.starts_with("contact")).unwrap();
+    let ticks: u64 = line["contact  ".len()..]
+        .split(' ')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(
+        ticks > 0 && ticks % CONTACT_TICKS_PER_INTERVAL == 0,
+        "{line}"
+    );
+    assert_eq!(
+        line,
+        format!("contact  {ticks} ticks in contact   force 12.5 N now, 31.7 N max")
+    );
 }

@@ -495,6 +495,10 @@ fn a_real_time_recording_replays_exactly() {
         "every tick's compute time"
     );
     assert_eq!(rec.truncated, None);
+    // The simulator reports no contact: the telemetry's contact figures stay 0.
+    let t = rec.last_telemetry.unwrap();
+    assert!(t.ticks > 0, "{t:?}");
+    assert_eq!((t.contact_ticks, t.max_contact_force_n), (0, 0.0), "{t:?}");
 }
 
 #[test]

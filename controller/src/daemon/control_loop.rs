@@ -663,6 +663,8 @@ impl<'a, const N: usize> Loop<'a, N> {
         let pc = model::udq::position(&c.pose);
         telemetry.tip_position_desired_m = [pd.x, pd.y, pd.z];
         telemetry.tip_position_actual_m = [pc.x, pc.y, pc.z];
+        telemetry.tip_orientation_desired = wire_quaternion(&c.reference.pose);
+        telemetry.tip_orientation_actual = wire_quaternion(&c.pose);
         self.contact.on_command(c.saturated != 0);
         if let Some(r) = &mut self.recording {
             let mut row = c.to_row(t, state_sequence, measured);
@@ -696,6 +698,9 @@ impl<'a, const N: usize> Loop<'a, N> {
         t.skipped_states = self.freshness.skipped;
         t.host_stalls = self.schedule.host_stalls();
         t.fault_count = self.faults;
+        t.contact_ticks = self.contact.ticks;
+        t.contact_force_n = self.contact.force_n;
+        t.max_contact_force_n = self.contact.max_force_n;
         if let Some(f) = fault.or(self.controller.fault()) {
             t.fault_code = f.code().into();
             t.faulted = 1;
@@ -783,6 +788,13 @@ impl<'a, const N: usize> Loop<'a, N> {
     }
 }
 
+/// The rotation of `pose` as the wire's unit quaternion (w, x, y, z), the sign with w ≥ 0
+/// (`q` and `−q` are the same rotation; `GoalPose::orientation`'s convention).
+fn wire_quaternion(pose: &model::udq::Pose) -> [f64; 4] {
+    let q = model::udq::canonical(pose).rotation();
+    [q.w, q.i, q.j, q.k]
+}
+
 #[cfg(test)]
 mod tests {
     use super::Freshness;
@@ -800,5 +812,23 @@ mod tests {
             f.ticked_on(s, true);
         }
         assert_eq!((f.reused, f.skipped, f.held), (0, 1, 4));
+    }
+
+    #[test]
+    fn a_pose_s_quaternion_goes_out_with_w_at_least_0() {
+        use model::udq::{Pose, from_position_rotation};
+        use nalgebra::{UnitQuaternion, Vector3};
+        let r = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 0.5);
+        let x = from_position_rotation(Vector3::new(0.1, 0.2, 0.3), r);
+        let negated = Pose::new_unchecked(-x.into_inner());
+        let (c, s) = (0.25f64.cos(), 0.25f64.sin());
+        for pose in [x, negated] {
+            let q = super::wire_quaternion(&pose);
+            assert!(
+                (q[0] - c).abs() < 1e-15 && (q[3] - s).abs() < 1e-15,
+                "{q:?}"
+            );
+            assert_eq!((q[1], q[2]), (0.0, 0.0));
+        }
     }
 }

@@ -160,6 +160,19 @@ mod with_mujoco {
             ticks == touching as u64 || ticks == touching as u64 + 1,
             "{ticks}"
         );
+        // So does the telemetry (the monitor's and the recording's, last published as the
+        // controller stops): the ticks in contact and the largest force, at least the
+        // strongest recorded row's.
+        let telemetry = run.controller.last_telemetry.unwrap();
+        eprintln!(
+            "telemetry: {} ticks in contact, largest {:.1} N",
+            telemetry.contact_ticks, telemetry.max_contact_force_n
+        );
+        assert_eq!(telemetry.contact_ticks, ticks, "{telemetry:?}");
+        assert!(
+            telemetry.max_contact_force_n >= strongest && strongest > 1.0,
+            "{telemetry:?} vs {strongest}"
+        );
         // The plant's rows agree with the controller's, and its events name the parts.
         let plant_touching = run.plant.rows.iter().filter(|r| r.contact).count();
         assert!(plant_touching >= touching, "{plant_touching} < {touching}");

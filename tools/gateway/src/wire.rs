@@ -93,6 +93,10 @@ impl std::error::Error for Refused {}
 /// interval of any loop rate); more is refused, so totals never overflow.
 pub const MAX_INTERVAL_COUNT: u64 = 1 << 32;
 
+/// How far from 1 the norm of a received tip orientation may be (the controller sends
+/// nalgebra's unit quaternions, norm 1 within a few ulp; `GoalPose`'s tolerance).
+pub const UNIT_TOLERANCE: f64 = 1e-6;
+
 /// One cumulative latency (ns), as [`LatencyStats`].
 fn stats(s: &LatencyStats) -> Value {
     json!({ "count": s.count, "p50_ns": s.p50_ns, "p99_ns": s.p99_ns, "p999_ns": s.p999_ns, "max_ns": s.max_ns })
@@ -122,6 +126,9 @@ pub fn telemetry_json(t: &Telemetry, gateway_ns: u64) -> String {
         "last_state_sequence": t.last_state_sequence,
         "last_command_sequence": t.last_command_sequence,
         "control_rate_hz": finite(t.control_rate_hz),
+        "contact_ticks": t.contact_ticks,
+        "contact_force_n": finite(t.contact_force_n),
+        "max_contact_force_n": finite(t.max_contact_force_n),
         "fault_code": t.fault_code,
         "faulted": t.faulted != 0,
         "timing_mode": t.timing_mode,
@@ -146,6 +153,8 @@ pub fn tracking_json(t: &Telemetry, gateway_ns: u64) -> String {
         "orientation_error_rad": finite(t.orientation_error_rad),
         "tip_position_desired_m": t.tip_position_desired_m.map(finite),
         "tip_position_actual_m": t.tip_position_actual_m.map(finite),
+        "tip_orientation_desired": t.tip_orientation_desired.map(finite),
+        "tip_orientation_actual": t.tip_orientation_actual.map(finite),
     })
     .to_string()
 }
@@ -215,6 +224,12 @@ pub struct Tracking {
     pub tip_position_desired_m: [f64; 3],
     /// Actual tip position, base frame, m.
     pub tip_position_actual_m: [f64; 3],
+    /// Desired tip orientation, base frame: unit quaternion (w, x, y, z); all 0 before the
+    /// first tick.
+    pub tip_orientation_desired: [f64; 4],
+    /// Actual tip orientation, base frame: unit quaternion (w, x, y, z); all 0 before the
+    /// first tick.
+    pub tip_orientation_actual: [f64; 4],
 }
 
 impl Tracking {
@@ -224,6 +239,8 @@ impl Tracking {
         t.orientation_error_rad = self.orientation_error_rad;
         t.tip_position_desired_m = self.tip_position_desired_m;
         t.tip_position_actual_m = self.tip_position_actual_m;
+        t.tip_orientation_desired = self.tip_orientation_desired;
+        t.tip_orientation_actual = self.tip_orientation_actual;
     }
 
     /// No figures (NaN), for a telemetry sample whose tracking did not come.
@@ -232,12 +249,14 @@ impl Tracking {
         t.orientation_error_rad = f64::NAN;
         t.tip_position_desired_m = [f64::NAN; 3];
         t.tip_position_actual_m = [f64::NAN; 3];
+        t.tip_orientation_desired = [f64::NAN; 4];
+        t.tip_orientation_actual = [f64::NAN; 4];
     }
 }
 
 /// A decoded message, with the two stamps its delay is measured from.
 // A few messages a second, each moved once into the monitor's feed: boxing the telemetry
-// (352 bytes) would only add an allocation per message.
+// (448 bytes) would only add an allocation per message.
 #[derive(Debug, Clone, PartialEq)]
 #[expect(
     clippy::large_enum_variant,
@@ -352,17 +371,47 @@ impl<'a> Fields<'a> {
             .ok_or_else(|| self.refuse(field, "expected a finite number or null"))
     }
 
-    fn vector(&self, field: &str) -> Result<[f64; 3], Refused> {
-        let wrong = || self.refuse(field, "expected 3 finite numbers or nulls");
+    /// `N` finite numbers or nulls (→ NaN).
+    fn figures<const N: usize>(&self, field: &str) -> Result<[f64; N], Refused> {
+        let wrong = || self.refuse(field, format!("expected {N} finite numbers or nulls"));
         let items = self.get(field)?.as_array().ok_or_else(wrong)?;
-        if items.len() != 3 {
+        if items.len() != N {
             return Err(wrong());
         }
-        let mut out = [0.0; 3];
+        let mut out = [0.0; N];
         for (o, v) in out.iter_mut().zip(items) {
             *o = Self::figure(v).ok_or_else(wrong)?;
         }
         Ok(out)
+    }
+
+    fn vector(&self, field: &str) -> Result<[f64; 3], Refused> {
+        self.figures(field)
+    }
+
+    /// A unit quaternion (w, x, y, z), norm 1 within [`UNIT_TOLERANCE`]; or all 0 (no tick
+    /// yet); or all null (no figure).
+    fn quaternion(&self, field: &str) -> Result<[f64; 4], Refused> {
+        let q: [f64; 4] = self.figures(field)?;
+        let norm = q.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let none = q.iter().all(|x| x.is_nan()) || q.iter().all(|&x| x == 0.0);
+        if none || (norm - 1.0).abs() <= UNIT_TOLERANCE {
+            Ok(q)
+        } else {
+            Err(self.refuse(
+                field,
+                format!(
+                    "expected a unit quaternion (w, x, y, z), all 0 or all null; its norm is {norm}"
+                ),
+            ))
+        }
+    }
+
+    /// A finite number ≥ 0.
+    fn force(&self, field: &str) -> Result<f64, Refused> {
+        Some(self.finite(field)?)
+            .filter(|&v| v >= 0.0)
+            .ok_or_else(|| self.refuse(field, "expected a force ≥ 0 N"))
     }
 
     fn object(&self, field: &str) -> Result<Fields<'a>, Refused> {
@@ -460,6 +509,9 @@ fn telemetry(f: &Fields) -> Result<Telemetry, Refused> {
     t.last_state_sequence = f.u64("last_state_sequence")?;
     t.last_command_sequence = f.u64("last_command_sequence")?;
     t.control_rate_hz = f.finite("control_rate_hz")?;
+    t.contact_ticks = f.u64("contact_ticks")?;
+    t.contact_force_n = f.force("contact_force_n")?;
+    t.max_contact_force_n = f.force("max_contact_force_n")?;
     t.fault_code = f.u32("fault_code")?;
     t.faulted = u32::from(f.bool("faulted")?);
     t.timing_mode = f.u32("timing_mode")?;
@@ -481,6 +533,8 @@ fn tracking(f: &Fields) -> Result<Tracking, Refused> {
         orientation_error_rad: f.optional_figure("orientation_error_rad")?,
         tip_position_desired_m: f.vector("tip_position_desired_m")?,
         tip_position_actual_m: f.vector("tip_position_actual_m")?,
+        tip_orientation_desired: f.quaternion("tip_orientation_desired")?,
+        tip_orientation_actual: f.quaternion("tip_orientation_actual")?,
     })
 }
 
@@ -566,6 +620,11 @@ mod tests {
         t.position_error_m = 0.125;
         t.orientation_error_rad = f64::NAN;
         t.tip_position_actual_m = [0.1, 0.2, 0.3];
+        t.tip_orientation_desired = [0.5, -0.5, 0.5, 0.5];
+        t.tip_orientation_actual = [0.0, 0.6, 0.0, 0.8];
+        t.contact_ticks = 17;
+        t.contact_force_n = 0.0;
+        t.max_contact_force_n = 42.5;
         t
     }
 
@@ -641,14 +700,38 @@ mod tests {
         bad = t.clone();
         bad["control_rate_hz"] = Value::Null;
         assert_eq!(refused(Kind::Telemetry, &bad).field, "control_rate_hz");
-        bad = t;
+        bad = t.clone();
         bad["fault_code"] = json!(1u64 << 40);
         assert_eq!(refused(Kind::Telemetry, &bad).field, "fault_code");
+        bad = t.clone();
+        bad["max_contact_force_n"] = json!(-1.0);
+        let e = refused(Kind::Telemetry, &bad);
+        assert_eq!(
+            e.to_string(),
+            "rac/p/x: max_contact_force_n: expected a force ≥ 0 N"
+        );
+        bad = t;
+        bad.as_object_mut().unwrap().remove("contact_ticks");
+        assert_eq!(refused(Kind::Telemetry, &bad).field, "contact_ticks");
 
         let tr: Value = serde_json::from_str(&tracking_json(&telemetry(), 5)).unwrap();
         let mut bad = tr.clone();
         bad["tip_position_actual_m"] = json!([1.0, 2.0]);
         assert_eq!(refused(Kind::Tracking, &bad).field, "tip_position_actual_m");
+        bad = tr.clone();
+        bad["tip_orientation_actual"] = json!([1.0, 0.0, 0.0, 0.1]);
+        let e = refused(Kind::Tracking, &bad);
+        assert_eq!(e.field, "tip_orientation_actual");
+        assert!(e.message.contains("unit quaternion"), "{e}");
+        bad["tip_orientation_actual"] = json!([0.0, 0.0, 0.0]);
+        assert_eq!(
+            refused(Kind::Tracking, &bad).field,
+            "tip_orientation_actual"
+        );
+        for none in [json!([0.0, 0.0, 0.0, 0.0]), json!([null, null, null, null])] {
+            bad["tip_orientation_actual"] = none;
+            assert!(decode(Kind::Tracking, "k", bad.to_string().as_bytes()).is_ok());
+        }
         bad = tr;
         bad["position_error_m"] = json!("NaN");
         assert_eq!(refused(Kind::Tracking, &bad).field, "position_error_m");

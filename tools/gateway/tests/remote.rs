@@ -447,6 +447,10 @@ fn a_hostile_publisher_neither_crashes_the_remote_monitor_nor_corrupts_its_view(
         format!("rac/{p}/telemetry: ticks: expected an unsigned integer"),
         format!("rac/{p}/telemetry: compute_time.p99_ns: expected an unsigned integer"),
         format!("rac/{p}/tracking: tip_position_actual_m: expected 3 finite numbers or nulls"),
+        format!("rac/{p}/telemetry: max_contact_force_n: expected a force ≥ 0 N"),
+        format!(
+            "rac/{p}/tracking: tip_orientation_desired: expected a unit quaternion (w, x, y, z), all 0 or all null; its norm is 2"
+        ),
         format!("rac/{p}/histograms: metrics.compute_time.count: 21, but the buckets hold 20"),
         format!("rac/{p}/histograms: metrics.state_age.buckets: 600 buckets, more than 512"),
         format!("rac/{p}/evil: not a key of this controller"),
@@ -460,6 +464,7 @@ fn a_hostile_publisher_neither_crashes_the_remote_monitor_nor_corrupts_its_view(
         "telemetry #2",
         "ticks    200",
         "position 4.000e-2 m",
+        "contact  20 ticks in contact   force 4.5 N now, 9.0 N max",
         "snapshots 2 received, 0 lost, 0 invalid",
         "!! no telemetry for 2.",
     ] {

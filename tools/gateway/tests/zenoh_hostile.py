@@ -23,7 +23,8 @@ def telemetry(seq, ticks):
         "controller_instance": 77, "controller_start_ns": 1, "plant_instance": 78,
         "ticks": ticks, "overruns": 0, "late_states": 0, "reused_states": 0,
         "skipped_states": 0, "host_stalls": 0, "fault_count": 0, "last_state_sequence": ticks,
-        "last_command_sequence": ticks, "control_rate_hz": 200.0, "fault_code": 0,
+        "last_command_sequence": ticks, "control_rate_hz": 200.0, "contact_ticks": ticks // 10,
+        "contact_force_n": 4.5, "max_contact_force_n": 9.0, "fault_code": 0,
         "faulted": False, "timing_mode": 1, "law": 1,
         "wake_lateness": dict(STATS), "compute_time": dict(STATS), "state_age": dict(STATS),
         "state_to_torque": dict(STATS),
@@ -36,6 +37,8 @@ def tracking(seq, error):
         "gateway_ns": time.monotonic_ns(), "position_error_m": error,
         "orientation_error_rad": 0.01, "tip_position_desired_m": [0.5, 0.0, 0.4],
         "tip_position_actual_m": [0.5, 0.0, 0.4 - error],
+        "tip_orientation_desired": [0.0, 1.0, 0.0, 0.0],
+        "tip_orientation_actual": [0.0, 0.6, 0.8, 0.0],
     }
 
 
@@ -73,12 +76,14 @@ def hostile():
         ("telemetry", json.dumps(with_(t, ["control_rate_hz"], float("nan"))).encode()),  # NaN literal
         ("telemetry", raw(with_(t, ["ticks"], -1))),
         ("telemetry", raw(with_(t, ["compute_time", "p99_ns"], "fast"))),
+        ("telemetry", raw(with_(t, ["max_contact_force_n"], -3.0))),
         ("telemetry", raw(del_field)),
         ("telemetry", b"[1, 2, 3]"),
         ("telemetry", b" " * (1 << 20)),  # 1 MiB
         ("tracking", json.dumps(with_(tr, ["position_error_m"], float("inf"))).encode()),
         ("tracking", raw(tr).replace(b'"orientation_error_rad": 0.01', b'"orientation_error_rad": 1e400')),
         ("tracking", raw(with_(tr, ["tip_position_actual_m"], [1.0, 2.0]))),
+        ("tracking", raw(with_(tr, ["tip_orientation_desired"], [2.0, 0.0, 0.0, 0.0]))),
         ("histograms", raw(with_(h, ["metrics", "compute_time", "count"], 21))),
         ("histograms", raw(with_(h, ["metrics", "state_age", "buckets"], [[5, 0]]))),
         ("histograms", raw(with_(h, ["metrics", "state_age", "buckets"], [[5, 1]] * 600))),

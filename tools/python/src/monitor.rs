@@ -72,6 +72,17 @@ fn telemetry<'py>(py: Python<'py>, t: &Telemetry) -> PyResult<Bound<'py, PyDict>
         "tip_position_actual_m",
         shaped(py, &[3], t.tip_position_actual_m.to_vec()),
     )?;
+    d.set_item(
+        "tip_orientation_desired",
+        shaped(py, &[4], t.tip_orientation_desired.to_vec()),
+    )?;
+    d.set_item(
+        "tip_orientation_actual",
+        shaped(py, &[4], t.tip_orientation_actual.to_vec()),
+    )?;
+    d.set_item("contact_ticks", t.contact_ticks)?;
+    d.set_item("contact_force_n", t.contact_force_n)?;
+    d.set_item("max_contact_force_n", t.max_contact_force_n)?;
     for m in Metric::ALL {
         let s = match m {
             Metric::WakeLateness => &t.wake_lateness,

@@ -23,6 +23,14 @@ def test_the_monitor_reads_telemetry_histograms_and_states_of_a_running_controll
     assert t["control_rate_hz"] == 200.0 and t["law"] == "coupled" and not t["faulted"]
     assert 0 <= t["position_error_m"] < 0.01 and t["tip_position_actual_m"].shape == (3,)
     assert m.telemetry_received >= 5  # about 10 Hz for 1.5 s (a loaded host may lose some)
+    qd, qa = t["tip_orientation_desired"], t["tip_orientation_actual"]
+    assert qd.shape == qa.shape == (4,) and qd[0] >= 0 and qa[0] >= 0
+    assert abs(np.linalg.norm(qd) - 1) < 1e-9 and abs(np.linalg.norm(qa) - 1) < 1e-9
+    # The angle between them is the orientation error the same sample reports.
+    angle = 2 * np.arccos(min(1.0, abs(float(qd @ qa))))
+    assert abs(angle - t["orientation_error_rad"]) < 1e-6
+    # The simulator reports no contact.
+    assert t["contact_ticks"] == 0 and t["contact_force_n"] == t["max_contact_force_n"] == 0.0
 
     s = m.summary()
     assert s["ticks"] == t["ticks"] and s["faults"] == 0

@@ -154,6 +154,9 @@ pub fn diagnostics(
                 "orientation_error_rad",
                 format!("{:e}", t.orientation_error_rad),
             ),
+            kv("contact_ticks", t.contact_ticks),
+            kv("contact_force_n", t.contact_force_n),
+            kv("max_contact_force_n", t.max_contact_force_n),
         ]);
         latency(&mut values, "wake_lateness", &t.wake_lateness);
         latency(&mut values, "compute_time", &t.compute_time);

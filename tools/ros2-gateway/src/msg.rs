@@ -98,16 +98,6 @@ pub struct PoseArray {
 }
 ros_message!(PoseArray, "geometry_msgs", "PoseArray");
 
-/// `geometry_msgs/msg/PointStamped`.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct PointStamped {
-    /// Stamp and frame.
-    pub header: Header,
-    /// The point in `header.frame_id` [m].
-    pub point: Point,
-}
-ros_message!(PointStamped, "geometry_msgs", "PointStamped");
-
 /// `geometry_msgs/msg/Transform`: the child frame's pose in the parent's.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Transform {
@@ -243,10 +233,6 @@ mod tests {
             (
                 PoseArray::dds_type_name(),
                 "geometry_msgs::msg::dds_::PoseArray_",
-            ),
-            (
-                PointStamped::dds_type_name(),
-                "geometry_msgs::msg::dds_::PointStamped_",
             ),
             (
                 TFMessage::dds_type_name(),

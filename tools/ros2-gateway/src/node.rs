@@ -9,8 +9,8 @@ use crate::diag::{self, Counts, Seen};
 use crate::frames::LinkFrames;
 use crate::goals::{GoalFrames, Goals, Refusal};
 use crate::msg::{
-    DiagnosticArray, Float64MultiArray, Header, MultiArrayDimension, MultiArrayLayout, Point,
-    PointStamped, Pose, PoseArray, PoseStamped, RosMessage, StringMsg, TFMessage, Time, Transform,
+    DiagnosticArray, Float64MultiArray, Header, MultiArrayDimension, MultiArrayLayout, Point, Pose,
+    PoseArray, PoseStamped, Quaternion, RosMessage, StringMsg, TFMessage, Time, Transform,
     TransformStamped,
 };
 use crate::qos;
@@ -147,6 +147,28 @@ fn ros<E: std::fmt::Debug>(what: impl Into<String>) -> impl FnOnce(E) -> Gateway
 }
 
 /// ROS time now: the system clock (what a ROS node without `use_sim_time` stamps with).
+/// The tip's desired pose of a telemetry sample, as ROS's `Pose` (its quaternion x, y, z,
+/// w; telemetry's w first); `None` unless the position is finite and the orientation a
+/// unit quaternion (norm 1 within 1e-6: telemetry is read from shared memory, and it is all
+/// 0 before the controller's first tick).
+fn desired_pose(t: &Telemetry) -> Option<Pose> {
+    let (p, q) = (t.tip_position_desired_m, t.tip_orientation_desired);
+    let norm = q.iter().map(|x| x * x).sum::<f64>().sqrt();
+    (p.iter().all(|x| x.is_finite()) && (norm - 1.0).abs() <= 1e-6).then_some(Pose {
+        position: Point {
+            x: p[0],
+            y: p[1],
+            z: p[2],
+        },
+        orientation: Quaternion {
+            x: q[1],
+            y: q[2],
+            z: q[3],
+            w: q[0],
+        },
+    })
+}
+
 fn now() -> Time {
     Time::from_ns(system_ns())
 }
@@ -161,7 +183,7 @@ struct Endpoints {
     tf: Publisher<TFMessage>,
     tf_static: Publisher<TFMessage>,
     tip_actual: Publisher<PoseStamped>,
-    tip_desired: Publisher<PointStamped>,
+    tip_desired: Publisher<PoseStamped>,
     tracking_error: Publisher<Float64MultiArray>,
     diagnostics: Publisher<DiagnosticArray>,
 }
@@ -500,18 +522,13 @@ impl Gateway {
             self.counts.telemetry += 1;
             self.telemetry = Some((t, Instant::now()));
             let stamp = now();
-            let p = t.tip_position_desired_m;
-            if p.iter().all(|x| x.is_finite()) {
-                let msg = PointStamped {
+            if let Some(pose) = desired_pose(&t) {
+                let msg = PoseStamped {
                     header: Header {
                         stamp,
                         frame_id: self.frames.base().to_owned(),
                     },
-                    point: Point {
-                        x: p[0],
-                        y: p[1],
-                        z: p[2],
-                    },
+                    pose,
                 };
                 sent(
                     ep.tip_desired.publish(msg),
@@ -796,6 +813,37 @@ mod tests {
             ("/rac/goal/pose", "/rac/goal/status")
         );
         assert_eq!(Topics::under("/").tip_actual, "/tip/actual");
+    }
+
+    #[test]
+    fn the_desired_pose_is_ros_ordered_and_only_of_a_unit_quaternion() {
+        let mut t = Telemetry::zeroed();
+        t.tip_position_desired_m = [0.5, -0.1, 0.3];
+        assert_eq!(desired_pose(&t), None, "all 0 before the first tick");
+        t.tip_orientation_desired = [0.0, 0.6, 0.0, 0.8];
+        let pose = desired_pose(&t).unwrap();
+        assert_eq!(
+            pose.position,
+            Point {
+                x: 0.5,
+                y: -0.1,
+                z: 0.3
+            }
+        );
+        assert_eq!(
+            pose.orientation,
+            Quaternion {
+                x: 0.6,
+                y: 0.0,
+                z: 0.8,
+                w: 0.0
+            }
+        );
+        t.tip_orientation_desired = [1.0, 0.0, 0.0, 0.01];
+        assert_eq!(desired_pose(&t), None, "not unit");
+        t.tip_orientation_desired = [1.0, 0.0, 0.0, 0.0];
+        t.tip_position_desired_m[1] = f64::NAN;
+        assert_eq!(desired_pose(&t), None, "not finite");
     }
 
     #[test]

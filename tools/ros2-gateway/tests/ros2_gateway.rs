@@ -265,6 +265,20 @@ fn a_ros2_client_moves_the_arm_and_sees_the_run() {
     assert!(number(tf, &["orientation_rad"]) < 1e-6, "{tf}");
     assert!(number(&c, &["actual_messages"]) >= 50.0, "{c}");
     assert!(number(&c, &["desired_messages"]) >= 5.0, "{c}");
+    // tip/desired (telemetry's pose): a unit quaternion in the base frame; at rest at the
+    // end it is the orientation every goal kept (the start's), and tip/actual (the
+    // gateway's own forward kinematics) is within the orientation error the controller
+    // reports of it (the two come from different instants: 1 mrad of slack).
+    let o = &c["tip_orientations"];
+    assert_eq!(o["desired_frame"], "base", "{c}");
+    assert!((number(o, &["desired_norm"]) - 1.0).abs() < 1e-9, "{o}");
+    assert!(number(o, &["desired_vs_commanded_rad"]) < 1e-3, "{o}");
+    let reported = number(o, &["reported_error_rad"]);
+    assert!(reported < 1e-2, "{o}");
+    assert!(
+        (number(o, &["desired_vs_actual_rad"]) - reported).abs() < 1e-3,
+        "{o}"
+    );
     assert!(number(&c, &["tracking_error_messages"]) >= 5.0, "{c}");
 
     // /diagnostics: the controller's status with its figures, and the gateway's.

@@ -92,13 +92,6 @@ class PoseArray(IdlStruct, typename="geometry_msgs::msg::dds_::PoseArray_"):
 
 @dataclass
 @annotate.final
-class PointStamped(IdlStruct, typename="geometry_msgs::msg::dds_::PointStamped_"):
-    header: Header
-    point: Point
-
-
-@dataclass
-@annotate.final
 class Transform(IdlStruct, typename="geometry_msgs::msg::dds_::Transform_"):
     translation: Vector3
     rotation: Quaternion
@@ -258,7 +251,7 @@ def main():
     r_tf = reader("tf", TFMessage, qos(depth=100))
     r_tf_static = reader("tf_static", TFMessage, qos(depth=1, transient=True))
     r_actual = reader(f"{ns}/tip/actual", PoseStamped, qos())
-    r_desired = reader(f"{ns}/tip/desired", PointStamped, qos())
+    r_desired = reader(f"{ns}/tip/desired", PoseStamped, qos())
     r_error = reader(f"{ns}/tracking_error", Float64MultiArray, qos())
     r_diag = reader("diagnostics", DiagnosticArray, qos())
     w_pose = writer(f"{ns}/goal/pose", PoseStamped, qos())
@@ -276,7 +269,8 @@ def main():
         "errors": [],
         "diagnostics": [],
     }
-    latest = {"tf": {}, "static": {}, "actual": None, "actual_frame": None, "desired": None}
+    latest = {"tf": {}, "static": {}, "actual": None, "actual_frame": None, "desired": None,
+              "desired_q": None, "desired_frame": None}
 
     def pump():
         for s in r_status.take(N=100):
@@ -296,7 +290,8 @@ def main():
             latest["actual_frame"] = m.header.frame_id
         for m in r_desired.take(N=100):
             seen["desired"] += 1
-            latest["desired"] = (m.point.x, m.point.y, m.point.z)
+            latest["desired"], latest["desired_q"] = pq(m.pose)
+            latest["desired_frame"] = m.header.frame_id
         for m in r_error.take(N=100):
             seen["errors"].append(list(m.data))
         for m in r_diag.take(N=10):
@@ -435,6 +430,22 @@ def main():
 
     wait_for("two diagnostics arrays", lambda: len(seen["diagnostics"]) >= 2, 5)
     pump()
+
+    # The tip's orientations at rest at the end: the desired one (telemetry's, on
+    # tip/desired) against the one the goals commanded and against tip/actual (the
+    # gateway's forward kinematics of the joint states), beside the orientation error the
+    # same telemetry reports on tracking_error.
+    if latest["desired_q"] is not None and latest["actual"] is not None and seen["errors"]:
+        qd, qa = latest["desired_q"], latest["actual"][1]
+        out["tip_orientations"] = {
+            "desired_frame": latest["desired_frame"],
+            "desired_norm": math.sqrt(sum(x * x for x in qd)),
+            "desired_vs_commanded_rad": angle(qd, q0),
+            "desired_vs_actual_rad": angle(qd, qa),
+            "reported_error_rad": seen["errors"][-1][1],
+        }
+    else:
+        out["tip_orientations"] = None
 
     # /tf and /tf_static composed from the tip up to the base, against the tip pose.
     frames = dict(latest["static"])

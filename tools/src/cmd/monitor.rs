@@ -64,7 +64,8 @@ silent for --exit-after-silence).
 --json prints one object: {\"ticks\",\"rate_hz\",\"overruns\",\"late_states\",\
 \"reused_states\",\"skipped_states\",\"host_stalls\",\"faults\",\
 \"wake_latency_us\":{\"p50\",\"p99\",\"p999\",\"max\"},\"compute_us\":{..},\
-\"state_to_torque_us\":{..},\"pos_err_m\",\"orient_err_rad\",\"counts\":{\"wake_lateness\",\
+\"state_to_torque_us\":{..},\"pos_err_m\",\"orient_err_rad\",\"contact_ticks\",\
+\"max_contact_force_n\",\"counts\":{\"wake_lateness\",\
 \"compute_time\",\"state_age\",\"state_to_torque\"},\"snapshots\":{\"received\",\"lost\",\
 \"invalid\",\"truncated\"}} (counts: the samples each latency's figures come from). Latencies come from the \
 controller's interval histograms received during the run, or, if none arrived, from its \

@@ -14,7 +14,7 @@
 //! | [`TRACKING`] | `rac.TrackingError` | tick | p_d − p_c [m], rotation vector of q_d·q_c* [rad], velocity errors, their norms |
 //! | [`TIMING`] | `rac.TickTiming` | tick | wake-up lateness, compute, state age, state → torque [ns] |
 //! | [`EVENTS`] | `foxglove.Log` | event | lifecycle changes, faults, the stop; contact (name `contact`): a plant's where contact begins and ends, naming the two parts that touch and the strongest force, a controller's warnings of its contact policy |
-//! | [`TELEMETRY`] | `rac.Telemetry` | 10 Hz | the counters and latency percentiles the monitor sees |
+//! | [`TELEMETRY`] | `rac.Telemetry` | 10 Hz | the counters, contact (ticks, force now and largest [N]) and latency percentiles the monitor sees |
 //! | [`ROBOT_DESCRIPTION`] | `std_msgs/msg/String` | once | the URDF |
 //! | [`APPLIED`](crate::goals::APPLIED) | `rac.GoalApplied` | goal | a goal the loop applied: its tick's `t` [s], its latency [ns], the resolved request ([`crate::goals`]) |
 //! | [`STATUS`](crate::goals::STATUS) | `rac.GoalStatus` | status | a goal status the controller published (every field of `GoalStatus`) |

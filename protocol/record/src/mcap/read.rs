@@ -55,6 +55,10 @@ pub struct Counters {
     pub overruns: u64,
     /// Faults raised (a faulted tick records no row).
     pub faults: u64,
+    /// Ticks that stepped on a state in contact.
+    pub contact_ticks: u64,
+    /// The largest contact force since start [N] (NaN if the message held `null`).
+    pub max_contact_force_n: f64,
 }
 
 /// Reads an MCAP recording this crate wrote, whole: every check of the module docs.
@@ -371,11 +375,21 @@ impl Reader {
                     .as_u64()
                     .ok_or(format!("{k}: expected a count"))
             };
+            let force = |k: &str| {
+                let f = field(v, k)?;
+                f.as_f64()
+                    .or(f.is_null().then_some(f64::NAN))
+                    .ok_or(format!("{k}: expected a number or null"))
+            };
+            // The newest force is checked for its type only; the largest is what is kept.
+            force("contact_force_n")?;
             self.last_telemetry = Some(Counters {
                 t,
                 ticks: count("ticks")?,
                 overruns: count("overruns")?,
                 faults: count("fault_count")?,
+                contact_ticks: count("contact_ticks")?,
+                max_contact_force_n: force("max_contact_force_n")?,
             });
             self.telemetry += 1;
             return Ok(());

@@ -72,7 +72,14 @@ fn every_row_event_and_attachment_reads_back_bit_for_bit() {
     for r in &rows {
         rec.push(r);
     }
-    rec.push_telemetry(&Telemetry::zeroed());
+    let mut telemetry = Telemetry::zeroed();
+    telemetry.ticks = 300;
+    telemetry.overruns = 2;
+    telemetry.fault_count = 1;
+    telemetry.contact_ticks = 41;
+    telemetry.contact_force_n = 12.25;
+    telemetry.max_contact_force_n = 87.5;
+    rec.push_telemetry(&telemetry);
     rec.push_event(&Event::new(
         1.5,
         EventKind::Fault,
@@ -85,6 +92,17 @@ fn every_row_event_and_attachment_reads_back_bit_for_bit() {
     assert_eq!(back.truncated, None);
     assert_eq!(back.header, header());
     assert_eq!(back.telemetry, 1);
+    let c = back.last_telemetry.unwrap();
+    assert_eq!(
+        (
+            c.ticks,
+            c.overruns,
+            c.faults,
+            c.contact_ticks,
+            c.max_contact_force_n
+        ),
+        (300, 2, 1, 41, 87.5)
+    );
     assert_eq!(back.events.len(), 2);
     assert_eq!(
         back.events[1],

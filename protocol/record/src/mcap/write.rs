@@ -345,6 +345,14 @@ impl McapSink {
         number(b, t.position_error_m);
         b.push_str(r#","orientation_error_rad":"#);
         number(b, t.orientation_error_rad);
+        let _ = write!(
+            b,
+            r#","contact_ticks":{},"contact_force_n":"#,
+            t.contact_ticks
+        );
+        number(b, t.contact_force_n);
+        b.push_str(r#","max_contact_force_n":"#);
+        number(b, t.max_contact_force_n);
         for (name, s) in [
             ("wake_lateness", &t.wake_lateness),
             ("compute_time", &t.compute_time),

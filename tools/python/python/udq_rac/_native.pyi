@@ -178,12 +178,54 @@ class Recording(Run, total=False):
 
 def read_recording(path: PathLike) -> Recording: ...
 
+class LatencyStats(TypedDict):
+    count: int
+    p50_ns: int
+    p99_ns: int
+    p999_ns: int
+    max_ns: int
+
+class Telemetry(TypedDict):
+    """`Monitor.telemetry`: the controller's newest sample (protocol/RUNTIME.md, `Telemetry`).
+    Poses in the chain's base frame; quaternions (w, x, y, z), all 0 before the first tick."""
+    sequence: int
+    timestamp_ns: int
+    controller_instance: int
+    controller_start_ns: int
+    plant_instance: int
+    ticks: int
+    overruns: int
+    late_states: int
+    reused_states: int
+    skipped_states: int
+    fault_count: int
+    last_state_sequence: int
+    last_command_sequence: int
+    control_rate_hz: float
+    position_error_m: float
+    orientation_error_rad: float
+    tip_position_desired_m: npt.NDArray[np.float64]  # (3,) m
+    tip_position_actual_m: npt.NDArray[np.float64]  # (3,) m
+    tip_orientation_desired: npt.NDArray[np.float64]  # (4,) unit quaternion w, x, y, z
+    tip_orientation_actual: npt.NDArray[np.float64]  # (4,) unit quaternion w, x, y, z
+    contact_ticks: int  # ticks that stepped on a state in contact since start
+    contact_force_n: float  # the newest state's contact force, N (0 without contact)
+    max_contact_force_n: float  # the largest since start, N
+    wake_lateness: LatencyStats
+    compute_time: LatencyStats
+    state_age: LatencyStats
+    state_to_torque: LatencyStats
+    fault_code: int
+    faulted: bool
+    timing_mode: Optional[Literal["controllerclocked", "plantclocked", "lockstep"]]
+    law: Optional[Literal["coupled", "decoupled"]]
+
 class Monitor:
     def __init__(self, prefix: str = "rac", ipc_root: Optional[PathLike] = None, states: bool = False) -> None: ...
     def poll(self) -> int: ...
     def wait(self, timeout: float = 3.0) -> None: ...
     @property
-    def telemetry(self) -> Optional[Dict[str, Any]]: ...
+    def telemetry(self) -> Optional[Telemetry]: ...
     @property
     def telemetry_received(self) -> int: ...
     def summary(self) -> Optional[Dict[str, Any]]: ...

@@ -43,6 +43,20 @@ pub fn law_name(value: u32) -> &'static str {
     }
 }
 
+/// The contact figures: "none" before any tick in contact, else the ticks in contact, the
+/// newest state's force and the largest since start [N].
+#[must_use]
+pub fn contact_text(t: &Telemetry) -> String {
+    if t.contact_ticks == 0 {
+        "none".to_owned()
+    } else {
+        format!(
+            "{} ticks in contact   force {:.1} N now, {:.1} N max",
+            t.contact_ticks, t.contact_force_n, t.max_contact_force_n
+        )
+    }
+}
+
 /// Row label of a metric.
 const fn label(metric: Metric) -> &'static str {
     match metric {
@@ -132,6 +146,7 @@ pub fn render(prefix: &str, state: &MonitorState, silent_s: Option<f64>, origin:
         "error    position {:.3e} m   orientation {:.3e} rad",
         t.position_error_m, t.orientation_error_rad
     );
+    let _ = writeln!(out, "contact  {}", contact_text(t));
     let _ = writeln!(out, "goal     {}", state.goal.active_text());
     let _ = writeln!(out, "last     {}", state.goal.last_text());
 
@@ -199,7 +214,7 @@ fn p99(state: &MonitorState, t: &Telemetry, metric: Metric) -> String {
 
 /// The view as one line (no cursor-control codes), for an output that is not a terminal:
 /// uptime, ticks, rate, overruns, faults, p99 of wake-up lateness and compute [µs], the
-/// tracking errors, the active goal.
+/// tracking errors, contact, the active goal.
 #[must_use]
 pub fn line(prefix: &str, state: &MonitorState, silent_s: Option<f64>) -> String {
     let Some(t) = state.latest.as_ref() else {
@@ -212,7 +227,7 @@ pub fn line(prefix: &str, state: &MonitorState, silent_s: Option<f64>) -> String
         .map_or_else(|| "-".to_owned(), |r| format!("{r:.1}"));
     let mut out = format!(
         "up {uptime:.1} s  ticks {}  rate {rate} Hz  overruns {}  faults {} ({})  \
-         wake p99 {} µs  compute p99 {} µs  error {:.3e} m {:.3e} rad  goal {}",
+         wake p99 {} µs  compute p99 {} µs  error {:.3e} m {:.3e} rad  contact {}  goal {}",
         t.ticks,
         t.overruns,
         t.fault_count,
@@ -221,6 +236,7 @@ pub fn line(prefix: &str, state: &MonitorState, silent_s: Option<f64>) -> String
         p99(state, t, Metric::ComputeTime),
         t.position_error_m,
         t.orientation_error_rad,
+        contact_short(t),
         state.goal.short_text()
     );
     if t.is_faulted() {
@@ -230,6 +246,18 @@ pub fn line(prefix: &str, state: &MonitorState, silent_s: Option<f64>) -> String
         let _ = write!(out, "  !! no telemetry for {s:.1} s");
     }
     out
+}
+
+/// [`contact_text`] for [`line()`]: "none", or "41 ticks 12.5 N (max 87.5 N)".
+fn contact_short(t: &Telemetry) -> String {
+    if t.contact_ticks == 0 {
+        "none".to_owned()
+    } else {
+        format!(
+            "{} ticks {:.1} N (max {:.1} N)",
+            t.contact_ticks, t.contact_force_n, t.max_contact_force_n
+        )
+    }
 }
 
 #[cfg(test)]
@@ -270,8 +298,18 @@ mod tests {
         state.on_telemetry(&t);
         let view = render("rac", &state, Some(2.0), "tcp/10.0.0.1:7447");
         let one = line("rac", &state, Some(2.0));
+        let shown = render("rac", &state, None, "-");
+        assert!(shown.contains("\ncontact  none\n"), "{shown}");
+        assert!(line("rac", &state, None).contains("contact none  goal"));
+        t.contact_ticks = 41;
+        t.contact_force_n = 12.3;
+        t.max_contact_force_n = 87.5;
+        state.on_telemetry(&t);
+        let view = render("rac", &state, Some(2.0), "tcp/10.0.0.1:7447");
+        let one = line("rac", &state, Some(2.0));
         for part in [
             "ticks 1234",
+            "contact 41 ticks 12.3 N (max 87.5 N)",
             "faults 1 (ClaimLost)",
             "compute p99 12.3 µs",
             "goal none",
@@ -282,6 +320,7 @@ mod tests {
         }
         assert!(!one.contains('\n') && !one.contains('\x1b'), "{one:?}");
         for part in [
+            "contact  41 ticks in contact   force 12.3 N now, 87.5 N max",
             "goal     none",
             "last     none",
             "ticks    1234",

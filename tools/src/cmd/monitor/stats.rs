@@ -145,6 +145,10 @@ pub struct Summary {
     pub pos_err_m: f64,
     /// Tip orientation error at the newest telemetry, rad.
     pub orient_err_rad: f64,
+    /// Ticks that stepped on a state in contact (the controller's newest counter).
+    pub contact_ticks: u64,
+    /// The largest contact force since the controller started, N.
+    pub max_contact_force_n: f64,
     /// Samples each latency's figures come from, by [`Metric::as_str`] name.
     pub counts: Counts,
     /// The histogram snapshots taken (all 0 when the figures come from telemetry).
@@ -399,6 +403,8 @@ impl MonitorState {
             state_to_torque_us: latency(Metric::StateToTorque, &t.state_to_torque),
             pos_err_m: t.position_error_m,
             orient_err_rad: t.orientation_error_rad,
+            contact_ticks: t.contact_ticks,
+            max_contact_force_n: t.max_contact_force_n,
             latency_source: if from_snapshots {
                 LatencySource::Snapshots
             } else {
