@@ -41,7 +41,7 @@ fn mode_refuses_unknown_values() {
     let message = Mode::try_from(9).unwrap_err().to_string();
     assert_eq!(
         message,
-        "unknown TorqueCommand mode value 9 on the wire (protocol version 5)"
+        "unknown TorqueCommand mode value 9 on the wire (protocol version 6)"
     );
 }
 
@@ -254,7 +254,7 @@ fn description_validation_finds_each_problem() {
     assert_eq!(d.validate(), Err(DescriptionError::Version { found: 1 }));
     assert_eq!(
         d.validate().unwrap_err().to_string(),
-        "plant speaks protocol version 1, this build speaks 5"
+        "plant speaks protocol version 1, this build speaks 6"
     );
 
     let mut d = panda();
