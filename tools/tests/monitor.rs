@@ -567,7 +567,7 @@ fn live_view_on_a_pipe_is_one_plain_line_a_refresh() {
     let contact = last.split("contact ").nth(1).unwrap();
     let ticks: u64 = contact.split(' ').next().unwrap().parse().unwrap();
     assert!(
-        ticks > 0 && ticks % CONTACT_TICKS_PER_INTERVAL == 0,
+        ticks > 0 && ticks.is_multiple_of(CONTACT_TICKS_PER_INTERVAL),
         "{last}"
     );
     assert!(
@@ -594,7 +594,7 @@ fn frames_show_the_contact_line() {
         .parse()
         .unwrap();
     assert!(
-        ticks > 0 && ticks % CONTACT_TICKS_PER_INTERVAL == 0,
+        ticks > 0 && ticks.is_multiple_of(CONTACT_TICKS_PER_INTERVAL),
         "{line}"
     );
     assert_eq!(

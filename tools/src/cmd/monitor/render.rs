@@ -296,8 +296,6 @@ mod tests {
         t.compute_time.count = 3;
         t.compute_time.p99_ns = 12_300;
         state.on_telemetry(&t);
-        let view = render("rac", &state, Some(2.0), "tcp/10.0.0.1:7447");
-        let one = line("rac", &state, Some(2.0));
         let shown = render("rac", &state, None, "-");
         assert!(shown.contains("\ncontact  none\n"), "{shown}");
         assert!(line("rac", &state, None).contains("contact none  goal"));
