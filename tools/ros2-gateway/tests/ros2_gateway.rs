@@ -272,7 +272,7 @@ fn a_ros2_client_moves_the_arm_and_sees_the_run() {
     let o = &c["tip_orientations"];
     assert_eq!(o["desired_frame"], "base", "{c}");
     assert!((number(o, &["desired_norm"]) - 1.0).abs() < 1e-9, "{o}");
-    assert!(number(o, &["desired_vs_commanded_rad"]) < 1e-3, "{o}");
+    assert!(number(o, &["desired_vs_commanded_rad"]) < 1e-6, "{o}");
     let reported = number(o, &["reported_error_rad"]);
     assert!(reported < 1e-2, "{o}");
     assert!(
