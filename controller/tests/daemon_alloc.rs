@@ -273,6 +273,7 @@ fn goals_arriving_add_no_allocation_to_the_loop() {
         link: desk_link,
         recording: None,
         done: Arc::clone(&done),
+        priority: None,
     })
     .unwrap();
     let goals = GoalLoop::new(
