@@ -514,7 +514,9 @@ mod tests {
         assert_eq!(summary.wake_latency_us.max, 99.5);
         assert_eq!(summary.rate_hz, None);
         let json = serde_json::to_value(&summary).unwrap();
-        assert_eq!(json.as_object().unwrap().len(), 15);
+        assert_eq!(json.as_object().unwrap().len(), 17);
         assert_eq!(json["counts"]["wake_lateness"], 5);
+        assert_eq!(json["contact_ticks"], 0);
+        assert_eq!(json["max_contact_force_n"], 0.0);
     }
 }
