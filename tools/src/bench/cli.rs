@@ -267,6 +267,10 @@ struct GoalsArgs {
     /// Do not mlockall.
     #[arg(long)]
     no_lock_memory: bool,
+    /// The controller holds /dev/cpu_dma_latency at 0 (system-wide; idle CPUs poll, so the
+    /// goal thread wakes sooner).
+    #[arg(long)]
+    cpu_latency_zero: bool,
 }
 
 fn rt(fifo: u8, lock_memory: bool, c: &Common) -> RtSettings {
@@ -404,7 +408,7 @@ pub fn run(cli: &BenchCli) -> Result<(), BenchError> {
                 RtSettings {
                     fifo: (a.fifo > 0).then_some(a.fifo),
                     lock_memory: !a.no_lock_memory,
-                    cpu_latency_zero: false,
+                    cpu_latency_zero: a.cpu_latency_zero,
                 },
             )?;
             let report = bench::goals(machine, config, &scenario, &stop)?;
