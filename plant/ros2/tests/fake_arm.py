@@ -33,74 +33,19 @@ import sys
 import threading
 import time
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass
+from pathlib import Path
 
 import mujoco
-from cyclonedds.core import Listener, Qos, Policy
+from cyclonedds.core import Listener
 from cyclonedds.domain import DomainParticipant
-from cyclonedds.idl import IdlStruct
-from cyclonedds.idl.types import float64, int32, sequence, uint32
-import cyclonedds.idl.annotations as annotate
 from cyclonedds.pub import DataWriter
 from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
-from cyclonedds.util import duration
 
-
-@dataclass
-@annotate.final
-class Time(IdlStruct, typename="builtin_interfaces::msg::dds_::Time_"):
-    sec: int32
-    nanosec: uint32
-
-
-@dataclass
-@annotate.final
-class Header(IdlStruct, typename="std_msgs::msg::dds_::Header_"):
-    stamp: Time
-    frame_id: str
-
-
-@dataclass
-@annotate.final
-class JointState(IdlStruct, typename="sensor_msgs::msg::dds_::JointState_"):
-    header: Header
-    name: sequence[str]
-    position: sequence[float64]
-    velocity: sequence[float64]
-    effort: sequence[float64]
-
-
-@dataclass
-@annotate.final
-class MultiArrayDimension(IdlStruct, typename="std_msgs::msg::dds_::MultiArrayDimension_"):
-    label: str
-    size: uint32
-    stride: uint32
-
-
-@dataclass
-@annotate.final
-class MultiArrayLayout(IdlStruct, typename="std_msgs::msg::dds_::MultiArrayLayout_"):
-    dim: sequence[MultiArrayDimension]
-    data_offset: uint32
-
-
-@dataclass
-@annotate.final
-class Float64MultiArray(IdlStruct, typename="std_msgs::msg::dds_::Float64MultiArray_"):
-    layout: MultiArrayLayout
-    data: sequence[float64]
-
-
-# rmw_cyclonedds_cpp's translation of rclcpp::SystemDefaultsQoS() (create_readwrite_qos:
-# KEEP_LAST 1, RELIABLE with infinite blocking, VOLATILE), in ROS 2's XCDR1.
-ROS_SYSTEM_DEFAULT = Qos(
-    Policy.Reliability.Reliable(max_blocking_time=duration(infinite=True)),
-    Policy.History.KeepLast(1),
-    Policy.Durability.Volatile,
-    Policy.DataRepresentation(use_cdrv0_representation=True),
-)
+# ROS 2's messages and QoS as Cyclone DDS puts them on the wire, shared with the gateway's
+# test client: tools/test-support/ros2_msgs.py.
+sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "tools" / "test-support"))
+from ros2_msgs import ROS_SYSTEM_DEFAULT, Float64MultiArray, Header, JointState, Time  # noqa: E402
 
 
 def model_of(urdf, chain, gravity_compensation=False, joint_damping=True):

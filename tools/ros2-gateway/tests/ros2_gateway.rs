@@ -17,70 +17,10 @@
 //! controller's prediction horizon; fixed in `controller/src/plan/stream.rs`): this test
 //! holds it to its 2 cm.
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::path::PathBuf;
 use std::time::Duration;
-use test_support::{Proc, bin, number, on_ci, repo, scratch, summary};
-
-/// A network namespace of the test's own: loopback up, multicast routed to it.
-struct Netns {
-    name: String,
-}
-
-impl Netns {
-    /// `None` (a note, or a failure on CI) without root or `ip`.
-    fn make(test: &str) -> Option<Self> {
-        // SAFETY: geteuid has no preconditions.
-        let root = unsafe { libc::geteuid() } == 0;
-        let ip = Command::new("ip").arg("-V").output().is_ok();
-        if !(root && ip) {
-            assert!(
-                !on_ci(),
-                "{test}: needs root and iproute2's ip for a network namespace on CI"
-            );
-            eprintln!("skipped {test}: needs root and `ip` (a network namespace for DDS)");
-            return None;
-        }
-        let name = format!("rac-gw-{}-{test}", std::process::id());
-        let run = |args: &[&str]| {
-            let out = Command::new("ip").args(args).output().expect("ip");
-            assert!(
-                out.status.success(),
-                "ip {args:?}: {}",
-                String::from_utf8_lossy(&out.stderr)
-            );
-        };
-        run(&["netns", "add", &name]);
-        let ns = Self { name };
-        for cmd in [
-            &["link", "set", "lo", "up"][..],
-            &["link", "set", "lo", "multicast", "on"],
-            &["route", "add", "224.0.0.0/4", "dev", "lo"],
-        ] {
-            let mut args = vec!["netns", "exec", &ns.name, "ip"];
-            args.extend_from_slice(cmd);
-            run(&args);
-        }
-        Some(ns)
-    }
-
-    /// `program args` inside the namespace.
-    fn command(&self, program: &Path, args: &[&str]) -> Command {
-        let mut c = Command::new("ip");
-        c.args(["netns", "exec", &self.name])
-            .arg(program)
-            .args(args);
-        c
-    }
-}
-
-impl Drop for Netns {
-    fn drop(&mut self) {
-        let _ = Command::new("ip")
-            .args(["netns", "delete", &self.name])
-            .output();
-    }
-}
+use test_support::netns::Netns;
+use test_support::{Proc, bin, number, repo, scratch, summary};
 
 fn idle() -> PathBuf {
     repo("configs/scenarios/paper_idle.toml")

@@ -22,6 +22,7 @@ pub mod fake;
 pub mod fuzz;
 #[cfg(feature = "goals")]
 pub mod goals;
+pub mod netns;
 mod proc;
 #[cfg(feature = "ros")]
 pub mod ros;
