@@ -21,6 +21,7 @@ use std::process::{Command, Output, Stdio};
 use std::sync::Mutex;
 use std::time::Duration;
 use test_support::{Proc, STALL_TOLERANT, bin, prefix, repo, scratch};
+use tools::bench::{stream_lag, stream_setpoints};
 
 static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
 
@@ -136,46 +137,6 @@ fn position(pose: &[f64; 7]) -> Vector3<f64> {
     Vector3::new(pose[0], pose[1], pose[2])
 }
 
-/// The stream setpoints the loop applied: when each was sampled, on the run's clock
-/// (the tick's time less the recorded latency from the sender's stamp to the tick's
-/// wake-up), and its position in B.
-fn samples(goals: &[Applied]) -> Vec<(f64, Vector3<f64>)> {
-    goals
-        .iter()
-        .filter(|a| a.request.kind == GoalKind::Stream as u32)
-        .map(|a| {
-            (
-                a.t - a.latency_ns as f64 * 1e-9,
-                Vector3::from(a.request.poses[0].position),
-            )
-        })
-        .collect()
-}
-
-/// How long ago [s] the stream was where `p` is at time `t`: `t` less the sample time of
-/// the point of the setpoints' path nearest `p` (projected on the nearest segment between
-/// consecutive setpoints, among those sampled within 0.1 s before `t` and 0.05 s after).
-fn lag(path: &[(f64, Vector3<f64>)], t: f64, p: &Vector3<f64>) -> f64 {
-    let mut best = (f64::INFINITY, f64::NAN);
-    for w in path.windows(2) {
-        let ((ta, a), (tb, b)) = (w[0], w[1]);
-        if ta < t - 0.1 || ta > t + 0.05 {
-            continue;
-        }
-        let ab = b - a;
-        let s = if ab.norm_squared() > 0.0 {
-            ((p - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0)
-        } else {
-            0.0
-        };
-        let d = (a + ab * s - p).norm();
-        if d < best.0 {
-            best = (d, t - (ta + s * (tb - ta)));
-        }
-    }
-    best.1
-}
-
 /// p50, p99 and max of `v`.
 fn percentiles(v: &mut [f64]) -> [f64; 3] {
     v.sort_by(f64::total_cmp);
@@ -227,7 +188,7 @@ fn a_streamed_circle_with_sender_jitter_is_tracked_within_two_ticks() {
     );
     assert!(out.status.success(), "{}", said(&out));
     let rec = run.finish();
-    let path = samples(&rec.goals);
+    let path = stream_setpoints(&rec.goals);
     // Of ~800 sent, a tick that two setpoints reach applies the newer (newest wins): when
     // the sends fall near the ticks' boundaries the jitter puts 0 or 2 in a period.
     assert!(path.len() > 500, "{} setpoints applied of ~800", path.len());
@@ -239,11 +200,11 @@ fn a_streamed_circle_with_sender_jitter_is_tracked_within_two_ticks() {
         .collect();
     let mut reference: Vec<f64> = rows
         .iter()
-        .map(|r| lag(&path, r.t, &position(&r.desired)))
+        .map(|r| stream_lag(&path, r.t, &position(&r.desired)))
         .collect();
     let mut tip: Vec<f64> = rows
         .iter()
-        .map(|r| lag(&path, r.t, &position(&r.actual)))
+        .map(|r| stream_lag(&path, r.t, &position(&r.actual)))
         .collect();
     let (reference, tip) = (percentiles(&mut reference), percentiles(&mut tip));
     eprintln!("lag [s] p50, p99, max: reference {reference:?}, tip {tip:?}");
@@ -382,7 +343,7 @@ fn a_setpoint_that_jumps_beyond_the_stream_limits_is_refused_and_not_followed() 
     assert_eq!((refused[1].index, refused[1].upper), (3, 0.8));
     // The refused setpoints never reached the loop; the others all did, or were merged
     // into a newer one of their batch.
-    let applied = samples(&rec.goals);
+    let applied = stream_setpoints(&rec.goals);
     assert!(applied.len() >= 40, "{} applied", applied.len());
     let anchor = applied[0].1;
     assert!(applied.iter().all(|(_, p)| (p - anchor).norm() < 1e-12));

@@ -200,10 +200,12 @@ pub fn stream(
     Ok(measure(machine, config, &rec, sent, period))
 }
 
-/// The applied stream setpoints: sample time on the run's clock (the tick's time less
-/// the recorded latency), position in B.
-fn samples(rec: &Recorded) -> Vec<(f64, Vector3<f64>)> {
-    rec.goals
+/// The applied stream setpoints of a recording's goals: sample time on the run's clock
+/// (the tick's time less the recorded latency from the sender's stamp to the tick's
+/// wake-up), position in B [s, m].
+#[must_use]
+pub fn stream_setpoints(goals: &[record::Applied]) -> Vec<(f64, Vector3<f64>)> {
+    goals
         .iter()
         .filter(|a| a.request.kind == protocol::client_to_controller::GoalKind::Stream as u32)
         .map(|a| {
@@ -215,10 +217,12 @@ fn samples(rec: &Recorded) -> Vec<(f64, Vector3<f64>)> {
         .collect()
 }
 
-/// How long ago [s] the stream was where `p` is at `t` (see `tools/tests/teleop.rs`, which
-/// measures it the same way): `t` less the sample time of the nearest point of the path,
-/// among the segments sampled within 0.1 s before `t` and 0.05 s after.
-fn lag(path: &[(f64, Vector3<f64>)], t: f64, p: &Vector3<f64>) -> f64 {
+/// How long ago [s] the stream was where `p` [m] is at `t` [s]: `t` less the sample time
+/// of the point of the setpoints' `path` ([`stream_setpoints`]) nearest `p` (projected on
+/// the nearest segment between consecutive setpoints, among those sampled within 0.1 s
+/// before `t` and 0.05 s after); NaN when none is.
+#[must_use]
+pub fn stream_lag(path: &[(f64, Vector3<f64>)], t: f64, p: &Vector3<f64>) -> f64 {
     let mut best = (f64::INFINITY, f64::NAN);
     for w in path.windows(2) {
         let ((ta, a), (tb, b)) = (w[0], w[1]);
@@ -246,7 +250,7 @@ fn measure(
     sent: Option<u64>,
     period: f64,
 ) -> StreamReport {
-    let path = samples(rec);
+    let path = stream_setpoints(&rec.goals);
     let mut latency = histogram();
     for a in &rec.goals {
         latency.saturating_record(a.latency_ns.max(1));
@@ -260,7 +264,7 @@ fn measure(
         {
             let at = |x: &[f64; 7]| Vector3::new(x[0], x[1], x[2]);
             for (h, p) in [(&mut reference, at(&r.desired)), (&mut tip, at(&r.actual))] {
-                let l = lag(&path, r.t, &p);
+                let l = stream_lag(&path, r.t, &p);
                 if l.is_finite() {
                     h.saturating_record((l.max(0.0) * 1e9) as u64 + 1);
                 }
