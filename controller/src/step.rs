@@ -3,7 +3,7 @@
 
 use crate::fault::{Fault, Stage};
 use crate::law::{Law, TaskForm, TipMotion, Tracking};
-use crate::torque::{self, DampedInverse, NullSpaceTask};
+use crate::torque::{self, DampedInverse, NullSpace, NullSpaceTask};
 use crate::trajectory::{Reference, Trajectory};
 use model::udq::{self, Pose};
 use model::{ArmState, Chain};
@@ -203,7 +203,8 @@ impl<const N: usize> Controller<N> {
         let inverse = DampedInverse::new(&jacobian, s.damping).ok_or(nonfinite(Stage::Solve))?;
         let mut qdd = inverse.solve(&(task.accel - bias).to_vector());
         if let Some(posture) = &s.null_space {
-            qdd += inverse.null_space(&posture.accel(&state.q, &state.qd));
+            let projector = NullSpace::new(&jacobian).ok_or(nonfinite(Stage::Solve))?;
+            qdd += projector.project(&posture.accel(&state.q, &state.qd));
         }
         if !qdd.iter().all(|x| x.is_finite()) {
             return Err(nonfinite(Stage::Solve));

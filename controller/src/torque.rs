@@ -29,11 +29,43 @@ impl<const N: usize> DampedInverse<N> {
     pub fn solve(&self, b: &Vector6<f64>) -> SVector<f64, N> {
         self.jacobian.transpose() * self.factor.solve(b)
     }
+}
 
-    /// (I − J⁺J)·z: the part of z that moves no task coordinate.
+/// Regularisation ε of [`NullSpace`] (Jacobian entries are O(1): rad/s and m/s per unit
+/// joint rate on an arm of about a metre).
+pub const PROJECTOR_REGULARIZATION: f64 = 1e-10;
+
+/// The null-space projector P = I − Jᵀ(J·Jᵀ + ε·I)⁻¹·J of a 6×N Jacobian, ε =
+/// [`PROJECTOR_REGULARIZATION`].
+///
+/// Not the torque law's damped inverse: its μ bounds q̈ near a singularity at the price of
+/// accuracy, and the same μ here would let a posture task leak into the tip by
+/// μ/(σ² + μ) along each singular value σ of J (at μ = 10⁻³, 0.3-3 mm of tip error at
+/// the ends of Baxter's goals in `rac-bench goals`, measured). P's eigenvalues lie in [0, 1] for
+/// any ε, so it needs no such trade: ε only keeps the factor defined at a singularity,
+/// and the leak is ε/(σ² + ε) (below 10⁻⁶ for σ² ≥ 10⁻⁴).
+#[derive(Clone, Copy, Debug)]
+pub struct NullSpace<const N: usize> {
+    jacobian: SMatrix<f64, 6, N>,
+    factor: Cholesky<f64, Const<6>>,
+}
+
+impl<const N: usize> NullSpace<N> {
+    /// Factors J·Jᵀ + ε·I; `None` for a non-finite J.
     #[must_use]
-    pub fn null_space(&self, z: &SVector<f64, N>) -> SVector<f64, N> {
-        z - self.solve(&(self.jacobian * z))
+    pub fn new(jacobian: &SMatrix<f64, 6, N>) -> Option<Self> {
+        let jjt: Matrix6<f64> =
+            jacobian * jacobian.transpose() + Matrix6::identity() * PROJECTOR_REGULARIZATION;
+        Some(Self {
+            jacobian: *jacobian,
+            factor: jjt.cholesky()?,
+        })
+    }
+
+    /// P·z: the part of z that moves no task coordinate.
+    #[must_use]
+    pub fn project(&self, z: &SVector<f64, N>) -> SVector<f64, N> {
+        z - self.jacobian.transpose() * self.factor.solve(&(self.jacobian * z))
     }
 }
 
@@ -100,10 +132,29 @@ mod tests {
         let jtj = j.transpose() * j + SMatrix::<f64, 7, 7>::identity() * mu;
         let other = jtj.cholesky().unwrap().solve(&(j.transpose() * b));
         assert!((inv.solve(&b) - other).norm() < 1e-10);
-        // The null-space projection moves no task coordinate (up to the damping).
-        let z = SVector::<f64, 7>::from_fn(|i, _| i as f64 - 3.0);
-        assert!((j * inv.null_space(&z)).norm() < 1e-2 * z.norm());
         assert!(DampedInverse::new(&(j * f64::NAN), mu).is_none());
+    }
+
+    #[test]
+    fn the_projector_moves_no_task_coordinate_and_is_idempotent() {
+        let j = SMatrix::<f64, 6, 7>::from_fn(|r, c| ((r * 7 + c) as f64 * 0.37).sin());
+        let p = NullSpace::new(&j).unwrap();
+        let z = SVector::<f64, 7>::from_fn(|i, _| i as f64 - 3.0);
+        let pz = p.project(&z);
+        // Exact up to ε/σ²: far below the damped inverse's leak, which this test shows.
+        let damped = DampedInverse::new(&j, 1e-3).unwrap();
+        let leak = (j * (z - damped.solve(&(j * z)))).norm();
+        assert!((j * pz).norm() < 1e-8 * z.norm(), "{}", (j * pz).norm());
+        assert!(leak > 1e3 * (j * pz).norm(), "damped leak {leak}");
+        assert!((p.project(&pz) - pz).norm() < 1e-9 * z.norm());
+        // A 7-joint arm has a one-dimensional null space: what is left of z is along it.
+        assert!(pz.norm() > 1e-3 && pz.norm() <= z.norm());
+        // At a singularity (two equal rows: rank 5) the factor stays defined.
+        let mut singular = j;
+        let row = j.row(0).into_owned();
+        singular.set_row(1, &row);
+        assert!((singular * NullSpace::new(&singular).unwrap().project(&z)).norm() < 1e-6);
+        assert!(NullSpace::new(&(j * f64::NAN)).is_none());
     }
 
     #[test]

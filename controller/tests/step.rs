@@ -231,3 +231,40 @@ fn a_new_trajectory_takes_effect_at_the_next_step() {
         Err(Fault::NonFiniteState { joint: 0, .. })
     ));
 }
+
+#[test]
+fn a_posture_task_changes_the_torques_but_not_the_tip_acceleration() {
+    use controller::torque::NullSpaceTask;
+    // Off the rest posture and moving, so that the posture task has work to do.
+    let state = ArmState {
+        q: q0() + SVector::from_column_slice(&[0.3, -0.2, 0.4, 0.1, -0.3, 0.2, 0.5]),
+        qd: SVector::from_column_slice(&[0.2, -0.1, 0.3, 0.1, -0.2, 0.1, 0.2]),
+    };
+    let law = Law::Coupled(Gains::uniform(190.0, 6.0));
+    // Holding the tip where it is: no tip error to saturate a joint.
+    let mut settings = *controller(law, NO_LIMITS).settings();
+    settings.trajectory = Trajectory::Hold(baxter().forward_kinematics(&state.q));
+    let mut plain = Controller::new(baxter(), settings);
+    settings.null_space = Some(NullSpaceTask {
+        rest: q0(),
+        kp: 10.0,
+        kd: 5.0,
+    });
+    let mut posture = Controller::new(baxter(), settings);
+    let (a, b) = (
+        plain.step(&state, 0.0).unwrap(),
+        posture.step(&state, 0.0).unwrap(),
+    );
+    assert_eq!((a.saturated, b.saturated), (0, 0));
+    // q̈ = H⁻¹(τ − C·q̇ − G) of each; their difference moves the tip not at all.
+    let chain = baxter();
+    let kin = chain.kinematics(&state.q);
+    let dynamics = chain.dynamics(&kin);
+    let bias = dynamics.bias_forces(&state.qd);
+    let h = dynamics.mass_matrix().cholesky().unwrap();
+    let qdd = |tau: SVector<f64, 7>| h.solve(&(tau - bias.coriolis - bias.gravity));
+    let dqdd = qdd(b.tau) - qdd(a.tau);
+    assert!(dqdd.norm() > 0.1, "the posture task did nothing: {dqdd}");
+    let tip = kin.jacobian() * dqdd;
+    assert!(tip.norm() < 1e-6 * dqdd.norm(), "J·Δq̈ = {tip} for Δq̈ = {dqdd}");
+}
