@@ -266,5 +266,8 @@ fn a_posture_task_changes_the_torques_but_not_the_tip_acceleration() {
     let dqdd = qdd(b.tau) - qdd(a.tau);
     assert!(dqdd.norm() > 0.1, "the posture task did nothing: {dqdd}");
     let tip = kin.jacobian() * dqdd;
-    assert!(tip.norm() < 1e-6 * dqdd.norm(), "J·Δq̈ = {tip} for Δq̈ = {dqdd}");
+    assert!(
+        tip.norm() < 1e-6 * dqdd.norm(),
+        "J·Δq̈ = {tip} for Δq̈ = {dqdd}"
+    );
 }

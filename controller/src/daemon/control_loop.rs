@@ -791,8 +791,7 @@ impl<'a, const N: usize> Loop<'a, N> {
 /// The rotation of `pose` as the wire's unit quaternion (w, x, y, z), the sign with w ≥ 0
 /// (`q` and `−q` are the same rotation; `GoalPose::orientation`'s convention).
 fn wire_quaternion(pose: &model::udq::Pose) -> [f64; 4] {
-    let q = model::udq::canonical(pose).rotation();
-    [q.w, q.i, q.j, q.k]
+    model::udq::wxyz(&model::udq::canonical(pose).rotation())
 }
 
 #[cfg(test)]

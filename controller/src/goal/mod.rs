@@ -22,7 +22,9 @@ use crate::plan::stream::Setpoint;
 use model::screw::Motion;
 use model::udq;
 use nalgebra::Vector3;
-use protocol::client_to_controller::{GoalKind, GoalRequest, MAX_WAYPOINTS, RequestFlags};
+use protocol::client_to_controller::{
+    GoalKind, GoalPose, GoalRequest, MAX_WAYPOINTS, RequestFlags,
+};
 
 /// A goal's name: its client instance and its id (`protocol/RUNTIME.md`, "Goals").
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
@@ -168,6 +170,17 @@ pub fn goals(request: &GoalRequest) -> Result<([Goal; MAX_WAYPOINTS], usize), Re
         };
     }
     Ok((out, poses.len()))
+}
+
+/// `x` as the wire's pose (position [m] and unit quaternion (w, x, y, z), in x's frame),
+/// what [`check::pose`] reads back.
+#[must_use]
+pub fn wire_pose(x: &udq::Pose) -> GoalPose {
+    let p = udq::position(x);
+    GoalPose {
+        position: [p.x, p.y, p.z],
+        orientation: udq::wxyz(&x.rotation()),
+    }
 }
 
 /// The setpoint of a resolved `Stream` request: its pose, with its twist and acceleration

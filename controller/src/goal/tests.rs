@@ -7,7 +7,7 @@ use crate::plan::Plan;
 use crate::trajectory::{Reference, ScrewMotion, Trajectory};
 use model::udq::Pose;
 use nalgebra::UnitQuaternion;
-use protocol::client_to_controller::{Frame, GoalPose};
+use protocol::client_to_controller::Frame;
 
 const T: f64 = 0.005;
 
@@ -34,15 +34,6 @@ fn start_pose() -> Pose {
     )
 }
 
-fn wire(x: &Pose) -> GoalPose {
-    let p = udq::position(x);
-    let q = x.rotation();
-    GoalPose {
-        position: [p.x, p.y, p.z],
-        orientation: [q.w, q.i, q.j, q.k],
-    }
-}
-
 /// A resolved request of `kind` for goal `id` of client 7, with the test's limits.
 fn request(kind: GoalKind, id: u64, poses: &[Pose]) -> GoalRequest {
     let mut r = GoalRequest::zeroed();
@@ -56,7 +47,7 @@ fn request(kind: GoalKind, id: u64, poses: &[Pose]) -> GoalRequest {
     r.max_acceleration = [l.acceleration.translation, l.acceleration.rotation];
     r.max_jerk = [l.jerk.translation, l.jerk.rotation];
     for (dst, p) in r.poses.iter_mut().zip(poses) {
-        *dst = wire(p);
+        *dst = wire_pose(p);
     }
     r
 }

@@ -29,6 +29,20 @@ pub fn position(x: &Pose) -> Vector3<f64> {
     (dq.dual * dq.real.conjugate()).vector() * 2.0
 }
 
+/// A rotation's components in the order (w, x, y, z): the wire's and the files' order
+/// (nalgebra's `coords` are (x, y, z, w)).
+///
+/// ```
+/// # use nalgebra::{UnitQuaternion, Vector3};
+/// let half_turn = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), core::f64::consts::PI);
+/// let [w, x, y, z] = model::udq::wxyz(&half_turn);
+/// assert!(w.abs() < 1e-15 && x == 0.0 && y == 0.0 && (z - 1.0).abs() < 1e-15);
+/// ```
+#[must_use]
+pub fn wxyz(q: &UnitQuaternion<f64>) -> [f64; 4] {
+    [q.w, q.i, q.j, q.k]
+}
+
 /// The same pose with a non-negative real scalar (x and −x are the same pose).
 #[must_use]
 pub fn canonical(x: &Pose) -> Pose {

@@ -171,7 +171,7 @@ fn rotation_of(name: &str, m: &[f64]) -> PyResult<[f64; 4]> {
         )));
     }
     let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r));
-    Ok([q.w, q.i, q.j, q.k])
+    Ok(model::udq::wxyz(&q))
 }
 
 /// One pose from `v[at..]` of a (7,) [x, y, z, qw, qx, qy, qz] row or a 4×4 matrix.

@@ -11,7 +11,7 @@
 //! of the controller's run clock (the robot's: franky-sim runs slower than real time, so
 //! the wall-clock wait is scaled by the rate that clock kept over the goal's motion),
 //! and every `--preempt-every`-th one mid-motion of the one before (at 40 % of its planned
-//! time), each after a further random delay uniform in one control period (so that it is
+//! time on the run clock, at the pace that clock kept over the last goal that ended), each after a further random delay uniform in one control period (so that it is
 //! sent at a random phase of the control loop's ticks, not just after the tick that
 //! reported the goal before reached). It runs from the workspace's root (the paths above
 //! are relative to it).
@@ -702,12 +702,16 @@ fn send_all(
         })
     };
     let mut sent: Vec<Sent> = Vec::new();
+    let mut pace = 1.0;
     for index in 1..=config.goals {
         check(stop)?;
         let preempting = config.preempt_every > 0 && index > 1 && index % config.preempt_every == 0;
         if preempting && let Some(last) = sent.last() {
-            // Mid-motion of the one before: at 40 % of its planned time.
-            std::thread::sleep(Duration::from_secs_f64(0.4 * last.accepted.duration_s));
+            // Mid-motion of the one before: at 40 % of its planned time on the run clock,
+            // at the pace that clock kept over the last goal that ended.
+            std::thread::sleep(Duration::from_secs_f64(
+                0.4 * last.accepted.duration_s / pace,
+            ));
         }
         let mut refused = 0;
         let (id, accepted, q, pose) = loop {
@@ -756,6 +760,7 @@ fn send_all(
                 config.goals,
                 crate::goal_client::describe(&last)
             );
+            pace = clock_rate(&accepted, &last);
             std::thread::sleep(settle_wall(&accepted, &last));
         }
     }
@@ -770,6 +775,12 @@ fn send_all(
 /// time after a motion at 0.46): `SETTLE · (2/rate − 1)`, `SETTLE` itself in real time,
 /// the rate taken as at least 0.05.
 fn settle_wall(accepted: &GoalStatus, last: &GoalStatus) -> Duration {
+    Duration::from_secs_f64(SETTLE * (2.0 / clock_rate(accepted, last) - 1.0))
+}
+
+/// The pace of the controller's run clock against real time from a goal's `Accepted` to
+/// its final status, within 0.05..=1 (1 with nothing to measure).
+fn clock_rate(accepted: &GoalStatus, last: &GoalStatus) -> f64 {
     let run = last.time_s - accepted.time_s;
     let wall = last.timestamp_ns.saturating_sub(accepted.timestamp_ns) as f64 * 1e-9;
     let rate = if run > 0.0 && wall > 0.0 {
@@ -777,7 +788,7 @@ fn settle_wall(accepted: &GoalStatus, last: &GoalStatus) -> Duration {
     } else {
         1.0
     };
-    Duration::from_secs_f64(SETTLE * (2.0 / rate.clamp(0.05, 1.0) - 1.0))
+    rate.clamp(0.05, 1.0)
 }
 
 /// The row [`AFTER`] s of the run clock after a goal's `Reached` status at `reached_t`, if

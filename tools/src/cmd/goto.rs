@@ -88,8 +88,7 @@ pub fn request(args: &GotoArgs) -> Result<GoalRequest, GoalError> {
         (Some(q), _) => [q[0], q[1], q[2], q[3]],
         (_, Some(r)) => {
             // URDF's convention: R = Rz(yaw)·Ry(pitch)·Rx(roll).
-            let q = UnitQuaternion::from_euler_angles(r[0], r[1], r[2]);
-            [q.w, q.i, q.j, q.k]
+            model::udq::wxyz(&UnitQuaternion::from_euler_angles(r[0], r[1], r[2]))
         }
         (None, None) if frame == Frame::Base => {
             return Err(GoalError::Argument(

@@ -68,8 +68,7 @@ pub fn request(args: &WaypointsArgs) -> Result<GoalRequest, GoalError> {
         let orientation = match (w.quaternion, w.rpy) {
             (Some(q), _) => q,
             (None, Some(e)) => {
-                let q = UnitQuaternion::from_euler_angles(e[0], e[1], e[2]);
-                [q.w, q.i, q.j, q.k]
+                model::udq::wxyz(&UnitQuaternion::from_euler_angles(e[0], e[1], e[2]))
             }
             (None, None) => {
                 return Err(GoalError::Argument(format!(

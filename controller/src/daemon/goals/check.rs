@@ -19,7 +19,7 @@ use model::Chain;
 use model::screw::Motion;
 use model::udq::{self, Pose};
 use nalgebra::{SVector, Vector3};
-use protocol::client_to_controller::{Frame, GoalKind, GoalPose, GoalRequest, RequestFlags};
+use protocol::client_to_controller::{Frame, GoalKind, GoalRequest, RequestFlags};
 
 /// What goals are checked with.
 pub struct Checker<const N: usize> {
@@ -29,15 +29,6 @@ pub struct Checker<const N: usize> {
     defaults: MotionLimits,
     follow: Follow,
     predictor: Executor,
-}
-
-fn wire(x: &Pose) -> GoalPose {
-    let p = udq::position(x);
-    let q = x.rotation();
-    GoalPose {
-        position: [p.x, p.y, p.z],
-        orientation: [q.w, q.i, q.j, q.k],
-    }
 }
 
 impl<const N: usize> Checker<N> {
@@ -130,7 +121,7 @@ impl<const N: usize> Checker<N> {
                 Frame::Tool => *anchor * local,
             };
             check::workspace(&pose, &self.bounds.workspace).map_err(at)?;
-            out.poses[i] = wire(&pose);
+            out.poses[i] = goal::wire_pose(&pose);
             let d = request.durations[i];
             if !d.is_finite() {
                 return Err(at(Refusal::NotFinite {
