@@ -265,6 +265,7 @@ pub fn goal_settings(s: &Scenario) -> GoalSettings {
         stop_limits: motion_limits(&g.max),
         stream_timeout: g.stream_timeout,
         stream_horizon: 2.0 * s.control_period(),
+        tolerance: Some(g.tolerance),
     }
 }
 

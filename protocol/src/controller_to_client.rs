@@ -107,6 +107,9 @@ wire_enum! {
         ControllerFault = 24,
         /// The controller stopped (a signal, its duration, a lost plant).
         ControllerStopped = 25,
+        /// When the goal's motion ended, the tip was further from it than the goal
+        /// tolerance (`goals.tolerance`): held back (an obstacle, a contact) or off its model.
+        GoalTolerance = 26,
     }
 }
 

@@ -446,6 +446,7 @@ fn flag_bits_and_enum_values_are_frozen() {
             (23, "StreamTimeout"),
             (24, "ControllerFault"),
             (25, "ControllerStopped"),
+            (26, "GoalTolerance"),
         ]
     );
 }

@@ -309,6 +309,8 @@ fn compare<const N: usize>(
                 ));
             }
             Ok(c) => {
+                // As the goal hook does: the goal tolerance is checked on this error.
+                executor.observe(c.tracking.position_norm(), c.tracking.orientation_angle());
                 for (i, name) in names.iter().enumerate() {
                     if c.tau[i].to_bits() != r.tau[i].to_bits() {
                         return Ok(diff(format!("tau[{name}]"), r.tau[i], c.tau[i], None));

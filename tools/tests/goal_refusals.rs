@@ -367,3 +367,59 @@ fn the_controllers_end_mid_motion_aborts_the_goal_with_its_reason() {
         ended[0].time_s
     );
 }
+
+/// GoalTolerance (26): a scenario whose `goals.tolerance` (1 µm, 1 µrad) is tighter than
+/// the arm tracks (its error at a goal's end is about 0.1 mm): the goal's motion ends,
+/// `rac goto --wait` says aborted with the reason, the status's `value` and `lower` are
+/// the recorded tip error of the tick before, and the reference holds the goal's pose.
+#[test]
+fn a_tip_outside_the_goal_tolerance_aborts_the_goal_and_holds() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let scenario = variant(
+        "aborts_tolerance",
+        &idle_scenario(),
+        &[(
+            "stream_timeout = 0.25",
+            "stream_timeout = 0.25\ntolerance = [1e-6, 1e-6]",
+        )],
+    );
+    let run = Run::start("aborts_tolerance", &scenario, 5.0);
+    let out = run.rac("goto", &["--relative", "0.03", "0", "0", "--wait"]);
+    assert_eq!(out.status.code(), Some(9), "the goto: {}", said(&out));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("aborted: reason 26 GoalTolerance") && err.contains("goals.tolerance"),
+        "{err}"
+    );
+    let rec = run.finish();
+    let ended = final_of(&rec.statuses, &rec.goals[0].request);
+    assert_eq!(ended.len(), 1);
+    let s = &ended[0];
+    has_reason(s, GoalState::Aborted, ReasonCode::GoalTolerance);
+    assert_eq!(s.upper, 1e-6, "the position tolerance");
+    // The error it was judged on: the step of the tick before its end tick.
+    let end = rec
+        .rows
+        .iter()
+        .position(|r| r.t >= s.time_s - 1e-9)
+        .unwrap();
+    let before = &rec.rows[end - 1];
+    let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+    let (dp, dr) = (norm(&before.pose_error[..3]), norm(&before.pose_error[3..]));
+    println!(
+        "aborted at t = {} s with {} m, {} rad (recorded {dp}, {dr})",
+        s.time_s, s.value, s.lower
+    );
+    assert!((s.value - dp).abs() <= 1e-12 && (s.lower - dr).abs() <= 1e-12);
+    assert!(
+        s.value > 1e-6 && s.value < 1e-3,
+        "an arm that tracks: {} m",
+        s.value
+    );
+    // The reference holds the goal's pose from there on.
+    let goal = rec.rows[end].desired;
+    assert!(rec.rows[end..].iter().all(|r| r.desired == goal));
+    let start = position(&rec.rows[0].desired);
+    let at = position(&goal);
+    assert!(((at - start) - nalgebra::Vector3::new(0.03, 0.0, 0.0)).norm() < 1e-9);
+}

@@ -45,6 +45,10 @@ pub struct GoalSettings {
     pub stream_timeout: f64,
     /// Longest prediction of a stream setpoint past its arrival [s].
     pub stream_horizon: f64,
+    /// The goal tolerance [m, rad]: a goal whose motion ends with the tip further from it
+    /// (by the last error [`Executor::observe`] was given) is `Aborted`
+    /// ([`Why::GoalTolerance`]), not `Reached`. `None`: every end is `Reached`.
+    pub tolerance: Option<[f64; 2]>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -103,6 +107,8 @@ pub struct Executor {
     live: [Live; LIVE_CAPACITY],
     len: usize,
     changed: bool,
+    /// The tip's tracking error at the last step [m, rad] ([`Executor::observe`]).
+    error: Option<[f64; 2]>,
 }
 
 impl Executor {
@@ -127,7 +133,15 @@ impl Executor {
             live: [Live::NONE; LIVE_CAPACITY],
             len: 0,
             changed: false,
+            error: None,
         }
+    }
+
+    /// The tip's error from the reference at the step just made: position [m] and
+    /// orientation [rad] (`Tracking::position_norm`, `orientation_angle`), what the goal
+    /// tolerance is checked on when a goal's motion ends at a later [`Executor::advance`].
+    pub fn observe(&mut self, position: f64, orientation: f64) {
+        self.error = Some([position, orientation]);
     }
 
     /// The first tick, at `t` [s] with the measured tip pose `tip`: an idle start holds it.
@@ -256,11 +270,24 @@ impl Executor {
                 out(report(t, l.key, l.kind, what));
             }
             if t >= l.end {
-                out(report(t, l.key, l.kind, What::Reached));
+                out(report(t, l.key, l.kind, self.ended()));
                 self.remove(i);
             } else {
                 i += 1;
             }
+        }
+    }
+
+    /// What a goal whose motion ended is: `Reached`, or `Aborted` with the tip outside the
+    /// goal tolerance (a NaN error is outside).
+    fn ended(&self) -> What {
+        match (self.settings.tolerance, self.error) {
+            (Some(tolerance), Some(error))
+                if !(error[0] <= tolerance[0] && error[1] <= tolerance[1]) =>
+            {
+                What::Aborted(Why::GoalTolerance { error, tolerance })
+            }
+            _ => What::Reached,
         }
     }
 

@@ -94,6 +94,14 @@ pub enum Why {
     UnknownGoal(GoalKey),
     /// The executor's table of live goals is full.
     TooManyGoals,
+    /// When its motion ended the tip was `error` [m, rad] from the goal, more than
+    /// `tolerance` [m, rad] (`goals.tolerance`).
+    GoalTolerance {
+        /// Position and orientation error of the tip [m, rad].
+        error: [f64; 2],
+        /// The goal tolerance [m, rad].
+        tolerance: [f64; 2],
+    },
 }
 
 /// What happened to a goal at a tick.
@@ -112,7 +120,8 @@ pub enum What {
         /// When each segment ends [s].
         ends: [f64; MAX_WAYPOINTS],
     },
-    /// Its planned motion ended: at the goal, at rest.
+    /// Its planned motion ended at the goal, at rest, the tip within the goal tolerance
+    /// (if the executor has one).
     Reached,
     /// A newer goal replaced it.
     Preempted,

@@ -24,6 +24,7 @@ fn settings() -> GoalSettings {
         stop_limits: lim(),
         stream_timeout: 0.25,
         stream_horizon: 2.0 * T,
+        tolerance: None,
     }
 }
 
@@ -179,6 +180,82 @@ fn a_goal_from_a_hold_is_reached_and_reported() {
     assert!(dp < 1e-9 && dr < 1e-9, "{dp} {dr}");
     assert_eq!(r.twist.to_vector().norm(), 0.0);
     assert_continuous(&run);
+}
+
+/// With a goal tolerance, a goal whose motion ends with the tip (as last observed)
+/// further from it is aborted, naming the error; within it, reached; a stop's end is
+/// judged the same way; without an observation (or a tolerance) every end is reached.
+#[test]
+fn the_goal_tolerance_decides_reached_or_aborted() {
+    let x0 = start_pose();
+    let tolerance = [0.005, 0.05];
+    let mut run = Run::new(Trajectory::Hold(x0));
+    run.ex = Executor::new(
+        GoalSettings {
+            tolerance: Some(tolerance),
+            ..settings()
+        },
+        false,
+    );
+    run.run_for(0.05);
+    // Never observed: reached.
+    run.tick(&[request(
+        GoalKind::MoveTo,
+        1,
+        &[shifted(&x0, [0.05, 0.0, 0.0], 0.0)],
+    )]);
+    run.run_for(3.0);
+    assert_eq!(run.story(1), ["started", "reached"]);
+    // The tip 4 mm and 40 mrad off as the motion ends: within, reached.
+    run.tick(&[request(
+        GoalKind::MoveTo,
+        2,
+        &[shifted(&x0, [0.0, 0.05, 0.0], 0.0)],
+    )]);
+    run.ex.observe(0.004, 0.04);
+    run.run_for(3.0);
+    assert_eq!(run.story(2), ["started", "reached"]);
+    // 45 mm off (held back): aborted with that error; the reference still ends at rest
+    // on the goal (the arm holds its pose).
+    let goal = shifted(&x0, [0.05, 0.05, 0.0], 0.2);
+    run.tick(&[request(GoalKind::MoveTo, 3, &[goal])]);
+    run.ex.observe(0.045, 0.01);
+    let r = run.run_for(3.0);
+    assert_eq!(run.story(3), ["started", "aborted"]);
+    let last = run.reports.iter().rev().find(|r| r.key.goal == 3).unwrap();
+    assert_eq!(
+        last.what,
+        What::Aborted(Why::GoalTolerance {
+            error: [0.045, 0.01],
+            tolerance
+        })
+    );
+    let (dp, dr) = distance(&r.pose, &goal);
+    assert!(dp < 1e-9 && dr < 1e-9 && r.twist.to_vector().norm() == 0.0);
+    // Only the orientation off, and a NaN: both outside.
+    for (id, error) in [(4, [0.0, 0.06]), (5, [f64::NAN, 0.0])] {
+        run.tick(&[request(
+            GoalKind::MoveTo,
+            id,
+            &[shifted(&x0, [0.0, 0.0, 0.01 * id as f64], 0.0)],
+        )]);
+        run.ex.observe(error[0], error[1]);
+        run.run_for(3.0);
+        assert_eq!(run.story(id), ["started", "aborted"], "{error:?}");
+    }
+    // A stop mid-motion, its end 10 mm off: aborted too.
+    run.ex.observe(0.0, 0.0);
+    run.tick(&[request(
+        GoalKind::MoveTo,
+        6,
+        &[shifted(&x0, [0.2, 0.0, 0.0], 0.0)],
+    )]);
+    run.run_for(0.5);
+    run.tick(&[request(GoalKind::Stop, 7, &[])]);
+    run.ex.observe(0.01, 0.0);
+    run.run_for(3.0);
+    assert_eq!(run.story(6), ["started", "canceled"]);
+    assert_eq!(run.story(7), ["started", "aborted"]);
 }
 
 #[test]

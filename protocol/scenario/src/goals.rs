@@ -1,6 +1,7 @@
 //! `[goals]`: what goals sent at run time may ask (`protocol/RUNTIME.md`, "Goals"):
 //! whether they are accepted at all, the workspace box their positions must lie in, the
-//! largest and the default limits of their motion, and the stream timeout.
+//! largest and the default limits of their motion, the stream timeout, and how near the
+//! tip must be to a goal when its motion ends for it to count as reached.
 //!
 //! ```toml
 //! [goals]
@@ -8,6 +9,7 @@
 //! workspace_min = [-1.0, -1.5, -0.5]  # [m], base frame; default ±2 m
 //! workspace_max = [1.2, 0.5, 1.0]
 //! stream_timeout = 0.25               # [s]
+//! tolerance = [0.005, 0.05]           # [m, rad]: the tip at a goal's end, else Aborted
 //! [goals.max]                         # [translation, rotation]; each key optional
 //! velocity = [0.5, 1.0]               # [m/s, rad/s]
 //! acceleration = [2.0, 4.0]           # [m/s², rad/s²]
@@ -36,6 +38,9 @@ pub struct GoalsSection {
     /// A stream without a setpoint for this long ends [s].
     #[serde(default)]
     pub stream_timeout: Option<f64>,
+    /// The goal tolerance [position m, orientation rad].
+    #[serde(default)]
+    pub tolerance: Option<[f64; 2]>,
     /// `[goals.max]`.
     #[serde(default)]
     pub max: LimitsTable,
@@ -81,6 +86,9 @@ pub struct GoalsConfig {
     pub workspace_max: [f64; 3],
     /// A stream without a setpoint for this long ends [s].
     pub stream_timeout: f64,
+    /// The goal tolerance: when a goal's motion ends, the tip's error from it (position
+    /// [m], orientation [rad]) at most this for `Reached`, else `Aborted` (`GoalTolerance`).
+    pub tolerance: [f64; 2],
     /// The largest limits a goal may ask for.
     pub max: Limits,
     /// The limits of a goal that gives none (its 0s).
@@ -103,11 +111,15 @@ pub const DEFAULT_DEFAULT: Limits = Limits {
 pub const DEFAULT_WORKSPACE: [[f64; 3]; 2] = [[-2.0; 3], [2.0; 3]];
 /// `goals.stream_timeout` when absent [s].
 pub const DEFAULT_STREAM_TIMEOUT: f64 = 0.25;
+/// `goals.tolerance` when absent [m, rad]: `control.limits`' defaults for the run's end.
+pub const DEFAULT_TOLERANCE: [f64; 2] = [0.005, 0.05];
 
 /// Each coordinate of `goals.workspace_min`, `workspace_max` [m].
 pub const WORKSPACE: Range = Range::closed(-100.0, 100.0, "m");
 /// `goals.stream_timeout` [s].
 pub const STREAM_TIMEOUT: Range = Range::closed(0.01, 60.0, "s");
+/// Each of `goals.tolerance` [m or rad].
+pub const TOLERANCE: Range = Range::above(0.0, 10.0, "m or rad");
 /// Each of `goals.max.velocity`, `goals.default.velocity` [m/s or rad/s].
 pub const VELOCITY: Range = Range::above(0.0, 100.0, "m/s or rad/s");
 /// Each of `goals.*.acceleration` [m/s² or rad/s²].
@@ -158,6 +170,7 @@ impl GoalsSection {
             workspace_min: self.workspace_min.unwrap_or(DEFAULT_WORKSPACE[0]),
             workspace_max: self.workspace_max.unwrap_or(DEFAULT_WORKSPACE[1]),
             stream_timeout: self.stream_timeout.unwrap_or(DEFAULT_STREAM_TIMEOUT),
+            tolerance: self.tolerance.unwrap_or(DEFAULT_TOLERANCE),
             max,
             default,
         }
@@ -179,6 +192,7 @@ impl GoalsSection {
             )))?;
         }
         s.range("goals.stream_timeout", g.stream_timeout, STREAM_TIMEOUT)?;
+        s.each("goals.tolerance", &g.tolerance, TOLERANCE)?;
         for (table, limits) in [("max", &g.max), ("default", &g.default)] {
             for (name, pair, range) in limits.named() {
                 s.each(&format!("goals.{table}.{name}"), &pair, range)?;

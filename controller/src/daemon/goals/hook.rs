@@ -161,6 +161,8 @@ impl GoalLoop {
             Ok(c) => {
                 tick.reference = c.reference;
                 tick.running = Running::Running;
+                self.executor
+                    .observe(c.tracking.position_norm(), c.tracking.orientation_angle());
             }
             Err(f) => tick.running = Running::Faulted(f.code().into()),
         }

@@ -157,6 +157,23 @@ impl Rejection {
                 ),
             )
             .value(target.goal as f64),
+            Why::GoalTolerance { error, tolerance } => {
+                let mut r = Self::new(
+                    ReasonCode::GoalTolerance,
+                    format!(
+                        "the motion ended with the tip {:.1} mm and {:.1} mrad from the goal \
+                         (goals.tolerance {} mm, {} mrad): the arm holds the goal's pose",
+                        error[0] * 1e3,
+                        error[1] * 1e3,
+                        tolerance[0] * 1e3,
+                        tolerance[1] * 1e3
+                    ),
+                )
+                .value(error[0]);
+                r.lower = error[1];
+                r.upper = tolerance[0];
+                r
+            }
             Why::TooManyGoals => Self::new(
                 ReasonCode::QueueFull,
                 format!("{} goals are live already", crate::goal::LIVE_CAPACITY),
