@@ -31,19 +31,22 @@ impl<const N: usize> DampedInverse<N> {
     }
 }
 
-/// Regularisation ε of [`NullSpace`] (Jacobian entries are O(1): rad/s and m/s per unit
-/// joint rate on an arm of about a metre).
-pub const PROJECTOR_REGULARIZATION: f64 = 1e-10;
+/// Regularisation ε of [`NullSpace`]: a tenth of the law's usual μ (Jacobian entries are
+/// O(1): rad/s and m/s per unit joint rate on an arm of about a metre).
+pub const PROJECTOR_REGULARIZATION: f64 = 1e-4;
 
 /// The null-space projector P = I − Jᵀ(J·Jᵀ + ε·I)⁻¹·J of a 6×N Jacobian, ε =
 /// [`PROJECTOR_REGULARIZATION`].
 ///
-/// Not the torque law's damped inverse: its μ bounds q̈ near a singularity at the price of
-/// accuracy, and the same μ here would let a posture task leak into the tip by
-/// μ/(σ² + μ) along each singular value σ of J (at μ = 10⁻³, 0.3-3 mm of tip error at
-/// the ends of Baxter's goals in `rac-bench goals`, measured). P's eigenvalues lie in [0, 1] for
-/// any ε, so it needs no such trade: ε only keeps the factor defined at a singularity,
-/// and the leak is ε/(σ² + ε) (below 10⁻⁶ for σ² ≥ 10⁻⁴).
+/// The posture leaks into the tip by ε/(σ² + ε) along each singular value σ of J, so ε
+/// is not the law's μ: with μ = 10⁻³ in its place (the torque law before 2026-12-25) the
+/// leak left 0.3-3 mm at the ends of Baxter's goals (`rac-bench goals --no-fr3 --goals
+/// 100 --seed 2`: 67 of 80 within 1 mm, median 0.55 mm); at 10⁻⁴, 78 of 80 (median
+/// 0.07 mm). Nor is it as small as it could be (P's eigenvalues lie in [0, 1] for any ε):
+/// at 10⁻⁵ and 10⁻¹⁰ (79 of 80, median 0.03 mm) an arm held by a joint stop ran away,
+/// the FR3 on franky-sim with joint 6 at its stop swinging joint 3 past its velocity
+/// limit (2.63 rad/s, the velocity reflex faulting) where 10⁻⁴ and 10⁻³ kept it below
+/// (`plant/franka/tests/franky_sim.rs`, the target past the stops; measured 2026-12-25).
 #[derive(Clone, Copy, Debug)]
 pub struct NullSpace<const N: usize> {
     jacobian: SMatrix<f64, 6, N>,
@@ -141,19 +144,27 @@ mod tests {
         let p = NullSpace::new(&j).unwrap();
         let z = SVector::<f64, 7>::from_fn(|i, _| i as f64 - 3.0);
         let pz = p.project(&z);
-        // Exact up to ε/σ²: far below the damped inverse's leak, which this test shows.
-        let damped = DampedInverse::new(&j, 1e-3).unwrap();
+        // Leaking ε/(σ² + ε) into the task: a tenth of what the law's damped inverse at
+        // μ = 10ε leaves (this J's singular values are all large beside ε and μ).
+        let damped = DampedInverse::new(&j, 10.0 * PROJECTOR_REGULARIZATION).unwrap();
         let leak = (j * (z - damped.solve(&(j * z)))).norm();
-        assert!((j * pz).norm() < 1e-8 * z.norm(), "{}", (j * pz).norm());
-        assert!(leak > 1e3 * (j * pz).norm(), "damped leak {leak}");
-        assert!((p.project(&pz) - pz).norm() < 1e-9 * z.norm());
+        let ours = (j * pz).norm();
+        println!("leak: projector {ours:e}, damped inverse {leak:e}");
+        assert!(
+            ours < 1e-3 * z.norm() && leak > 8.0 * ours,
+            "{ours} against {leak}"
+        );
+        // Nearly idempotent (exactly so as ε → 0).
+        assert!((p.project(&pz) - pz).norm() < 1e-3 * z.norm());
         // A 7-joint arm has a one-dimensional null space: what is left of z is along it.
         assert!(pz.norm() > 1e-3 && pz.norm() <= z.norm());
         // At a singularity (two equal rows: rank 5) the factor stays defined.
         let mut singular = j;
         let row = j.row(0).into_owned();
         singular.set_row(1, &row);
-        assert!((singular * NullSpace::new(&singular).unwrap().project(&z)).norm() < 1e-6);
+        let at_singularity = NullSpace::new(&singular).unwrap().project(&z);
+        assert!(at_singularity.norm() <= z.norm() * (1.0 + 1e-12));
+        assert!((singular * at_singularity).norm() < 1e-3 * z.norm());
         assert!(NullSpace::new(&(j * f64::NAN)).is_none());
     }
 

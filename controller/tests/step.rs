@@ -233,7 +233,7 @@ fn a_new_trajectory_takes_effect_at_the_next_step() {
 }
 
 #[test]
-fn a_posture_task_changes_the_torques_but_not_the_tip_acceleration() {
+fn a_posture_task_changes_the_torques_but_hardly_the_tip_acceleration() {
     use controller::torque::NullSpaceTask;
     // Off the rest posture and moving, so that the posture task has work to do.
     let state = ArmState {
@@ -256,7 +256,7 @@ fn a_posture_task_changes_the_torques_but_not_the_tip_acceleration() {
         posture.step(&state, 0.0).unwrap(),
     );
     assert_eq!((a.saturated, b.saturated), (0, 0));
-    // q̈ = H⁻¹(τ − C·q̇ − G) of each; their difference moves the tip not at all.
+    // q̈ = H⁻¹(τ − C·q̇ − G) of each; their difference hardly moves the tip.
     let chain = baxter();
     let kin = chain.kinematics(&state.q);
     let dynamics = chain.dynamics(&kin);
@@ -266,8 +266,10 @@ fn a_posture_task_changes_the_torques_but_not_the_tip_acceleration() {
     let dqdd = qdd(b.tau) - qdd(a.tau);
     assert!(dqdd.norm() > 0.1, "the posture task did nothing: {dqdd}");
     let tip = kin.jacobian() * dqdd;
+    // Up to the projector's leak ε/(σ² + ε): measured 4.5e-4 of |Δq̈| here; through the
+    // law's damped inverse (μ = 10ε, the step before 2026-12-25) it was above 2.4e-3.
     assert!(
-        tip.norm() < 1e-6 * dqdd.norm(),
+        tip.norm() < 1e-3 * dqdd.norm(),
         "J·Δq̈ = {tip} for Δq̈ = {dqdd}"
     );
 }

@@ -10,10 +10,9 @@
 )]
 
 use scenario::Scenario;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
+use test_support::alloc::peak;
 use test_support::{Proc, bin, fuzz, prefix, repo, scratch};
 use tools::closed_loop::{run, summarize};
 use tools::cmd::model::{evaluate, parse_states};
@@ -69,70 +68,8 @@ fn the_states_file_survives_mutated_input() {
     });
 }
 
-thread_local! {
-    static ARMED: Cell<bool> = const { Cell::new(false) };
-    static LIVE: Cell<usize> = const { Cell::new(0) };
-    static PEAK: Cell<usize> = const { Cell::new(0) };
-}
-
-/// An allocator that tracks the most bytes live at once on a thread that arms it (the
-/// recordings' bound); other threads and tests only pass through.
-struct Peak;
-
-fn grow(n: usize) {
-    if ARMED.try_with(Cell::get).unwrap_or(false) {
-        let _ = LIVE.try_with(|l| {
-            l.set(l.get() + n);
-            let _ = PEAK.try_with(|p| p.set(p.get().max(l.get())));
-        });
-    }
-}
-
-fn shrink(n: usize) {
-    if ARMED.try_with(Cell::get).unwrap_or(false) {
-        let _ = LIVE.try_with(|l| l.set(l.get().saturating_sub(n)));
-    }
-}
-
-// SAFETY: forwards to the system allocator; the counts do not touch the memory.
-unsafe impl GlobalAlloc for Peak {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        grow(layout.size());
-        // SAFETY: same contract as ours.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        shrink(layout.size());
-        // SAFETY: same contract as ours.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        grow(new_size);
-        shrink(layout.size());
-        // SAFETY: same contract as ours.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Peak = Peak;
-
-/// `f`'s result and the most bytes it had allocated at once on this thread (disarmed
-/// again if it panics: the fuzzer catches panics on this thread).
-fn peak<R>(f: impl FnOnce() -> R) -> (R, usize) {
-    struct Disarm;
-    impl Drop for Disarm {
-        fn drop(&mut self) {
-            ARMED.with(|a| a.set(false));
-        }
-    }
-    LIVE.with(|l| l.set(0));
-    PEAK.with(|p| p.set(0));
-    ARMED.with(|a| a.set(true));
-    let _disarm = Disarm;
-    let r = f();
-    (r, PEAK.with(Cell::get))
-}
+static GLOBAL: test_support::alloc::Peak = test_support::alloc::Peak;
 
 /// Small recordings of the Panda scenario by the real binaries, lockstep: the
 /// controller's (every topic, the URDF and scenario attached) and the plant's.

@@ -10,13 +10,12 @@ use crate::{Attachment, Columns, Header, RecordError, Row, start};
 use mcap::records::Record;
 use protocol::controller_to_monitor::Telemetry;
 use serde_json::Value;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::collections::BTreeMap;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 use std::time::Instant;
+use test_support::alloc::peak;
 
 fn row(k: u64) -> Row {
     let mut r = Row::ZERO;
@@ -454,62 +453,8 @@ fn a_flipped_digit_in_a_chunk_is_its_crc_at_its_offset() {
     assert_prefix(&kept, rows);
 }
 
-thread_local! {
-    static ARMED: Cell<bool> = const { Cell::new(false) };
-    static LIVE: Cell<usize> = const { Cell::new(0) };
-    static PEAK: Cell<usize> = const { Cell::new(0) };
-}
-
-/// An allocator that tracks the bytes live at most on the thread that arms it.
-struct Peak;
-
-fn grow(n: usize) {
-    if ARMED.try_with(Cell::get).unwrap_or(false) {
-        let _ = LIVE.try_with(|l| {
-            l.set(l.get() + n);
-            let _ = PEAK.try_with(|p| p.set(p.get().max(l.get())));
-        });
-    }
-}
-
-fn shrink(n: usize) {
-    if ARMED.try_with(Cell::get).unwrap_or(false) {
-        let _ = LIVE.try_with(|l| l.set(l.get().saturating_sub(n)));
-    }
-}
-
-// SAFETY: forwards to the system allocator; the counts do not touch the memory.
-unsafe impl GlobalAlloc for Peak {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        grow(layout.size());
-        // SAFETY: same contract as ours.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        shrink(layout.size());
-        // SAFETY: same contract as ours.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        grow(new_size);
-        shrink(layout.size());
-        // SAFETY: same contract as ours.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Peak = Peak;
-
-/// `f`'s result and the most bytes it had allocated at once on this thread.
-fn peak<R>(f: impl FnOnce() -> R) -> (R, usize) {
-    LIVE.with(|l| l.set(0));
-    PEAK.with(|p| p.set(0));
-    ARMED.with(|a| a.set(true));
-    let r = f();
-    ARMED.with(|a| a.set(false));
-    (r, PEAK.with(Cell::get))
-}
+static GLOBAL: test_support::alloc::Peak = test_support::alloc::Peak;
 
 /// Issue 22's lengths, each refused with the byte of its length field or record, and
 /// read with at most a few times the file's size allocated: a chunk whose length says 4
