@@ -267,7 +267,7 @@ fn a_posture_task_changes_the_torques_but_hardly_the_tip_acceleration() {
     assert!(dqdd.norm() > 0.1, "the posture task did nothing: {dqdd}");
     let tip = kin.jacobian() * dqdd;
     // Up to the projector's leak ε/(σ² + ε): measured 4.5e-4 of |Δq̈| here; through the
-    // law's damped inverse (μ = 10ε, the step before 2026-12-25) it was above 2.4e-3.
+    // law's damped inverse (μ = 10ε, the step before 2026-12-25) 4.4e-3, which fails.
     assert!(
         tip.norm() < 1e-3 * dqdd.norm(),
         "J·Δq̈ = {tip} for Δq̈ = {dqdd}"

@@ -761,7 +761,7 @@ fn send_all(
                 crate::goal_client::describe(&last)
             );
             pace = clock_rate(&accepted, &last);
-            std::thread::sleep(settle_wall(&accepted, &last));
+            std::thread::sleep(settle_wall(pace));
         }
     }
     Ok((sent, None))
@@ -769,17 +769,18 @@ fn send_all(
 
 /// The wall time that holds a goal for [`SETTLE`] of the controller's run clock: that
 /// clock is the plant's (franky-sim's robot time runs at about half real time here), so the
-/// wait is scaled by the rate the clock kept from the goal's `Accepted` to its final status
-/// (both carry the run clock and the controller's monotonic clock), and the wait beyond
+/// wait is scaled by the `rate` the clock kept from the goal's `Accepted` to its final
+/// status ([`clock_rate`]), and the wait beyond
 /// `SETTLE` doubled for the clock's changes of pace (measured: a final hold at 0.29 of real
 /// time after a motion at 0.46): `SETTLE · (2/rate − 1)`, `SETTLE` itself in real time,
 /// the rate taken as at least 0.05.
-fn settle_wall(accepted: &GoalStatus, last: &GoalStatus) -> Duration {
-    Duration::from_secs_f64(SETTLE * (2.0 / clock_rate(accepted, last) - 1.0))
+fn settle_wall(rate: f64) -> Duration {
+    Duration::from_secs_f64(SETTLE * (2.0 / rate - 1.0))
 }
 
 /// The pace of the controller's run clock against real time from a goal's `Accepted` to
-/// its final status, within 0.05..=1 (1 with nothing to measure).
+/// its final status (both carry the run clock and the controller's monotonic clock),
+/// within 0.05..=1 (1 with nothing to measure).
 fn clock_rate(accepted: &GoalStatus, last: &GoalStatus) -> f64 {
     let run = last.time_s - accepted.time_s;
     let wall = last.timestamp_ns.saturating_sub(accepted.timestamp_ns) as f64 * 1e-9;
@@ -1167,7 +1168,11 @@ mod tests {
     #[test]
     fn the_wait_after_reached_is_scaled_to_the_run_clock() {
         let wait = |run: f64, wall: f64| {
-            settle_wall(&status(1.0, 10.0), &status(1.0 + run, 10.0 + wall)).as_secs_f64()
+            settle_wall(clock_rate(
+                &status(1.0, 10.0),
+                &status(1.0 + run, 10.0 + wall),
+            ))
+            .as_secs_f64()
         };
         assert!((wait(0.9, 2.0) - SETTLE * (2.0 / 0.45 - 1.0)).abs() < 1e-6);
         assert!(wait(0.9, 2.0) * 0.29 > SETTLE * 0.99);
