@@ -10,10 +10,12 @@
 //! - [`check`]: a request resolved (frames, default limits) and checked (values,
 //!   workspace, maxima, the plan it makes, differential IK from the arm's joint state);
 //! - [`status`]: statuses from refusals and from the loop's reports;
+//! - [`remembered`]: the goal ids and client sequences seen, in memory allocated once;
 //! - [`thread`]: the goal thread itself.
 
 pub mod check;
 pub mod hook;
 pub mod link;
+pub mod remembered;
 pub mod status;
 pub mod thread;

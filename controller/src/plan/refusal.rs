@@ -225,12 +225,31 @@ impl Refusal {
 #[cfg(feature = "std")]
 #[must_use]
 pub fn describe(refusal: &Refusal, names: &[String]) -> String {
-    match refusal
-        .joint()
-        .and_then(|j| names.get(usize::from(j).wrapping_sub(1)))
-    {
-        Some(name) => format!("{refusal} ('{name}')"),
-        None => refusal.to_string(),
+    Described { refusal, names }.to_string()
+}
+
+/// [`describe`]'s message as a value to write (no allocation): the refusal, and its
+/// joint's URDF name from `names` (base → tip) if it names one.
+#[cfg(feature = "std")]
+#[derive(Clone, Copy, Debug)]
+pub struct Described<'a> {
+    /// The refusal.
+    pub refusal: &'a Refusal,
+    /// The chain's joint names, base → tip.
+    pub names: &'a [String],
+}
+
+#[cfg(feature = "std")]
+impl core::fmt::Display for Described<'_> {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        let refusal = self.refusal;
+        match refusal
+            .joint()
+            .and_then(|j| self.names.get(usize::from(j).wrapping_sub(1)))
+        {
+            Some(name) => write!(f, "{refusal} ('{name}')"),
+            None => write!(f, "{refusal}"),
+        }
     }
 }
 

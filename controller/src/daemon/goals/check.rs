@@ -7,6 +7,11 @@
 //! least squares). A stream setpoint's twist and acceleration are checked against its
 //! stream's limits as the loop's filter would refuse them.
 
+#![expect(
+    clippy::result_large_err,
+    reason = "a Rejection holds its message in place, without allocating: 200 bytes, moved only when a request is refused"
+)]
+
 use super::status::Rejection;
 use crate::goal::{self, Executor, GoalSettings, Op};
 use crate::plan::Plan;
@@ -188,11 +193,11 @@ impl<const N: usize> Checker<N> {
                     _ => t,
                 };
                 let n = op.request.used_poses().len();
-                let segments: Vec<f64> = plan.segments().map(|s| s.end).collect();
-                let first_new = segments.len().saturating_sub(n);
-                let i = segments[first_new..]
-                    .iter()
-                    .position(|&end| end >= when)
+                let first_new = plan.segments().count().saturating_sub(n);
+                let i = plan
+                    .segments()
+                    .skip(first_new)
+                    .position(|s| s.end >= when)
                     .unwrap_or(n.saturating_sub(1));
                 return Err(self.refused(&refusal).at_waypoint(i, n));
             }

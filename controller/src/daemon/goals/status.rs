@@ -1,13 +1,76 @@
 //! Statuses and their reasons (`protocol/RUNTIME.md`, "Reason codes"): a [`Rejection`]
 //! from a planner's refusal or from the goal thread's own checks, with the value, bounds,
-//! index and message the table gives each code.
+//! index and message the table gives each code. Nothing here allocates: a message is
+//! written into a [`Message`] of the status's own capacity.
 
 use crate::goal::{GoalKey, Why};
-use crate::plan::refusal::{Limit, Refusal, describe};
-use protocol::controller_to_client::{GoalState, GoalStatus, ReasonCode};
+use crate::plan::refusal::{Described, Limit, Refusal};
+use core::fmt::{self, Write as _};
+use protocol::controller_to_client::{GoalState, GoalStatus, MESSAGE_CAPACITY, ReasonCode};
+
+/// A status's message, written in place: at most [`MESSAGE_CAPACITY`] bytes (what a
+/// status carries), the rest cut at a character boundary.
+#[derive(Clone, Copy, PartialEq, Eq)]
+pub struct Message {
+    bytes: [u8; MESSAGE_CAPACITY],
+    len: usize,
+}
+
+impl Message {
+    /// `args` written out.
+    ///
+    /// ```
+    /// # use controller::daemon::goals::status::Message;
+    /// let m = Message::of(format_args!("{} goals", 32));
+    /// assert_eq!(&*m, "32 goals");
+    /// assert_eq!(Message::of(format_args!("{}", "é".repeat(100))).len(), 160);
+    /// ```
+    #[must_use]
+    pub fn of(args: fmt::Arguments<'_>) -> Self {
+        let mut m = Self {
+            bytes: [0; MESSAGE_CAPACITY],
+            len: 0,
+        };
+        let _ = m.write_fmt(args); // never fails: what does not fit is cut
+        m
+    }
+}
+
+impl fmt::Write for Message {
+    fn write_str(&mut self, s: &str) -> fmt::Result {
+        let room = MESSAGE_CAPACITY - self.len;
+        let mut end = s.len().min(room);
+        while !s.is_char_boundary(end) {
+            end -= 1;
+        }
+        self.bytes[self.len..self.len + end].copy_from_slice(&s.as_bytes()[..end]);
+        self.len += end;
+        Ok(())
+    }
+}
+
+impl core::ops::Deref for Message {
+    type Target = str;
+    fn deref(&self) -> &str {
+        // Only whole characters are ever written.
+        core::str::from_utf8(&self.bytes[..self.len]).unwrap_or_default()
+    }
+}
+
+impl fmt::Display for Message {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self)
+    }
+}
+
+impl fmt::Debug for Message {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        fmt::Debug::fmt(&**self, f)
+    }
+}
 
 /// Why a goal was refused or ended, as a status carries it.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Rejection {
     /// The reason code.
     pub code: ReasonCode,
@@ -20,7 +83,7 @@ pub struct Rejection {
     /// The joint, axis, waypoint, limit or count it names (RUNTIME.md's table).
     pub index: u32,
     /// In words, naming the value.
-    pub message: String,
+    pub message: Message,
 }
 
 /// The 1-6 number of one of the six limits, as `index` carries it.
@@ -44,14 +107,14 @@ fn planner_code(refusal: &Refusal) -> ReasonCode {
 impl Rejection {
     /// A reason without values.
     #[must_use]
-    pub fn new(code: ReasonCode, message: impl Into<String>) -> Self {
+    pub fn new(code: ReasonCode, message: fmt::Arguments<'_>) -> Self {
         Self {
             code,
             value: 0.0,
             lower: 0.0,
             upper: 0.0,
             index: 0,
-            message: message.into(),
+            message: Message::of(message),
         }
     }
 
@@ -65,7 +128,10 @@ impl Rejection {
     /// A planner's refusal, its joint named by `names` (the chain's, base → tip).
     #[must_use]
     pub fn of(refusal: &Refusal, names: &[String]) -> Self {
-        let mut r = Self::new(planner_code(refusal), describe(refusal, names));
+        let mut r = Self::new(
+            planner_code(refusal),
+            format_args!("{}", Described { refusal, names }),
+        );
         match *refusal {
             Refusal::NotFinite { .. } | Refusal::ProfileFailed => {}
             Refusal::NotUnitQuaternion { norm } => r.value = norm,
@@ -112,7 +178,8 @@ impl Rejection {
     #[must_use]
     pub fn at_waypoint(mut self, i: usize, count: usize) -> Self {
         if count > 1 {
-            self.message = format!("waypoint {} of {count}: {}", i + 1, self.message);
+            let message = self.message;
+            self.message = Message::of(format_args!("waypoint {} of {count}: {message}", i + 1));
         }
         if matches!(
             self.code,
@@ -131,7 +198,7 @@ impl Rejection {
             Why::StreamTimeout { since, timeout } => {
                 let mut r = Self::new(
                     ReasonCode::StreamTimeout,
-                    format!(
+                    format_args!(
                         "no setpoint for {since:.3} s (timeout {timeout} s): holding the last pose"
                     ),
                 )
@@ -141,17 +208,20 @@ impl Rejection {
             }
             Why::Fault(code) => Self::new(
                 ReasonCode::ControllerFault,
-                format!(
+                format_args!(
                     "the controller faulted ({}): the arm is in its safe state",
                     protocol::controller_to_monitor::FaultCode::try_from(code)
                         .map_or("unknown fault", |c| c.name())
                 ),
             )
             .value(f64::from(code)),
-            Why::Stopped => Self::new(ReasonCode::ControllerStopped, "the controller stopped"),
+            Why::Stopped => Self::new(
+                ReasonCode::ControllerStopped,
+                format_args!("the controller stopped"),
+            ),
             Why::UnknownGoal(target) => Self::new(
                 ReasonCode::UnknownGoal,
-                format!(
+                format_args!(
                     "goal {} of client {:#x} is not moving or queued",
                     target.goal, target.client
                 ),
@@ -160,7 +230,7 @@ impl Rejection {
             Why::GoalTolerance { error, tolerance } => {
                 let mut r = Self::new(
                     ReasonCode::GoalTolerance,
-                    format!(
+                    format_args!(
                         "the motion ended with the tip {:.1} mm and {:.1} mrad from the goal \
                          (goals.tolerance {} mm, {} mrad): the arm holds the goal's pose",
                         error[0] * 1e3,
@@ -176,7 +246,7 @@ impl Rejection {
             }
             Why::TooManyGoals => Self::new(
                 ReasonCode::QueueFull,
-                format!("{} goals are live already", crate::goal::LIVE_CAPACITY),
+                format_args!("{} goals are live already", crate::goal::LIVE_CAPACITY),
             )
             .value(crate::goal::LIVE_CAPACITY as f64),
         }

@@ -4,8 +4,14 @@
 //! publishes them (with an `Active` status of each moving goal every 100 ms). It allocates
 //! and logs as it likes: it is not the real-time thread.
 
+#![expect(
+    clippy::result_large_err,
+    reason = "a Rejection holds its message in place, without allocating: 200 bytes, moved only when a request is refused"
+)]
+
 use super::check::Checker;
 use super::link::{DeskLink, FromLoop, OP_QUEUE, Running, Tick};
+use super::remembered::Remembered;
 use super::status::{Rejection, set_reason, status};
 use crate::goal::{self, GoalKey, Op, Report, What};
 use crate::plan::limits::MotionLimits;
@@ -16,7 +22,7 @@ use protocol::controller_to_client::{GoalState, GoalStatus, ReasonCode};
 use protocol::ipc::{GoalPorts, Namespace, OpenError, PortError};
 use protocol::service::ServiceNames;
 use record::GoalRecording;
-use std::collections::{HashMap, HashSet, VecDeque};
+use std::collections::{HashMap, VecDeque};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -26,9 +32,14 @@ use tracing::{debug, info, warn};
 pub const PROGRESS_PERIOD: Duration = Duration::from_millis(100);
 /// The longest the thread sleeps without looking at its requests and reports.
 pub const POLL: Duration = Duration::from_millis(1);
-/// Goal ids remembered per controller run (to refuse one used again); clients remembered
-/// (their last sequence). The oldest are forgotten beyond.
-const REMEMBERED: usize = 65_536;
+/// Goal ids remembered per controller run (to refuse one used again), and clients (their
+/// last sequence): at least this many of the newest, at most twice as many.
+const REMEMBERED: usize = 16_384;
+/// Requests read at one wake-up at most (the rest wait for the next).
+const BATCH: usize = 256;
+/// Goals tracked at most: live in the loop, or handed over and not started yet (with room
+/// to spare, so that the table's churn never reallocates it).
+const TRACKED: usize = 4 * (goal::LIVE_CAPACITY + OP_QUEUE);
 
 /// What the goal thread works with.
 pub struct Context<const N: usize> {
@@ -177,10 +188,15 @@ struct Desk<const N: usize> {
     mirror: Option<Trajectory>,
     stream: Option<Stream>,
     tracked: HashMap<GoalKey, Tracked>,
-    seen: HashSet<GoalKey>,
-    seen_order: VecDeque<GoalKey>,
-    clients: HashMap<u64, u64>,
-    clients_order: VecDeque<u64>,
+    seen: Remembered<GoalKey, ()>,
+    clients: Remembered<u64, u64>,
+    /// The requests of one wake-up, each with the time it was read [ns] (kept for its
+    /// memory).
+    batch: Vec<(GoalRequest, u64)>,
+    /// Those of them admitted (kept for its memory).
+    admitted: Vec<(GoalRequest, GoalKind, u64)>,
+    /// The `Active` statuses of one progress report (kept for its memory).
+    progress: Vec<GoalStatus>,
     sequence: u64,
     latency: hdrhistogram::Histogram<u64>,
     /// Goals and setpoints handed over, not yet reported applied (oldest first).
@@ -264,14 +280,15 @@ impl<const N: usize> Desk<N> {
             order: 0,
             mirror: None,
             stream: None,
-            tracked: HashMap::new(),
-            seen: HashSet::new(),
-            seen_order: VecDeque::new(),
-            clients: HashMap::new(),
-            clients_order: VecDeque::new(),
+            tracked: HashMap::with_capacity(TRACKED),
+            seen: Remembered::new(REMEMBERED),
+            clients: Remembered::new(REMEMBERED),
+            batch: Vec::with_capacity(BATCH),
+            admitted: Vec::with_capacity(BATCH),
+            progress: Vec::with_capacity(TRACKED),
             sequence: 0,
             latency: histogram(),
-            handed: VecDeque::new(),
+            handed: VecDeque::with_capacity(4 * OP_QUEUE + 1),
             parts: PartHistograms {
                 to_read: histogram(),
                 check: histogram(),
@@ -293,13 +310,20 @@ impl<const N: usize> Desk<N> {
             }
             self.tick = *self.link.tick.read();
             self.drain_reports()?;
-            let mut batch = Vec::new();
-            while let Some(r) = self.ports.next_request()? {
+            let mut batch = std::mem::take(&mut self.batch);
+            batch.clear();
+            while batch.len() < BATCH
+                && let Some(r) = self.ports.next_request()?
+            {
                 batch.push((r, rt::monotonic_ns()));
             }
-            if !batch.is_empty() {
-                self.batch(&batch)?;
-            }
+            let checked = if batch.is_empty() {
+                Ok(())
+            } else {
+                self.batch(&batch)
+            };
+            self.batch = batch;
+            checked?;
             if self.last_progress.elapsed() >= PROGRESS_PERIOD {
                 self.last_progress = Instant::now();
                 self.progress()?;
@@ -365,36 +389,18 @@ impl<const N: usize> Desk<N> {
         self.publish(s, self.tick.t)
     }
 
-    fn remember(&mut self, key: GoalKey) {
-        if self.seen.insert(key) {
-            self.seen_order.push_back(key);
-            if self.seen_order.len() > REMEMBERED
-                && let Some(old) = self.seen_order.pop_front()
-            {
-                self.seen.remove(&old);
-            }
-        }
-    }
-
     /// The sequence, integer fields and state checks every request passes first.
     fn admit(&mut self, r: &GoalRequest) -> Result<Option<GoalKind>, PortError> {
         self.summary.requests += 1;
         if r.client_instance != 0 {
             let last = self.clients.insert(r.client_instance, r.sequence);
             match last {
-                None => {
-                    self.clients_order.push_back(r.client_instance);
-                    if self.clients_order.len() > REMEMBERED
-                        && let Some(old) = self.clients_order.pop_front()
-                    {
-                        self.clients.remove(&old);
-                    }
-                }
+                None => {}
                 Some(last) if r.sequence <= last => {
                     self.clients.insert(r.client_instance, last);
                     let why = Rejection::new(
                         ReasonCode::InvalidRequest,
-                        format!("sequence {} did not grow (the last was {last})", r.sequence),
+                        format_args!("sequence {} did not grow (the last was {last})", r.sequence),
                     )
                     .value(r.sequence as f64);
                     self.reject(r, &why)?;
@@ -404,33 +410,38 @@ impl<const N: usize> Desk<N> {
                 Some(_) => {}
             }
         }
-        let refuse = |code, message: String| Some(Rejection::new(code, message));
         let why = match r.check() {
-            Err(e) => refuse(ReasonCode::InvalidRequest, e.to_string()),
+            Err(e) => Some(Rejection::new(
+                ReasonCode::InvalidRequest,
+                format_args!("{e}"),
+            )),
             Ok(_)
                 if r.controller_instance != 0
                     && r.controller_instance != self.tick.controller_instance =>
             {
-                refuse(
+                Some(Rejection::new(
                     ReasonCode::OtherController,
-                    format!(
+                    format_args!(
                         "the request is for controller {:#x}, this is {:#x}",
                         r.controller_instance, self.tick.controller_instance
                     ),
-                )
+                ))
             }
-            Ok(_) if !self.accept => refuse(
+            Ok(_) if !self.accept => Some(Rejection::new(
                 ReasonCode::GoalsDisabled,
-                "the scenario accepts no goals (goals.accept = false)".into(),
-            ),
-            Ok(_) if self.tick.running != Running::Running => refuse(
+                format_args!("the scenario accepts no goals (goals.accept = false)"),
+            )),
+            Ok(_) if self.tick.running != Running::Running => Some(Rejection::new(
                 ReasonCode::NotRunning,
-                match self.tick.running {
-                    Running::NotYet => "the control loop has not started yet".into(),
-                    Running::Faulted(_) => "the controller faulted".into(),
-                    _ => "the controller is stopping".into(),
-                },
-            ),
+                format_args!(
+                    "{}",
+                    match self.tick.running {
+                        Running::NotYet => "the control loop has not started yet",
+                        Running::Faulted(_) => "the controller faulted",
+                        _ => "the controller is stopping",
+                    }
+                ),
+            )),
             Ok(kind) => return Ok(Some(kind)),
         };
         if let Some(why) = why {
@@ -459,7 +470,7 @@ impl<const N: usize> Desk<N> {
         s.request_sequence = last + 1;
         let why = Rejection::new(
             ReasonCode::RequestsLost,
-            format!(
+            format_args!(
                 "{gap} requests lost (sequence {} to {}): sent faster than the controller reads",
                 last + 1,
                 r.sequence - 1
@@ -474,7 +485,19 @@ impl<const N: usize> Desk<N> {
 
     /// Checks a batch of requests, each with the time it was read [ns].
     fn batch(&mut self, batch: &[(GoalRequest, u64)]) -> Result<(), PortError> {
-        let mut admitted = Vec::with_capacity(batch.len());
+        let mut admitted = std::mem::take(&mut self.admitted);
+        admitted.clear();
+        let handled = self.admit_and_handle(batch, &mut admitted);
+        self.admitted = admitted;
+        handled
+    }
+
+    /// [`Self::batch`] with `admitted` to fill.
+    fn admit_and_handle(
+        &mut self,
+        batch: &[(GoalRequest, u64)],
+        admitted: &mut Vec<(GoalRequest, GoalKind, u64)>,
+    ) -> Result<(), PortError> {
         for (r, read_ns) in batch {
             if let Some(kind) = self.admit(r)? {
                 admitted.push((*r, kind, *read_ns));
@@ -496,7 +519,9 @@ impl<const N: usize> Desk<N> {
                     let by = admitted[j].0.sequence;
                     let why = Rejection::new(
                         ReasonCode::Superseded,
-                        format!("request {by} of the same batch replaced it before it was checked"),
+                        format_args!(
+                            "request {by} of the same batch replaced it before it was checked"
+                        ),
                     )
                     .value(by as f64);
                     self.reject(r, &why)?;
@@ -531,15 +556,15 @@ impl<const N: usize> Desk<N> {
         if kind == GoalKind::Stream {
             return self.setpoint(r, key, read_ns);
         }
-        if self.seen.contains(&key) {
+        if self.seen.get(&key).is_some() {
             let why = Rejection::new(
                 ReasonCode::DuplicateGoal,
-                format!("goal id {} was used before by this client", key.goal),
+                format_args!("goal id {} was used before by this client", key.goal),
             )
             .value(key.goal as f64);
             return self.reject(r, &why);
         }
-        self.remember(key);
+        self.seen.insert(key, ());
         if kind == GoalKind::Cancel {
             let target = GoalKey {
                 client: match r.target_client {
@@ -570,7 +595,7 @@ impl<const N: usize> Desk<N> {
         if self.link.ops.push(op).is_err() {
             let why = Rejection::new(
                 ReasonCode::Busy,
-                format!("{OP_QUEUE} goals wait for the control loop already"),
+                format_args!("{OP_QUEUE} goals wait for the control loop already"),
             )
             .value(OP_QUEUE as f64);
             return self.reject(r, &why);
@@ -643,15 +668,15 @@ impl<const N: usize> Desk<N> {
                 }
             };
         }
-        if self.seen.contains(&key) {
+        if self.seen.get(&key).is_some() {
             let why = Rejection::new(
                 ReasonCode::DuplicateGoal,
-                format!("goal id {} was used before by this client", key.goal),
+                format_args!("goal id {} was used before by this client", key.goal),
             )
             .value(key.goal as f64);
             return self.reject(r, &why);
         }
-        self.remember(key);
+        self.seen.insert(key, ());
         let anchor = self.tick.reference.pose;
         let checked = self.checker.resolve(r, &anchor).and_then(|resolved| {
             let limits = goal::limits(&resolved);
@@ -804,32 +829,33 @@ impl<const N: usize> Desk<N> {
     /// An `Active` status of every moving goal, at the newest tick's time.
     fn progress(&mut self) -> Result<(), PortError> {
         let t = self.tick.t;
-        let statuses: Vec<GoalStatus> = self
-            .tracked
-            .iter()
-            .filter(|(_, g)| g.active)
-            .map(|(key, g)| {
-                let mut s = status(*key, g.kind, GoalState::Active);
-                if g.end.is_finite() {
-                    let span = g.end - g.start;
-                    s.progress = if span > 0.0 {
-                        ((t - g.start) / span).clamp(0.0, 1.0)
-                    } else {
-                        1.0
-                    };
-                    s.remaining_s = (g.end - t).max(0.0);
-                    s.duration_s = span;
-                }
-                if g.segments > 0 {
-                    let passed = g.ends[..g.segments].iter().filter(|&&e| e <= t).count();
-                    s.waypoint = (passed + 1).min(g.segments) as u32;
-                }
-                s
-            })
-            .collect();
-        for s in statuses {
-            self.publish(s, t)?;
-        }
-        Ok(())
+        let mut statuses = std::mem::take(&mut self.progress);
+        statuses.clear();
+        statuses.extend(
+            self.tracked
+                .iter()
+                .filter(|(_, g)| g.active)
+                .map(|(key, g)| {
+                    let mut s = status(*key, g.kind, GoalState::Active);
+                    if g.end.is_finite() {
+                        let span = g.end - g.start;
+                        s.progress = if span > 0.0 {
+                            ((t - g.start) / span).clamp(0.0, 1.0)
+                        } else {
+                            1.0
+                        };
+                        s.remaining_s = (g.end - t).max(0.0);
+                        s.duration_s = span;
+                    }
+                    if g.segments > 0 {
+                        let passed = g.ends[..g.segments].iter().filter(|&&e| e <= t).count();
+                        s.waypoint = (passed + 1).min(g.segments) as u32;
+                    }
+                    s
+                }),
+        );
+        let published = statuses.iter().try_for_each(|s| self.publish(*s, t));
+        self.progress = statuses;
+        published
     }
 }
