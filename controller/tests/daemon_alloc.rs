@@ -213,14 +213,17 @@ fn the_stale_state_path_allocates_nothing() {
     assert_eq!(control.check_plant_lost(stop.clone()), stop);
 }
 
-/// With goals arriving: the goal thread runs beside the loop and a client floods it with
-/// `MoveTo` goals (about 10 kHz, back and forth by 2 cm) through the real iceoryx2
-/// services. The loop applies what the thread hands it and still allocates only what
-/// iceoryx2 allocates per sample it sends; the flood is absorbed by the thread (goals it
-/// cannot queue are refused with `Busy`, never by blocking the loop).
+/// With goals arriving: a client floods the controller with `MoveTo` goals (about 10 kHz,
+/// back and forth by 2 cm) through the real iceoryx2 services. The goal desk reads and
+/// checks them in the loop's ticks, which apply them, and queues their statuses for the
+/// status thread (not counted: it publishes them); the loop still allocates only what
+/// iceoryx2 allocates per sample it sends. The flood is bounded per tick (read at most
+/// `BATCH`, a burst's replaced goals refused `Superseded`), never by blocking the loop.
+/// The client connects before the counted run (a new client's first request makes
+/// iceoryx2 map its memory, once, in the tick that reads it).
 #[test]
 fn goals_arriving_add_no_allocation_to_the_loop() {
-    use controller::daemon::goals::{check::Checker, hook::GoalLoop, link, thread};
+    use controller::daemon::goals::{check::Checker, desk, hook::GoalLoop, statuses};
     use controller::scenario as sc;
     use protocol::client_to_controller::{Frame, GoalKind, GoalPose, GoalRequest};
     use protocol::ipc::ClientPorts;
@@ -256,37 +259,38 @@ fn goals_arriving_add_no_allocation_to_the_loop() {
     let chain = s.chain::<7>().unwrap();
     let controller = Controller::new(chain.clone(), sc::settings(&s, &chain).unwrap());
     let namespace = Namespace::open(None).unwrap();
-    let (loop_link, desk_link) = link::link(&controller.settings().trajectory);
     let done = Arc::new(AtomicBool::new(false));
-    let goal_thread = thread::spawn(thread::Context {
-        names: cfg.names,
-        namespace: namespace.clone(),
-        checker: Checker::new(
-            chain.clone(),
-            s.chain.joint_names.clone(),
-            sc::bounds(&s),
-            sc::default_limits(&s),
-            sc::follow_settings(&s),
-            sc::goal_settings(&s),
-        ),
-        accept: true,
-        link: desk_link,
-        recording: None,
-        done: Arc::clone(&done),
-        priority: None,
-    })
-    .unwrap();
-    let goals = GoalLoop::new(
+    let status_done = Arc::new(AtomicBool::new(false));
+    let (status_sender, status_thread) =
+        statuses::spawn(cfg.names, namespace.clone(), None, Arc::clone(&status_done)).unwrap();
+    let mut goals = GoalLoop::open(
         controller::goal::Executor::new(sc::goal_settings(&s), sc::idle(&s)),
-        loop_link,
+        &controller.settings().trajectory,
+        desk::Context {
+            names: cfg.names,
+            namespace: namespace.clone(),
+            checker: Checker::new(
+                chain.clone(),
+                s.chain.joint_names.clone(),
+                sc::bounds(&s),
+                sc::default_limits(&s),
+                sc::follow_settings(&s),
+                sc::goal_settings(&s),
+            ),
+            accept: true,
+            statuses: status_sender,
+        },
         None,
-    );
+    )
+    .unwrap();
     // The client: its own thread (not counted), until the loop ends.
     let client_done = Arc::clone(&done);
     let names = cfg.names;
     let client_ns = namespace.clone();
+    let (ready, connected) = std::sync::mpsc::channel();
     let client = std::thread::spawn(move || {
         let ports = ClientPorts::open(&names, &client_ns).unwrap();
+        ready.send(()).unwrap();
         let mut sent = 0u64;
         while !client_done.load(Ordering::Acquire) {
             sent += 1;
@@ -314,6 +318,10 @@ fn goals_arriving_add_no_allocation_to_the_loop() {
     let description = handshake::wait_for_plant(&ports, Duration::from_secs(10), &stop)
         .expect("the plant's description");
     ports.connect().unwrap();
+    // The desk connects to the client's publisher (uncounted), as it does while the
+    // daemon waits for its plant.
+    connected.recv().unwrap();
+    goals.idle();
     let mut control = Loop::new(
         &cfg,
         &ports,
@@ -324,11 +332,20 @@ fn goals_arriving_add_no_allocation_to_the_loop() {
     )
     .with_goals(goals);
     let (stop, allocations) = test_support::alloc::count(|| control.run(&stop));
+    let samples = control.samples_sent();
     control.finish_goals(&stop);
     done.store(true, Ordering::Release);
     plant.wait(Duration::from_secs(30));
     let sent = client.join().unwrap();
-    let summary = goal_thread.join().unwrap().unwrap();
+    let (summary, error) = control.goal_summary().unwrap();
+    assert!(error.is_none(), "{error:?}");
+    status_done.store(true, Ordering::Release);
+    let published = status_thread.join().unwrap().unwrap();
+    assert_eq!(
+        published, summary.statuses,
+        "every status queued was published"
+    );
+    assert_eq!(summary.statuses_dropped, 0);
 
     assert_eq!(stop, Stop::Duration);
     let counters = control.counters();
@@ -343,9 +360,12 @@ fn goals_arriving_add_no_allocation_to_the_loop() {
         summary.accepted > 10 && summary.latency_us.count > 10,
         "goals reached the loop: {summary:?}"
     );
+    assert!(
+        summary.statuses > 100,
+        "statuses were published: {summary:?}"
+    );
     assert_eq!(
-        allocations,
-        control.samples_sent(),
+        allocations, samples,
         "allocations in {ticks} ticks with goals arriving ({summary:?}) beyond one per \
          sample sent"
     );

@@ -8,7 +8,7 @@
 //! Each refused goal leaves the arm where it was (the recorded reference still and the
 //! measured tip and joints unchanged) and its status carries the code and a message naming
 //! the value. Codes 12 (`ProfileFailed`) and 13 (`TimeBackwards`) cannot be made through
-//! the binaries: the goal thread plans at the later of the next tick and the plan's last
+//! the binaries: the goal desk plans at the later of the tick and the plan's last
 //! change, so a request's time is never before it, and rsruckig fails only on limits the
 //! checks refuse first (codes 1, 3, 4). They are tested at the unit level
 //! (`controller/src/plan/profile.rs`, `controller/src/plan/queue/tests.rs`); their mapping
@@ -160,8 +160,8 @@ fn refusals_of_the_planner_and_the_goal_thread_leave_the_arm_where_it_was() {
     has_reason(&s, GoalState::Rejected, ReasonCode::Superseded);
     assert!(s.value > 0.0 && s.message().contains(&format!("request {}", s.value)));
 
-    // Busy: 60 holds at once (a hold of the holding arm keeps its pose); the loop takes 4
-    // a tick from a queue of 32, so the ones beyond are refused, never blocking it. Their
+    // Busy: 60 holds at once (a hold of the holding arm keeps its pose); a tick takes 4 at
+    // most, so the ones beyond in the same tick are refused, never blocking it. Their
     // answers are read from the recording (more come at once than a client buffers).
     let holds = goal..goal + 60;
     for g in holds.clone() {
@@ -252,13 +252,13 @@ fn refusals_of_the_planner_and_the_goal_thread_leave_the_arm_where_it_was() {
     for s in &busy {
         has_reason(s, GoalState::Rejected, ReasonCode::Busy);
         assert!(
-            s.value == 32.0 && s.message().contains("32 goals"),
+            s.value == 4.0 && s.message().contains("4 goals were taken in this tick"),
             "{}",
             s.message()
         );
     }
     assert!(
-        !busy.is_empty() && busy.len() <= 60 - 32,
+        !busy.is_empty() && busy.len() <= 60 - 4,
         "{} of 60 holds at once refused Busy",
         busy.len()
     );

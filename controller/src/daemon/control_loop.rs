@@ -9,6 +9,7 @@
 
 use super::config::{DaemonConfig, Timing};
 use super::contact::{ContactPolicy, ContactWatch, Verdict};
+use super::goals::desk::GoalSummary;
 use super::goals::hook::GoalLoop;
 use super::handshake::Mismatch;
 use super::schedule::{Schedule, Wake};
@@ -231,7 +232,7 @@ pub struct Loop<'a, const N: usize> {
     /// The live time series, if recording.
     pub recording: Option<Recording>,
     /// Goals given at run time (`super::goals`), if taken.
-    goals: Option<GoalLoop>,
+    goals: Option<GoalLoop<N>>,
     /// The plant's contact reports and `[control.contact]`'s policy.
     pub contact: ContactWatch,
 }
@@ -332,7 +333,7 @@ impl<'a, const N: usize> Loop<'a, N> {
 
     /// The loop taking goals through `goals` (`super::goals`).
     #[must_use]
-    pub fn with_goals(mut self, mut goals: GoalLoop) -> Self {
+    pub fn with_goals(mut self, mut goals: GoalLoop<N>) -> Self {
         goals.introduce(self.instance, self.schedule.period_s());
         self.goals = Some(goals);
         self
@@ -383,6 +384,11 @@ impl<'a, const N: usize> Loop<'a, N> {
     #[must_use]
     pub fn samples_sent(&self) -> u64 {
         self.command_sequence + 2 * self.outbox.telemetry.sequence
+    }
+
+    /// The goal desk's count over the run and its port error, if goals were taken.
+    pub fn goal_summary(&mut self) -> Option<(GoalSummary, Option<&PortError>)> {
+        self.goals.as_mut().map(GoalLoop::summary)
     }
 
     /// A stop for the signal or the end of the run, if either has come. A run whose
@@ -563,6 +569,9 @@ impl<'a, const N: usize> Loop<'a, N> {
         let wire_cmd = self.command(state.sequence, &command);
         self.ports.send_command(&wire_cmd)?;
         let sent = Instant::now();
+        if let Some(g) = &mut self.goals {
+            g.after_command();
+        }
 
         // In Metric::ALL's order.
         let commanded = Instant::from_ns(wire_cmd.timestamp_ns);

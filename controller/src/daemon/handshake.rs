@@ -83,6 +83,20 @@ pub fn wait_for_plant(
     timeout: Duration,
     stop: &AtomicBool,
 ) -> Result<RobotDescription, Wait> {
+    wait_for_plant_while(ports, timeout, stop, || {})
+}
+
+/// [`wait_for_plant`], calling `meanwhile` every 5 ms while it waits (the goal desk
+/// refuses the requests that come before the loop runs).
+///
+/// # Errors
+/// [`Wait`].
+pub fn wait_for_plant_while(
+    ports: &ControllerPorts,
+    timeout: Duration,
+    stop: &AtomicBool,
+    mut meanwhile: impl FnMut(),
+) -> Result<RobotDescription, Wait> {
     let end = Instant::now() + timeout;
     loop {
         if let Some(d) = ports.description().map_err(Wait::Port)? {
@@ -94,6 +108,7 @@ pub fn wait_for_plant(
         if Instant::now() >= end {
             return Err(Wait::TimedOut);
         }
+        meanwhile();
         std::thread::sleep(Duration::from_millis(5));
     }
 }

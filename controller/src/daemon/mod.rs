@@ -10,7 +10,7 @@
 //! - [`session`]: the plant's session as its states tell it (claim, holder, sequence);
 //! - [`stale`]: how old a state may be, and the host stall it rides through;
 //! - [`time`]: instants and spans of the loop's clock;
-//! - [`goals`]: goals given at run time: the goal thread and the loop's side of it;
+//! - [`goals`]: goals given at run time: the goal desk and the loop's side of it, on the control thread;
 //! - [`stats`]: loop-timing histograms;
 //! - [`contact`]: the plant's contact reports and `[control.contact]`'s policy.
 
@@ -193,32 +193,30 @@ fn run_n<const N: usize>(
         None => (None, None, None),
     };
     let (applied, statuses) = goal_recordings.unzip();
-    // Goals: the goal thread opens its ports first (a failure stops the start here).
-    let (loop_link, desk_link) = goals::link::link(&controller.settings().trajectory);
+    // Goals: the status thread opens its port first, the control thread the requests' (a
+    // failure stops the start).
     let done = Arc::new(AtomicBool::new(false));
-    let goal_thread = goals::thread::spawn(goals::thread::Context {
-        names: cfg.names,
-        namespace: namespace.clone(),
-        checker: goals::check::Checker::new(
-            chain.clone(),
-            scenario.chain.joint_names.clone(),
-            crate::scenario::bounds(scenario),
-            crate::scenario::default_limits(scenario),
-            crate::scenario::follow_settings(scenario),
-            crate::scenario::goal_settings(scenario),
-        ),
-        accept: scenario.goals.resolve().accept,
-        link: desk_link,
-        recording: statuses,
-        done: Arc::clone(&done),
-        priority: cfg.rt.priority.map(|p| p.saturating_sub(1).max(1)),
-    })?;
-    let goal_loop = goals::hook::GoalLoop::new(
+    let (status_sender, status_thread) =
+        goals::statuses::spawn(cfg.names, namespace.clone(), statuses, Arc::clone(&done))?;
+    let goals = (
         crate::goal::Executor::new(
             crate::scenario::goal_settings(scenario),
             crate::scenario::idle(scenario),
         ),
-        loop_link,
+        goals::desk::Context {
+            names: cfg.names,
+            namespace: namespace.clone(),
+            checker: goals::check::Checker::new(
+                chain.clone(),
+                scenario.chain.joint_names.clone(),
+                crate::scenario::bounds(scenario),
+                crate::scenario::default_limits(scenario),
+                crate::scenario::follow_settings(scenario),
+                crate::scenario::goal_settings(scenario),
+            ),
+            accept: scenario.goals.resolve().accept,
+            statuses: status_sender,
+        },
         applied,
     );
     let (thread_cfg, control_hz, names) = (
@@ -238,7 +236,7 @@ fn run_n<const N: usize>(
                 controller,
                 &names,
                 control_hz,
-                (recording, goal_loop, contact_policy),
+                (recording, goals, contact_policy),
                 &thread_stop,
             )
         })
@@ -246,15 +244,12 @@ fn run_n<const N: usize>(
         .join()
         .map_err(|_| DaemonError::Thread);
     done.store(true, std::sync::atomic::Ordering::Release);
-    let goals = goal_thread.join().map_err(|_| DaemonError::Thread)?;
+    match status_thread.join() {
+        Ok(Ok(_)) => {}
+        Ok(Err(e)) => warn!("the goal status thread failed: {e}"),
+        Err(_) => warn!("the goal status thread panicked"),
+    }
     let mut report = report??;
-    report.goals = match goals {
-        Ok(summary) => Some(summary),
-        Err(e) => {
-            warn!("the goal thread failed: {e}");
-            None
-        }
-    };
     drop(report.recording.take());
     let recorded = writer.map(record::RecordWriter::finish);
     // A run that saturated on most ticks or ended far from its goal says so, and fails
@@ -348,8 +343,8 @@ struct Report {
     /// The plant's contact reports as the loop counted them.
     contact: contact::ContactWatch,
     recording: Option<Recording>,
-    /// What the goal thread counted (`None`: it failed).
-    goals: Option<goals::thread::GoalSummary>,
+    /// What the goal desk counted (`None`: its ports failed).
+    goals: Option<goals::desk::GoalSummary>,
 }
 
 /// One loop-timing metric as the summary prints it [µs].
@@ -484,19 +479,25 @@ fn control_thread<const N: usize>(
     controller: Controller<N>,
     names: &[String],
     control_hz: f64,
-    (recording, goals, contact_policy): (
+    (recording, (executor, desk, applied), contact_policy): (
         Option<Recording>,
-        goals::hook::GoalLoop,
+        (
+            crate::goal::Executor,
+            goals::desk::Context<N>,
+            Option<record::GoalRecording>,
+        ),
         contact::ContactPolicy,
     ),
     stop: &AtomicBool,
 ) -> Result<Report, DaemonError> {
     let _rt = rt::thread::apply_or_warn(&cfg.rt, cfg.require_rt)?;
     let ports = ControllerPorts::open(&cfg.names, namespace)?;
+    let mut goals =
+        goals::hook::GoalLoop::open(executor, &controller.settings().trajectory, desk, applied)?;
     let prefix = cfg.names.prefix();
     info!(prefix, "waiting for the plant's robot description");
     let wait = Duration::from_secs_f64(cfg.plant_timeout);
-    let description = match handshake::wait_for_plant(&ports, wait, stop) {
+    let description = match handshake::wait_for_plant_while(&ports, wait, stop, || goals.idle()) {
         Ok(d) => d,
         Err(Wait::Stopped) => return Err(DaemonError::Stopped(Stop::Signal)),
         Err(Wait::TimedOut) => {
@@ -536,6 +537,15 @@ fn control_thread<const N: usize>(
     let lockstep_done = reason == Stop::Duration && cfg.timing == Timing::Lockstep;
     let mode: Mode = reason.final_mode();
     let uptime_s = control.uptime();
+    let goals = control
+        .goal_summary()
+        .and_then(|(summary, error)| match error {
+            None => Some(summary),
+            Some(e) => {
+                warn!("the goal desk stopped serving: {e}");
+                None
+            }
+        });
     if lockstep_done {
         // No final command, but the last telemetry and histogram snapshot still go out:
         // telemetry is published by the wall clock, so without this the ticks since the
@@ -576,6 +586,6 @@ fn control_thread<const N: usize>(
         contact: control.contact,
         stop: reason,
         recording: control.recording.take(),
-        goals: None,
+        goals,
     })
 }

@@ -479,7 +479,7 @@ impl Executor {
     }
 
     /// The plan applying `op` (a `MoveTo`, `Waypoints`, `Stop`, `Hold` or `Cancel`) to
-    /// `trajectory` at `t` [s] would give, changing nothing live: the goal thread's view of
+    /// `trajectory` at `t` [s] would give, changing nothing live: the goal desk's view of
     /// what the loop will make of a goal, to check it. A stream is taken as at rest at its
     /// reference's pose (the loop brings it to rest first).
     ///

@@ -1,5 +1,5 @@
 //! Goals given at run time, on the control loop's side: what the loop applies
-//! ([`Op`]: a request as the goal thread resolved and checked it), how a request becomes
+//! ([`Op`]: a request as the goal desk resolved and checked it), how a request becomes
 //! the planner's goals or a stream setpoint, and the [`Executor`] that applies ops to the
 //! controller's trajectory at a tick and tells what happened to each goal ([`Report`]).
 //! Pure and allocation-free after [`Executor::new`], so the daemon's loop runs it in its
@@ -54,13 +54,13 @@ impl GoalKey {
     }
 }
 
-/// What the loop applies: a request resolved by the goal thread (poses in B, `frame`
-/// `Base`, every limit and duration filled in), numbered in the order the goal thread
+/// What the loop applies: a request resolved by the goal desk (poses in B, `frame`
+/// `Base`, every limit and duration filled in), numbered in the order the goal desk
 /// handed it over (`order`, 1, 2, …: a stream setpoint and the ops around it are applied
 /// in that order).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Op {
-    /// Position in the goal thread's hand-over order.
+    /// Position in the goal desk's hand-over order.
     pub order: u64,
     /// The resolved request.
     pub request: GoalRequest,

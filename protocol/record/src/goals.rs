@@ -1,5 +1,5 @@
 //! Goals in a recording (`protocol/RUNTIME.md`, "Goals"): every goal the control loop
-//! applied, at its tick, and every status the goal thread published, each through its own
+//! applied, at its tick, and every status the goal status thread published, each through its own
 //! wait-free queue ([`GoalRecording`], one per producer thread) to the writer thread. The
 //! MCAP channels [`APPLIED`] and [`STATUS`], and their JSON (numbers as `{:e}`, read back
 //! bit for bit: `rac replay` re-applies the recorded goals).

@@ -103,7 +103,7 @@ pub fn start(
 }
 
 /// As [`start`], with two goal queues of `goal_capacity` entries each: one for the
-/// control loop (the goals it applied), one for the goal thread (the statuses it
+/// control loop (the goals it applied), one for the goal status thread (the statuses it
 /// published); `crate::goals`.
 ///
 /// # Errors

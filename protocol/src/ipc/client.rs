@@ -59,7 +59,7 @@ impl ClientPorts {
         })
     }
 
-    /// Publishes a request and wakes the controller's goal thread.
+    /// Publishes a request (the controller's next tick reads it) and notifies its event.
     ///
     /// # Errors
     /// [`PortError::Send`], [`PortError::Notify`].

@@ -1,39 +1,39 @@
-//! The controller's goal ports, opened by its goal thread (not the real-time thread): goal
-//! requests and their wake-up in; goal statuses and their wake-up out.
+//! The controller's goal ports: goal requests in ([`GoalRequestPort`], opened by the
+//! control thread, whose ticks read them; their event service created but not listened
+//! to: no thread waits for requests); goal statuses and their wake-up out
+//! ([`GoalStatusPort`], opened by the controller's status thread, so that a client's
+//! connecting to them costs the control thread nothing).
 
 use super::Namespace;
 use super::error::{OpenError, PortError};
-use super::services::{listener, node, notifier, publish_subscribe, publisher, subscriber};
+use super::services::{event, node, notifier, publish_subscribe, publisher, subscriber};
 use crate::client_to_controller::GoalRequest;
 use crate::controller_to_client::GoalStatus;
 use crate::service::{ServiceNames, Topic};
-use core::time::Duration;
-use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
 
-/// The iceoryx2 node name of the controller's goal thread.
+/// The iceoryx2 node name of the controller's goal ports.
 pub const GOALS_NODE: &str = "rac-controller-goals";
 
-/// The goal thread's ports (create them on the thread that uses them: iceoryx2's
-/// `ipc::Service` ports are not `Send`).
-pub struct GoalPorts {
+/// The requests' port (create it on the thread that uses it: iceoryx2's `ipc::Service`
+/// ports are not `Send`).
+pub struct GoalRequestPort {
     _node: Node<ipc::Service>,
     requests: Subscriber<ipc::Service, GoalRequest, ()>,
-    request_events: Listener<ipc::Service>,
-    statuses: Publisher<ipc::Service, GoalStatus, ()>,
-    status_events: Notifier<ipc::Service>,
+    /// Kept so that the request event service exists for the clients' notifiers.
+    _request_events: EventFactory<ipc::Service>,
 }
 
-impl GoalPorts {
-    /// Creates the node [`GOALS_NODE`] and opens (or creates) the goal services under
+impl GoalRequestPort {
+    /// Creates a node [`GOALS_NODE`] and opens (or creates) the request services under
     /// `names` with the protocol's settings.
     ///
     /// # Errors
-    /// [`OpenError`]; [`OpenError::Publisher`] if another controller publishes statuses
-    /// on this prefix.
+    /// [`OpenError`].
     pub fn open(names: &ServiceNames, namespace: &Namespace) -> Result<Self, OpenError> {
         let node = node(GOALS_NODE, namespace)?;
         let requests = subscriber(
@@ -41,23 +41,16 @@ impl GoalPorts {
             names,
             Topic::GoalRequest,
         )?;
-        let request_events = listener(&node, names, Topic::GoalRequest)?;
-        let statuses = publisher(
-            &publish_subscribe::<GoalStatus>(&node, names, Topic::GoalStatus)?,
-            names,
-            Topic::GoalStatus,
-        )?;
-        let status_events = notifier(&node, names, Topic::GoalStatus)?;
+        let request_events = event(&node, names, Topic::GoalRequest)?;
         Ok(Self {
             _node: node,
             requests,
-            request_events,
-            statuses,
-            status_events,
+            _request_events: request_events,
         })
     }
 
-    /// The next request waiting, if any (oldest first).
+    /// The next request waiting, if any (oldest first). The first call after a client
+    /// connected maps its memory (iceoryx2 allocates then, once per client).
     ///
     /// # Errors
     /// [`PortError::Receive`].
@@ -71,24 +64,34 @@ impl GoalPorts {
             })?
             .map(|r| *r))
     }
+}
 
-    /// Waits up to `timeout` for a request's wake-up (returns at once if a request is
-    /// there), taking the wake-ups (`wait`'s take, look, block).
+/// The statuses' port (create it on the thread that uses it).
+pub struct GoalStatusPort {
+    _node: Node<ipc::Service>,
+    statuses: Publisher<ipc::Service, GoalStatus, ()>,
+    status_events: Notifier<ipc::Service>,
+}
+
+impl GoalStatusPort {
+    /// Creates a node [`GOALS_NODE`] and opens (or creates) the status services under
+    /// `names` with the protocol's settings.
     ///
     /// # Errors
-    /// [`PortError::Wait`].
-    pub fn wait_for_request(&self, timeout: Duration) -> Result<(), PortError> {
-        let take = || {
-            self.request_events
-                .try_wait(|_| ())
-                .map(|_| ())
-                .map_err(|cause| PortError::Wait {
-                    topic: Topic::GoalRequest,
-                    cause,
-                })
-        };
-        super::wait::take_look_block(&self.request_events, timeout, take, |()| {
-            self.requests.has_samples().unwrap_or(true)
+    /// [`OpenError`]; [`OpenError::Publisher`] if another controller publishes statuses
+    /// on this prefix.
+    pub fn open(names: &ServiceNames, namespace: &Namespace) -> Result<Self, OpenError> {
+        let node = node(GOALS_NODE, namespace)?;
+        let statuses = publisher(
+            &publish_subscribe::<GoalStatus>(&node, names, Topic::GoalStatus)?,
+            names,
+            Topic::GoalStatus,
+        )?;
+        let status_events = notifier(&node, names, Topic::GoalStatus)?;
+        Ok(Self {
+            _node: node,
+            statuses,
+            status_events,
         })
     }
 

@@ -2,7 +2,7 @@
 //! iceoryx2 services. A plant (the simulator, a bridge, a test's fake plant) opens
 //! [`PlantPorts`], a controller (the daemon, a test's fake controller) [`ControllerPorts`],
 //! an observer (the monitor) [`MonitorPorts`], a goal client [`ClientPorts`] and the
-//! controller's goal thread [`GoalPorts`]; each with the settings of [`Topic::qos`] and
+//! controller's goal ports [`GoalRequestPort`] and [`GoalStatusPort`]; each with the settings of [`Topic::qos`] and
 //! the event ids of [`event_id`](crate::service::event_id), on the node named for its role.
 //! `protocol/RUNTIME.md` states the same settings for implementers in other languages.
 //!
@@ -29,7 +29,7 @@ mod wait;
 pub use client::{CLIENT_NODE, ClientPorts};
 pub use controller::ControllerPorts;
 pub use error::{OpenError, PortError};
-pub use goals::{GOALS_NODE, GoalPorts};
+pub use goals::{GOALS_NODE, GoalRequestPort, GoalStatusPort};
 pub use monitor::MonitorPorts;
 pub use namespace::{LOCK_FILE, Namespace, NamespaceError, SECRET_FILE, default_root};
 pub use plant::PlantPorts;

@@ -260,15 +260,15 @@ struct GoalsArgs {
     /// Only Baxter on the simulator, not the FR3 on franky-sim.
     #[arg(long)]
     no_fr3: bool,
-    /// SCHED_FIFO priority of the controller's loop (its goal thread one below, the
-    /// simulator ten below); 0 = SCHED_OTHER.
+    /// SCHED_FIFO priority of the controller's loop (the simulator ten below); 0 =
+    /// SCHED_OTHER.
     #[arg(long, value_name = "PRIO", default_value_t = 80, value_parser = clap::value_parser!(u8).range(0..=99))]
     fifo: u8,
     /// Do not mlockall.
     #[arg(long)]
     no_lock_memory: bool,
     /// The controller holds /dev/cpu_dma_latency at 0 (system-wide; idle CPUs poll, so the
-    /// goal thread wakes sooner).
+    /// loop wakes sooner).
     #[arg(long)]
     cpu_latency_zero: bool,
 }

@@ -1,7 +1,7 @@
 //! `rac-bench goals`: goals one after the other from an idle hold (issue 24's goal bench),
 //! in two halves: Baxter on the project's simulator (the real `rac-plant` and
 //! `rac-controller` on an idle scenario, default `configs/scenarios/paper_idle.toml`; the
-//! controller at `--fifo` (80: its goal thread at 79, the simulator at 70), unpinned), then
+//! controller at `--fifo` (80, the simulator at 70), unpinned), then
 //! the FR3 on franky-sim (`plant/franka/tests/franky_sim_harness.py` with the Python of
 //! `target/ext/venv`, the real `rac-franka-bridge` moved to q₀, the controller on the
 //! robot's clock at 1 kHz, `configs/scenarios/fr3_screw.toml` started idle), skipped with a
@@ -31,7 +31,7 @@
 //! request's stamp to the wake-up of the first tick that applied it (the controller's
 //! own measurement), in µs and control periods; and from the controller's
 //! `--summary-json`, that latency in its parts over every goal it applied (the bench's and
-//! its start-up holds): stamp → read by the goal thread → checked and handed over → the
+//! its start-up holds): stamp → read by the tick's goal desk → checked and handed over → the
 //! applying tick's wake-up, and how many the first tick after their stamp applied.
 //! Nothing is asserted.
 
@@ -88,8 +88,7 @@ pub struct GoalsConfig {
     pub fr3: Option<Fr3>,
     /// Why the FR3 half does not run, if it does not.
     pub fr3_skipped: Option<String>,
-    /// The controller's real-time settings (its goal thread runs one priority below its
-    /// loop), and the simulator's ten below.
+    /// The controller's real-time settings, and the simulator's ten below.
     pub rt: RtSettings,
 }
 
@@ -189,7 +188,7 @@ pub struct Part {
 /// applied.
 #[derive(Clone, Copy, Debug, Default, Deserialize, Serialize)]
 pub struct LatencyParts {
-    /// Request stamp → read by the goal thread.
+    /// Request stamp → read by the tick's goal desk.
     pub to_read_us: Part,
     /// Read → checked and handed over to the loop.
     pub check_us: Part,

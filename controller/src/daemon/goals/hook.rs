@@ -1,19 +1,25 @@
-//! The control loop's side of goals ([`GoalLoop`]): before the step it takes at most
-//! [`OPS_PER_TICK`] goals and the newest stream setpoint, in the goal thread's order, and
-//! applies them to the controller's trajectory ([`Executor`]); after the step it publishes
-//! the tick (and the trajectory when it changed) for the goal thread. Wait-free, no
-//! allocation, no lock, no log, no clock read (the tick's wake-up time comes in).
+//! Goals in the control loop ([`GoalLoop`]): before the step, the [`Desk`] reads and
+//! checks the requests waiting and hands over the accepted; the loop then takes at most
+//! [`OPS_PER_TICK`] goals and the newest stream setpoint, in the desk's order, and applies
+//! them to the controller's trajectory ([`Executor`]); after the step it notes the tick
+//! (and the trajectory when it changed) for the desk; after the command, the desk
+//! publishes the statuses. No allocation, no lock, no log.
 
-use super::link::{FromLoop, LoopLink, OPS_PER_TICK, Running, Shape, Tick};
+use super::desk::{Context, Desk, GoalSummary};
+use super::link::{self, FromLoop, LoopLink, OPS_PER_TICK, Running, Shape, Tick};
 use crate::goal::{Executor, Op, Report, Why};
 use crate::step::{Command, Controller};
 use nalgebra::SVector;
+use protocol::ipc::{OpenError, PortError};
 use record::{Applied, GoalRecording};
 
 /// Goals in the control loop.
-pub struct GoalLoop {
+pub struct GoalLoop<const N: usize> {
     executor: Executor,
     link: LoopLink,
+    desk: Desk<N>,
+    /// The desk's first port error: it serves no more after one (the loop goes on).
+    desk_error: Option<PortError>,
     /// The tick's state as published (its fields updated in place).
     tick: Tick,
     /// `order` of the newest stream setpoint applied.
@@ -30,23 +36,60 @@ fn send(link: &mut LoopLink, what: FromLoop) {
     }
 }
 
-impl GoalLoop {
-    /// The loop's side of `link`, applying goals with `executor`, recording what it
-    /// applied into `recording` if given.
-    #[must_use]
-    pub fn new(executor: Executor, link: LoopLink, recording: Option<GoalRecording>) -> Self {
+impl<const N: usize> GoalLoop<N> {
+    /// Goals for a controller whose trajectory starts as `trajectory`, applied with
+    /// `executor`, taken by the desk of `desk` (its ports opened now: call it on the
+    /// control thread), what it applied recorded into `recording` if given.
+    ///
+    /// # Errors
+    /// [`OpenError`] if the goal services cannot be opened.
+    pub fn open(
+        executor: Executor,
+        trajectory: &crate::trajectory::Trajectory,
+        desk: Context<N>,
+        recording: Option<GoalRecording>,
+    ) -> Result<Self, OpenError> {
+        let (link, desk_link) = link::link(trajectory);
+        let desk = Desk::open(desk, desk_link)?;
         let tick = *link.tick.input_buffer();
-        Self {
+        Ok(Self {
             executor,
             link,
+            desk,
+            desk_error: None,
             tick,
             last_setpoint: 0,
             last_wake_ns: 0,
             recording,
+        })
+    }
+
+    /// Runs `f` on the desk unless it failed before; keeps its first error.
+    fn serve(&mut self, f: impl FnOnce(&mut Desk<N>) -> Result<(), PortError>) {
+        if self.desk_error.is_none()
+            && let Err(e) = f(&mut self.desk)
+        {
+            self.desk_error = Some(e);
         }
     }
 
-    /// Tells the goal thread which controller this is and its control period [s], before
+    /// While the controller waits for its plant: requests are refused `NotRunning`.
+    pub fn idle(&mut self) {
+        self.serve(|d| d.take_requests(0.0));
+        self.desk.answer();
+    }
+
+    /// After the tick's command went out: the desk publishes the tick's statuses.
+    pub fn after_command(&mut self) {
+        self.desk.answer();
+    }
+
+    /// What the desk counted over the run, and its port error if it had one (logged).
+    pub fn summary(&mut self) -> (GoalSummary, Option<&PortError>) {
+        (self.desk.summary(), self.desk_error.as_ref())
+    }
+
+    /// Tells the desk which controller this is and its control period [s], before
     /// the first tick.
     pub fn introduce(&mut self, controller_instance: u64, period: f64) {
         self.tick.controller_instance = controller_instance;
@@ -54,17 +97,18 @@ impl GoalLoop {
         self.link.tick.write(self.tick);
     }
 
-    /// Reports dropped because the goal thread fell behind (never expected: it drains
-    /// at least every millisecond).
+    /// Reports dropped because the desk fell behind (never expected: it drains them
+    /// every tick).
     #[must_use]
     pub fn dropped_reports(&self) -> u64 {
         self.link.dropped
     }
 
     /// Before the step of the tick at `t` [s] on `q`, woken at `wake_ns`: the first tick
-    /// starts an idle trajectory at the measured tip pose; the tick's goals are applied in
-    /// order, then time-driven events happen.
-    pub fn before_step<const N: usize>(
+    /// starts an idle trajectory at the measured tip pose; the desk takes the requests
+    /// waiting, the goals it accepted are applied in its order, then time-driven events
+    /// happen.
+    pub fn before_step(
         &mut self,
         controller: &mut Controller<N>,
         t: f64,
@@ -75,6 +119,7 @@ impl GoalLoop {
             let tip = controller.chain().forward_kinematics(q);
             self.executor.start(controller.trajectory_mut(), t, &tip);
         }
+        self.serve(|d| d.take_requests(t));
         let newest = *self.link.setpoints.read();
         let mut setpoint = (newest.order > self.last_setpoint).then_some(newest);
         let mut taken = 0;
@@ -103,13 +148,7 @@ impl GoalLoop {
             });
     }
 
-    fn apply<const N: usize>(
-        &mut self,
-        controller: &mut Controller<N>,
-        t: f64,
-        op: &Op,
-        wake_ns: u64,
-    ) {
+    fn apply(&mut self, controller: &mut Controller<N>, t: f64, op: &Op, wake_ns: u64) {
         let link = &mut self.link;
         self.executor
             .apply(controller.trajectory_mut(), t, op, &mut |r: Report| {
@@ -140,7 +179,7 @@ impl GoalLoop {
 
     /// After the step of the tick at `t` [s] on `q`: publishes the trajectory if it
     /// changed, then the tick.
-    pub fn after_step<const N: usize>(
+    pub fn after_step(
         &mut self,
         controller: &Controller<N>,
         t: f64,
@@ -170,7 +209,7 @@ impl GoalLoop {
     }
 
     /// The loop ended at `t` [s] (a fault's code, or `None`): every live goal is aborted,
-    /// and the goal thread learns that the loop runs no more.
+    /// the desk publishes the last statuses and refuses what still waits.
     pub fn finish(&mut self, t: f64, fault: Option<u32>) {
         let why = fault.map_or(Why::Stopped, Why::Fault);
         let link = &mut self.link;
@@ -182,5 +221,8 @@ impl GoalLoop {
             None => Running::Stopped,
         };
         self.link.tick.write(self.tick);
+        // The last statuses; a request still waiting is refused (the loop runs no more).
+        self.serve(|d| d.take_requests(t));
+        self.desk.answer();
     }
 }

@@ -1,13 +1,14 @@
-//! What the goal thread and the control loop share, all wait-free and allocated once in
-//! [`link`]: the loop never waits for, locks against or allocates for the goal thread.
+//! What the goal desk and the loop's side of goals pass each other, both on the control
+//! thread, all wait-free and allocated once in [`link`] (queues and triple buffers, so
+//! that either side could move to a thread of its own without a change here).
 //!
 //! | from → to | what | how |
 //! |---|---|---|
-//! | goal thread → loop | goals ([`Op`]) | a bounded queue of [`OP_QUEUE`] (rtrb) |
-//! | goal thread → loop | the newest stream setpoint | a triple buffer (newest wins) |
-//! | loop → goal thread | what became of goals, latencies ([`FromLoop`]) | a queue of [`REPORT_QUEUE`] |
-//! | loop → goal thread | the tick's state ([`Tick`]), every tick | a triple buffer |
-//! | loop → goal thread | the trajectory at its last change ([`Shape`]) | a triple buffer |
+//! | desk → loop | goals ([`Op`]) | a bounded queue of [`OP_QUEUE`] (rtrb) |
+//! | desk → loop | the newest stream setpoint | a triple buffer (newest wins) |
+//! | loop → desk | what became of goals, latencies ([`FromLoop`]) | a queue of [`REPORT_QUEUE`] |
+//! | loop → desk | the tick's state ([`Tick`]), every tick | a triple buffer |
+//! | loop → desk | the trajectory at its last change ([`Shape`]) | a triple buffer |
 
 use crate::goal::{Op, Report};
 use crate::trajectory::{Reference, Trajectory};
@@ -16,9 +17,10 @@ use model::udq::Pose;
 use protocol::MAX_JOINTS;
 use protocol::client_to_controller::GoalRequest;
 
-/// Goals waiting for the loop at most; one more is refused (`Busy`).
+/// Goals waiting for the loop at most (the desk hands over [`OPS_PER_TICK`] a tick at most,
+/// all taken in that tick).
 pub const OP_QUEUE: usize = 32;
-/// Reports waiting for the goal thread at most (a full queue drops and counts them).
+/// Reports waiting for the goal desk at most (a full queue drops and counts them).
 pub const REPORT_QUEUE: usize = 1024;
 /// Goals the loop applies per tick at most (and the newest stream setpoint).
 pub const OPS_PER_TICK: usize = 4;
@@ -36,7 +38,7 @@ pub enum Running {
     Stopped,
 }
 
-/// The loop's state at its last tick, as the goal thread checks against.
+/// The loop's state at its last tick, as the goal desk checks against.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Tick {
     /// The controller's instance id.
@@ -89,7 +91,7 @@ pub struct Shape {
     pub trajectory: Trajectory,
 }
 
-/// What the loop tells the goal thread.
+/// What the loop tells the goal desk.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum FromLoop {
     /// Something happened to a goal.
@@ -119,7 +121,7 @@ pub struct LoopLink {
     pub(super) dropped: u64,
 }
 
-/// The goal thread's ends of the link.
+/// The goal desk's ends of the link.
 pub struct DeskLink {
     pub(super) ops: rtrb::Producer<Op>,
     pub(super) setpoints: triple_buffer::Input<Op>,

@@ -1,5 +1,5 @@
 //! Statuses and their reasons (`protocol/RUNTIME.md`, "Reason codes"): a [`Rejection`]
-//! from a planner's refusal or from the goal thread's own checks, with the value, bounds,
+//! from a planner's refusal or from the goal desk's own checks, with the value, bounds,
 //! index and message the table gives each code. Nothing here allocates: a message is
 //! written into a [`Message`] of the status's own capacity.
 

@@ -154,7 +154,7 @@ fn invalid_goal_values_are_refused_without_planning() {
     assert_eq!(plan.pending(0.0), 0);
 }
 
-/// `TimeBackwards` (code 13) cannot come through the daemon: its goal thread plans at the
+/// `TimeBackwards` (code 13) cannot come through the daemon: its goal desk plans at the
 /// later of the next tick and [`Plan::changed`]. Here: every change before the last one's
 /// time is refused, naming both times, and leaves the plan as it was.
 #[test]

@@ -1,8 +1,13 @@
-//! The goal thread (`protocol/RUNTIME.md`, "Goals"): wakes on the request event (and at
-//! least every millisecond), reads every request waiting, checks them in order, hands the
-//! accepted ones to the control loop, turns what the loop reports into statuses, and
-//! publishes them (with an `Active` status of each moving goal every 100 ms). It allocates
-//! and logs as it likes: it is not the real-time thread.
+//! The goal desk (`protocol/RUNTIME.md`, "Goals"), on the control thread: at each tick,
+//! before the step, it reads every request waiting (up to [`BATCH`]), checks them in
+//! order and hands the accepted ones to the loop's executor, which applies them in the
+//! same tick; after the tick's command it turns what the loop reported into statuses
+//! (with an `Active` status of each moving goal every 100 ms) and hands them all to the
+//! status thread ([`super::statuses`]), which publishes them. No request waits for a
+//! thread to wake: one published before a tick's wake-up is applied by that tick.
+//! Allocation-free after [`Desk::open`] (but for iceoryx2's mapping of a new client's
+//! memory, once per client), no lock, no log; its work per tick is bounded (at most
+//! [`BATCH`] requests read, [`OPS_PER_TICK`] handed over, the rest refused `Busy`).
 
 #![expect(
     clippy::result_large_err,
@@ -10,38 +15,44 @@
 )]
 
 use super::check::Checker;
-use super::link::{DeskLink, FromLoop, OP_QUEUE, Running, Tick};
+use super::link::{DeskLink, FromLoop, OPS_PER_TICK, Running, Tick};
 use super::remembered::Remembered;
 use super::status::{Rejection, set_reason, status};
+use super::statuses::StatusSender;
 use crate::goal::{self, GoalKey, Op, Report, What};
 use crate::plan::limits::MotionLimits;
 use crate::trajectory::Trajectory;
 use model::udq::Pose;
 use protocol::client_to_controller::{GoalKind, GoalRequest, MAX_WAYPOINTS, RequestFlags};
 use protocol::controller_to_client::{GoalState, GoalStatus, ReasonCode};
-use protocol::ipc::{GoalPorts, Namespace, OpenError, PortError};
+use protocol::ipc::{GoalRequestPort, Namespace, OpenError, PortError};
 use protocol::service::ServiceNames;
-use record::GoalRecording;
 use std::collections::{HashMap, VecDeque};
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
-use tracing::{debug, info, warn};
+use tracing::info;
 
 /// How often an `Active` status of each moving goal is published.
 pub const PROGRESS_PERIOD: Duration = Duration::from_millis(100);
-/// The longest the thread sleeps without looking at its requests and reports.
-pub const POLL: Duration = Duration::from_millis(1);
 /// Goal ids remembered per controller run (to refuse one used again), and clients (their
 /// last sequence): at least this many of the newest, at most twice as many.
 const REMEMBERED: usize = 16_384;
-/// Requests read at one wake-up at most (the rest wait for the next).
-const BATCH: usize = 256;
+/// Requests read at one tick at most (the rest wait in the service's buffer for the next).
+pub const BATCH: usize = 64;
+/// A tick's time per path check it may make: the check follows a path by differential IK
+/// (40-200 µs measured), so a tick checks at most one path per 1.25 ms of its period, at
+/// least one, at most [`OPS_PER_TICK`] (4 at 200 Hz, 1 at 1 kHz: 20 % of a period at most).
+const PATH_CHECK_BUDGET_S: f64 = 1.25e-3;
+
+/// The paths a tick of `period` [s] checks at most ([`PATH_CHECK_BUDGET_S`]).
+fn path_checks_per_tick(period: f64) -> usize {
+    ((period / PATH_CHECK_BUDGET_S) as usize).clamp(1, OPS_PER_TICK)
+}
+
 /// Goals tracked at most: live in the loop, or handed over and not started yet (with room
 /// to spare, so that the table's churn never reallocates it).
-const TRACKED: usize = 4 * (goal::LIVE_CAPACITY + OP_QUEUE);
+const TRACKED: usize = 4 * (goal::LIVE_CAPACITY + super::link::OP_QUEUE);
 
-/// What the goal thread works with.
+/// What the goal desk works with.
 pub struct Context<const N: usize> {
     /// The service names (the prefix).
     pub names: ServiceNames,
@@ -51,16 +62,8 @@ pub struct Context<const N: usize> {
     pub checker: Checker<N>,
     /// `goals.accept`.
     pub accept: bool,
-    /// The goal thread's ends of the link to the loop.
-    pub link: DeskLink,
-    /// Where its statuses are recorded, if recording.
-    pub recording: Option<GoalRecording>,
-    /// Set once the control loop has ended and reported its last.
-    pub done: Arc<AtomicBool>,
-    /// SCHED_FIFO priority of the goal thread (the loop's less one, so that a goal's check
-    /// is not held up by the host's other work but never delays a tick); `None`: as
-    /// started (SCHED_OTHER).
-    pub priority: Option<u8>,
+    /// The status thread's queue.
+    pub statuses: StatusSender,
 }
 
 /// Percentiles of the goal latency [µs].
@@ -76,7 +79,7 @@ pub struct Latency {
     pub max: f64,
 }
 
-/// What the goal thread counted over the run.
+/// What the goal desk counted over the run.
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
 pub struct GoalSummary {
     /// Requests read.
@@ -89,6 +92,10 @@ pub struct GoalSummary {
     pub setpoints: u64,
     /// Requests lost before they were read (gaps in the clients' sequences).
     pub lost: u64,
+    /// Statuses published (queued for the status thread).
+    pub statuses: u64,
+    /// Statuses dropped: the status thread's queue was full.
+    pub statuses_dropped: u64,
     /// From a request's stamp to the wake-up of the tick that applied it.
     pub latency_us: Latency,
     /// The same latency in its parts.
@@ -96,26 +103,29 @@ pub struct GoalSummary {
 }
 
 /// The goal latency in its parts, for every goal and setpoint the loop applied: the
-/// request's stamp (the client's `CLOCK_MONOTONIC`) → read by the goal thread → checked
-/// and handed over to the loop → the wake-up of the tick that applied it. The three sum to
-/// [`GoalSummary::latency_us`].
+/// request's stamp (the client's `CLOCK_MONOTONIC`) → read by the goal desk → checked
+/// and handed over to the loop → the wake-up of the tick that applied it. The tick that
+/// reads a request woke before it read, so [`GoalSummary::latency_us`] (stamp → that
+/// wake-up) is below the read's part, and the last part is 0 for a goal the reading
+/// tick applied.
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
 pub struct LatencyParts {
-    /// Stamp → read by the goal thread (the client's publish and notify, the thread's
-    /// wake-up, the requests and reports before it) [µs].
+    /// Stamp → read by the goal desk (the client's publish, the wait for the next tick,
+    /// the requests before it in the tick) [µs].
     pub to_read_us: Latency,
     /// Read → checked and handed over (the checks, the plan, the path followed) [µs].
     pub check_us: Latency,
-    /// Handed over → the wake-up of the tick that applied it [µs] (0 when the tick woke
-    /// before the hand-over and still took it).
+    /// Handed over → the wake-up of the tick that applied it [µs] (0 when the tick that
+    /// read it applied it).
     pub to_tick_us: Latency,
     /// Applied by the first tick to start after the stamp.
     pub first_tick: u64,
-    /// Applied by a later tick (a tick started while the goal thread had it).
+    /// Applied by a later tick (it came during the tick's read, or waited for a tick
+    /// that took fewer goals).
     pub later_tick: u64,
 }
 
-/// When the goal thread had a goal it handed over [ns, `CLOCK_MONOTONIC`].
+/// When the goal desk had a goal it handed over [ns, `CLOCK_MONOTONIC`].
 #[derive(Clone, Copy, Debug)]
 struct Handed {
     order: u64,
@@ -175,12 +185,13 @@ struct Stream {
     ended: bool,
 }
 
-struct Desk<const N: usize> {
-    ports: GoalPorts,
+/// The goal desk (see the module).
+pub struct Desk<const N: usize> {
+    requests: GoalRequestPort,
+    statuses: StatusSender,
     link: DeskLink,
     checker: Checker<N>,
     accept: bool,
-    recording: Option<GoalRecording>,
     /// `order` of the last goal or setpoint handed to the loop.
     order: u64,
     /// The trajectory as predicted after the last goal handed over, while the loop has not
@@ -197,6 +208,12 @@ struct Desk<const N: usize> {
     admitted: Vec<(GoalRequest, GoalKind, u64)>,
     /// The `Active` statuses of one progress report (kept for its memory).
     progress: Vec<GoalStatus>,
+    /// Goals and setpoints handed over in this tick.
+    handed_this_tick: usize,
+    /// Paths followed by the check in this tick (`MoveTo`, `Waypoints`).
+    paths_this_tick: usize,
+    /// The time of the tick being served [s].
+    now: f64,
     sequence: u64,
     latency: hdrhistogram::Histogram<u64>,
     /// Goals and setpoints handed over, not yet reported applied (oldest first).
@@ -207,50 +224,21 @@ struct Desk<const N: usize> {
     last_progress: Instant,
 }
 
-/// Starts the goal thread on `ctx`; returns once its ports are open.
-///
-/// # Errors
-/// [`OpenError`] if the goal services cannot be opened (the thread has ended then).
-pub fn spawn<const N: usize>(
-    ctx: Context<N>,
-) -> Result<std::thread::JoinHandle<Result<GoalSummary, PortError>>, OpenError> {
-    let (opened, wait) = std::sync::mpsc::sync_channel(1);
-    let handle = std::thread::Builder::new()
-        .name("rac-goals".into())
-        .spawn(move || {
-            // Not pinned: it runs on whichever core is free while the loop sleeps. A
-            // shortfall (no RT budget) is the loop's to require or warn about; here the
-            // thread goes on at its normal priority.
-            let (_rt, shortfalls) = rt::thread::apply(&rt::RtOptions {
-                core: None,
-                priority: ctx.priority,
-                lock_memory: false,
-                cpu_latency_zero: false,
-            });
-            for s in &shortfalls {
-                debug!(setting = s.setting, reason = %s.reason, "goal thread without its real-time setting");
-            }
-            let ports = match GoalPorts::open(&ctx.names, &ctx.namespace) {
-                Ok(p) => {
-                    let _ = opened.send(Ok(()));
-                    p
-                }
-                Err(e) => {
-                    let _ = opened.send(Err(e));
-                    return Ok(GoalSummary::default());
-                }
-            };
-            Desk::new(ports, ctx.link, ctx.checker, ctx.accept, ctx.recording).run(&ctx.done)
-        })
-        .map_err(|_| OpenError::Missing {
-            service: "the goal thread".into(),
-        })?;
-    match wait.recv() {
-        Ok(Ok(())) => Ok(handle),
-        Ok(Err(e)) => Err(e),
-        Err(_) => Err(OpenError::Missing {
-            service: "the goal thread".into(),
-        }),
+impl<const N: usize> Desk<N> {
+    /// The desk of `ctx`, its ports opened now, its ends of `link`: call it on the thread
+    /// that uses it (iceoryx2's ports are not `Send`), the control thread.
+    ///
+    /// # Errors
+    /// [`OpenError`] if the goal services cannot be opened.
+    pub fn open(ctx: Context<N>, link: DeskLink) -> Result<Self, OpenError> {
+        let requests = GoalRequestPort::open(&ctx.names, &ctx.namespace)?;
+        Ok(Self::new(
+            requests,
+            ctx.statuses,
+            link,
+            ctx.checker,
+            ctx.accept,
+        ))
     }
 }
 
@@ -264,19 +252,19 @@ fn replaces(request: &GoalRequest, kind: GoalKind, stream: Option<&Stream>) -> b
 
 impl<const N: usize> Desk<N> {
     fn new(
-        ports: GoalPorts,
+        requests: GoalRequestPort,
+        statuses: StatusSender,
         mut link: DeskLink,
         checker: Checker<N>,
         accept: bool,
-        recording: Option<GoalRecording>,
     ) -> Self {
         let tick = *link.tick.read();
         Self {
-            ports,
+            requests,
+            statuses,
             link,
             checker,
             accept,
-            recording,
             order: 0,
             mirror: None,
             stream: None,
@@ -286,9 +274,12 @@ impl<const N: usize> Desk<N> {
             batch: Vec::with_capacity(BATCH),
             admitted: Vec::with_capacity(BATCH),
             progress: Vec::with_capacity(TRACKED),
+            handed_this_tick: 0,
+            paths_this_tick: 0,
+            now: 0.0,
             sequence: 0,
             latency: histogram(),
-            handed: VecDeque::with_capacity(4 * OP_QUEUE + 1),
+            handed: VecDeque::with_capacity(4 * super::link::OP_QUEUE + 1),
             parts: PartHistograms {
                 to_read: histogram(),
                 check: histogram(),
@@ -302,38 +293,56 @@ impl<const N: usize> Desk<N> {
         }
     }
 
-    fn run(mut self, done: &AtomicBool) -> Result<GoalSummary, PortError> {
-        loop {
-            let finishing = done.load(Ordering::Acquire);
-            if !finishing {
-                self.ports.wait_for_request(POLL)?;
-            }
-            self.tick = *self.link.tick.read();
-            self.drain_reports()?;
-            let mut batch = std::mem::take(&mut self.batch);
-            batch.clear();
-            while batch.len() < BATCH
-                && let Some(r) = self.ports.next_request()?
-            {
-                batch.push((r, rt::monotonic_ns()));
-            }
-            let checked = if batch.is_empty() {
-                Ok(())
-            } else {
-                self.batch(&batch)
-            };
-            self.batch = batch;
-            checked?;
-            if self.last_progress.elapsed() >= PROGRESS_PERIOD {
-                self.last_progress = Instant::now();
-                self.progress()?;
-            }
-            if finishing {
-                self.tick = *self.link.tick.read();
-                self.drain_reports()?;
-                break;
+    /// Before the step of the tick at `now` [s] on the run clock: the loop's last tick
+    /// and reports taken in, then every request waiting (up to [`BATCH`]) read, checked,
+    /// and the accepted handed over for this tick; their statuses queued for the status
+    /// thread, woken by [`Self::answer`].
+    ///
+    /// # Errors
+    /// [`PortError`] from the request or status ports.
+    pub fn take_requests(&mut self, now: f64) -> Result<(), PortError> {
+        self.now = now;
+        self.handed_this_tick = 0;
+        self.paths_this_tick = 0;
+        self.tick = *self.link.tick.read();
+        self.drain_reports();
+        let mut batch = std::mem::take(&mut self.batch);
+        batch.clear();
+        let mut read = Ok(());
+        while batch.len() < BATCH {
+            match self.requests.next_request() {
+                Ok(Some(r)) => batch.push((r, rt::monotonic_ns())),
+                Ok(None) => break,
+                Err(e) => {
+                    read = Err(e);
+                    break;
+                }
             }
         }
+        if !batch.is_empty() {
+            self.batch(&batch);
+        }
+        self.batch = batch;
+        read
+    }
+
+    /// After the tick's command went out: the loop's reports turned into statuses, an
+    /// `Active` status of each moving goal every [`PROGRESS_PERIOD`], and the status
+    /// thread woken to publish the tick's statuses, in order.
+    pub fn answer(&mut self) {
+        self.tick = *self.link.tick.read();
+        self.drain_reports();
+        if self.last_progress.elapsed() >= PROGRESS_PERIOD {
+            self.last_progress = Instant::now();
+            self.progress();
+        }
+        self.statuses.wake();
+    }
+
+    /// What it counted over the run (logged).
+    #[must_use]
+    pub fn summary(&mut self) -> GoalSummary {
+        self.summary.statuses_dropped = self.statuses.dropped();
         self.summary.latency_us = Latency::of(&self.latency);
         let p = &self.parts;
         self.summary.parts = LatencyParts {
@@ -357,31 +366,22 @@ impl<const N: usize> Desk<N> {
             later_tick = s.parts.later_tick,
             "goals"
         );
-        Ok(self.summary)
+        self.summary
     }
 
-    /// Publishes `s` at `time_s` on the run clock [s].
-    fn publish(&mut self, mut s: GoalStatus, time_s: f64) -> Result<(), PortError> {
+    /// Publishes `s` at `time_s` on the run clock [s] (queued for the status thread).
+    fn publish(&mut self, mut s: GoalStatus, time_s: f64) {
         self.sequence += 1;
         s.sequence = self.sequence;
         s.timestamp_ns = rt::monotonic_ns();
         s.controller_instance = self.tick.controller_instance;
         s.time_s = time_s;
-        if let Some(r) = &mut self.recording {
-            r.push_status(&s);
-        }
-        self.ports.publish(&s)
+        self.summary.statuses += 1;
+        self.statuses.push(&s);
     }
 
-    fn reject(&mut self, request: &GoalRequest, r: &Rejection) -> Result<(), PortError> {
+    fn reject(&mut self, request: &GoalRequest, r: &Rejection) {
         self.summary.rejected += 1;
-        debug!(
-            client = request.client_instance,
-            goal = request.goal_id,
-            reason = r.code.name(),
-            "goal rejected: {}",
-            r.message
-        );
         let mut s = status(GoalKey::of(request), request.kind, GoalState::Rejected);
         s.kind = request.kind().map_or(0, u32::from);
         s.request_sequence = request.sequence;
@@ -390,7 +390,7 @@ impl<const N: usize> Desk<N> {
     }
 
     /// The sequence, integer fields and state checks every request passes first.
-    fn admit(&mut self, r: &GoalRequest) -> Result<Option<GoalKind>, PortError> {
+    fn admit(&mut self, r: &GoalRequest) -> Option<GoalKind> {
         self.summary.requests += 1;
         if r.client_instance != 0 {
             let last = self.clients.insert(r.client_instance, r.sequence);
@@ -403,10 +403,10 @@ impl<const N: usize> Desk<N> {
                         format_args!("sequence {} did not grow (the last was {last})", r.sequence),
                     )
                     .value(r.sequence as f64);
-                    self.reject(r, &why)?;
-                    return Ok(None);
+                    self.reject(r, &why);
+                    return None;
                 }
-                Some(last) if r.sequence > last + 1 => self.lost(r, last)?,
+                Some(last) if r.sequence > last + 1 => self.lost(r, last),
                 Some(_) => {}
             }
         }
@@ -442,23 +442,18 @@ impl<const N: usize> Desk<N> {
                     }
                 ),
             )),
-            Ok(kind) => return Ok(Some(kind)),
+            Ok(kind) => return Some(kind),
         };
         if let Some(why) = why {
-            self.reject(r, &why)?;
+            self.reject(r, &why);
         }
-        Ok(None)
+        None
     }
 
     /// Requests after `last` up to `r` were lost.
-    fn lost(&mut self, r: &GoalRequest, last: u64) -> Result<(), PortError> {
+    fn lost(&mut self, r: &GoalRequest, last: u64) {
         let gap = r.sequence - last - 1;
         self.summary.lost += gap;
-        warn!(
-            client = r.client_instance,
-            lost = gap,
-            "goal requests lost: the client sent faster than the controller read"
-        );
         let mut s = status(
             GoalKey {
                 client: r.client_instance,
@@ -484,12 +479,11 @@ impl<const N: usize> Desk<N> {
     }
 
     /// Checks a batch of requests, each with the time it was read [ns].
-    fn batch(&mut self, batch: &[(GoalRequest, u64)]) -> Result<(), PortError> {
+    fn batch(&mut self, batch: &[(GoalRequest, u64)]) {
         let mut admitted = std::mem::take(&mut self.admitted);
         admitted.clear();
-        let handled = self.admit_and_handle(batch, &mut admitted);
+        self.admit_and_handle(batch, &mut admitted);
         self.admitted = admitted;
-        handled
     }
 
     /// [`Self::batch`] with `admitted` to fill.
@@ -497,9 +491,9 @@ impl<const N: usize> Desk<N> {
         &mut self,
         batch: &[(GoalRequest, u64)],
         admitted: &mut Vec<(GoalRequest, GoalKind, u64)>,
-    ) -> Result<(), PortError> {
+    ) {
         for (r, read_ns) in batch {
-            if let Some(kind) = self.admit(r)? {
+            if let Some(kind) = self.admit(r) {
                 admitted.push((*r, kind, *read_ns));
             }
         }
@@ -524,12 +518,11 @@ impl<const N: usize> Desk<N> {
                         ),
                     )
                     .value(by as f64);
-                    self.reject(r, &why)?;
+                    self.reject(r, &why);
                 }
-                _ => self.handle(r, *kind, *read_ns)?,
+                _ => self.handle(r, *kind, *read_ns),
             }
         }
-        Ok(())
     }
 
     /// The trajectory a new goal applies to, and when the loop will apply it: the loop's
@@ -543,7 +536,7 @@ impl<const N: usize> Desk<N> {
             None if self.tick.streaming => Trajectory::Stream(self.tick.reference),
             None => self.link.shape.read().trajectory,
         };
-        let mut t = self.tick.t + self.tick.period;
+        let mut t = self.now;
         if let Trajectory::Planned(p) = &base {
             t = t.max(p.changed());
         }
@@ -551,7 +544,7 @@ impl<const N: usize> Desk<N> {
     }
 
     /// Checks and hands over `r`, read at `read_ns`.
-    fn handle(&mut self, r: &GoalRequest, kind: GoalKind, read_ns: u64) -> Result<(), PortError> {
+    fn handle(&mut self, r: &GoalRequest, kind: GoalKind, read_ns: u64) {
         let key = GoalKey::of(r);
         if kind == GoalKind::Stream {
             return self.setpoint(r, key, read_ns);
@@ -582,6 +575,22 @@ impl<const N: usize> Desk<N> {
             Ok(resolved) => resolved,
             Err(why) => return self.reject(r, &why),
         };
+        let followed = matches!(kind, GoalKind::MoveTo | GoalKind::Waypoints);
+        let paths = path_checks_per_tick(self.tick.period);
+        if self.handed_this_tick >= OPS_PER_TICK || (followed && self.paths_this_tick >= paths) {
+            let (most, what) = if self.handed_this_tick >= OPS_PER_TICK {
+                (OPS_PER_TICK, "goals were taken")
+            } else {
+                (paths, "paths were checked")
+            };
+            let why = Rejection::new(
+                ReasonCode::Busy,
+                format_args!("{most} {what} in this tick already (the most a tick takes)"),
+            )
+            .value(most as f64);
+            return self.reject(r, &why);
+        }
+        self.paths_this_tick += usize::from(followed);
         let (base, t) = self.base();
         let op = Op {
             order: self.order + 1,
@@ -593,13 +602,14 @@ impl<const N: usize> Desk<N> {
             Err(why) => return self.reject(r, &why),
         };
         if self.link.ops.push(op).is_err() {
+            // Never: the loop takes every goal handed over in its tick.
             let why = Rejection::new(
                 ReasonCode::Busy,
-                format_args!("{OP_QUEUE} goals wait for the control loop already"),
-            )
-            .value(OP_QUEUE as f64);
+                format_args!("the control loop's goal queue is full"),
+            );
             return self.reject(r, &why);
         }
+        self.handed_this_tick += 1;
         self.order += 1;
         self.handed_over(r, read_ns);
         self.mirror = Some(Trajectory::Planned(plan));
@@ -610,20 +620,8 @@ impl<const N: usize> Desk<N> {
         self.accepted(r, key, t, end)
     }
 
-    fn accepted(
-        &mut self,
-        r: &GoalRequest,
-        key: GoalKey,
-        t: f64,
-        end: f64,
-    ) -> Result<(), PortError> {
+    fn accepted(&mut self, r: &GoalRequest, key: GoalKey, t: f64, end: f64) {
         self.summary.accepted += 1;
-        debug!(
-            client = key.client,
-            goal = key.goal,
-            kind = r.kind,
-            "goal accepted"
-        );
         self.tracked.insert(
             key,
             Tracked {
@@ -644,29 +642,27 @@ impl<const N: usize> Desk<N> {
         self.publish(s, self.tick.t)
     }
 
-    fn setpoint(&mut self, r: &GoalRequest, key: GoalKey, read_ns: u64) -> Result<(), PortError> {
+    fn setpoint(&mut self, r: &GoalRequest, key: GoalKey, read_ns: u64) {
         let current = self.stream.filter(|s| s.key == key);
         if let Some(s) = current {
             if s.ended {
-                return Ok(()); // an ended stream's setpoints: its final status was sent
+                return; // an ended stream's setpoints: its final status was sent
             }
             let checked = self.checker.resolve(r, &s.anchor).and_then(|resolved| {
                 self.checker
                     .setpoint(&resolved, &s.limits)
                     .map(|()| resolved)
             });
-            return match checked {
-                Ok(resolved) => {
-                    self.hand_setpoint(resolved, read_ns);
-                    Ok(())
-                }
+            match checked {
+                Ok(resolved) => self.hand_setpoint(resolved, read_ns),
                 Err(why) => {
                     let mut st = status(key, r.kind, GoalState::SetpointRefused);
                     st.request_sequence = r.sequence;
                     set_reason(&mut st, &why);
-                    self.publish(st, self.tick.t)
+                    self.publish(st, self.tick.t);
                 }
-            };
+            }
+            return;
         }
         if self.seen.get(&key).is_some() {
             let why = Rejection::new(
@@ -696,7 +692,7 @@ impl<const N: usize> Desk<N> {
         });
         self.hand_setpoint(resolved, read_ns);
         self.mirror = Some(Trajectory::Stream(self.tick.reference));
-        self.accepted(r, key, self.tick.t + self.tick.period, f64::INFINITY)
+        self.accepted(r, key, self.now, f64::INFINITY)
     }
 
     fn hand_setpoint(&mut self, resolved: GoalRequest, read_ns: u64) {
@@ -713,7 +709,7 @@ impl<const N: usize> Desk<N> {
     fn handed_over(&mut self, r: &GoalRequest, read_ns: u64) {
         // A setpoint the loop never takes (a newer one overwrote it) is never reported:
         // bounded by the loop's op queue plus a few setpoints.
-        if self.handed.len() >= 4 * OP_QUEUE {
+        if self.handed.len() >= 4 * super::link::OP_QUEUE {
             self.handed.pop_front();
         }
         self.handed.push_back(Handed {
@@ -747,7 +743,7 @@ impl<const N: usize> Desk<N> {
         }
     }
 
-    fn drain_reports(&mut self) -> Result<(), PortError> {
+    fn drain_reports(&mut self) {
         while let Ok(m) = self.link.reports.pop() {
             match m {
                 FromLoop::Applied {
@@ -759,13 +755,12 @@ impl<const N: usize> Desk<N> {
                     self.latency.saturating_record(latency_ns.max(1));
                     self.applied(order, wake_ns, first_tick);
                 }
-                FromLoop::Report(r) => self.report(&r)?,
+                FromLoop::Report(r) => self.report(&r),
             }
         }
-        Ok(())
     }
 
-    fn report(&mut self, r: &Report) -> Result<(), PortError> {
+    fn report(&mut self, r: &Report) {
         let kind = r.kind as u32;
         let state = match r.what {
             What::Started { .. } => GoalState::Active,
@@ -827,7 +822,7 @@ impl<const N: usize> Desk<N> {
     }
 
     /// An `Active` status of every moving goal, at the newest tick's time.
-    fn progress(&mut self) -> Result<(), PortError> {
+    fn progress(&mut self) {
         let t = self.tick.t;
         let mut statuses = std::mem::take(&mut self.progress);
         statuses.clear();
@@ -854,8 +849,23 @@ impl<const N: usize> Desk<N> {
                     s
                 }),
         );
-        let published = statuses.iter().try_for_each(|s| self.publish(*s, t));
+        for s in &statuses {
+            self.publish(*s, t);
+        }
         self.progress = statuses;
-        published
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_tick_checks_one_path_per_1_25_ms_of_its_period() {
+        assert_eq!(path_checks_per_tick(1.0 / 200.0), 4);
+        assert_eq!(path_checks_per_tick(1.0 / 400.0), 2);
+        assert_eq!(path_checks_per_tick(1.0 / 1000.0), 1);
+        assert_eq!(path_checks_per_tick(1.0 / 50.0), OPS_PER_TICK);
+        assert_eq!(path_checks_per_tick(0.0), 1, "before the period is known");
     }
 }
