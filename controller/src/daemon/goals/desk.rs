@@ -299,7 +299,7 @@ impl<const N: usize> Desk<N> {
     /// thread, woken by [`Self::answer`].
     ///
     /// # Errors
-    /// [`PortError`] from the request or status ports.
+    /// [`PortError`] from the request port.
     pub fn take_requests(&mut self, now: f64) -> Result<(), PortError> {
         self.now = now;
         self.handed_this_tick = 0;

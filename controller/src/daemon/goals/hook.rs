@@ -18,7 +18,8 @@ pub struct GoalLoop<const N: usize> {
     executor: Executor,
     link: LoopLink,
     desk: Desk<N>,
-    /// The desk's first port error: it serves no more after one (the loop goes on).
+    /// The desk's first request-port error: it reads no more requests after one (the loop
+    /// goes on).
     desk_error: Option<PortError>,
     /// The tick's state as published (its fields updated in place).
     tick: Tick,
@@ -64,7 +65,7 @@ impl<const N: usize> GoalLoop<N> {
         })
     }
 
-    /// Runs `f` on the desk unless it failed before; keeps its first error.
+    /// Runs `f` on the desk unless its port failed before; keeps the first error.
     fn serve(&mut self, f: impl FnOnce(&mut Desk<N>) -> Result<(), PortError>) {
         if self.desk_error.is_none()
             && let Err(e) = f(&mut self.desk)
@@ -79,12 +80,13 @@ impl<const N: usize> GoalLoop<N> {
         self.desk.answer();
     }
 
-    /// After the tick's command went out: the desk publishes the tick's statuses.
+    /// After the tick's command went out: the desk hands the tick's statuses to the status
+    /// thread.
     pub fn after_command(&mut self) {
         self.desk.answer();
     }
 
-    /// What the desk counted over the run, and its port error if it had one (logged).
+    /// What the desk counted over the run (logged), and its port error if it had one.
     pub fn summary(&mut self) -> (GoalSummary, Option<&PortError>) {
         (self.desk.summary(), self.desk_error.as_ref())
     }
