@@ -22,6 +22,8 @@ const POLL: Duration = Duration::from_millis(1);
 pub struct StatusSender {
     queue: rtrb::Producer<GoalStatus>,
     thread: std::thread::Thread,
+    /// Statuses queued since the last wake-up.
+    queued: bool,
     /// Statuses dropped because the queue was full.
     dropped: u64,
 }
@@ -31,12 +33,17 @@ impl StatusSender {
     pub fn push(&mut self, s: &GoalStatus) {
         if self.queue.push(*s).is_err() {
             self.dropped += 1;
+        } else {
+            self.queued = true;
         }
     }
 
-    /// Wakes the status thread to publish what waits.
-    pub fn wake(&self) {
-        self.thread.unpark();
+    /// Wakes the status thread to publish what waits, if anything was queued since the
+    /// last wake-up (a tick without statuses makes no system call).
+    pub fn wake(&mut self) {
+        if std::mem::take(&mut self.queued) {
+            self.thread.unpark();
+        }
     }
 
     /// Statuses dropped so far (never expected: the thread drains every millisecond).
@@ -104,6 +111,7 @@ pub fn spawn(
             StatusSender {
                 queue: producer,
                 thread: handle.thread().clone(),
+                queued: false,
                 dropped: 0,
             },
             handle,
