@@ -345,7 +345,7 @@ fn goals_arriving_add_no_allocation_to_the_loop() {
         published, summary.statuses,
         "every status queued was published"
     );
-    assert_eq!(summary.statuses_dropped, 0);
+    assert_eq!((summary.statuses_dropped, summary.reports_dropped), (0, 0));
 
     assert_eq!(stop, Stop::Duration);
     let counters = control.counters();

@@ -96,6 +96,8 @@ pub struct GoalSummary {
     pub statuses: u64,
     /// Statuses dropped: the status thread's queue was full.
     pub statuses_dropped: u64,
+    /// The loop's reports dropped: more in one tick than the link's queue holds.
+    pub reports_dropped: u64,
     /// From a request's stamp to the wake-up of the tick that applied it.
     pub latency_us: Latency,
     /// The same latency in its parts.
@@ -543,21 +545,30 @@ impl<const N: usize> Desk<N> {
         (base, t)
     }
 
+    /// Whether `key` is new to this run (then remembered); a used one is refused
+    /// `DuplicateGoal`.
+    fn first_use(&mut self, r: &GoalRequest, key: GoalKey) -> bool {
+        if self.seen.insert(key, ()).is_none() {
+            return true;
+        }
+        let why = Rejection::new(
+            ReasonCode::DuplicateGoal,
+            format_args!("goal id {} was used before by this client", key.goal),
+        )
+        .value(key.goal as f64);
+        self.reject(r, &why);
+        false
+    }
+
     /// Checks and hands over `r`, read at `read_ns`.
     fn handle(&mut self, r: &GoalRequest, kind: GoalKind, read_ns: u64) {
         let key = GoalKey::of(r);
         if kind == GoalKind::Stream {
             return self.setpoint(r, key, read_ns);
         }
-        if self.seen.get(&key).is_some() {
-            let why = Rejection::new(
-                ReasonCode::DuplicateGoal,
-                format_args!("goal id {} was used before by this client", key.goal),
-            )
-            .value(key.goal as f64);
-            return self.reject(r, &why);
+        if !self.first_use(r, key) {
+            return;
         }
-        self.seen.insert(key, ());
         if kind == GoalKind::Cancel {
             let target = GoalKey {
                 client: match r.target_client {
@@ -664,15 +675,9 @@ impl<const N: usize> Desk<N> {
             }
             return;
         }
-        if self.seen.get(&key).is_some() {
-            let why = Rejection::new(
-                ReasonCode::DuplicateGoal,
-                format_args!("goal id {} was used before by this client", key.goal),
-            )
-            .value(key.goal as f64);
-            return self.reject(r, &why);
+        if !self.first_use(r, key) {
+            return;
         }
-        self.seen.insert(key, ());
         let anchor = self.tick.reference.pose;
         let checked = self.checker.resolve(r, &anchor).and_then(|resolved| {
             let limits = goal::limits(&resolved);

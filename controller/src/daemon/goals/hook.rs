@@ -88,7 +88,9 @@ impl<const N: usize> GoalLoop<N> {
 
     /// What the desk counted over the run (logged), and its port error if it had one.
     pub fn summary(&mut self) -> (GoalSummary, Option<&PortError>) {
-        (self.desk.summary(), self.desk_error.as_ref())
+        let mut summary = self.desk.summary();
+        summary.reports_dropped = self.link.dropped;
+        (summary, self.desk_error.as_ref())
     }
 
     /// Tells the desk which controller this is and its control period [s], before
@@ -97,13 +99,6 @@ impl<const N: usize> GoalLoop<N> {
         self.tick.controller_instance = controller_instance;
         self.tick.period = period;
         self.link.tick.write(self.tick);
-    }
-
-    /// Reports dropped because the desk fell behind (never expected: it drains them
-    /// every tick).
-    #[must_use]
-    pub fn dropped_reports(&self) -> u64 {
-        self.link.dropped
     }
 
     /// Before the step of the tick at `t` [s] on `q`, woken at `wake_ns`: the first tick
