@@ -15,9 +15,10 @@ Sections:
             ABA) against a Python loop over pinocchio (the same quantity);
   simulate  udq_rac.simulate(paper scenario) against `rac sim` (the process, its start
             included);
-  ray       the sweep on two real local Ray clusters of 1 and 2 worker CPUs (`ray start
-            --head --num-cpus K`, stopped after) and locally on 1 and 2 threads,
-            alternating: the scaling and the distribution's cost per run.
+  ray       the sweep on a real local Ray cluster of 1 and of 2 worker CPUs (`ray start
+            --head --num-cpus K`, one at a time, each stopped after its sweep) and locally
+            on 1 and 2 threads (`--sweep-local`), alternating: the scaling and the
+            distribution's cost per run.
 """
 
 import argparse
@@ -186,11 +187,13 @@ class RayHead:
             pass
 
 
-def section_ray(draws: int, duration: float, rounds: int):
-    """Two real local clusters side by side (1 and 2 worker CPUs), the sweep on each and
-    locally on 1 and 2 threads, alternating for `rounds` rounds (the host's load drifts):
-    medians. The distribution's cost per run: the Ray run's wall time less the time its
-    shards' runs took inside their tasks (per worker), over the runs."""
+def section_ray(draws: int, duration: float, rounds: int, local: list):
+    """The sweep on a real local cluster of 1 and of 2 worker CPUs and locally on each of
+    `local`'s thread counts, alternating for `rounds` rounds (the host's load drifts):
+    medians. One cluster runs at a time (`ray start` before its sweep, stopped after), so no
+    idle cluster's daemons share the CPUs with the one measured. The distribution's cost per
+    run: the Ray run's wall time less the time its shards' runs took inside their tasks (per
+    worker), over the runs. The files are compared with the first local run's."""
     import tempfile
 
     import ray
@@ -201,35 +204,38 @@ def section_ray(draws: int, duration: float, rounds: int):
     out = Path(tempfile.mkdtemp(prefix="udq-rac-bench-"))
     print(f"ray, the paper sweep with draws = {draws}, duration = {duration} s: {runs} runs, "
           f"{rounds} alternating rounds, medians")
-    heads = {cpus: RayHead(cpus, out / f"ray-{cpus}") for cpus in (1, 2)}
-    walls = {k: [] for k in ("local 1", "local 2", "ray 1", "ray 2")}
+    walls = {k: [] for k in [f"local {t}" for t in local] + ["ray 1", "ray 2"]}
     cost = {1: [], 2: []}
+    shards = {}
     same = True
-    try:
-        for r in range(rounds):
-            for threads in (1, 2):
-                res = udq_rac.sweep(config, out=out / f"local-{threads}", threads=threads, **over)
-                walls[f"local {threads}"].append(res["wall_s"])
-            for cpus in (1, 2):
-                if ray.is_initialized():
-                    ray.shutdown()
+    reference = out / f"local-{local[0]}"
+    for r in range(rounds):
+        for threads in local:
+            res = udq_rac.sweep(config, out=out / f"local-{threads}", threads=threads, **over)
+            walls[f"local {threads}"].append(res["wall_s"])
+        for cpus in (1, 2):
+            head = RayHead(cpus, out / f"ray-{cpus}-{r}")
+            try:
                 res = udq_rac.sweep(config, backend="ray", out=out / f"ray-{cpus}-out",
-                                    address=heads[cpus].address, **over)
-                walls[f"ray {cpus}"].append(res["wall_s"])
-                cost[cpus].append((res["wall_s"] - sum(res["task_s"]) / cpus) / runs)
-                same &= all((out / f"ray-{cpus}-out" / f).read_bytes() == (out / "local-1" / f).read_bytes()
-                            for f in ("runs.csv", "summary.json", "pareto.png"))
-    finally:
-        for h in heads.values():
-            h.stop()
+                                    address=head.address, **over)
+            finally:
+                head.stop()
+            walls[f"ray {cpus}"].append(res["wall_s"])
+            shards[cpus] = res["shards"]
+            cost[cpus].append((res["wall_s"] - sum(res["task_s"]) / cpus) / runs)
+            same &= all((out / f"ray-{cpus}-out" / f).read_bytes() == (reference / f).read_bytes()
+                        for f in ("runs.csv", "summary.json", "pareto.png"))
     m = {k: statistics.median(v) for k, v in walls.items()}
     for k, v in walls.items():
         print(f"  {k:8s} {m[k]:7.1f} s   ({', '.join(f'{x:.1f}' for x in v)})")
-    print(f"  Ray 2 workers / 1 worker: {m['ray 2'] / m['ray 1']:.2f}   local 2 / 1 threads: "
-          f"{m['local 2'] / m['local 1']:.2f}   files identical to the local run: {same}")
+    print(f"  shards: {shards[1]} on 1 worker, {shards[2]} on 2")
+    scaling = (f"   local 2 / 1 threads: {m['local 2'] / m['local 1']:.2f}"
+               if {"local 1", "local 2"} <= m.keys() else "")
+    print(f"  Ray 2 workers / 1 worker: {m['ray 2'] / m['ray 1']:.2f}{scaling}   "
+          f"files identical to the local run: {same}")
     print(f"  distribution's cost per run (wall - task time per worker, over the runs): "
           f"1 worker {statistics.median(cost[1]) * 1e3:.2f} ms, 2 workers {statistics.median(cost[2]) * 1e3:.2f} ms, "
-          f"of {m['local 1'] / runs * 1e3:.2f} ms a run locally")
+          f"of {m[f'local {local[0]}'] * local[0] / runs * 1e3:.2f} ms a run locally ({local[0]} threads)")
 
 
 def main():
@@ -238,6 +244,7 @@ def main():
     ap.add_argument("--sweep-draws", type=int, default=20, help="the ray section's draws (20: the default sweep)")
     ap.add_argument("--sweep-duration", type=float, default=20.0)
     ap.add_argument("--sweep-rounds", type=int, default=2)
+    ap.add_argument("--sweep-local", default="1,2", help="the ray section's local thread counts (the first: the files' reference)")
     a = ap.parse_args()
     only = a.only.split(",")
     print(time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), f"on {os.cpu_count()} CPUs")
@@ -248,7 +255,7 @@ def main():
     if "simulate" in only:
         section_simulate()
     if "ray" in only:
-        section_ray(a.sweep_draws, a.sweep_duration, a.sweep_rounds)
+        section_ray(a.sweep_draws, a.sweep_duration, a.sweep_rounds, [int(t) for t in a.sweep_local.split(",")])
 
 
 if __name__ == "__main__":

@@ -45,6 +45,13 @@ def test_shards_on_a_ray_cluster_merge_into_the_local_run_byte_for_byte(local, r
         same_files(rac_out, out)
 
 
+def test_a_large_sweep_is_split_into_shards_of_at_most_250_runs():
+    from udq_rac._sweep import default_shards
+    assert default_shards(36, 2) == 8 and default_shards(4000, 2) == 16
+    assert default_shards(40_000, 2) == 160 and default_shards(40_001, 2) == 161
+    assert default_shards(40_000, 64) == 256 and default_shards(10, 0) == 4
+
+
 def test_the_ray_launcher_on_the_command_line(local, ray_cluster, tmp_path):
     config, rac_out = local
     out = subprocess.run([sys.executable, "-m", "udq_rac.sweep", "--ray", ray_cluster, str(config),

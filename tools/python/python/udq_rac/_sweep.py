@@ -39,6 +39,20 @@ def runs(config: PathLike, **overrides: Any) -> int:
     return _native.sweep_runs(os.fspath(config), **overrides)
 
 
+#: Most runs in a shard of the default split (3-4 s of a 20 s run's simulation here).
+SHARD_RUNS = 250
+
+
+def default_shards(runs: int, cpus: int) -> int:
+    """Shards of a sweep of `runs` runs on `cpus` CPUs when none are asked for: four per CPU,
+    and more for a large sweep, so that none holds more than SHARD_RUNS runs. Contiguous
+    shards differ in cost (their gains: 6.4 to 9.0 s for the 8 shards of 4000 runs here),
+    and the last shard a worker takes leaves the others idle until it ends; small shards
+    keep that short (a shard's own cost, reading the sweep file and building the chain, is
+    about 10 ms)."""
+    return max(4 * max(cpus, 1), -(-runs // SHARD_RUNS))
+
+
 def _shard(config: str, index: int, count: int, overrides: Dict[str, Any]) -> Tuple[str, bytes, float]:
     """One shard's file name and bytes, and the seconds its runs took (what a Ray task
     runs, on one thread)."""
@@ -63,8 +77,9 @@ def sweep(
 
     backend: "local" (this machine, `threads` threads, default every core) or "ray" (shards
     as Ray tasks on the cluster at `address`, default: the one `RAY_ADDRESS` or `ray start`
-    names, else a local one; `shards` shards, default four per CPU of the cluster, at most
-    one per run; `runtime_env` for the tasks, e.g. {"working_dir": "."}).
+    names, else a local one; `shards` shards, default four per CPU of the cluster and at
+    least one per 250 runs (`default_shards`), at most one per run; `runtime_env` for the
+    tasks, e.g. {"working_dir": "."}).
     overrides: draws, grid_points, duration [s], seed (`rac sweep`'s flags).
 
     Returns a dict: `out` (the directory), `report` (the text `rac sweep` prints),
@@ -111,8 +126,7 @@ def _on_ray(
     if not ray.is_initialized():
         ray.init(address=address, runtime_env=runtime_env, log_to_driver=False)
     if shards is None:
-        cpus = int(ray.cluster_resources().get("CPU", 1))
-        shards = 4 * max(cpus, 1)
+        shards = default_shards(total, int(ray.cluster_resources().get("CPU", 1)))
     shards = max(1, min(shards, total))
     # The tasks run elsewhere: the sweep file by its absolute path, or, with a working_dir
     # (the tasks run in Ray's copy of it), relative to that.
@@ -136,7 +150,8 @@ def main(argv: Optional[List[str]] = None) -> int:
     ap.add_argument("config", help="sweep file (rac sweep --config)")
     ap.add_argument("--ray", metavar="ADDRESS", help="Ray cluster address ('auto': the running one; "
                     "'local': start one in this process); without it the sweep runs locally")
-    ap.add_argument("--shards", type=int, help="shards (default: 4 per CPU of the cluster)")
+    ap.add_argument("--shards", type=int,
+                    help=f"shards (default: 4 per CPU of the cluster, at least one per {SHARD_RUNS} runs)")
     ap.add_argument("--threads", type=int, help="local threads (default: every core)")
     ap.add_argument("--out", default=os.path.join("out", "sweep"), help="output directory")
     ap.add_argument("--working-dir", help="Ray runtime_env working_dir shipped to every node")
