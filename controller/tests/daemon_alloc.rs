@@ -223,7 +223,7 @@ fn the_stale_state_path_allocates_nothing() {
 /// iceoryx2 map its memory, once, in the tick that reads it).
 #[test]
 fn goals_arriving_add_no_allocation_to_the_loop() {
-    use controller::daemon::goals::{check::Checker, desk, hook::GoalLoop, statuses};
+    use controller::daemon::goals::{desk, hook::GoalLoop, statuses};
     use controller::scenario as sc;
     use protocol::client_to_controller::{Frame, GoalKind, GoalPose, GoalRequest};
     use protocol::ipc::ClientPorts;
@@ -266,20 +266,7 @@ fn goals_arriving_add_no_allocation_to_the_loop() {
     let mut goals = GoalLoop::open(
         controller::goal::Executor::new(sc::goal_settings(&s), sc::idle(&s)),
         &controller.settings().trajectory,
-        desk::Context {
-            names: cfg.names,
-            namespace: namespace.clone(),
-            checker: Checker::new(
-                chain.clone(),
-                s.chain.joint_names.clone(),
-                sc::bounds(&s),
-                sc::default_limits(&s),
-                sc::follow_settings(&s),
-                sc::goal_settings(&s),
-            ),
-            accept: true,
-            statuses: status_sender,
-        },
+        desk::Context::of_scenario(&s, &chain, cfg.names, namespace.clone(), status_sender),
         None,
     )
     .unwrap();

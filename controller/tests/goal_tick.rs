@@ -9,7 +9,7 @@
 )]
 
 use controller::daemon::config::{DaemonArgs, DaemonConfig};
-use controller::daemon::goals::{check::Checker, desk, hook::GoalLoop, statuses};
+use controller::daemon::goals::{desk, hook::GoalLoop, statuses};
 use controller::goal::Executor;
 use controller::scenario as sc;
 use controller::step::Controller;
@@ -54,20 +54,7 @@ impl Bench {
         let mut goals = GoalLoop::open(
             Executor::new(sc::goal_settings(&s), sc::idle(&s)),
             &controller.settings().trajectory,
-            desk::Context {
-                names: cfg.names,
-                namespace: namespace.clone(),
-                checker: Checker::new(
-                    chain,
-                    s.chain.joint_names.clone(),
-                    sc::bounds(&s),
-                    sc::default_limits(&s),
-                    sc::follow_settings(&s),
-                    sc::goal_settings(&s),
-                ),
-                accept: true,
-                statuses: sender,
-            },
+            desk::Context::of_scenario(&s, &chain, cfg.names, namespace.clone(), sender),
             None,
         )
         .unwrap();

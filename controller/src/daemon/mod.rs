@@ -203,20 +203,13 @@ fn run_n<const N: usize>(
             crate::scenario::goal_settings(scenario),
             crate::scenario::idle(scenario),
         ),
-        goals::desk::Context {
-            names: cfg.names,
-            namespace: namespace.clone(),
-            checker: goals::check::Checker::new(
-                chain.clone(),
-                scenario.chain.joint_names.clone(),
-                crate::scenario::bounds(scenario),
-                crate::scenario::default_limits(scenario),
-                crate::scenario::follow_settings(scenario),
-                crate::scenario::goal_settings(scenario),
-            ),
-            accept: scenario.goals.resolve().accept,
-            statuses: status_sender,
-        },
+        goals::desk::Context::of_scenario(
+            scenario,
+            &chain,
+            cfg.names,
+            namespace.clone(),
+            status_sender,
+        ),
         applied,
     );
     let (thread_cfg, control_hz, names) = (

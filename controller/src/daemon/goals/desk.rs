@@ -66,6 +66,35 @@ pub struct Context<const N: usize> {
     pub statuses: StatusSender,
 }
 
+impl<const N: usize> Context<N> {
+    /// The desk of a daemon running `scenario` on `chain`: the scenario's bounds, limits,
+    /// follow and goal settings for the checks, its `goals.accept`; statuses to `statuses`.
+    #[must_use]
+    pub fn of_scenario(
+        scenario: &scenario::Scenario,
+        chain: &model::Chain<N>,
+        names: ServiceNames,
+        namespace: Namespace,
+        statuses: StatusSender,
+    ) -> Self {
+        use crate::scenario as sc;
+        Self {
+            names,
+            namespace,
+            checker: Checker::new(
+                chain.clone(),
+                scenario.chain.joint_names.clone(),
+                sc::bounds(scenario),
+                sc::default_limits(scenario),
+                sc::follow_settings(scenario),
+                sc::goal_settings(scenario),
+            ),
+            accept: scenario.goals.resolve().accept,
+            statuses,
+        }
+    }
+}
+
 /// Percentiles of the goal latency [µs].
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
 pub struct Latency {
